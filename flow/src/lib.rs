@@ -1,0 +1,21 @@
+//! The forkflow runtime core.
+//!
+//! - [`Operator`]: what every stage implements — messages in by input name, messages out by
+//!   output name, time only from the messages' headers.
+//! - [`Registry`]: the built-in operators a dataflow file may name, with their typed ports.
+//! - [`Dataflow`]: `dataflow.yml`, parsed and validated before anything starts; every refusal
+//!   is located (`file:line:column`).
+//! - [`InProcess`]: the lockstep executor — one process, deterministic, driven by a source.
+#![warn(missing_docs)]
+
+pub mod descriptor;
+pub mod inprocess;
+pub mod operator;
+pub mod registry;
+
+pub use descriptor::{Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Restart};
+pub use inprocess::{InProcess, Observer, Outcome, RunError};
+pub use operator::{Finish, OpError, Operator, Outputs};
+pub use registry::{Factory, NodeContext, OperatorSpec, Port, Registry};
+
+pub use config::{Diagnostic, Diagnostics};

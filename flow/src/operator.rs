@@ -1,0 +1,96 @@
+//! The [`Operator`] trait: what every stage of the graph implements.
+
+use msgs::{Msg, MsgRef};
+
+/// An operator failed; the executor stops the run and names the node.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct OpError(pub String);
+
+impl OpError {
+    /// An error with a message.
+    pub fn new(msg: impl Into<String>) -> Self {
+        OpError(msg.into())
+    }
+}
+
+/// How a graph run ended, as decided by the node that owns the mission's outcome (the bridge).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Finish {
+    /// Whether the mission succeeded.
+    pub success: bool,
+    /// Why it ended.
+    pub reason: String,
+    /// A machine-readable result (the simulator's metrics), if any.
+    pub report: Option<serde_json::Value>,
+}
+
+/// Where an operator puts what it produces during one call.
+///
+/// Messages are delivered to the linked inputs by the executor after the call returns.
+#[derive(Debug, Default)]
+pub struct Outputs {
+    pub(crate) sent: Vec<(usize, Msg)>,
+    pub(crate) names: Vec<String>,
+    pub(crate) finish: Option<Finish>,
+    pub(crate) error: Option<OpError>,
+}
+
+impl Outputs {
+    /// An output buffer for a node that declares `names`.
+    pub fn new(names: Vec<String>) -> Self {
+        Self { names, ..Default::default() }
+    }
+
+    /// Sends `msg` on the output called `output`. Sending on an output the node does not declare
+    /// is an error the executor reports once the call returns.
+    pub fn send(&mut self, output: &str, msg: impl Into<Msg>) {
+        match self.names.iter().position(|n| n == output) {
+            Some(i) => self.sent.push((i, msg.into())),
+            None => {
+                if self.error.is_none() {
+                    self.error = Some(OpError(format!("sent on undeclared output `{output}`")));
+                }
+            }
+        }
+    }
+
+    /// Whether the node declares an output called `output` (optional outputs can be skipped).
+    pub fn has(&self, output: &str) -> bool {
+        self.names.iter().any(|n| n == output)
+    }
+
+    /// Ends the run after this tick with `finish`.
+    pub fn finish(&mut self, finish: Finish) {
+        self.finish.get_or_insert(finish);
+    }
+
+    /// The messages sent during this call, in order (for tests and executors).
+    pub fn drain(&mut self) -> impl Iterator<Item = (&str, Msg)> + '_ {
+        let names = &self.names;
+        self.sent.drain(..).map(move |(i, m)| (names[i].as_str(), m))
+    }
+
+    pub(crate) fn take_error(&mut self) -> Option<OpError> {
+        self.error.take()
+    }
+}
+
+/// A stage of the dataflow.
+///
+/// An operator is built from its parameters (see [`crate::Registry`]), receives messages on
+/// named inputs and sends messages on named outputs. It reads time only from its inputs' headers,
+/// never from a clock, so a lockstep run is deterministic and a replay exact.
+pub trait Operator: Send {
+    /// A message arrived on `input`.
+    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError>;
+
+    /// Called once per tick of the executor, after this tick's inputs were delivered. Sources
+    /// (a bridge stepping the world, a mission source) produce here; most operators do nothing.
+    fn on_tick(&mut self, _out: &mut Outputs) -> Result<(), OpError> {
+        Ok(())
+    }
+
+    /// The run is ending (normally or not): a bridge commands zero velocity here.
+    fn on_stop(&mut self, _out: &mut Outputs) {}
+}

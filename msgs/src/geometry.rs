@@ -1,0 +1,105 @@
+//! Plain 2D geometry shared by every message.
+
+use serde::{Deserialize, Serialize};
+
+/// A point in the plane, m.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Point2 {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+}
+
+impl Point2 {
+    /// The point `(x, y)`.
+    pub const fn new(x: f64, y: f64) -> Self {
+        Self { x, y }
+    }
+
+    /// Euclidean distance to `other`.
+    pub fn dist(self, other: Point2) -> f64 {
+        (self.x - other.x).hypot(self.y - other.y)
+    }
+}
+
+/// A pose in the plane: position, m, and heading, rad (counter-clockwise from x).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Pose2 {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading, rad.
+    pub yaw: f64,
+}
+
+impl Pose2 {
+    /// The pose `(x, y, yaw)`.
+    pub const fn new(x: f64, y: f64, yaw: f64) -> Self {
+        Self { x, y, yaw }
+    }
+
+    /// The position.
+    pub fn position(self) -> Point2 {
+        Point2::new(self.x, self.y)
+    }
+
+    /// `local`, given in this pose's frame, expressed in the parent frame.
+    pub fn transform(self, local: Point2) -> Point2 {
+        let (s, c) = self.yaw.sin_cos();
+        Point2::new(self.x + c * local.x - s * local.y, self.y + s * local.x + c * local.y)
+    }
+
+    /// The pose `child` (given in this pose's frame) expressed in the parent frame.
+    pub fn compose(self, child: Pose2) -> Pose2 {
+        let p = self.transform(child.position());
+        Pose2::new(p.x, p.y, wrap_angle(self.yaw + child.yaw))
+    }
+}
+
+/// A planar velocity in the body frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Twist2 {
+    /// Forward speed, m/s.
+    pub v: f64,
+    /// Yaw rate, rad/s.
+    pub omega: f64,
+}
+
+/// `a` wrapped to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a.rem_euclid(two_pi);
+    if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    #[test]
+    fn wrap_angle_lands_in_half_open_interval() {
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-FRAC_PI_2) + FRAC_PI_2).abs() < 1e-12);
+        assert!((wrap_angle(2.0 * PI + 0.1) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn transform_by_hand() {
+        // A point 1 m ahead of a robot at (2, 3) heading +90° is at (2, 4).
+        let p = Pose2::new(2.0, 3.0, FRAC_PI_2).transform(Point2::new(1.0, 0.0));
+        assert!((p.x - 2.0).abs() < 1e-12 && (p.y - 4.0).abs() < 1e-12);
+        let q = Pose2::new(1.0, 0.0, PI).compose(Pose2::new(1.0, 1.0, FRAC_PI_2));
+        assert!((q.x - 0.0).abs() < 1e-12 && (q.y + 1.0).abs() < 1e-12);
+        assert!((q.yaw + FRAC_PI_2).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,123 @@
+//! How each message is decoded: small ones directly, large ones through a heap representation.
+
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
+use crate::*;
+
+/// A message type's decoded form and how to turn it into the boxed message.
+pub(crate) trait Wire: Sized {
+    /// What serde decodes.
+    type Repr: DeserializeOwned;
+    /// The boxed message, or why the decoded data does not fit it.
+    fn from_repr(r: Self::Repr) -> Result<Box<Self>, String>;
+}
+
+macro_rules! small {
+    ($($t:ty),*) => {$(
+        impl Wire for $t {
+            type Repr = $t;
+            fn from_repr(r: $t) -> Result<Box<$t>, String> { Ok(Box::new(r)) }
+        }
+    )*};
+}
+small!(Odometry, Mission, DriveCmd, FsmState, Health);
+
+fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(dst: &mut FixedVec<T, N>, src: &[T], what: &str) -> Result<(), String> {
+    dst.extend_from_slice(src).map_err(|_| format!("{what}: {} items, at most {N} fit", src.len()))
+}
+
+#[derive(Deserialize)]
+pub(crate) struct LaserScanRepr {
+    header: Header,
+    mount: Pose2,
+    angle_min: f32,
+    angle_increment: f32,
+    range_min: f32,
+    range_max: f32,
+    ranges: Vec<f32>,
+}
+
+impl Wire for LaserScan {
+    type Repr = LaserScanRepr;
+    fn from_repr(r: LaserScanRepr) -> Result<Box<Self>, String> {
+        let mut m = zeroed_box::<LaserScan>();
+        m.header = r.header;
+        m.mount = r.mount;
+        m.angle_min = r.angle_min;
+        m.angle_increment = r.angle_increment;
+        m.range_min = r.range_min;
+        m.range_max = r.range_max;
+        fill(&mut m.ranges, &r.ranges, "scan ranges")?;
+        Ok(m)
+    }
+}
+
+#[derive(Deserialize)]
+pub(crate) struct ObstaclePointsRepr {
+    header: Header,
+    sensor: Point2,
+    hits: Vec<Point2>,
+    free: Vec<Point2>,
+}
+
+impl Wire for ObstaclePoints {
+    type Repr = ObstaclePointsRepr;
+    fn from_repr(r: ObstaclePointsRepr) -> Result<Box<Self>, String> {
+        let mut m = zeroed_box::<ObstaclePoints>();
+        m.header = r.header;
+        m.sensor = r.sensor;
+        fill(&mut m.hits, &r.hits, "obstacle hits")?;
+        fill(&mut m.free, &r.free, "free endpoints")?;
+        Ok(m)
+    }
+}
+
+#[derive(Deserialize)]
+pub(crate) struct CostGridRepr {
+    header: Header,
+    origin: Point2,
+    resolution_m: f64,
+    width: u32,
+    height: u32,
+    cells: Vec<u8>,
+}
+
+impl Wire for CostGrid {
+    type Repr = CostGridRepr;
+    fn from_repr(r: CostGridRepr) -> Result<Box<Self>, String> {
+        if r.width as usize * r.height as usize != r.cells.len() {
+            return Err(format!("grid of {} × {} with {} cells", r.width, r.height, r.cells.len()));
+        }
+        let mut m = zeroed_box::<CostGrid>();
+        m.header = r.header;
+        m.origin = r.origin;
+        m.resolution_m = r.resolution_m;
+        m.width = r.width;
+        m.height = r.height;
+        fill(&mut m.cells, &r.cells, "grid cells")?;
+        Ok(m)
+    }
+}
+
+#[derive(Deserialize)]
+pub(crate) struct PathRepr {
+    header: Header,
+    status: PlanStatus,
+    expansions: u32,
+    target: Point2,
+    points: Vec<Point2>,
+}
+
+impl Wire for Path {
+    type Repr = PathRepr;
+    fn from_repr(r: PathRepr) -> Result<Box<Self>, String> {
+        let mut m = zeroed_box::<Path>();
+        m.header = r.header;
+        m.status = r.status;
+        m.expansions = r.expansions;
+        m.target = r.target;
+        fill(&mut m.points, &r.points, "path points")?;
+        Ok(m)
+    }
+}

@@ -1,0 +1,136 @@
+//! Every message type survives the wire codec unchanged; bad bytes are refused, not trusted.
+
+use msgs::*;
+use proptest::prelude::*;
+
+fn header() -> impl Strategy<Value = Header> {
+    (any::<u64>(), any::<u64>(), 0u32..4).prop_map(|(s, q, f)| {
+        let frame = [Frame::Map, Frame::Odom, Frame::Base, Frame::Laser][f as usize];
+        Header::new(s, q, frame)
+    })
+}
+
+fn f64s() -> impl Strategy<Value = f64> {
+    -1e6f64..1e6
+}
+
+fn point() -> impl Strategy<Value = Point2> {
+    (f64s(), f64s()).prop_map(|(x, y)| Point2::new(x, y))
+}
+
+fn pose() -> impl Strategy<Value = Pose2> {
+    (f64s(), f64s(), -4.0f64..4.0).prop_map(|(x, y, a)| Pose2::new(x, y, a))
+}
+
+fn text<const N: usize>() -> impl Strategy<Value = Text<N>> {
+    "[a-z é→]{0,40}".prop_map(|s| Text::<N>::new(&s))
+}
+
+fn any_msg() -> impl Strategy<Value = Msg> {
+    prop_oneof![
+        (header(), pose(), f64s(), f64s()).prop_map(|(h, p, v, w)| Msg::from(Odometry { header: h, pose: p, twist: Twist2 { v, omega: w } })),
+        (header(), pose(), prop::collection::vec(0.0f32..30.0, 0..1100)).prop_map(|(h, m, r)| {
+            let mut s = zeroed_box::<LaserScan>();
+            s.header = h;
+            s.mount = m;
+            s.angle_min = -2.35;
+            s.angle_increment = 0.004363;
+            s.range_min = 0.05;
+            s.range_max = 20.0;
+            s.ranges.extend_from_slice(&r).unwrap();
+            Msg::from(s)
+        }),
+        (header(), point(), prop::collection::vec(point(), 0..300), prop::collection::vec(point(), 0..300)).prop_map(|(h, s, a, b)| {
+            let mut m = zeroed_box::<ObstaclePoints>();
+            m.header = h;
+            m.sensor = s;
+            m.hits.extend_from_slice(&a).unwrap();
+            m.free.extend_from_slice(&b).unwrap();
+            Msg::from(m)
+        }),
+        (header(), point(), 1u32..120, 1u32..120, any::<u8>()).prop_map(|(h, o, w, ht, fill)| {
+            let mut g = zeroed_box::<CostGrid>();
+            g.header = h;
+            g.origin = o;
+            g.resolution_m = 0.05;
+            g.width = w;
+            g.height = ht;
+            g.cells.resize((w * ht) as usize, fill).unwrap();
+            g.cells[0] = cost::LETHAL;
+            Msg::from(g)
+        }),
+        (header(), point(), 0u32..5000, prop::collection::vec(point(), 0..500)).prop_map(|(h, t, e, pts)| {
+            let mut p = zeroed_box::<Path>();
+            p.header = h;
+            p.target = t;
+            p.expansions = e;
+            p.status = PlanStatus::SubTarget;
+            p.points.extend_from_slice(&pts).unwrap();
+            Msg::from(p)
+        }),
+        (header(), prop::collection::vec(point(), 2..10), 0.5f64..5.0, point(), any::<bool>()).prop_map(|(h, c, w, g, l)| {
+            Msg::from(Mission {
+                header: h,
+                id: 7,
+                corridor: Corridor { centre: FixedVec::from_slice(&c).unwrap(), width_m: w },
+                goal: g,
+                cruise_mps: 1.0,
+                direction: if l { Direction::Reverse } else { Direction::Forward },
+                loaded: l,
+            })
+        }),
+        (header(), f64s(), f64s()).prop_map(|(h, v, w)| Msg::from(DriveCmd { header: h, v_mps: v, omega_rps: w, status: DriveStatus::SafetyStop })),
+        (header(), text::<96>()).prop_map(|(h, c)| Msg::from(FsmState { header: h, state: NavState::Avoid, previous: NavState::Move, cause: c, mission_id: 3 })),
+        (header(), text::<32>(), any::<u64>(), text::<128>()).prop_map(|(h, n, k, e)| Msg::from(Health { header: h, node: n, msgs_in: k, msgs_out: k / 2, restarts: 1, last_error: e })),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    #[test]
+    fn every_message_round_trips(m in any_msg()) {
+        let bytes = codec::encode(&m).unwrap();
+        let back: Msg = codec::decode(&bytes).unwrap();
+        prop_assert_eq!(&back, &m);
+        // Only the used part is encoded: far less than the flat capacity of big messages.
+        prop_assert!(bytes.len() <= m.kind().size_of() + 16);
+    }
+
+    #[test]
+    fn a_truncated_payload_is_an_error_not_a_panic(m in any_msg(), cut in 1usize..64) {
+        let bytes = codec::encode(&m).unwrap();
+        let cut = cut.min(bytes.len());
+        prop_assert!(codec::decode::<Msg>(&bytes[..bytes.len() - cut]).is_err());
+    }
+}
+
+#[test]
+fn every_kind_is_covered_by_a_name() {
+    for k in MsgKind::ALL {
+        assert_eq!(MsgKind::from_name(k.name()), Some(*k));
+    }
+    assert_eq!(MsgKind::ALL.len(), 9);
+}
+
+#[test]
+fn trailing_bytes_and_overfull_payloads_are_refused() {
+    let m = Msg::from(DriveCmd::default());
+    let mut bytes = codec::encode(&m).unwrap();
+    bytes.push(0);
+    let e = codec::decode::<Msg>(&bytes).unwrap_err();
+    assert!(e.reason.contains("1 trailing bytes"), "{e}");
+    // A corridor of 65 points does not fit the fixed capacity of 64: refused on decode.
+    let pts: Vec<(f64, f64)> = (0..65).map(|i| (i as f64, 0.0)).collect();
+    let bytes = codec::encode(&pts).unwrap();
+    assert!(codec::decode::<FixedVec<Point2, MAX_CORRIDOR_POINTS>>(&bytes).is_err());
+    assert!(codec::decode::<FixedVec<Point2, 65>>(&bytes).is_ok());
+}
+
+#[test]
+fn large_messages_are_flat_blocks() {
+    // No pointer inside: the size is the full fixed capacity, so they can live in shared memory.
+    assert!(std::mem::size_of::<CostGrid>() >= MAX_GRID_CELLS);
+    assert!(std::mem::size_of::<LaserScan>() >= MAX_BEAMS * 4);
+    let g = zeroed_box::<CostGrid>();
+    assert_eq!(g.cells.len(), 0);
+}
