@@ -27,8 +27,8 @@
 //!     outputs: { }                   # an external node's outputs need types: { name: kind }
 //! ```
 
-use std::collections::{BTreeMap, BTreeSet, BinaryHeap, HashMap};
 use std::cmp::Reverse;
+use std::collections::{BTreeMap, BTreeSet, BinaryHeap, HashMap};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -113,7 +113,10 @@ impl<'de> Deserialize<'de> for RawInput {
                 f.write_str("`<node>/<output>` or `{ from: <node>/<output>, delay: <ticks> }`")
             }
             fn visit_str<E: de::Error>(self, v: &str) -> Result<RawInput, E> {
-                Ok(RawInput { from: v.to_string(), delay: 0 })
+                Ok(RawInput {
+                    from: v.to_string(),
+                    delay: 0,
+                })
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<RawInput, A::Error> {
                 let (mut from, mut delay) = (None, 0);
@@ -195,12 +198,16 @@ impl<'de> Deserialize<'de> for Restart {
             fn visit_str<E: de::Error>(self, v: &str) -> Result<Restart, E> {
                 match v {
                     "never" => Ok(Restart::Never),
-                    "on-failure" => Ok(Restart::OnFailure { max: DEFAULT_MAX_RESTARTS }),
+                    "on-failure" => Ok(Restart::OnFailure {
+                        max: DEFAULT_MAX_RESTARTS,
+                    }),
                     other => Err(de::Error::unknown_variant(other, &["never", "on-failure"])),
                 }
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Restart, A::Error> {
-                let k = map.next_key::<String>()?.ok_or_else(|| de::Error::missing_field("on-failure"))?;
+                let k = map
+                    .next_key::<String>()?
+                    .ok_or_else(|| de::Error::missing_field("on-failure"))?;
                 if k != "on-failure" {
                     return Err(de::Error::unknown_field(&k, &["on-failure"]));
                 }
@@ -329,20 +336,28 @@ pub struct Dataflow {
 }
 
 fn is_key_safe(s: &str) -> bool {
-    !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
 }
 
 fn check_endpoint(s: &str) -> Result<(), String> {
     let Some((proto, addr)) = s.split_once('/') else {
-        return Err(format!("endpoint `{s}`: expected `<protocol>/<host>:<port>`, e.g. tcp/127.0.0.1:7447"));
+        return Err(format!(
+            "endpoint `{s}`: expected `<protocol>/<host>:<port>`, e.g. tcp/127.0.0.1:7447"
+        ));
     };
     if !matches!(proto, "tcp" | "udp" | "quic" | "tls" | "unixsock-stream") {
-        return Err(format!("endpoint `{s}`: unknown protocol `{proto}` (tcp, udp, quic, tls, unixsock-stream)"));
+        return Err(format!(
+            "endpoint `{s}`: unknown protocol `{proto}` (tcp, udp, quic, tls, unixsock-stream)"
+        ));
     }
     if proto != "unixsock-stream" {
         let port = addr.rsplit_once(':').map(|(_, p)| p);
         if port.and_then(|p| p.parse::<u16>().ok()).is_none() {
-            return Err(format!("endpoint `{s}`: expected `<host>:<port>` after `{proto}/`"));
+            return Err(format!(
+                "endpoint `{s}`: expected `<host>:<port>` after `{proto}/`"
+            ));
         }
     }
     Ok(())
@@ -357,10 +372,25 @@ impl Dataflow {
     }
 
     /// Parses and validates a dataflow held in memory; relative paths resolve against `base_dir`.
-    pub fn from_source(source: Source, base_dir: PathBuf, registry: &Registry) -> Result<Dataflow, Diagnostics> {
+    pub fn from_source(
+        source: Source,
+        base_dir: PathBuf,
+        registry: &Registry,
+    ) -> Result<Dataflow, Diagnostics> {
         let raw: RawDataflow = source.parse()?;
-        Validator { src: &source, registry, errors: Vec::new() }.run(raw).map(|(robot, machines, nodes, order)| {
-            Dataflow { source: source.clone(), base_dir, robot, machines, nodes, order }
+        Validator {
+            src: &source,
+            registry,
+            errors: Vec::new(),
+        }
+        .run(raw)
+        .map(|(robot, machines, nodes, order)| Dataflow {
+            source: source.clone(),
+            base_dir,
+            robot,
+            machines,
+            nodes,
+            order,
         })
     }
 
@@ -391,7 +421,10 @@ impl Dataflow {
 
     /// The machine called `name`.
     pub fn find_machine(&self, name: &str) -> Option<MachineIndex> {
-        self.machines.iter().position(|m| m.name == name).map(MachineIndex)
+        self.machines
+            .iter()
+            .position(|m| m.name == name)
+            .map(MachineIndex)
     }
 
     /// Nodes in dependency order (delayed links ignored); ties keep declaration order.
@@ -406,47 +439,72 @@ impl Dataflow {
 
     /// Every link: (from node, output index) → (to node, input index).
     pub fn links(&self) -> impl Iterator<Item = (NodeIndex, &Input)> + '_ {
-        self.nodes.iter().enumerate().flat_map(|(i, n)| n.inputs.iter().map(move |inp| (NodeIndex(i), inp)))
+        self.nodes
+            .iter()
+            .enumerate()
+            .flat_map(|(i, n)| n.inputs.iter().map(move |inp| (NodeIndex(i), inp)))
     }
 
     /// The parameters of node `i` parsed as `P`; errors point into the dataflow file.
     pub fn params<P: DeserializeOwned>(&self, i: NodeIndex) -> Result<P, Diagnostic> {
         let node = &self.nodes[i.0];
-        let path = [Seg::Key("nodes"), Seg::Index(node.raw_index), Seg::Key("params")];
+        let path = [
+            Seg::Key("nodes"),
+            Seg::Index(node.raw_index),
+            Seg::Key("params"),
+        ];
         match self.source.parse_at::<P>(&path)? {
             Some(p) => Ok(p),
-            None => config::from_empty::<P>().map_err(|e| self.error_at_node(i, format!("node `{}`: params: {e}", node.id))),
+            None => config::from_empty::<P>()
+                .map_err(|e| self.error_at_node(i, format!("node `{}`: params: {e}", node.id))),
         }
     }
 
     /// A diagnostic located at node `i`'s `params:` if it has them, else at its id.
     pub fn error_at_node(&self, i: NodeIndex, message: impl Into<String>) -> Diagnostic {
         let node = &self.nodes[i.0];
-        self.source.error_at(node.params_loc.unwrap_or(node.loc), message)
+        self.source
+            .error_at(node.params_loc.unwrap_or(node.loc), message)
     }
 
     /// `p` resolved against the dataflow file's folder (absolute paths unchanged).
     pub fn resolve_path(&self, p: &str) -> PathBuf {
         let p = Path::new(p);
-        if p.is_absolute() { p.to_path_buf() } else { self.base_dir.join(p) }
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.base_dir.join(p)
+        }
     }
 
     /// The nodes placed on machine `m`.
     pub fn nodes_on(&self, m: MachineIndex) -> impl Iterator<Item = NodeIndex> + '_ {
-        self.order.iter().copied().filter(move |&i| self.nodes[i.0].machine == m)
+        self.order
+            .iter()
+            .copied()
+            .filter(move |&i| self.nodes[i.0].machine == m)
     }
 
     /// The graph as a Mermaid flowchart (one subgraph per machine; delayed links dotted).
     pub fn to_mermaid(&self) -> String {
         let mut s = String::from("flowchart LR\n");
         for (mi, m) in self.machines.iter().enumerate() {
-            s += &format!("  subgraph {}[\"machine: {}\"]\n", mermaid_id(&format!("m_{}", m.name)), m.name);
+            s += &format!(
+                "  subgraph {}[\"machine: {}\"]\n",
+                mermaid_id(&format!("m_{}", m.name)),
+                m.name
+            );
             for n in self.nodes.iter().filter(|n| n.machine.0 == mi) {
                 let what = match &n.kind {
                     NodeKind::Operator(o) => o.clone(),
                     NodeKind::Executable { path, .. } => format!("exec {path}"),
                 };
-                s += &format!("    {}[\"{}<br/><small>{}</small>\"]\n", mermaid_id(&n.id), n.id, what);
+                s += &format!(
+                    "    {}[\"{}<br/><small>{}</small>\"]\n",
+                    mermaid_id(&n.id),
+                    n.id,
+                    what
+                );
             }
             s += "  end\n";
         }
@@ -454,38 +512,74 @@ impl Dataflow {
             let from = &self.nodes[inp.from.0];
             let out = &from.outputs[inp.output].name;
             let to = &self.nodes[to.0];
-            let label = if out == &inp.name { format!("{out}: {}", inp.kind) } else { format!("{out} → {}: {}", inp.name, inp.kind) };
+            let label = if out == &inp.name {
+                format!("{out}: {}", inp.kind)
+            } else {
+                format!("{out} → {}: {}", inp.name, inp.kind)
+            };
             let arrow = if inp.delay > 0 { "-.->" } else { "-->" };
-            let label = if inp.delay > 0 { format!("{label} (delay {})", inp.delay) } else { label };
-            s += &format!("  {} {arrow}|\"{label}\"| {}\n", mermaid_id(&from.id), mermaid_id(&to.id));
+            let label = if inp.delay > 0 {
+                format!("{label} (delay {})", inp.delay)
+            } else {
+                label
+            };
+            s += &format!(
+                "  {} {arrow}|\"{label}\"| {}\n",
+                mermaid_id(&from.id),
+                mermaid_id(&to.id)
+            );
         }
         s
     }
 
     /// A plain-text summary: nodes with their machine and operator, then links.
     pub fn summary(&self) -> String {
-        let mut s = format!("robot `{}`: {} node(s) on {} machine(s)\n", self.robot, self.nodes.len(), self.machines.len());
+        let mut s = format!(
+            "robot `{}`: {} node(s) on {} machine(s)\n",
+            self.robot,
+            self.nodes.len(),
+            self.machines.len()
+        );
         for &i in &self.order {
             let n = &self.nodes[i.0];
             let what = match &n.kind {
                 NodeKind::Operator(o) => format!("operator {o}"),
                 NodeKind::Executable { path, .. } => format!("executable {path}"),
             };
-            let outs: Vec<String> = n.outputs.iter().map(|o| format!("{}:{}", o.name, o.kind)).collect();
-            s += &format!("  {:<12} on {:<10} {:<26} out [{}]\n", n.id, self.machines[n.machine.0].name, what, outs.join(", "));
+            let outs: Vec<String> = n
+                .outputs
+                .iter()
+                .map(|o| format!("{}:{}", o.name, o.kind))
+                .collect();
+            s += &format!(
+                "  {:<12} on {:<10} {:<26} out [{}]\n",
+                n.id,
+                self.machines[n.machine.0].name,
+                what,
+                outs.join(", ")
+            );
         }
         s += "links:\n";
         for (to, inp) in self.links() {
             let from = &self.nodes[inp.from.0];
-            let delay = if inp.delay > 0 { format!("  (delay {})", inp.delay) } else { String::new() };
-            s += &format!("  {}/{} -> {}/{}  [{}]{delay}\n", from.id, from.outputs[inp.output].name, self.nodes[to.0].id, inp.name, inp.kind);
+            let delay = if inp.delay > 0 {
+                format!("  (delay {})", inp.delay)
+            } else {
+                String::new()
+            };
+            s += &format!(
+                "  {}/{} -> {}/{}  [{}]{delay}\n",
+                from.id, from.outputs[inp.output].name, self.nodes[to.0].id, inp.name, inp.kind
+            );
         }
         s
     }
 }
 
 fn mermaid_id(s: &str) -> String {
-    s.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '_' }).collect()
+    s.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
 }
 
 type Validated = (String, Vec<Machine>, Vec<Node>, Vec<NodeIndex>);
@@ -516,18 +610,33 @@ impl Validator<'_> {
         let nodes_loc = raw.nodes.referenced;
         let raw_nodes = raw.nodes.value;
         if raw_nodes.is_empty() {
-            self.err(nodes_loc, "`nodes` is empty: a graph needs at least one node");
+            self.err(
+                nodes_loc,
+                "`nodes` is empty: a graph needs at least one node",
+            );
         }
 
         // Ids first, so links can be resolved against all of them.
         let mut ids: HashMap<String, usize> = HashMap::new();
         for (i, n) in raw_nodes.iter().enumerate() {
             if !is_key_safe(&n.id.value) {
-                self.err(n.id.referenced, format!("node id `{}`: use letters, digits, `_` and `-` only", n.id.value));
+                self.err(
+                    n.id.referenced,
+                    format!(
+                        "node id `{}`: use letters, digits, `_` and `-` only",
+                        n.id.value
+                    ),
+                );
             }
             if let Some(&first) = ids.get(&n.id.value) {
                 let line = raw_nodes[first].id.referenced.line();
-                self.err(n.id.referenced, format!("duplicate node id `{}` (first declared on line {line})", n.id.value));
+                self.err(
+                    n.id.referenced,
+                    format!(
+                        "duplicate node id `{}` (first declared on line {line})",
+                        n.id.value
+                    ),
+                );
             } else {
                 ids.insert(n.id.value.clone(), i);
             }
@@ -540,18 +649,37 @@ impl Validator<'_> {
                 (Some(op), None) => {
                     if self.registry.spec(&op.value).is_none() {
                         let known: Vec<&str> = self.registry.names().collect();
-                        self.err(op.referenced, format!("unknown operator `{}` (known: {})", op.value, known.join(", ")));
+                        self.err(
+                            op.referenced,
+                            format!(
+                                "unknown operator `{}` (known: {})",
+                                op.value,
+                                known.join(", ")
+                            ),
+                        );
                     }
                     NodeKind::Operator(op.value.clone())
                 }
-                (None, Some(ex)) => NodeKind::Executable { path: ex.value.clone(), args: n.args.clone() },
+                (None, Some(ex)) => NodeKind::Executable {
+                    path: ex.value.clone(),
+                    args: n.args.clone(),
+                },
                 (Some(op), Some(_)) => {
-                    self.err(op.referenced, format!("node `{}`: give either `operator` or `executable`, not both", n.id.value));
+                    self.err(
+                        op.referenced,
+                        format!(
+                            "node `{}`: give either `operator` or `executable`, not both",
+                            n.id.value
+                        ),
+                    );
                     NodeKind::Operator(op.value.clone())
                 }
                 (None, None) => {
                     self.err(n.id.referenced, format!("node `{}`: missing `operator` (a built-in) or `executable` (a program)", n.id.value));
-                    NodeKind::Executable { path: String::new(), args: Vec::new() }
+                    NodeKind::Executable {
+                        path: String::new(),
+                        args: Vec::new(),
+                    }
                 }
             };
             let machine = self.node_machine(n, &machines);
@@ -572,7 +700,10 @@ impl Validator<'_> {
 
         // Inputs.
         for (i, n) in raw_nodes.iter().enumerate() {
-            let spec = nodes[i].operator().and_then(|o| self.registry.spec(o)).cloned();
+            let spec = nodes[i]
+                .operator()
+                .and_then(|o| self.registry.spec(o))
+                .cloned();
             let mut inputs = Vec::new();
             for (name, v) in &n.inputs {
                 let loc = v.referenced;
@@ -581,25 +712,48 @@ impl Validator<'_> {
                         Some(p) => Some(p.kind),
                         None => {
                             let known: Vec<&str> = spec.inputs.iter().map(|p| p.name).collect();
-                            self.err(loc, format!("operator `{}` has no input `{name}` (its inputs: {})", spec.name, known.join(", ")));
+                            self.err(
+                                loc,
+                                format!(
+                                    "operator `{}` has no input `{name}` (its inputs: {})",
+                                    spec.name,
+                                    known.join(", ")
+                                ),
+                            );
                             continue;
                         }
                     },
                     None => None,
                 };
                 let Some((from_id, out_name)) = v.value.from.split_once('/') else {
-                    self.err(loc, format!("input `{name}`: expected `<node>/<output>`, found `{}`", v.value.from));
+                    self.err(
+                        loc,
+                        format!(
+                            "input `{name}`: expected `<node>/<output>`, found `{}`",
+                            v.value.from
+                        ),
+                    );
                     continue;
                 };
                 let Some(&from) = ids.get(from_id) else {
-                    self.err(loc, format!("input `{name}`: no node `{from_id}` in this graph"));
+                    self.err(
+                        loc,
+                        format!("input `{name}`: no node `{from_id}` in this graph"),
+                    );
                     continue;
                 };
-                if nodes[from].operator().is_some_and(|o| self.registry.spec(o).is_none()) {
+                if nodes[from]
+                    .operator()
+                    .is_some_and(|o| self.registry.spec(o).is_none())
+                {
                     continue; // already reported: unknown operator, its outputs are unknown too
                 }
                 let Some(output) = nodes[from].output_index(out_name) else {
-                    let known: Vec<&str> = nodes[from].outputs.iter().map(|o| o.name.as_str()).collect();
+                    let known: Vec<&str> = nodes[from]
+                        .outputs
+                        .iter()
+                        .map(|o| o.name.as_str())
+                        .collect();
                     self.err(loc, format!("input `{name}`: node `{from_id}` has no output `{out_name}` (its outputs: {})", known.join(", ")));
                     continue;
                 };
@@ -610,12 +764,25 @@ impl Validator<'_> {
                         continue;
                     }
                 }
-                inputs.push(Input { name: name.clone(), from: NodeIndex(from), output, delay: v.value.delay, kind, loc });
+                inputs.push(Input {
+                    name: name.clone(),
+                    from: NodeIndex(from),
+                    output,
+                    delay: v.value.delay,
+                    kind,
+                    loc,
+                });
             }
             if let Some(spec) = &spec {
                 for p in spec.inputs.iter().filter(|p| p.required) {
                     if !n.inputs.contains_key(p.name) {
-                        self.err(n.id.referenced, format!("node `{}`: operator `{}` needs its input `{}` ({}) linked", n.id.value, spec.name, p.name, p.kind));
+                        self.err(
+                            n.id.referenced,
+                            format!(
+                                "node `{}`: operator `{}` needs its input `{}` ({}) linked",
+                                n.id.value, spec.name, p.name, p.kind
+                            ),
+                        );
                     }
                 }
             }
@@ -623,20 +790,37 @@ impl Validator<'_> {
         }
 
         let order = self.order(&nodes);
-        if self.errors.is_empty() { Ok((robot, machines, nodes, order)) } else { Err(Diagnostics(self.errors)) }
+        if self.errors.is_empty() {
+            Ok((robot, machines, nodes, order))
+        } else {
+            Err(Diagnostics(self.errors))
+        }
     }
 
     fn machines(&mut self, raw: Option<Vec<RawMachine>>) -> Vec<Machine> {
         let Some(raw) = raw else {
-            return vec![Machine { name: DEFAULT_MACHINE.into(), listen: vec![DEFAULT_LISTEN.into()], connect: Vec::new() }];
+            return vec![Machine {
+                name: DEFAULT_MACHINE.into(),
+                listen: vec![DEFAULT_LISTEN.into()],
+                connect: Vec::new(),
+            }];
         };
         let mut out: Vec<Machine> = Vec::new();
         for m in raw {
             if !is_key_safe(&m.name.value) {
-                self.err(m.name.referenced, format!("machine name `{}`: use letters, digits, `_` and `-` only", m.name.value));
+                self.err(
+                    m.name.referenced,
+                    format!(
+                        "machine name `{}`: use letters, digits, `_` and `-` only",
+                        m.name.value
+                    ),
+                );
             }
             if out.iter().any(|o| o.name == m.name.value) {
-                self.err(m.name.referenced, format!("duplicate machine `{}`", m.name.value));
+                self.err(
+                    m.name.referenced,
+                    format!("duplicate machine `{}`", m.name.value),
+                );
                 continue;
             }
             let z = m.zenoh.unwrap_or_default();
@@ -660,13 +844,28 @@ impl Validator<'_> {
                 Some(i) => MachineIndex(i),
                 None => {
                     let known: Vec<&str> = machines.iter().map(|m| m.name.as_str()).collect();
-                    self.err(m.referenced, format!("node `{}`: machine `{}` is not declared (machines: {})", n.id.value, m.value, known.join(", ")));
+                    self.err(
+                        m.referenced,
+                        format!(
+                            "node `{}`: machine `{}` is not declared (machines: {})",
+                            n.id.value,
+                            m.value,
+                            known.join(", ")
+                        ),
+                    );
                     MachineIndex(0)
                 }
             },
             None if machines.len() > 1 => {
                 let known: Vec<&str> = machines.iter().map(|m| m.name.as_str()).collect();
-                self.err(n.id.referenced, format!("node `{}`: say which machine it runs on (`machine:` one of {})", n.id.value, known.join(", ")));
+                self.err(
+                    n.id.referenced,
+                    format!(
+                        "node `{}`: say which machine it runs on (`machine:` one of {})",
+                        n.id.value,
+                        known.join(", ")
+                    ),
+                );
                 MachineIndex(0)
             }
             None => MachineIndex(0),
@@ -680,19 +879,32 @@ impl Validator<'_> {
         };
         let Some(raw) = &n.outputs else {
             return match (&spec, kind) {
-                (Some(spec), _) => spec.outputs.iter().map(|p| Output { name: p.name.into(), kind: p.kind }).collect(),
+                (Some(spec), _) => spec
+                    .outputs
+                    .iter()
+                    .map(|p| Output {
+                        name: p.name.into(),
+                        kind: p.kind,
+                    })
+                    .collect(),
                 _ => Vec::new(),
             };
         };
         let loc = raw.referenced;
         let declared: Vec<(String, Option<String>)> = match &raw.value {
             RawOutputs::Names(v) => v.iter().map(|s| (s.clone(), None)).collect(),
-            RawOutputs::Typed(v) => v.iter().map(|(a, b)| (a.clone(), Some(b.clone()))).collect(),
+            RawOutputs::Typed(v) => v
+                .iter()
+                .map(|(a, b)| (a.clone(), Some(b.clone())))
+                .collect(),
         };
         let mut out: Vec<Output> = Vec::new();
         for (name, ty) in declared {
             if out.iter().any(|o| o.name == name) {
-                self.err(loc, format!("node `{}`: output `{name}` declared twice", n.id.value));
+                self.err(
+                    loc,
+                    format!("node `{}`: output `{name}` declared twice", n.id.value),
+                );
                 continue;
             }
             let ty_kind = match &ty {
@@ -700,7 +912,13 @@ impl Validator<'_> {
                     Some(k) => Some(k),
                     None => {
                         let known: Vec<&str> = MsgKind::ALL.iter().map(|k| k.name()).collect();
-                        self.err(loc, format!("output `{name}`: unknown message type `{t}` (types: {})", known.join(", ")));
+                        self.err(
+                            loc,
+                            format!(
+                                "output `{name}`: unknown message type `{t}` (types: {})",
+                                known.join(", ")
+                            ),
+                        );
                         continue;
                     }
                 },
@@ -710,13 +928,26 @@ impl Validator<'_> {
                 (Some(spec), k) => match spec.output(&name) {
                     Some(p) => {
                         if let Some(k) = k.filter(|&k| k != p.kind) {
-                            self.err(loc, format!("output `{name}` of operator `{}` carries `{}`, not `{k}`", spec.name, p.kind));
+                            self.err(
+                                loc,
+                                format!(
+                                    "output `{name}` of operator `{}` carries `{}`, not `{k}`",
+                                    spec.name, p.kind
+                                ),
+                            );
                         }
                         p.kind
                     }
                     None => {
                         let known: Vec<&str> = spec.outputs.iter().map(|p| p.name).collect();
-                        self.err(loc, format!("operator `{}` has no output `{name}` (its outputs: {})", spec.name, known.join(", ")));
+                        self.err(
+                            loc,
+                            format!(
+                                "operator `{}` has no output `{name}` (its outputs: {})",
+                                spec.name,
+                                known.join(", ")
+                            ),
+                        );
                         continue;
                     }
                 },
@@ -733,7 +964,13 @@ impl Validator<'_> {
         if let Some(spec) = &spec {
             for p in spec.outputs.iter().filter(|p| p.required) {
                 if !out.iter().any(|o| o.name == p.name) {
-                    self.err(loc, format!("node `{}`: operator `{}` always sends `{}`; declare it", n.id.value, spec.name, p.name));
+                    self.err(
+                        loc,
+                        format!(
+                            "node `{}`: operator `{}` always sends `{}`; declare it",
+                            n.id.value, spec.name, p.name
+                        ),
+                    );
                 }
             }
         }
@@ -752,7 +989,8 @@ impl Validator<'_> {
                 }
             }
         }
-        let mut ready: BinaryHeap<Reverse<usize>> = (0..n).filter(|&i| indeg[i] == 0).map(Reverse).collect();
+        let mut ready: BinaryHeap<Reverse<usize>> =
+            (0..n).filter(|&i| indeg[i] == 0).map(Reverse).collect();
         let mut order = Vec::with_capacity(n);
         while let Some(Reverse(i)) = ready.pop() {
             order.push(NodeIndex(i));
@@ -771,22 +1009,44 @@ impl Validator<'_> {
 
     fn report_cycle(&mut self, nodes: &[Node], indeg: &[usize]) {
         // Walk backwards along undelayed inputs among the nodes left over until one repeats.
-        let Some(start) = (0..nodes.len()).find(|&i| indeg[i] > 0) else { return };
+        let Some(start) = (0..nodes.len()).find(|&i| indeg[i] > 0) else {
+            return;
+        };
         let mut path = vec![start];
         let mut cur = start;
         loop {
-            let Some(inp) = nodes[cur].inputs.iter().find(|i| i.delay == 0 && indeg[i.from.0] > 0) else { return };
+            let Some(inp) = nodes[cur]
+                .inputs
+                .iter()
+                .find(|i| i.delay == 0 && indeg[i.from.0] > 0)
+            else {
+                return;
+            };
             let prev = inp.from.0;
             if let Some(pos) = path.iter().position(|&p| p == prev) {
                 let mut cycle: Vec<usize> = path[pos..].to_vec();
                 cycle.reverse();
                 // Start at the node declared first, so the message does not depend on the walk.
-                if let Some(first) = cycle.iter().enumerate().min_by_key(|(_, n)| **n).map(|(i, _)| i) {
+                if let Some(first) = cycle
+                    .iter()
+                    .enumerate()
+                    .min_by_key(|(_, n)| **n)
+                    .map(|(i, _)| i)
+                {
                     cycle.rotate_left(first);
                 }
-                let names: Vec<&str> = cycle.iter().chain(cycle.first()).map(|&i| nodes[i].id.as_str()).collect();
+                let names: Vec<&str> = cycle
+                    .iter()
+                    .chain(cycle.first())
+                    .map(|&i| nodes[i].id.as_str())
+                    .collect();
                 // Point at the input that closes the cycle.
-                let closing = nodes[cur].inputs.iter().find(|i| i.delay == 0 && i.from.0 == prev).map(|i| i.loc).unwrap_or(nodes[cur].loc);
+                let closing = nodes[cur]
+                    .inputs
+                    .iter()
+                    .find(|i| i.delay == 0 && i.from.0 == prev)
+                    .map(|i| i.loc)
+                    .unwrap_or(nodes[cur].loc);
                 self.err(closing, format!("cycle without a declared delay: {}; give one of its inputs `{{ from: …, delay: 1 }}`", names.join(" → ")));
                 return;
             }

@@ -88,7 +88,10 @@ impl InProcess {
         for (i, node) in dataflow.nodes().iter().enumerate() {
             let op: Option<Box<dyn Operator>> = match &node.kind {
                 NodeKind::Operator(name) => match registry.factory(name) {
-                    Some(f) => match f(&NodeContext { dataflow, node: NodeIndex(i) }) {
+                    Some(f) => match f(&NodeContext {
+                        dataflow,
+                        node: NodeIndex(i),
+                    }) {
                         Ok(op) => Some(op),
                         Err(d) => {
                             errors.push(d);
@@ -96,7 +99,10 @@ impl InProcess {
                         }
                     },
                     None => {
-                        errors.push(dataflow.error_at_node(NodeIndex(i), format!("unknown operator `{name}`")));
+                        errors.push(
+                            dataflow
+                                .error_at_node(NodeIndex(i), format!("unknown operator `{name}`")),
+                        );
                         None
                     }
                 },
@@ -129,7 +135,12 @@ impl InProcess {
             }
         }
         let order = dataflow.order().iter().map(|n| n.0).collect();
-        Ok(Self { slots, order, tick: 0, finished: None })
+        Ok(Self {
+            slots,
+            order,
+            tick: 0,
+            finished: None,
+        })
     }
 
     /// The number of ticks run so far.
@@ -163,14 +174,20 @@ impl InProcess {
         let id = slot.id.clone();
         let result = catch_unwind(AssertUnwindSafe(|| -> Result<(), OpError> {
             for (k, m) in &due {
-                slot.op.on_input(&slot.input_names[*k], m.as_ref().as_ref(), &mut slot.out)?;
+                slot.op
+                    .on_input(&slot.input_names[*k], m.as_ref().as_ref(), &mut slot.out)?;
             }
             slot.op.on_tick(&mut slot.out)
         }));
         match result {
             Ok(Ok(())) => {}
             Ok(Err(error)) => return Err(RunError::Operator { node: id, error }),
-            Err(p) => return Err(RunError::Panic { node: id, message: panic_message(&p) }),
+            Err(p) => {
+                return Err(RunError::Panic {
+                    node: id,
+                    message: panic_message(&p),
+                });
+            }
         }
         if let Some(error) = slot.out.take_error() {
             return Err(RunError::Operator { node: id, error });
@@ -190,14 +207,20 @@ impl InProcess {
             let routes = slot.routes[o].clone();
             let msg = Arc::new(msg);
             for (to, k, delay) in routes {
-                self.slots[to].pending.push_back((t + u64::from(delay), k, msg.clone()));
+                self.slots[to]
+                    .pending
+                    .push_back((t + u64::from(delay), k, msg.clone()));
             }
         }
     }
 
     /// Runs ticks until a node ends the run or `max_ticks` have run, then tells every node the
     /// run is stopping ([`Operator::on_stop`]).
-    pub fn run(&mut self, max_ticks: u64, observer: &mut dyn Observer) -> Result<Outcome, RunError> {
+    pub fn run(
+        &mut self,
+        max_ticks: u64,
+        observer: &mut dyn Observer,
+    ) -> Result<Outcome, RunError> {
         let result = loop {
             if self.tick >= max_ticks {
                 break Ok(Outcome::TickLimit(self.tick));

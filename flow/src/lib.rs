@@ -13,7 +13,9 @@ pub mod inprocess;
 pub mod operator;
 pub mod registry;
 
-pub use descriptor::{Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Restart};
+pub use descriptor::{
+    Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Restart,
+};
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Finish, OpError, Operator, Outputs};
 pub use registry::{Factory, NodeContext, OperatorSpec, Port, Registry};

@@ -12,6 +12,15 @@ impl OpError {
     pub fn new(msg: impl Into<String>) -> Self {
         OpError(msg.into())
     }
+
+    /// A message of a kind the input does not take (the descriptor's type check makes this a
+    /// bug in the graph or the runtime, never a normal event).
+    pub fn unexpected(input: &str, msg: MsgRef<'_>) -> Self {
+        OpError(format!(
+            "input `{input}` does not take `{}` messages",
+            msg.kind()
+        ))
+    }
 }
 
 /// How a graph run ended, as decided by the node that owns the mission's outcome (the bridge).
@@ -39,7 +48,10 @@ pub struct Outputs {
 impl Outputs {
     /// An output buffer for a node that declares `names`.
     pub fn new(names: Vec<String>) -> Self {
-        Self { names, ..Default::default() }
+        Self {
+            names,
+            ..Default::default()
+        }
     }
 
     /// Sends `msg` on the output called `output`. Sending on an output the node does not declare
@@ -68,7 +80,9 @@ impl Outputs {
     /// The messages sent during this call, in order (for tests and executors).
     pub fn drain(&mut self) -> impl Iterator<Item = (&str, Msg)> + '_ {
         let names = &self.names;
-        self.sent.drain(..).map(move |(i, m)| (names[i].as_str(), m))
+        self.sent
+            .drain(..)
+            .map(move |(i, m)| (names[i].as_str(), m))
     }
 
     pub(crate) fn take_error(&mut self) -> Option<OpError> {

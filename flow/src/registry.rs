@@ -23,11 +23,19 @@ pub struct Port {
 impl Port {
     /// A required port.
     pub const fn required(name: &'static str, kind: MsgKind) -> Self {
-        Self { name, kind, required: true }
+        Self {
+            name,
+            kind,
+            required: true,
+        }
     }
     /// An optional port.
     pub const fn optional(name: &'static str, kind: MsgKind) -> Self {
-        Self { name, kind, required: false }
+        Self {
+            name,
+            kind,
+            required: false,
+        }
     }
 }
 

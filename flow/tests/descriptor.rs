@@ -8,7 +8,11 @@ use config::Source;
 use flow::{Dataflow, Diagnostics, NodeKind, Restart};
 
 fn load(text: &str) -> Result<Dataflow, Diagnostics> {
-    Dataflow::from_source(Source::new("t.yml", text), PathBuf::from("."), &common::registry())
+    Dataflow::from_source(
+        Source::new("t.yml", text),
+        PathBuf::from("."),
+        &common::registry(),
+    )
 }
 
 /// The single error of a bad file: (line, column, message).
@@ -16,7 +20,11 @@ fn refusal(text: &str) -> (u32, u32, String) {
     let e = load(text).expect_err("should be refused");
     assert_eq!(e.0.len(), 1, "expected one error, got: {e}");
     let d = &e.0[0];
-    assert!(d.to_string().starts_with(&format!("t.yml:{}:{}: ", d.line, d.column)), "{d}");
+    assert!(
+        d.to_string()
+            .starts_with(&format!("t.yml:{}:{}: ", d.line, d.column)),
+        "{d}"
+    );
     (d.line, d.column, d.message.clone())
 }
 
@@ -26,12 +34,28 @@ fn a_good_graph_is_accepted_with_its_links_and_order() {
     assert_eq!(df.robot(), "test-bot");
     assert_eq!(df.machines().len(), 1);
     assert_eq!(df.machines()[0].name, "local");
-    assert_eq!(df.machines()[0].listen, vec!["tcp/127.0.0.1:7447".to_string()]);
+    assert_eq!(
+        df.machines()[0].listen,
+        vec!["tcp/127.0.0.1:7447".to_string()]
+    );
     let ids: Vec<&str> = df.order().iter().map(|&i| df.node(i).id()).collect();
     assert_eq!(ids, ["src", "double", "sum"]);
-    let links: Vec<(String, String)> =
-        df.links().map(|(to, i)| (df.node(i.from).id().to_string(), df.node(to).id().to_string())).collect();
-    assert_eq!(links, [("src".into(), "double".into()), ("double".into(), "sum".into())]);
+    let links: Vec<(String, String)> = df
+        .links()
+        .map(|(to, i)| {
+            (
+                df.node(i.from).id().to_string(),
+                df.node(to).id().to_string(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        links,
+        [
+            ("src".into(), "double".into()),
+            ("double".into(), "sum".into())
+        ]
+    );
     // Default outputs of a built-in: all of its outputs.
     assert_eq!(df.node(df.find("sum").unwrap()).outputs.len(), 1);
 }
@@ -71,7 +95,10 @@ fn duplicate_ids() {
     let text = common::GOOD.replace("  - id: sum", "  - id: double");
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (11, 9));
-    assert!(m.contains("duplicate node id `double` (first declared on line 6)"), "{m}");
+    assert!(
+        m.contains("duplicate node id `double` (first declared on line 6)"),
+        "{m}"
+    );
 }
 
 #[test]
@@ -87,12 +114,18 @@ fn input_naming_a_missing_output() {
     let text = common::GOOD.replace("odom: double/odom", "odom: double/pose");
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (14, 13));
-    assert_eq!(m, "input `odom`: node `double` has no output `pose` (its outputs: odom)");
+    assert_eq!(
+        m,
+        "input `odom`: node `double` has no output `pose` (its outputs: odom)"
+    );
 }
 
 #[test]
 fn input_the_operator_does_not_have() {
-    let text = common::GOOD.replace("      odom: double/odom", "      odom: double/odom\n      lidar: src/odom");
+    let text = common::GOOD.replace(
+        "      odom: double/odom",
+        "      odom: double/odom\n      lidar: src/odom",
+    );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (15, 14));
     assert!(m.starts_with("operator `sink` has no input `lidar`"), "{m}");
@@ -100,10 +133,16 @@ fn input_the_operator_does_not_have() {
 
 #[test]
 fn link_of_the_wrong_type() {
-    let text = format!("{}  - id: g\n    operator: grid_user\n    inputs: {{ grid: src/odom }}\n", common::GOOD);
+    let text = format!(
+        "{}  - id: g\n    operator: grid_user\n    inputs: {{ grid: src/odom }}\n",
+        common::GOOD
+    );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (17, 21));
-    assert_eq!(m, "input `grid` takes `grid` messages but `src/odom` sends `odometry`");
+    assert_eq!(
+        m,
+        "input `grid` takes `grid` messages but `src/odom` sends `odometry`"
+    );
 }
 
 #[test]
@@ -111,18 +150,36 @@ fn unknown_operator() {
     let text = common::GOOD.replace("operator: scale", "operator: scael");
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (7, 15));
-    assert!(m.starts_with("unknown operator `scael` (known: grid_user, scale, sink, source)"), "{m}");
+    assert!(
+        m.starts_with("unknown operator `scael` (known: grid_user, scale, sink, source)"),
+        "{m}"
+    );
 }
 
 #[test]
 fn cycle_without_a_delay_is_refused_and_with_one_accepted() {
-    let cyclic = format!("{}    inputs:\n      feedback: sum/total\n", common::GOOD.replace("    params: { ticks: 5, step_ns: 50000000 }\n", "    params: { ticks: 5, step_ns: 50000000 }\n    inputs:\n      feedback: sum/total\n"));
+    let cyclic = format!(
+        "{}    inputs:\n      feedback: sum/total\n",
+        common::GOOD.replace(
+            "    params: { ticks: 5, step_ns: 50000000 }\n",
+            "    params: { ticks: 5, step_ns: 50000000 }\n    inputs:\n      feedback: sum/total\n"
+        )
+    );
     // The replacement above already added the feedback input to `src`; drop the trailing copy.
-    let cyclic = cyclic.trim_end_matches("    inputs:\n      feedback: sum/total\n").to_string() + "\n";
+    let cyclic = cyclic
+        .trim_end_matches("    inputs:\n      feedback: sum/total\n")
+        .to_string()
+        + "\n";
     let (l, c, m) = refusal(&cyclic);
     assert_eq!((l, c), (12, 13));
-    assert!(m.starts_with("cycle without a declared delay: src → double → sum → src"), "{m}");
-    let delayed = cyclic.replace("feedback: sum/total", "feedback: { from: sum/total, delay: 1 }");
+    assert!(
+        m.starts_with("cycle without a declared delay: src → double → sum → src"),
+        "{m}"
+    );
+    let delayed = cyclic.replace(
+        "feedback: sum/total",
+        "feedback: { from: sum/total, delay: 1 }",
+    );
     let df = load(&delayed).unwrap();
     let ids: Vec<&str> = df.order().iter().map(|&i| df.node(i).id()).collect();
     assert_eq!(ids, ["src", "double", "sum"]);
@@ -132,18 +189,33 @@ fn cycle_without_a_delay_is_refused_and_with_one_accepted() {
 fn node_on_an_undeclared_machine() {
     let text = format!(
         "machines:\n  - name: robot\n    zenoh: {{ listen: [tcp/127.0.0.1:7447] }}\n{}",
-        common::GOOD.replace("robot: test-bot\n", "").replace("    operator: scale\n", "    operator: scale\n    machine: offboard\n")
+        common::GOOD.replace("robot: test-bot\n", "").replace(
+            "    operator: scale\n",
+            "    operator: scale\n    machine: offboard\n"
+        )
     );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (10, 14));
-    assert_eq!(m, "node `double`: machine `offboard` is not declared (machines: robot)");
+    assert_eq!(
+        m,
+        "node `double`: machine `offboard` is not declared (machines: robot)"
+    );
 }
 
 #[test]
 fn several_machines_need_a_machine_per_node() {
     let text = format!(
         "machines:\n  - name: robot\n  - name: offboard\n{}",
-        common::GOOD.replace("robot: test-bot\n", "").replace("    operator: source\n", "    operator: source\n    machine: robot\n").replace("    operator: scale\n", "    operator: scale\n    machine: robot\n")
+        common::GOOD
+            .replace("robot: test-bot\n", "")
+            .replace(
+                "    operator: source\n",
+                "    operator: source\n    machine: robot\n"
+            )
+            .replace(
+                "    operator: scale\n",
+                "    operator: scale\n    machine: robot\n"
+            )
     );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (15, 9));
@@ -152,7 +224,10 @@ fn several_machines_need_a_machine_per_node() {
 
 #[test]
 fn bad_zenoh_endpoint() {
-    let text = format!("machines:\n  - name: robot\n    zenoh: {{ listen: [127.0.0.1:7447] }}\n{}", common::GOOD.replace("robot: test-bot\n", ""));
+    let text = format!(
+        "machines:\n  - name: robot\n    zenoh: {{ listen: [127.0.0.1:7447] }}\n{}",
+        common::GOOD.replace("robot: test-bot\n", "")
+    );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (3, 23));
     assert!(m.contains("expected `<protocol>/<host>:<port>`"), "{m}");
@@ -163,33 +238,53 @@ fn missing_required_input() {
     let text = common::GOOD.replace("    inputs:\n      odom: double/odom\n", "");
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (11, 9));
-    assert_eq!(m, "node `sum`: operator `sink` needs its input `odom` (odometry) linked");
+    assert_eq!(
+        m,
+        "node `sum`: operator `sink` needs its input `odom` (odometry) linked"
+    );
 }
 
 #[test]
 fn external_node_outputs_need_types() {
-    let text = format!("{}  - id: ext\n    executable: ./ext\n    outputs: [cmd]\n", common::GOOD);
+    let text = format!(
+        "{}  - id: ext\n    executable: ./ext\n    outputs: [cmd]\n",
+        common::GOOD
+    );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (17, 14));
     assert!(m.contains("needs a type"), "{m}");
-    let ok = format!("{}  - id: ext\n    executable: ./ext\n    args: [-v]\n    inputs: {{ odom: sum/total }}\n    outputs: {{ cmd: drive_cmd }}\n    restart: {{ on-failure: 5 }}\n", common::GOOD);
+    let ok = format!(
+        "{}  - id: ext\n    executable: ./ext\n    args: [-v]\n    inputs: {{ odom: sum/total }}\n    outputs: {{ cmd: drive_cmd }}\n    restart: {{ on-failure: 5 }}\n",
+        common::GOOD
+    );
     let df = load(&ok).unwrap();
     let ext = df.node(df.find("ext").unwrap());
-    assert_eq!(ext.kind, NodeKind::Executable { path: "./ext".into(), args: vec!["-v".into()] });
+    assert_eq!(
+        ext.kind,
+        NodeKind::Executable {
+            path: "./ext".into(),
+            args: vec!["-v".into()]
+        }
+    );
     assert_eq!(ext.restart, Restart::OnFailure { max: 5 });
     assert_eq!(ext.outputs[0].kind, msgs::MsgKind::DriveCmd);
 }
 
 #[test]
 fn all_errors_are_reported_at_once() {
-    let text = common::GOOD.replace("odom: src/odom", "odom: nope/odom").replace("operator: sink", "operator: snk");
+    let text = common::GOOD
+        .replace("odom: src/odom", "odom: nope/odom")
+        .replace("operator: sink", "operator: snk");
     let e = load(&text).unwrap_err();
     assert_eq!(e.0.len(), 2, "{e}");
 }
 
 #[test]
 fn bad_params_are_located_inside_the_params() {
-    let text = common::GOOD.replace("    params: { gain: 2.0 }\n", "    params:\n      gain: 2.0\n      gian: 3\n");
+    let text = common::GOOD.replace(
+        "    params: { gain: 2.0 }\n",
+        "    params:\n      gain: 2.0\n      gian: 3\n",
+    );
     let df = load(&text).unwrap();
     let e = match flow::InProcess::new(&df, &common::registry()) {
         Ok(_) => panic!("bad params accepted"),

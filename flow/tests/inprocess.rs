@@ -9,11 +9,22 @@ use flow::{Dataflow, InProcess, Outcome, RunError};
 use msgs::{Msg, MsgRef};
 
 fn graph(text: &str) -> Dataflow {
-    Dataflow::from_source(Source::new("t.yml", text), PathBuf::from("."), &common::registry()).unwrap()
+    Dataflow::from_source(
+        Source::new("t.yml", text),
+        PathBuf::from("."),
+        &common::registry(),
+    )
+    .unwrap()
 }
 
 /// Runs a graph to its end and returns every message sent, as (tick, node, output, x).
-fn run(text: &str) -> (Result<Outcome, RunError>, Vec<(u64, String, String, f64)>, Vec<u8>) {
+fn run(
+    text: &str,
+) -> (
+    Result<Outcome, RunError>,
+    Vec<(u64, String, String, f64)>,
+    Vec<u8>,
+) {
     let df = graph(text);
     let mut ex = InProcess::new(&df, &common::registry()).unwrap_or_else(|e| panic!("{e}"));
     let mut seen = Vec::new();
@@ -38,10 +49,18 @@ fn source_transform_sink_gives_the_expected_outputs() {
         }
         other => panic!("{other:?}"),
     }
-    let totals: Vec<(u64, f64)> = seen.iter().filter(|s| s.1 == "sum").map(|s| (s.0, s.3)).collect();
+    let totals: Vec<(u64, f64)> = seen
+        .iter()
+        .filter(|s| s.1 == "sum")
+        .map(|s| (s.0, s.3))
+        .collect();
     // x = 0..4 doubled, summed: 0, 2, 6, 12, 20 — each in the tick its source sent it.
     assert_eq!(totals, [(0, 0.0), (1, 2.0), (2, 6.0), (3, 12.0), (4, 20.0)]);
-    let doubled: Vec<f64> = seen.iter().filter(|s| s.1 == "double").map(|s| s.3).collect();
+    let doubled: Vec<f64> = seen
+        .iter()
+        .filter(|s| s.1 == "double")
+        .map(|s| s.3)
+        .collect();
     assert_eq!(doubled, [0.0, 2.0, 4.0, 6.0, 8.0]);
 }
 
@@ -56,7 +75,10 @@ fn two_runs_give_identical_bytes() {
 #[test]
 fn a_delayed_link_arrives_one_tick_later() {
     // sum's total feeds back into its own feedback input one tick later.
-    let text = common::GOOD.replace("      odom: double/odom\n", "      odom: double/odom\n      feedback: { from: sum/total, delay: 1 }\n");
+    let text = common::GOOD.replace(
+        "      odom: double/odom\n",
+        "      odom: double/odom\n      feedback: { from: sum/total, delay: 1 }\n",
+    );
     let (r, seen, _) = run(&text);
     assert!(matches!(r.unwrap(), Outcome::Finished(_)));
     let totals: Vec<f64> = seen.iter().filter(|s| s.1 == "sum").map(|s| s.3).collect();
@@ -67,10 +89,19 @@ fn a_delayed_link_arrives_one_tick_later() {
 
 #[test]
 fn an_operator_error_stops_the_run_and_is_named() {
-    let text = common::GOOD.replace("params: { gain: 2.0 }", "params: { gain: 2.0, fail_at: 3.0 }");
+    let text = common::GOOD.replace(
+        "params: { gain: 2.0 }",
+        "params: { gain: 2.0, fail_at: 3.0 }",
+    );
     let (r, seen, _) = run(&text);
     let e = r.unwrap_err();
-    assert_eq!(e, RunError::Operator { node: "double".into(), error: flow::OpError::new("x reached 3") });
+    assert_eq!(
+        e,
+        RunError::Operator {
+            node: "double".into(),
+            error: flow::OpError::new("x reached 3")
+        }
+    );
     assert_eq!(e.to_string(), "node `double` failed: x reached 3");
     // Nothing after the failing tick.
     assert!(seen.iter().all(|s| s.0 <= 3));
@@ -79,7 +110,10 @@ fn an_operator_error_stops_the_run_and_is_named() {
 
 #[test]
 fn a_panicking_operator_is_named_not_propagated() {
-    let text = common::GOOD.replace("params: { gain: 2.0 }", "params: { gain: 2.0, panic_at: 2.0 }");
+    let text = common::GOOD.replace(
+        "params: { gain: 2.0 }",
+        "params: { gain: 2.0, panic_at: 2.0 }",
+    );
     let (r, _, _) = run(&text);
     match r.unwrap_err() {
         RunError::Panic { node, message } => {
@@ -95,7 +129,9 @@ fn the_tick_limit_ends_a_run_that_never_finishes() {
     let text = common::GOOD.replace("ticks: 5", "ticks: 1000");
     let df = graph(&text);
     let mut ex = InProcess::new(&df, &common::registry()).unwrap_or_else(|e| panic!("{e}"));
-    let r = ex.run(10, &mut |_: u64, _: &str, _: &str, _: &Msg| {}).unwrap();
+    let r = ex
+        .run(10, &mut |_: u64, _: &str, _: &str, _: &Msg| {})
+        .unwrap();
     assert_eq!(r, Outcome::TickLimit(10));
     assert_eq!(ex.ticks(), 10);
 }

@@ -34,7 +34,11 @@ pub fn encode<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, EncodeError> 
 
 /// Decodes a `T` from `bytes`; every byte must be used.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
-    let err = |reason: String| DecodeError { what: std::any::type_name::<T>(), len: bytes.len(), reason };
+    let err = |reason: String| DecodeError {
+        what: std::any::type_name::<T>(),
+        len: bytes.len(),
+        reason,
+    };
     let (value, used) =
         bincode::serde::decode_from_slice(bytes, config()).map_err(|e| err(e.to_string()))?;
     if used != bytes.len() {

@@ -99,13 +99,13 @@ impl<T: Copy + bytemuck::Zeroable, const N: usize> Default for FixedVec<T, N> {
 impl<T: Copy, const N: usize> Deref for FixedVec<T, N> {
     type Target = [T];
     fn deref(&self) -> &[T] {
-        &self.items[..self.len as usize]
+        &self.items[..(self.len as usize).min(N)]
     }
 }
 
 impl<T: Copy, const N: usize> DerefMut for FixedVec<T, N> {
     fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.items[..self.len as usize]
+        &mut self.items[..(self.len as usize).min(N)]
     }
 }
 
@@ -229,7 +229,10 @@ impl<'de, const N: usize> Deserialize<'de> for Text<N> {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         let s = String::deserialize(deserializer)?;
         if s.len() > N {
-            return Err(de::Error::invalid_length(s.len(), &format!("at most {N} bytes").as_str()));
+            return Err(de::Error::invalid_length(
+                s.len(),
+                &format!("at most {N} bytes").as_str(),
+            ));
         }
         Ok(Text::new(&s))
     }

@@ -4,7 +4,17 @@ use serde::{Deserialize, Serialize};
 
 /// A point in the plane, m.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    Serialize,
+    Deserialize,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
+)]
 pub struct Point2 {
     /// x, m.
     pub x: f64,
@@ -26,7 +36,17 @@ impl Point2 {
 
 /// A pose in the plane: position, m, and heading, rad (counter-clockwise from x).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    Serialize,
+    Deserialize,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
+)]
 pub struct Pose2 {
     /// x, m.
     pub x: f64,
@@ -50,7 +70,10 @@ impl Pose2 {
     /// `local`, given in this pose's frame, expressed in the parent frame.
     pub fn transform(self, local: Point2) -> Point2 {
         let (s, c) = self.yaw.sin_cos();
-        Point2::new(self.x + c * local.x - s * local.y, self.y + s * local.x + c * local.y)
+        Point2::new(
+            self.x + c * local.x - s * local.y,
+            self.y + s * local.x + c * local.y,
+        )
     }
 
     /// The pose `child` (given in this pose's frame) expressed in the parent frame.
@@ -62,7 +85,17 @@ impl Pose2 {
 
 /// A planar velocity in the body frame.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Default,
+    Serialize,
+    Deserialize,
+    bytemuck::Pod,
+    bytemuck::Zeroable,
+)]
 pub struct Twist2 {
     /// Forward speed, m/s.
     pub v: f64,

@@ -72,7 +72,11 @@ unsafe impl bytemuck::Zeroable for Header {}
 impl Header {
     /// A header at `stamp_ns` with sequence `seq` in `frame`.
     pub fn new(stamp_ns: u64, seq: u64, frame: Frame) -> Self {
-        Self { stamp_ns, seq, frame }
+        Self {
+            stamp_ns,
+            seq,
+            frame,
+        }
     }
 
     /// The stamp in seconds.
@@ -195,7 +199,9 @@ impl CostGrid {
         if ix >= self.width || iy >= self.height {
             return None;
         }
-        self.cells.get(iy as usize * self.width as usize + ix as usize).copied()
+        self.cells
+            .get(iy as usize * self.width as usize + ix as usize)
+            .copied()
     }
 
     /// The cost at world point `p`, or `None` outside the grid.
@@ -376,6 +382,8 @@ pub struct FsmState {
     pub cause: Text<96>,
     /// The mission being carried out.
     pub mission_id: u32,
+    /// In [`NavState::Rotate`]: the yaw rate to turn in place with, rad/s (0 otherwise).
+    pub rotate_rps: f64,
 }
 
 /// How a node is doing, published by every node once a second.
@@ -407,6 +415,7 @@ macro_rules! messages {
         /// What is decoded before a [`Msg`] is built: large messages arrive as vectors on the heap
         /// and are copied into their flat block on the heap, never through the stack.
         #[derive(Deserialize)]
+        #[allow(clippy::large_enum_variant)] // transient, decoded once then boxed
         enum MsgRepr {
             $( $variant(<$ty as wire::Wire>::Repr), )*
         }

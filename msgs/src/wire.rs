@@ -23,8 +23,13 @@ macro_rules! small {
 }
 small!(Odometry, Mission, DriveCmd, FsmState, Health);
 
-fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(dst: &mut FixedVec<T, N>, src: &[T], what: &str) -> Result<(), String> {
-    dst.extend_from_slice(src).map_err(|_| format!("{what}: {} items, at most {N} fit", src.len()))
+fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(
+    dst: &mut FixedVec<T, N>,
+    src: &[T],
+    what: &str,
+) -> Result<(), String> {
+    dst.extend_from_slice(src)
+        .map_err(|_| format!("{what}: {} items, at most {N} fit", src.len()))
 }
 
 #[derive(Deserialize)]
@@ -87,7 +92,12 @@ impl Wire for CostGrid {
     type Repr = CostGridRepr;
     fn from_repr(r: CostGridRepr) -> Result<Box<Self>, String> {
         if r.width as usize * r.height as usize != r.cells.len() {
-            return Err(format!("grid of {} × {} with {} cells", r.width, r.height, r.cells.len()));
+            return Err(format!(
+                "grid of {} × {} with {} cells",
+                r.width,
+                r.height,
+                r.cells.len()
+            ));
         }
         let mut m = zeroed_box::<CostGrid>();
         m.header = r.header;

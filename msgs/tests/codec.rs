@@ -28,26 +28,41 @@ fn text<const N: usize>() -> impl Strategy<Value = Text<N>> {
 
 fn any_msg() -> impl Strategy<Value = Msg> {
     prop_oneof![
-        (header(), pose(), f64s(), f64s()).prop_map(|(h, p, v, w)| Msg::from(Odometry { header: h, pose: p, twist: Twist2 { v, omega: w } })),
-        (header(), pose(), prop::collection::vec(0.0f32..30.0, 0..1100)).prop_map(|(h, m, r)| {
-            let mut s = zeroed_box::<LaserScan>();
-            s.header = h;
-            s.mount = m;
-            s.angle_min = -2.35;
-            s.angle_increment = 0.004363;
-            s.range_min = 0.05;
-            s.range_max = 20.0;
-            s.ranges.extend_from_slice(&r).unwrap();
-            Msg::from(s)
-        }),
-        (header(), point(), prop::collection::vec(point(), 0..300), prop::collection::vec(point(), 0..300)).prop_map(|(h, s, a, b)| {
-            let mut m = zeroed_box::<ObstaclePoints>();
-            m.header = h;
-            m.sensor = s;
-            m.hits.extend_from_slice(&a).unwrap();
-            m.free.extend_from_slice(&b).unwrap();
-            Msg::from(m)
-        }),
+        (header(), pose(), f64s(), f64s()).prop_map(|(h, p, v, w)| Msg::from(Odometry {
+            header: h,
+            pose: p,
+            twist: Twist2 { v, omega: w }
+        })),
+        (
+            header(),
+            pose(),
+            prop::collection::vec(0.0f32..30.0, 0..1100)
+        )
+            .prop_map(|(h, m, r)| {
+                let mut s = zeroed_box::<LaserScan>();
+                s.header = h;
+                s.mount = m;
+                s.angle_min = -2.35;
+                s.angle_increment = 0.004363;
+                s.range_min = 0.05;
+                s.range_max = 20.0;
+                s.ranges.extend_from_slice(&r).unwrap();
+                Msg::from(s)
+            }),
+        (
+            header(),
+            point(),
+            prop::collection::vec(point(), 0..300),
+            prop::collection::vec(point(), 0..300)
+        )
+            .prop_map(|(h, s, a, b)| {
+                let mut m = zeroed_box::<ObstaclePoints>();
+                m.header = h;
+                m.sensor = s;
+                m.hits.extend_from_slice(&a).unwrap();
+                m.free.extend_from_slice(&b).unwrap();
+                Msg::from(m)
+            }),
         (header(), point(), 1u32..120, 1u32..120, any::<u8>()).prop_map(|(h, o, w, ht, fill)| {
             let mut g = zeroed_box::<CostGrid>();
             g.header = h;
@@ -59,29 +74,70 @@ fn any_msg() -> impl Strategy<Value = Msg> {
             g.cells[0] = cost::LETHAL;
             Msg::from(g)
         }),
-        (header(), point(), 0u32..5000, prop::collection::vec(point(), 0..500)).prop_map(|(h, t, e, pts)| {
-            let mut p = zeroed_box::<Path>();
-            p.header = h;
-            p.target = t;
-            p.expansions = e;
-            p.status = PlanStatus::SubTarget;
-            p.points.extend_from_slice(&pts).unwrap();
-            Msg::from(p)
-        }),
-        (header(), prop::collection::vec(point(), 2..10), 0.5f64..5.0, point(), any::<bool>()).prop_map(|(h, c, w, g, l)| {
-            Msg::from(Mission {
+        (
+            header(),
+            point(),
+            0u32..5000,
+            prop::collection::vec(point(), 0..500)
+        )
+            .prop_map(|(h, t, e, pts)| {
+                let mut p = zeroed_box::<Path>();
+                p.header = h;
+                p.target = t;
+                p.expansions = e;
+                p.status = PlanStatus::SubTarget;
+                p.points.extend_from_slice(&pts).unwrap();
+                Msg::from(p)
+            }),
+        (
+            header(),
+            prop::collection::vec(point(), 2..10),
+            0.5f64..5.0,
+            point(),
+            any::<bool>()
+        )
+            .prop_map(|(h, c, w, g, l)| {
+                Msg::from(Mission {
+                    header: h,
+                    id: 7,
+                    corridor: Corridor {
+                        centre: FixedVec::from_slice(&c).unwrap(),
+                        width_m: w,
+                    },
+                    goal: g,
+                    cruise_mps: 1.0,
+                    direction: if l {
+                        Direction::Reverse
+                    } else {
+                        Direction::Forward
+                    },
+                    loaded: l,
+                })
+            }),
+        (header(), f64s(), f64s()).prop_map(|(h, v, w)| Msg::from(DriveCmd {
+            header: h,
+            v_mps: v,
+            omega_rps: w,
+            status: DriveStatus::SafetyStop
+        })),
+        (header(), text::<96>()).prop_map(|(h, c)| Msg::from(FsmState {
+            header: h,
+            state: NavState::Avoid,
+            previous: NavState::Move,
+            cause: c,
+            mission_id: 3,
+            rotate_rps: 0.25
+        })),
+        (header(), text::<32>(), any::<u64>(), text::<128>()).prop_map(|(h, n, k, e)| Msg::from(
+            Health {
                 header: h,
-                id: 7,
-                corridor: Corridor { centre: FixedVec::from_slice(&c).unwrap(), width_m: w },
-                goal: g,
-                cruise_mps: 1.0,
-                direction: if l { Direction::Reverse } else { Direction::Forward },
-                loaded: l,
-            })
-        }),
-        (header(), f64s(), f64s()).prop_map(|(h, v, w)| Msg::from(DriveCmd { header: h, v_mps: v, omega_rps: w, status: DriveStatus::SafetyStop })),
-        (header(), text::<96>()).prop_map(|(h, c)| Msg::from(FsmState { header: h, state: NavState::Avoid, previous: NavState::Move, cause: c, mission_id: 3 })),
-        (header(), text::<32>(), any::<u64>(), text::<128>()).prop_map(|(h, n, k, e)| Msg::from(Health { header: h, node: n, msgs_in: k, msgs_out: k / 2, restarts: 1, last_error: e })),
+                node: n,
+                msgs_in: k,
+                msgs_out: k / 2,
+                restarts: 1,
+                last_error: e
+            }
+        )),
     ]
 }
 

@@ -24,11 +24,22 @@ impl Operator for Source {
     }
     fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
         if self.n >= self.p.ticks {
-            out.finish(Finish { success: true, reason: format!("{} ticks", self.n), report: None });
+            out.finish(Finish {
+                success: true,
+                reason: format!("{} ticks", self.n),
+                report: None,
+            });
             return Ok(());
         }
         let h = Header::new(self.n * self.p.step_ns, self.n, Frame::Odom);
-        out.send("odom", Odometry { header: h, pose: Pose2::new(self.n as f64, 0.0, 0.0), ..Default::default() });
+        out.send(
+            "odom",
+            Odometry {
+                header: h,
+                pose: Pose2::new(self.n as f64, 0.0, 0.0),
+                ..Default::default()
+            },
+        );
         self.n += 1;
         Ok(())
     }
@@ -52,7 +63,12 @@ pub struct ScaleParams {
 
 impl Operator for Scale {
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
-        let MsgRef::Odometry(o) = msg else { return Err(OpError::new(format!("unexpected {} on {input}", msg.kind()))) };
+        let MsgRef::Odometry(o) = msg else {
+            return Err(OpError::new(format!(
+                "unexpected {} on {input}",
+                msg.kind()
+            )));
+        };
         if Some(o.pose.x) == self.p.fail_at {
             return Err(OpError::new(format!("x reached {}", o.pose.x)));
         }
@@ -77,12 +93,21 @@ pub struct Sink {
 
 impl Operator for Sink {
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
-        let MsgRef::Odometry(o) = msg else { return Ok(()) };
+        let MsgRef::Odometry(o) = msg else {
+            return Ok(());
+        };
         match input {
             "feedback" => self.feedback = o.pose.x,
             _ => {
                 self.sum += o.pose.x + self.feedback;
-                out.send("total", Odometry { header: o.header, pose: Pose2::new(self.sum, 0.0, 0.0), ..Default::default() });
+                out.send(
+                    "total",
+                    Odometry {
+                        header: o.header,
+                        pose: Pose2::new(self.sum, 0.0, 0.0),
+                        ..Default::default()
+                    },
+                );
             }
         }
         Ok(())
@@ -104,18 +129,39 @@ const SCALE: OperatorSpec = OperatorSpec {
 const SINK: OperatorSpec = OperatorSpec {
     name: "sink",
     summary: "test sink",
-    inputs: &[Port::required("odom", MsgKind::Odometry), Port::optional("feedback", MsgKind::Odometry)],
+    inputs: &[
+        Port::required("odom", MsgKind::Odometry),
+        Port::optional("feedback", MsgKind::Odometry),
+    ],
     outputs: &[Port::optional("total", MsgKind::Odometry)],
 };
-const GRID_USER: OperatorSpec =
-    OperatorSpec { name: "grid_user", summary: "takes grids", inputs: &[Port::required("grid", MsgKind::Grid)], outputs: &[] };
+const GRID_USER: OperatorSpec = OperatorSpec {
+    name: "grid_user",
+    summary: "takes grids",
+    inputs: &[Port::required("grid", MsgKind::Grid)],
+    outputs: &[],
+};
 
 pub fn registry() -> Registry {
     let mut r = Registry::new();
-    r.register(SOURCE, |ctx: &NodeContext<'_>| Ok(Box::new(Source { p: ctx.params()?, n: 0 }) as Box<dyn Operator>));
-    r.register(SCALE, |ctx: &NodeContext<'_>| Ok(Box::new(Scale { p: ctx.params()?, seq: 0 }) as Box<dyn Operator>));
-    r.register(SINK, |_: &NodeContext<'_>| Ok(Box::new(Sink::default()) as Box<dyn Operator>));
-    r.register(GRID_USER, |_: &NodeContext<'_>| Ok(Box::new(Sink::default()) as Box<dyn Operator>));
+    r.register(SOURCE, |ctx: &NodeContext<'_>| {
+        Ok(Box::new(Source {
+            p: ctx.params()?,
+            n: 0,
+        }) as Box<dyn Operator>)
+    });
+    r.register(SCALE, |ctx: &NodeContext<'_>| {
+        Ok(Box::new(Scale {
+            p: ctx.params()?,
+            seq: 0,
+        }) as Box<dyn Operator>)
+    });
+    r.register(SINK, |_: &NodeContext<'_>| {
+        Ok(Box::new(Sink::default()) as Box<dyn Operator>)
+    });
+    r.register(GRID_USER, |_: &NodeContext<'_>| {
+        Ok(Box::new(Sink::default()) as Box<dyn Operator>)
+    });
     r
 }
 

@@ -1,0 +1,72 @@
+# The default forkflow graph: a simulated forklift and every stage of the stack on one machine.
+#
+#   bridge ──scan──▶ lidar ──points──▶ costmap ──grid──▶ fsm ──state──▶ planner ──path──▶ clmpc
+#     ▲  └──pose──────────────────────────┴──────────────────┴──────────────┴───────────────┘ │
+#     └────────────────────────── cmd (one tick later) ──────────────────────────────────────┘
+#
+# `forkflow check` validates it, `forkflow graph` draws it (Mermaid).
+robot: forklift-1
+
+machines:
+  - name: robot
+    zenoh: { listen: [tcp/127.0.0.1:7447] }   # loopback only; multicast scouting is always off
+
+nodes:
+  # The world: the simulated forklift (the CAN bridge takes its place on a real truck).
+  - id: bridge
+    operator: sim_bridge
+    params: { scenario: sim/scenarios/right_obstacle.yml }
+    inputs:
+      cmd: { from: clmpc/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
+
+  # The corridor and goal to drive to (a scenario file today; the road-network planner later).
+  - id: mission
+    operator: mission_source
+    params: { scenario: sim/scenarios/right_obstacle.yml }
+    inputs:
+      pose: bridge/pose
+
+  # Section 2.1: lidar beams → obstacle points in the map frame.
+  - id: lidar
+    operator: lidar
+    inputs:
+      scan: bridge/scan
+      pose: bridge/pose
+      mission: mission/mission   # loaded or not: which body box to filter out
+
+  # Section 2.1: obstacle, corridor and inflation layers (eq. 1).
+  - id: costmap
+    operator: costmap
+    inputs:
+      points: lidar/points
+      pose: bridge/pose
+      mission: mission/mission
+
+  # Section 4.2.3: Rotate / Move / Avoid / Stop.
+  - id: fsm
+    operator: fsm
+    inputs:
+      pose: bridge/pose
+      mission: mission/mission
+      grid: costmap/grid
+      path: { from: planner/path, delay: 1 }
+      cmd: { from: clmpc/cmd, delay: 1 }
+
+  # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
+  - id: planner
+    operator: planner
+    inputs:
+      grid: costmap/grid
+      pose: bridge/pose
+      mission: mission/mission
+      state: fsm/state
+
+  # Section 3: the constrained linear MPC (eq. 3–5), solved with Clarabel.
+  - id: clmpc
+    operator: clmpc
+    inputs:
+      pose: bridge/pose
+      mission: mission/mission
+      state: fsm/state
+      path: planner/path
+      grid: costmap/grid

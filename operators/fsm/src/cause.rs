@@ -1,0 +1,173 @@
+//! Why the machine changed state: every transition carries one of these.
+
+use std::fmt;
+
+use msgs::{NavState, PlanStatus};
+
+/// Why a mission was refused. The machine stays (or goes) Idle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum MissionError {
+    /// The corridor's centre line needs two vertices at least.
+    #[error("corridor centre has {0} point(s), needs 2")]
+    TooFewPoints(usize),
+    /// A vertex or the goal is NaN or infinite.
+    #[error("corridor or goal is not finite")]
+    NonFinite,
+    /// All the vertices coincide.
+    #[error("corridor centre has zero length")]
+    ZeroLength,
+}
+
+/// Why the machine is in its current state. `Display` gives the sentence published in
+/// [`msgs::FsmState::cause`] (kept under its 96 bytes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cause {
+    /// The machine has just been made.
+    Start,
+    /// A new mission was taken on; the heading error to the corridor decided Rotate or Move.
+    MissionReceived {
+        /// The mission's id.
+        id: u32,
+        /// Heading error to the corridor at that moment, rad (signed, counter-clockwise).
+        heading_error_rad: f64,
+    },
+    /// A new mission could not be carried out.
+    MissionRejected {
+        /// The mission's id.
+        id: u32,
+        /// What is wrong with it.
+        reason: MissionError,
+    },
+    /// The mission source no longer gives a mission.
+    MissionWithdrawn {
+        /// The id of the mission that was running.
+        id: u32,
+    },
+    /// Rotate ended: the robot faces the corridor.
+    Aligned {
+        /// Remaining heading error, rad.
+        heading_error_rad: f64,
+    },
+    /// Move ended: something blocks the corridor centre ahead (section 4.2.3).
+    ObstacleAhead {
+        /// Distance along the centre line from the control point, m.
+        distance_m: f64,
+    },
+    /// The planner found nothing to follow ([`PlanStatus::NoPath`] or
+    /// [`PlanStatus::StartBlocked`]).
+    PlannerFailed {
+        /// What it reported.
+        status: PlanStatus,
+    },
+    /// The planner has said nothing new for too long.
+    PlannerSilent {
+        /// How long, s.
+        waited_s: f64,
+    },
+    /// The tracker's predictive safety stop (section 3): no command keeps the footprint inside
+    /// the corridor over its horizon.
+    SafetyStop,
+    /// Stop ended: the planner has a path again (Figure 15).
+    PathFound {
+        /// What it reported ([`PlanStatus::Found`] or [`PlanStatus::SubTarget`]).
+        status: PlanStatus,
+        /// For how long it has reported one, s.
+        held_s: f64,
+    },
+    /// Avoid or Stop ended: the centre line has been clear for the hold time.
+    ClearFor {
+        /// How long, s.
+        held_s: f64,
+    },
+    /// Avoid or Stop ended: the centre line has stayed clear over the hold distance.
+    ClearOver {
+        /// How far the robot travelled meanwhile, m.
+        held_m: f64,
+    },
+    /// The control point is within the goal tolerance.
+    GoalReached {
+        /// Its distance to the goal, m.
+        distance_m: f64,
+    },
+    /// The machine waited in Stop longer than allowed; the mission failed.
+    GaveUp {
+        /// How long it waited, s.
+        waited_s: f64,
+    },
+}
+
+impl fmt::Display for Cause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Cause::Start => write!(f, "waiting for a mission"),
+            Cause::MissionReceived {
+                id,
+                heading_error_rad,
+            } => {
+                write!(
+                    f,
+                    "mission {id} received, heading error {heading_error_rad:.2} rad"
+                )
+            }
+            Cause::MissionRejected { id, reason } => write!(f, "mission {id} rejected: {reason}"),
+            Cause::MissionWithdrawn { id } => write!(f, "mission {id} withdrawn"),
+            Cause::Aligned { heading_error_rad } => {
+                write!(
+                    f,
+                    "aligned with the corridor within {:.3} rad",
+                    heading_error_rad.abs()
+                )
+            }
+            Cause::ObstacleAhead { distance_m } => {
+                write!(f, "obstacle {distance_m:.1} m ahead on the centre line")
+            }
+            Cause::PlannerFailed { status } => match status {
+                PlanStatus::NoPath => write!(f, "planner: no path"),
+                PlanStatus::StartBlocked => write!(f, "planner: start cell blocked"),
+                other => write!(f, "planner: {other:?}"),
+            },
+            Cause::PlannerSilent { waited_s } => {
+                write!(f, "planner: no answer for {waited_s:.1} s")
+            }
+            Cause::SafetyStop => write!(f, "safety stop: tracker QP infeasible over its horizon"),
+            Cause::PathFound { status, held_s } => {
+                let what = if status == PlanStatus::SubTarget {
+                    "path to a sub-target"
+                } else {
+                    "path"
+                };
+                write!(f, "planner: {what} found, held {held_s:.1} s")
+            }
+            Cause::ClearFor { held_s } => write!(f, "way clear for {held_s:.1} s"),
+            Cause::ClearOver { held_m } => write!(f, "way clear over {held_m:.1} m"),
+            Cause::GoalReached { distance_m } => write!(f, "goal reached within {distance_m:.2} m"),
+            Cause::GaveUp { waited_s } => write!(f, "gave up after {waited_s:.1} s stopped"),
+        }
+    }
+}
+
+/// One change of state (or, when `from == to`, of cause alone: a refused mission while Idle, or
+/// giving up while stopped).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// The state left.
+    pub from: NavState,
+    /// The state entered.
+    pub to: NavState,
+    /// Why.
+    pub cause: Cause,
+    /// Stamp of the input that caused it, ns.
+    pub at_ns: u64,
+}
+
+impl fmt::Display for Transition {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} -> {}: {}",
+            self.from.name(),
+            self.to.name(),
+            self.cause
+        )
+    }
+}

@@ -1,0 +1,463 @@
+//! The state machine itself: [`Fsm::step`].
+
+use msgs::{
+    DriveStatus, Frame, FsmState, Header, Mission, NavState, PlanStatus, Point2, Pose2, Text,
+    wrap_angle,
+};
+
+use crate::cause::{Cause, Transition};
+use crate::corridor;
+use crate::input::{FsmInput, Stamped};
+use crate::params::{FsmParams, ParamsError};
+
+/// The path the tracker follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reference {
+    /// The corridor's centre line, with the static corridor walls as the CLMPC's tolerances
+    /// (Move).
+    CorridorCentre,
+    /// The planner's smoothed A* path inside the dynamic corridor (Avoid, Figure 9).
+    PlannerPath,
+}
+
+/// A turn in place, for the tracker or the drive (Rotate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotateCmd {
+    /// Yaw rate to command, rad/s, counter-clockwise; forward speed is zero.
+    pub omega_rps: f64,
+    /// The heading being turned to, rad.
+    pub target_yaw_rad: f64,
+    /// `target − current` heading, wrapped to (−π, π], rad: its sign is the shorter way round.
+    pub heading_error_rad: f64,
+}
+
+/// What the rest of the stack should do this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Stand still (Idle, Stop, Arrived, or an input that was refused).
+    Hold,
+    /// Turn in place.
+    Rotate(RotateCmd),
+    /// Drive along a reference.
+    Track(Reference),
+}
+
+/// An input the machine refused: it changed nothing, and commands [`Command::Hold`] for this
+/// step.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum InputError {
+    /// The pose has a NaN or infinite component.
+    #[error("pose is not finite: {0:?}")]
+    NonFinitePose(Pose2),
+    /// The stamp is earlier than the previous input's.
+    #[error("time went back from {last_ns} ns to {got_ns} ns")]
+    TimeWentBack {
+        /// The previous stamp, ns.
+        last_ns: u64,
+        /// This input's stamp, ns.
+        got_ns: u64,
+    },
+}
+
+/// The result of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FsmOutput {
+    /// The state after this step.
+    pub state: NavState,
+    /// The state before the last transition.
+    pub previous: NavState,
+    /// The transition this step made, if any.
+    pub transition: Option<Transition>,
+    /// Why the machine is in `state` (the cause of the last transition).
+    pub cause: Cause,
+    /// Stamp of the input that caused the last transition, ns.
+    pub since_ns: u64,
+    /// The mission being carried out (or the last one refused), if any.
+    pub mission_id: Option<u32>,
+    /// The mission has been given up (`state` is Stop and stays so until a new mission).
+    pub gave_up: bool,
+    /// What the tracker or drive should do.
+    pub command: Command,
+    /// Whether the planner must run (Avoid, and Stop to find when a path opens again).
+    pub run_planner: bool,
+    /// Set when this step's input was refused.
+    pub input_error: Option<InputError>,
+}
+
+impl FsmOutput {
+    /// The reference the tracker follows this step, if it drives along one.
+    pub fn reference(&self) -> Option<Reference> {
+        match self.command {
+            Command::Track(r) => Some(r),
+            _ => None,
+        }
+    }
+
+    /// The [`FsmState`] message for this output: stamped with the input that caused the current
+    /// state, sequence `seq`, in the map frame. `mission_id` is 0 when there is no mission;
+    /// `rotate_rps` is the turn-in-place yaw rate in Rotate, 0 otherwise.
+    pub fn to_msg(&self, seq: u64) -> FsmState {
+        FsmState {
+            header: Header::new(self.since_ns, seq, Frame::Map),
+            state: self.state,
+            previous: self.previous,
+            cause: Text::new(&self.cause.to_string()),
+            mission_id: self.mission_id.unwrap_or(0),
+            rotate_rps: match self.command {
+                Command::Rotate(r) => r.omega_rps,
+                _ => 0.0,
+            },
+        }
+    }
+}
+
+/// A stretch of time during which the centre line stayed clear.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Streak {
+    since_ns: u64,
+    travelled_m: f64,
+}
+
+/// Seconds between two stamps (0 if `to` is earlier).
+fn secs(from_ns: u64, to_ns: u64) -> f64 {
+    to_ns.saturating_sub(from_ns) as f64 * 1e-9
+}
+
+/// The navigation state machine of section 4.2.3: Idle, Rotate, Move, Avoid, Stop, Arrived.
+///
+/// - **Idle** → a new mission: Rotate if the heading error to the corridor exceeds
+///   [`FsmParams::rotate_above_rad`], else Move (Arrived if already at the goal).
+/// - **Rotate**: turn in place ([`Command::Rotate`]); → Move within
+///   [`FsmParams::aligned_within_rad`].
+/// - **Move**: the tracker follows the corridor centre; → Avoid when the centre is blocked
+///   within [`FsmParams::look_ahead_m`]; → Stop on the tracker's safety stop.
+/// - **Avoid**: the planner runs, the tracker follows its path; → Move once the centre has been
+///   clear (from [`FsmParams::look_behind_m`] behind to [`FsmParams::clear_look_ahead_m`] ahead)
+///   for [`FsmParams::clear_hold_s`] or over [`FsmParams::clear_hold_m`]; → Stop when the planner
+///   has no path, stays silent for [`FsmParams::plan_timeout_s`], or the tracker safety-stops.
+/// - **Stop**: stand still, keep the planner running; → Move once the centre is clear (as
+///   above), → Avoid once the planner has reported a path for [`FsmParams::resume_hold_s`]
+///   (Figure 15); optionally gives up after [`FsmParams::give_up_after_s`].
+/// - **Arrived**: the control point within [`FsmParams::goal_tolerance_m`] of the goal, from
+///   any moving state. Terminal: only a new mission leaves it.
+///
+/// A mission with a new id pre-empts whatever runs; a withdrawn mission returns to Idle.
+/// Planner and tracker statuses count only if stamped after the current state was entered, so
+/// a stale report cannot throw the machine straight back.
+#[derive(Debug, Clone)]
+pub struct Fsm {
+    params: FsmParams,
+    state: NavState,
+    previous: NavState,
+    cause: Cause,
+    since_ns: u64,
+    mission_id: Option<u32>,
+    gave_up: bool,
+    last: Option<(u64, Point2)>,
+    clear: Option<Streak>,
+    found_since_ns: Option<u64>,
+}
+
+impl Fsm {
+    /// A machine in Idle with `params`, checked first.
+    pub fn new(params: FsmParams) -> Result<Self, ParamsError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            state: NavState::Idle,
+            previous: NavState::Idle,
+            cause: Cause::Start,
+            since_ns: 0,
+            mission_id: None,
+            gave_up: false,
+            last: None,
+            clear: None,
+            found_since_ns: None,
+        })
+    }
+
+    /// The parameters in force.
+    pub fn params(&self) -> &FsmParams {
+        &self.params
+    }
+
+    /// The current state.
+    pub fn state(&self) -> NavState {
+        self.state
+    }
+
+    /// Why the machine is in its current state.
+    pub fn cause(&self) -> Cause {
+        self.cause
+    }
+
+    /// Advances the machine by one input: at most one transition, then the command for the
+    /// state it is in.
+    pub fn step(&mut self, input: &FsmInput) -> FsmOutput {
+        if let Err(e) = self.check(input) {
+            return self.output(None, Command::Hold, Some(e));
+        }
+        let now = input.stamp_ns;
+        let position = input.pose.position();
+        let moved_m = self.last.map_or(0.0, |(_, p)| p.dist(position));
+        self.last = Some((now, position));
+        self.track_clear(input, moved_m);
+
+        let transition = self
+            .decide(input)
+            .map(|(to, cause)| self.enter(to, cause, now));
+        let command = match (self.state, input.mission) {
+            (NavState::Rotate, Some(m)) => Command::Rotate(self.rotate_cmd(m, input.pose)),
+            (NavState::Move, _) => Command::Track(Reference::CorridorCentre),
+            (NavState::Avoid, _) => Command::Track(Reference::PlannerPath),
+            _ => Command::Hold,
+        };
+        self.output(transition, command, None)
+    }
+
+    fn check(&self, input: &FsmInput) -> Result<(), InputError> {
+        let p = input.pose;
+        if !(p.x.is_finite() && p.y.is_finite() && p.yaw.is_finite()) {
+            return Err(InputError::NonFinitePose(p));
+        }
+        match self.last {
+            Some((last_ns, _)) if input.stamp_ns < last_ns => Err(InputError::TimeWentBack {
+                last_ns,
+                got_ns: input.stamp_ns,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    fn output(
+        &self,
+        transition: Option<Transition>,
+        command: Command,
+        input_error: Option<InputError>,
+    ) -> FsmOutput {
+        FsmOutput {
+            state: self.state,
+            previous: self.previous,
+            transition,
+            cause: self.cause,
+            since_ns: self.since_ns,
+            mission_id: self.mission_id,
+            gave_up: self.gave_up,
+            command,
+            run_planner: self.state == NavState::Avoid
+                || (self.state == NavState::Stop && !self.gave_up),
+            input_error,
+        }
+    }
+
+    fn enter(&mut self, to: NavState, cause: Cause, now: u64) -> Transition {
+        let t = Transition {
+            from: self.state,
+            to,
+            cause,
+            at_ns: now,
+        };
+        self.previous = self.state;
+        self.state = to;
+        self.cause = cause;
+        self.since_ns = now;
+        self.gave_up = matches!(cause, Cause::GaveUp { .. });
+        self.clear = None;
+        self.found_since_ns = None;
+        t
+    }
+
+    /// Extends or breaks the clear streak with this input's measure.
+    fn track_clear(&mut self, input: &FsmInput, moved_m: f64) {
+        if !input.ahead.clear_within(self.params.clear_look_ahead_m) {
+            self.clear = None;
+            return;
+        }
+        match &mut self.clear {
+            Some(s) => s.travelled_m += moved_m,
+            None => {
+                self.clear = Some(Streak {
+                    since_ns: input.stamp_ns,
+                    travelled_m: 0.0,
+                })
+            }
+        }
+    }
+
+    /// The cause to leave for Move, once the clear streak is long enough.
+    fn clear_held(&self, now: u64) -> Option<Cause> {
+        let s = self.clear?;
+        let held_s = secs(s.since_ns, now);
+        if held_s >= self.params.clear_hold_s {
+            Some(Cause::ClearFor { held_s })
+        } else if s.travelled_m >= self.params.clear_hold_m {
+            Some(Cause::ClearOver {
+                held_m: s.travelled_m,
+            })
+        } else {
+            None
+        }
+    }
+
+    /// A status from a message stamped after the current state was entered.
+    fn fresh<T: Copy>(&self, report: Option<Stamped<T>>) -> Option<Stamped<T>> {
+        report.filter(|r| r.stamp_ns > self.since_ns)
+    }
+
+    fn safety_stop(&self, input: &FsmInput) -> bool {
+        self.fresh(input.drive)
+            .is_some_and(|d| d.value == DriveStatus::SafetyStop)
+    }
+
+    fn at_goal(&self, mission: &Mission, input: &FsmInput) -> Option<f64> {
+        let d = input.pose.position().dist(mission.goal);
+        let slow = self
+            .params
+            .arrival_max_speed_mps
+            .is_none_or(|v| input.speed_mps.abs() <= v);
+        (d <= self.params.goal_tolerance_m && slow).then_some(d)
+    }
+
+    fn heading_error(mission: &Mission, pose: Pose2) -> (f64, f64) {
+        let target = corridor::desired_heading(mission, pose.position()).unwrap_or(pose.yaw);
+        (target, wrap_angle(target - pose.yaw))
+    }
+
+    fn rotate_cmd(&self, mission: &Mission, pose: Pose2) -> RotateCmd {
+        let p = &self.params;
+        let (target, e) = Self::heading_error(mission, pose);
+        let mut omega = (p.rotate_gain_per_s * e).clamp(-p.rotate_max_rps, p.rotate_max_rps);
+        if omega.abs() < p.rotate_min_rps {
+            omega = p.rotate_min_rps.copysign(e);
+        }
+        RotateCmd {
+            omega_rps: omega,
+            target_yaw_rad: target,
+            heading_error_rad: e,
+        }
+    }
+
+    /// The transition this input calls for, if any.
+    fn decide(&mut self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let Some(mission) = input.mission else {
+            let id = self.mission_id?;
+            if matches!(self.state, NavState::Idle | NavState::Arrived) {
+                return None;
+            }
+            self.mission_id = None;
+            return Some((NavState::Idle, Cause::MissionWithdrawn { id }));
+        };
+        if self.mission_id != Some(mission.id) {
+            return Some(self.start(mission, input));
+        }
+        let active = match self.state {
+            NavState::Idle | NavState::Arrived => false,
+            NavState::Stop => !self.gave_up,
+            NavState::Rotate | NavState::Move | NavState::Avoid => true,
+        };
+        if !active {
+            return None;
+        }
+        if let Some(distance_m) = self.at_goal(mission, input) {
+            return Some((NavState::Arrived, Cause::GoalReached { distance_m }));
+        }
+        match self.state {
+            NavState::Rotate => self.rotating(mission, input),
+            NavState::Move => self.moving(input),
+            NavState::Avoid => self.avoiding(input),
+            NavState::Stop => self.stopped(input),
+            NavState::Idle | NavState::Arrived => None,
+        }
+    }
+
+    fn start(&mut self, mission: &Mission, input: &FsmInput) -> (NavState, Cause) {
+        let id = mission.id;
+        self.mission_id = Some(id);
+        if let Err(reason) = corridor::validate(mission) {
+            return (NavState::Idle, Cause::MissionRejected { id, reason });
+        }
+        if let Some(distance_m) = self.at_goal(mission, input) {
+            return (NavState::Arrived, Cause::GoalReached { distance_m });
+        }
+        let (_, e) = Self::heading_error(mission, input.pose);
+        let to = if e.abs() > self.params.rotate_above_rad {
+            NavState::Rotate
+        } else {
+            NavState::Move
+        };
+        (
+            to,
+            Cause::MissionReceived {
+                id,
+                heading_error_rad: e,
+            },
+        )
+    }
+
+    fn rotating(&self, mission: &Mission, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let (_, e) = Self::heading_error(mission, input.pose);
+        (e.abs() <= self.params.aligned_within_rad).then_some((
+            NavState::Move,
+            Cause::Aligned {
+                heading_error_rad: e,
+            },
+        ))
+    }
+
+    fn moving(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        if self.safety_stop(input) {
+            return Some((NavState::Stop, Cause::SafetyStop));
+        }
+        let d = input.ahead.blocked_within(self.params.look_ahead_m)?;
+        Some((NavState::Avoid, Cause::ObstacleAhead { distance_m: d }))
+    }
+
+    fn avoiding(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let now = input.stamp_ns;
+        if self.safety_stop(input) {
+            return Some((NavState::Stop, Cause::SafetyStop));
+        }
+        let plan = self.fresh(input.plan);
+        if let Some(p) = plan
+            && matches!(p.value, PlanStatus::NoPath | PlanStatus::StartBlocked)
+        {
+            return Some((NavState::Stop, Cause::PlannerFailed { status: p.value }));
+        }
+        let heard_ns = plan.map_or(self.since_ns, |p| p.stamp_ns.max(self.since_ns));
+        let waited_s = secs(heard_ns, now);
+        if waited_s >= self.params.plan_timeout_s {
+            return Some((NavState::Stop, Cause::PlannerSilent { waited_s }));
+        }
+        self.clear_held(now).map(|cause| (NavState::Move, cause))
+    }
+
+    fn stopped(&mut self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let now = input.stamp_ns;
+        let waited_s = secs(self.since_ns, now);
+        if self.params.give_up_after_s.is_some_and(|g| waited_s >= g) {
+            return Some((NavState::Stop, Cause::GaveUp { waited_s }));
+        }
+        if let Some(cause) = self.clear_held(now) {
+            return Some((NavState::Move, cause));
+        }
+        let plan = self.fresh(input.plan)?;
+        match plan.value {
+            PlanStatus::Found | PlanStatus::SubTarget => {
+                let since = *self.found_since_ns.get_or_insert(now);
+                let held_s = secs(since, now);
+                (held_s >= self.params.resume_hold_s).then_some((
+                    NavState::Avoid,
+                    Cause::PathFound {
+                        status: plan.value,
+                        held_s,
+                    },
+                ))
+            }
+            PlanStatus::NoPath | PlanStatus::StartBlocked => {
+                self.found_since_ns = None;
+                None
+            }
+            PlanStatus::Idle => None,
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! The state machine as a dataflow operator. It steps once per costmap `grid` (the freshest
+//! view of the way ahead) and sends one `state` per step.
+
+use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use msgs::{DriveStatus, Mission, MsgKind, MsgRef, Odometry, PlanStatus};
+
+use crate::{Fsm, FsmInput, FsmParams, Stamped, path_ahead};
+
+/// Ports of the `fsm` operator.
+pub const SPEC: OperatorSpec = OperatorSpec {
+    name: "fsm",
+    summary: "Rotate / Move / Avoid / Stop / Arrived (section 4.2.3), one state per grid",
+    inputs: &[
+        Port::required("pose", MsgKind::Odometry),
+        Port::required("mission", MsgKind::Mission),
+        Port::required("grid", MsgKind::Grid),
+        Port::optional("path", MsgKind::Path),
+        Port::optional("cmd", MsgKind::DriveCmd),
+    ],
+    outputs: &[Port::required("state", MsgKind::FsmState)],
+};
+
+/// Registers the operator.
+pub fn register(r: &mut Registry) {
+    r.register(SPEC, build);
+}
+
+fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let params: FsmParams = ctx.params()?;
+    let fsm = Fsm::new(params).map_err(|e| ctx.error(format!("node `{}`: {e}", ctx.id())))?;
+    Ok(Box::new(FsmOp {
+        fsm,
+        pose: None,
+        mission: None,
+        plan: None,
+        drive: None,
+        seq: 0,
+    }))
+}
+
+struct FsmOp {
+    fsm: Fsm,
+    pose: Option<Odometry>,
+    mission: Option<Mission>,
+    plan: Option<Stamped<PlanStatus>>,
+    drive: Option<Stamped<DriveStatus>>,
+    seq: u64,
+}
+
+impl Operator for FsmOp {
+    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+        match (input, msg) {
+            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
+            ("mission", MsgRef::Mission(m)) => self.mission = Some(*m),
+            ("path", MsgRef::Path(p)) => {
+                if p.status != PlanStatus::Idle {
+                    self.plan = Some(Stamped::new(p.status, p.header.stamp_ns));
+                }
+            }
+            ("cmd", MsgRef::DriveCmd(c)) => {
+                self.drive = Some(Stamped::new(c.status, c.header.stamp_ns))
+            }
+            ("grid", MsgRef::Grid(grid)) => {
+                let Some(pose) = self.pose else { return Ok(()) };
+                let ahead = match &self.mission {
+                    Some(m) => path_ahead(grid, m, pose.pose.position(), self.fsm.params()),
+                    None => crate::PathAhead::UNKNOWN,
+                };
+                let input = FsmInput {
+                    stamp_ns: grid.header.stamp_ns.max(pose.header.stamp_ns),
+                    pose: pose.pose,
+                    speed_mps: pose.twist.v,
+                    mission: self.mission.as_ref(),
+                    ahead,
+                    plan: self.plan,
+                    drive: self.drive,
+                };
+                let o = self.fsm.step(&input);
+                let mut state = o.to_msg(self.seq);
+                // The message carries the stamp of the step that produced it; `since` is in the cause.
+                state.header.stamp_ns = input.stamp_ns;
+                self.seq += 1;
+                out.send("state", state);
+            }
+            (_, m) => return Err(OpError::unexpected(input, m)),
+        }
+        Ok(())
+    }
+}
