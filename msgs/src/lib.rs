@@ -17,6 +17,7 @@
 pub mod codec;
 mod fixed;
 mod geometry;
+pub mod polyline;
 mod wire;
 
 pub use fixed::{CapacityError, FixedVec, Text};
@@ -548,4 +549,11 @@ pub fn boxed_copy<T: Copy + bytemuck::Zeroable>(value: &T) -> Box<T> {
     // valid value and nothing needs dropping.
     unsafe { std::ptr::copy_nonoverlapping(value as *const T, &mut *b as *mut T, 1) };
     b
+}
+
+/// Copies `src` over `dst` in place (no temporary on the stack; see [`boxed_copy`]).
+pub fn copy_into<T: Copy>(dst: &mut T, src: &T) {
+    // SAFETY: `dst` and `src` are valid for one `T` and cannot overlap (`&mut` is exclusive);
+    // `T: Copy`, so a bitwise copy is a valid value and the overwritten one needs no drop.
+    unsafe { std::ptr::copy_nonoverlapping(src as *const T, dst as *mut T, 1) };
 }

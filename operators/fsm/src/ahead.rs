@@ -2,7 +2,6 @@
 
 use msgs::{CostGrid, Mission, Point2, cost};
 
-use crate::corridor;
 use crate::input::PathAhead;
 use crate::params::FsmParams;
 
@@ -30,8 +29,8 @@ pub fn path_ahead(
         return PathAhead::UNKNOWN;
     }
     let (Some(robot), Some(goal)) = (
-        corridor::project(centre, position),
-        corridor::project(centre, mission.goal),
+        msgs::polyline::project(centre, position),
+        msgs::polyline::project(centre, mission.goal),
     ) else {
         return PathAhead::UNKNOWN;
     };
@@ -39,7 +38,7 @@ pub fn path_ahead(
     let start = (s0 - params.look_behind_m).max(0.0);
     let end = (s0 + params.clear_look_ahead_m)
         .min(goal.s_m)
-        .min(corridor::length(centre));
+        .min(msgs::polyline::length(centre));
 
     let mut out = PathAhead::UNKNOWN;
     let mut k = 0u32;
@@ -48,7 +47,7 @@ pub fn path_ahead(
         if s < start {
             break; // the goal lies behind the stretch: nothing to read
         }
-        let known = corridor::point_at(centre, s)
+        let known = msgs::polyline::point_at(centre, s)
             .and_then(|p| grid.cost_at(p))
             .filter(|c| *c != cost::UNKNOWN);
         if let Some(c) = known {
