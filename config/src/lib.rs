@@ -12,7 +12,9 @@ use std::marker::PhantomData;
 use std::path::Path;
 
 use serde::Deserialize;
-use serde::de::{self, DeserializeOwned, DeserializeSeed, IgnoredAny, MapAccess, SeqAccess, Visitor};
+use serde::de::{
+    self, DeserializeOwned, DeserializeSeed, IgnoredAny, MapAccess, SeqAccess, Visitor,
+};
 
 pub use serde_saphyr::{Location, Spanned};
 
@@ -36,7 +38,11 @@ impl fmt::Display for Diagnostic {
         if self.line == 0 {
             write!(f, "{}: {}", self.file, self.message)?;
         } else {
-            write!(f, "{}:{}:{}: {}", self.file, self.line, self.column, self.message)?;
+            write!(
+                f,
+                "{}:{}:{}: {}",
+                self.file, self.line, self.column, self.message
+            )?;
         }
         if let Some(s) = &self.snippet {
             write!(f, "\n{s}")?;
@@ -90,7 +96,10 @@ pub struct Source {
 impl Source {
     /// A source from text in memory.
     pub fn new(name: impl Into<String>, text: impl Into<String>) -> Self {
-        Self { name: name.into(), text: text.into() }
+        Self {
+            name: name.into(),
+            text: text.into(),
+        }
     }
 
     /// Reads a file; an unreadable file is a diagnostic without a position.
@@ -120,16 +129,20 @@ impl Source {
 
     /// Parses the whole document as a `T`.
     pub fn parse<T: DeserializeOwned>(&self) -> Result<T, Diagnostic> {
-        serde_saphyr::from_str::<T>(&self.text).map_err(|e| self.from_yaml_error(&e))
+        serde_saphyr::from_str::<T>(&self.text).map_err(|e| self.yaml_diagnostic(&e))
     }
 
     /// Parses the value found by following `path` from the document's root, as a `T`; `Ok(None)`
     /// if the path does not exist. Errors point into the original file.
     pub fn parse_at<T: DeserializeOwned>(&self, path: &[Seg<'_>]) -> Result<Option<T>, Diagnostic> {
         serde_saphyr::with_deserializer_from_str(&self.text, |de| {
-            SubSeed::<T> { path, _t: PhantomData }.deserialize(de)
+            SubSeed::<T> {
+                path,
+                _t: PhantomData,
+            }
+            .deserialize(de)
         })
-        .map_err(|e| self.from_yaml_error(&e))
+        .map_err(|e| self.yaml_diagnostic(&e))
     }
 
     /// A diagnostic at `loc` (from a [`Spanned`] value).
@@ -160,11 +173,17 @@ impl Source {
         let text = self.text.lines().nth(line as usize - 1)?;
         let num = line.to_string();
         let pad = " ".repeat(num.len());
-        let caret_at = text.chars().take(column.saturating_sub(1) as usize).map(|c| if c == '\t' { '\t' } else { ' ' });
-        Some(format!("{pad} |\n{num} | {text}\n{pad} | {}^", caret_at.collect::<String>()))
+        let caret_at = text
+            .chars()
+            .take(column.saturating_sub(1) as usize)
+            .map(|c| if c == '\t' { '\t' } else { ' ' });
+        Some(format!(
+            "{pad} |\n{num} | {text}\n{pad} | {}^",
+            caret_at.collect::<String>()
+        ))
     }
 
-    fn from_yaml_error(&self, e: &serde_saphyr::Error) -> Diagnostic {
+    fn yaml_diagnostic(&self, e: &serde_saphyr::Error) -> Diagnostic {
         let raw = e.without_snippet().to_string();
         // serde-saphyr appends " at line L, column C"; the position goes in front instead.
         let message = match raw.rfind(" at line ") {
@@ -189,8 +208,16 @@ impl<'de, T: DeserializeOwned> DeserializeSeed<'de> for SubSeed<'_, T> {
     fn deserialize<D: de::Deserializer<'de>>(self, d: D) -> Result<Option<T>, D::Error> {
         match self.path.split_first() {
             None => T::deserialize(d).map(Some),
-            Some((Seg::Key(k), rest)) => d.deserialize_map(KeyVisitor::<T> { key: k, rest, _t: PhantomData }),
-            Some((Seg::Index(i), rest)) => d.deserialize_seq(IndexVisitor::<T> { index: *i, rest, _t: PhantomData }),
+            Some((Seg::Key(k), rest)) => d.deserialize_map(KeyVisitor::<T> {
+                key: k,
+                rest,
+                _t: PhantomData,
+            }),
+            Some((Seg::Index(i), rest)) => d.deserialize_seq(IndexVisitor::<T> {
+                index: *i,
+                rest,
+                _t: PhantomData,
+            }),
         }
     }
 }
@@ -210,7 +237,10 @@ impl<'de, T: DeserializeOwned> Visitor<'de> for KeyVisitor<'_, T> {
         let mut found = None;
         while let Some(k) = map.next_key::<String>()? {
             if k == self.key && found.is_none() {
-                found = map.next_value_seed(SubSeed::<T> { path: self.rest, _t: PhantomData })?;
+                found = map.next_value_seed(SubSeed::<T> {
+                    path: self.rest,
+                    _t: PhantomData,
+                })?;
             } else {
                 map.next_value::<IgnoredAny>()?;
             }
@@ -239,7 +269,10 @@ impl<'de, T: DeserializeOwned> Visitor<'de> for IndexVisitor<'_, T> {
         let mut i = 0;
         loop {
             if i == self.index {
-                match seq.next_element_seed(SubSeed::<T> { path: self.rest, _t: PhantomData })? {
+                match seq.next_element_seed(SubSeed::<T> {
+                    path: self.rest,
+                    _t: PhantomData,
+                })? {
                     Some(v) => found = v,
                     None => break,
                 }
@@ -300,7 +333,11 @@ mod tests {
         let e = src.parse::<Doc>().unwrap_err();
         assert_eq!((e.line, e.column), (3, 3));
         assert!(e.message.contains("unknown field `bogus`"), "{e}");
-        assert!(e.to_string().starts_with("f.yml:3:3: unknown field `bogus`"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("f.yml:3:3: unknown field `bogus`"),
+            "{e}"
+        );
         assert!(e.to_string().contains("3 |   bogus: 2\n  |   ^"), "{e}");
     }
 
@@ -308,11 +345,18 @@ mod tests {
     fn parse_at_finds_a_nested_value_and_locates_its_errors() {
         let text = "x: 1\nnodes:\n  - id: a\n    params: { gain: 2.5 }\n  - id: b\n    params:\n      gain: 1\n      other: 3\n";
         let src = Source::new("g.yml", text);
-        let p: P = src.parse_at(&[Seg::Key("nodes"), Seg::Index(0), Seg::Key("params")]).unwrap().unwrap();
+        let p: P = src
+            .parse_at(&[Seg::Key("nodes"), Seg::Index(0), Seg::Key("params")])
+            .unwrap()
+            .unwrap();
         assert_eq!(p.gain, 2.5);
-        let e = src.parse_at::<P>(&[Seg::Key("nodes"), Seg::Index(1), Seg::Key("params")]).unwrap_err();
+        let e = src
+            .parse_at::<P>(&[Seg::Key("nodes"), Seg::Index(1), Seg::Key("params")])
+            .unwrap_err();
         assert_eq!((e.line, e.column), (8, 7), "{e}");
-        let none = src.parse_at::<P>(&[Seg::Key("nodes"), Seg::Index(5), Seg::Key("params")]).unwrap();
+        let none = src
+            .parse_at::<P>(&[Seg::Key("nodes"), Seg::Index(5), Seg::Key("params")])
+            .unwrap();
         assert!(none.is_none());
     }
 

@@ -758,11 +758,11 @@ impl Validator<'_> {
                     continue;
                 };
                 let kind = nodes[from].outputs[output].kind;
-                if let Some(want) = port {
-                    if want != kind {
-                        self.err(loc, format!("input `{name}` takes `{want}` messages but `{from_id}/{out_name}` sends `{kind}`"));
-                        continue;
-                    }
+                if let Some(want) = port
+                    && want != kind
+                {
+                    self.err(loc, format!("input `{name}` takes `{want}` messages but `{from_id}/{out_name}` sends `{kind}`"));
+                    continue;
                 }
                 inputs.push(Input {
                     name: name.clone(),

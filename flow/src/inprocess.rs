@@ -83,35 +83,55 @@ impl InProcess {
     /// Builds every node's operator. External executables cannot run in process: refused,
     /// located at the node.
     pub fn new(dataflow: &Dataflow, registry: &Registry) -> Result<Self, Diagnostics> {
+        Self::with_overrides(dataflow, registry, Vec::new())
+    }
+
+    /// Like [`InProcess::new`], but the nodes named in `overrides` run the operator given there
+    /// instead of one built from the registry (a command that owns the world, e.g. `forkflow sim`,
+    /// hands in its own bridge).
+    pub fn with_overrides(
+        dataflow: &Dataflow,
+        registry: &Registry,
+        mut overrides: Vec<(String, Box<dyn Operator>)>,
+    ) -> Result<Self, Diagnostics> {
         let mut errors = Vec::new();
         let mut slots = Vec::new();
         for (i, node) in dataflow.nodes().iter().enumerate() {
-            let op: Option<Box<dyn Operator>> = match &node.kind {
-                NodeKind::Operator(name) => match registry.factory(name) {
-                    Some(f) => match f(&NodeContext {
-                        dataflow,
-                        node: NodeIndex(i),
-                    }) {
-                        Ok(op) => Some(op),
-                        Err(d) => {
-                            errors.push(d);
-                            None
-                        }
-                    },
-                    None => {
-                        errors.push(
-                            dataflow
-                                .error_at_node(NodeIndex(i), format!("unknown operator `{name}`")),
-                        );
-                        None
-                    }
-                },
-                NodeKind::Executable { path, .. } => {
-                    errors.push(dataflow.error_at_node(
+            let given = overrides
+                .iter()
+                .position(|(id, _)| id == node.id())
+                .map(|k| overrides.swap_remove(k).1);
+            let op: Option<Box<dyn Operator>> = match (&node.kind, given) {
+                (_, Some(op)) => Some(op),
+                (kind, None) => {
+                    match kind {
+                        NodeKind::Operator(name) => match registry.factory(name) {
+                            Some(f) => match f(&NodeContext {
+                                dataflow,
+                                node: NodeIndex(i),
+                            }) {
+                                Ok(op) => Some(op),
+                                Err(d) => {
+                                    errors.push(d);
+                                    None
+                                }
+                            },
+                            None => {
+                                errors.push(dataflow.error_at_node(
+                                    NodeIndex(i),
+                                    format!("unknown operator `{name}`"),
+                                ));
+                                None
+                            }
+                        },
+                        NodeKind::Executable { path, .. } => {
+                            errors.push(dataflow.error_at_node(
                         NodeIndex(i),
                         format!("node `{}` is an external program (`{path}`): the in-process executor runs built-in operators only; use `forkflow run`", node.id()),
                     ));
-                    None
+                            None
+                        }
+                    }
                 }
             };
             let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();

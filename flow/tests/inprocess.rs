@@ -17,14 +17,16 @@ fn graph(text: &str) -> Dataflow {
     .unwrap()
 }
 
-/// Runs a graph to its end and returns every message sent, as (tick, node, output, x).
-fn run(
-    text: &str,
-) -> (
+/// What a test run returns: the outcome, every odometry message sent as (tick, node, output, x),
+/// and the encoded bytes of every message.
+type RunLog = (
     Result<Outcome, RunError>,
     Vec<(u64, String, String, f64)>,
     Vec<u8>,
-) {
+);
+
+/// Runs a graph to its end.
+fn run(text: &str) -> RunLog {
     let df = graph(text);
     let mut ex = InProcess::new(&df, &common::registry()).unwrap_or_else(|e| panic!("{e}"));
     let mut seen = Vec::new();

@@ -1,0 +1,330 @@
+//! The simulator as dataflow nodes.
+//!
+//! - [`SimBridge`] (`sim_bridge`): owns a [`sim::World`]; each tick it applies the latest drive
+//!   command (or zero, when none is fresh within its watchdog period), steps the world by one
+//!   period, and publishes the localized pose, the wheel odometry and, when due, a lidar scan. It
+//!   holds the ground truth and ends the run with the simulator's [`sim::Report`]. In the
+//!   in-process executor it is the lockstep clock.
+//! - [`MissionSource`] (`mission_source`): the corridor, goal and cruise speed of a scenario file,
+//!   as a [`msgs::Mission`] — what the road-network planner will send later instead. It knows only
+//!   the scenario's mission, never the simulator's ground truth.
+#![warn(missing_docs)]
+
+use std::sync::{Arc, Mutex};
+
+mod run;
+pub use run::{ScenarioRun, run_scenario};
+
+use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
+use serde::Deserialize;
+use sim::{Scenario, World};
+
+/// Ports of the `sim_bridge` operator.
+pub const SIM_BRIDGE: OperatorSpec = OperatorSpec {
+    name: "sim_bridge",
+    summary: "simulated forklift: localized pose, odometry and scans out, drive commands in; the clock",
+    inputs: &[
+        Port::required("cmd", MsgKind::DriveCmd),
+        Port::optional("state", MsgKind::FsmState),
+        Port::optional("path", MsgKind::Path),
+    ],
+    outputs: &[
+        Port::required("pose", MsgKind::Odometry),
+        Port::required("odom", MsgKind::Odometry),
+        Port::required("scan", MsgKind::Scan),
+    ],
+};
+
+/// Ports of the `mission_source` operator.
+pub const MISSION_SOURCE: OperatorSpec = OperatorSpec {
+    name: "mission_source",
+    summary: "the corridor and goal of a scenario file, as a mission",
+    inputs: &[Port::optional("pose", MsgKind::Odometry)],
+    outputs: &[Port::required("mission", MsgKind::Mission)],
+};
+
+/// Registers both operators.
+pub fn register(r: &mut Registry) {
+    r.register(SIM_BRIDGE, build_bridge);
+    r.register(MISSION_SOURCE, build_mission);
+}
+
+/// Parameters of `sim_bridge`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BridgeParams {
+    /// The scenario file, relative to the dataflow file (`forkflow sim` gives its own instead).
+    #[serde(default)]
+    pub scenario: Option<String>,
+    /// Control period: how far the world advances per tick, ms. Default 50 (20 Hz).
+    #[serde(default = "default_period_ms")]
+    pub period_ms: u64,
+    /// No fresh command within this long → zero velocity, ms. Default 200.
+    #[serde(default = "default_watchdog_ms")]
+    pub watchdog_ms: u64,
+}
+
+fn default_period_ms() -> u64 {
+    50
+}
+fn default_watchdog_ms() -> u64 {
+    200
+}
+
+/// Parameters of `mission_source`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionParams {
+    /// The scenario file, relative to the dataflow file (`forkflow sim` gives its own instead).
+    #[serde(default)]
+    pub scenario: Option<String>,
+    /// Re-send the mission this often, s (for late joiners; the id stays the same). Default 1.
+    #[serde(default = "default_repeat_s")]
+    pub repeat_s: f64,
+}
+
+fn default_repeat_s() -> f64 {
+    1.0
+}
+
+fn load_scenario(ctx: &NodeContext<'_>, path: &str) -> Result<Scenario, flow::Diagnostic> {
+    let full = ctx.resolve_path(path);
+    Scenario::load(&full).map_err(|e| {
+        let first = e.0.into_iter().next();
+        match first {
+            Some(d) => d,
+            None => ctx.error(format!(
+                "node `{}`: scenario {} could not be read",
+                ctx.id(),
+                full.display()
+            )),
+        }
+    })
+}
+
+fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let p: BridgeParams = ctx.params()?;
+    if p.period_ms == 0 || p.watchdog_ms == 0 {
+        return Err(ctx.error(format!(
+            "node `{}`: period_ms and watchdog_ms must be positive",
+            ctx.id()
+        )));
+    }
+    let Some(path) = &p.scenario else {
+        return Err(ctx.error(format!(
+            "node `{}`: `params: {{ scenario: <file> }}` is needed to run the simulated forklift",
+            ctx.id()
+        )));
+    };
+    let scenario = load_scenario(ctx, path)?;
+    Ok(Box::new(SimBridge::new(
+        &scenario,
+        p.period_ms,
+        p.watchdog_ms,
+    )))
+}
+
+fn build_mission(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let p: MissionParams = ctx.params()?;
+    if !p.repeat_s.is_finite() || p.repeat_s <= 0.0 {
+        return Err(ctx.error(format!("node `{}`: repeat_s must be positive", ctx.id())));
+    }
+    let Some(path) = &p.scenario else {
+        return Err(ctx.error(format!(
+            "node `{}`: `params: {{ scenario: <file> }}` is needed",
+            ctx.id()
+        )));
+    };
+    let scenario = load_scenario(ctx, path)?;
+    Ok(Box::new(MissionSource::new(&scenario, p.repeat_s)))
+}
+
+/// Where a finished bridge leaves its world, for pictures and traces after the run.
+pub type WorldSlot = Arc<Mutex<Option<World>>>;
+
+/// The simulated forklift as an operator.
+pub struct SimBridge {
+    world: World,
+    period_s: f64,
+    watchdog_ns: u64,
+    cmd: Option<DriveCmd>,
+    started: bool,
+    done: bool,
+    scan: Box<LaserScan>,
+    slot: Option<WorldSlot>,
+    /// Ticks on which the watchdog zeroed the command.
+    pub watchdog_trips: u64,
+}
+
+impl SimBridge {
+    /// A bridge on a fresh world of `scenario`.
+    pub fn new(scenario: &Scenario, period_ms: u64, watchdog_ms: u64) -> Self {
+        Self {
+            world: World::new(scenario),
+            period_s: period_ms as f64 * 1e-3,
+            watchdog_ns: watchdog_ms * 1_000_000,
+            cmd: None,
+            started: false,
+            done: false,
+            scan: zeroed_box(),
+            slot: None,
+            watchdog_trips: 0,
+        }
+    }
+
+    /// Leaves the world in `slot` when the run ends.
+    pub fn with_slot(mut self, slot: WorldSlot) -> Self {
+        self.slot = Some(slot);
+        self
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    fn publish(&mut self, out: &mut Outputs) {
+        out.send("pose", self.world.localization());
+        out.send("odom", self.world.odometry());
+        if self.world.scan_due() {
+            self.world.fill_scan(&mut self.scan);
+            out.send("scan", msgs::boxed_copy(&*self.scan));
+        }
+    }
+
+    /// The command to apply now: the latest, if fresh; else zero (the watchdog).
+    fn command(&mut self) -> Twist2 {
+        let now = self.world.time_ns();
+        match self.cmd {
+            Some(c) if now.saturating_sub(c.header.stamp_ns) <= self.watchdog_ns => Twist2 {
+                v: c.v_mps,
+                omega: c.omega_rps,
+            },
+            Some(_) => {
+                self.watchdog_trips += 1;
+                Twist2::default()
+            }
+            None => Twist2::default(),
+        }
+    }
+
+    fn hand_over(&mut self) {
+        if let Some(slot) = &self.slot
+            && let Ok(mut s) = slot.lock()
+        {
+            *s = Some(self.world.clone());
+        }
+    }
+}
+
+impl Operator for SimBridge {
+    fn on_input(
+        &mut self,
+        input: &str,
+        msg: MsgRef<'_>,
+        _out: &mut Outputs,
+    ) -> Result<(), OpError> {
+        match (input, msg) {
+            ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            ("state", MsgRef::FsmState(s)) => self.world.set_nav_state(s.state),
+            ("path", MsgRef::Path(p)) => {
+                if !p.points.is_empty() {
+                    self.world.push_path(&p.points);
+                }
+            }
+            (_, m) => return Err(OpError::unexpected(input, m)),
+        }
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        if self.done {
+            return Ok(());
+        }
+        if self.started {
+            let cmd = self.command();
+            self.world.step(self.period_s, cmd);
+        }
+        self.started = true;
+        self.publish(out);
+        if self.world.finished().is_some() {
+            self.done = true;
+            let report = self.world.report(0.0);
+            let value =
+                serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
+            self.hand_over();
+            out.finish(Finish {
+                success: report.success,
+                reason: report.reason.clone(),
+                report: Some(value),
+            });
+        }
+        Ok(())
+    }
+
+    fn on_stop(&mut self, _out: &mut Outputs) {
+        // Safety's last word: whatever comes, the drive is commanded to zero.
+        self.cmd = None;
+        if !self.done {
+            self.hand_over();
+        }
+    }
+}
+
+/// The scenario's mission as an operator.
+pub struct MissionSource {
+    mission: msgs::Mission,
+    repeat_ns: u64,
+    last_sent_ns: Option<u64>,
+    seq: u64,
+    has_pose_input: bool,
+}
+
+impl MissionSource {
+    /// The mission of `scenario`, re-sent every `repeat_s`.
+    pub fn new(scenario: &Scenario, repeat_s: f64) -> Self {
+        Self {
+            mission: scenario.mission(Header::new(0, 0, Frame::Map)),
+            repeat_ns: (repeat_s * 1e9) as u64,
+            last_sent_ns: None,
+            seq: 0,
+            has_pose_input: false,
+        }
+    }
+
+    fn send_at(&mut self, stamp_ns: u64, out: &mut Outputs) {
+        let due = match self.last_sent_ns {
+            None => true,
+            Some(t) => stamp_ns.saturating_sub(t) >= self.repeat_ns,
+        };
+        if due {
+            let mut m = self.mission;
+            m.header = Header::new(stamp_ns, self.seq, Frame::Map);
+            self.seq += 1;
+            self.last_sent_ns = Some(stamp_ns);
+            out.send("mission", m);
+        }
+    }
+}
+
+impl Operator for MissionSource {
+    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+        match (input, msg) {
+            ("pose", MsgRef::Odometry(o)) => {
+                self.has_pose_input = true;
+                self.send_at(o.header.stamp_ns, out);
+            }
+            (_, m) => return Err(OpError::unexpected(input, m)),
+        }
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        // Without a pose to stamp it by, the mission goes out once, at time 0.
+        if !self.has_pose_input && self.last_sent_ns.is_none() {
+            self.send_at(0, out);
+        }
+        Ok(())
+    }
+}

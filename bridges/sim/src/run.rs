@@ -1,0 +1,120 @@
+//! One scenario through a whole graph, in process and in lockstep: what `forkflow sim` and the
+//! end-to-end tests run.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Observer, Operator, Outcome, Registry};
+use sim::{Report, Scenario, World};
+
+use crate::{BridgeParams, MissionParams, MissionSource, SimBridge};
+
+/// How one scenario went.
+#[derive(Debug)]
+pub struct ScenarioRun {
+    /// The simulator's judgement (ground truth), with the wall time filled in.
+    pub report: Report,
+    /// The world at the end (for pictures and traces).
+    pub world: Option<World>,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Set when a node failed and the run was cut short.
+    pub error: Option<String>,
+}
+
+impl ScenarioRun {
+    /// Sim time over wall time.
+    pub fn real_time_factor(&self) -> f64 {
+        if self.report.wall_time_s > 0.0 {
+            self.report.sim_time_s / self.report.wall_time_s
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item = NodeIndex> + 'a {
+    df.order()
+        .iter()
+        .copied()
+        .filter(move |&i| df.node(i).operator() == Some(op))
+}
+
+/// Runs `scenario` through the graph `df`: its `sim_bridge` node (exactly one) and its
+/// `mission_source` nodes take the scenario; every other node is built from `registry`.
+pub fn run_scenario(
+    df: &Dataflow,
+    registry: &Registry,
+    scenario: &Scenario,
+    observer: &mut dyn Observer,
+) -> Result<ScenarioRun, Diagnostics> {
+    let bridges: Vec<NodeIndex> = nodes_of(df, "sim_bridge").collect();
+    let [bridge] = bridges[..] else {
+        return Err(df
+            .source()
+            .error(format!(
+                "the graph needs exactly one `sim_bridge` node to simulate, it has {}",
+                bridges.len()
+            ))
+            .into());
+    };
+    let bp: BridgeParams = df.params(bridge)?;
+    let slot: Arc<Mutex<Option<World>>> = Arc::new(Mutex::new(None));
+    let mut overrides: Vec<(String, Box<dyn Operator>)> = vec![(
+        df.node(bridge).id().to_string(),
+        Box::new(SimBridge::new(scenario, bp.period_ms, bp.watchdog_ms).with_slot(slot.clone())),
+    )];
+    for m in nodes_of(df, "mission_source") {
+        let mp: MissionParams = df.params(m)?;
+        overrides.push((
+            df.node(m).id().to_string(),
+            Box::new(MissionSource::new(scenario, mp.repeat_s)),
+        ));
+    }
+    let mut ex = InProcess::with_overrides(df, registry, overrides)?;
+    let period_s = bp.period_ms as f64 * 1e-3;
+    let max_ticks = (scenario.time_limit_s / period_s).ceil() as u64 + 10;
+    let started = Instant::now();
+    let outcome = ex.run(max_ticks, observer);
+    let wall = started.elapsed().as_secs_f64();
+    let world = slot.lock().ok().and_then(|mut s| s.take());
+    let (mut report, error) = match (outcome, &world) {
+        (Ok(Outcome::Finished(f)), _) => match f.report.map(serde_json::from_value::<Report>) {
+            Some(Ok(r)) => (r, None),
+            _ => (
+                fallback(
+                    scenario,
+                    world.as_ref(),
+                    "the bridge ended the run without a report",
+                ),
+                Some("no report".into()),
+            ),
+        },
+        (Ok(Outcome::TickLimit(n)), _) => {
+            let why = format!("the run did not end within {n} ticks");
+            (fallback(scenario, world.as_ref(), &why), Some(why))
+        }
+        (Err(e), _) => {
+            let why = e.to_string();
+            (fallback(scenario, world.as_ref(), &why), Some(why))
+        }
+    };
+    report.wall_time_s = wall;
+    Ok(ScenarioRun {
+        report,
+        world,
+        ticks: ex.ticks(),
+        error,
+    })
+}
+
+/// The world's report for a run that did not end normally: never a success.
+fn fallback(scenario: &Scenario, world: Option<&World>, why: &str) -> Report {
+    let mut r = match world {
+        Some(w) => w.report(0.0),
+        None => World::new(scenario).report(0.0),
+    };
+    r.success = false;
+    r.reason = format!("run stopped: {why}");
+    r
+}
