@@ -18,6 +18,8 @@ nodes:
     params: { scenario: sim/scenarios/right_obstacle.yml }
     inputs:
       cmd: { from: clmpc/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
+      state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
+      path: { from: planner/path, delay: 1 }   # for the picture
 
   # The corridor and goal to drive to (a scenario file today; the road-network planner later).
   - id: mission

@@ -2,6 +2,14 @@
 //! see when a way opens) it plans from the robot to the mission's goal on the latest grid; in
 //! every other state it sends an empty path with status `idle`, so the tracker downstream always
 //! gets exactly one path per state and never acts on a stale one.
+//!
+//! A path is kept while it stays good — the robot within [`HOLD_DEVIATION_M`] of it, every cell
+//! ahead still below the threshold, at least [`REPLAN_REMAINING_M`] of it left (or it ends at the
+//! goal) — and re-sent with the new stamp: the tracker then follows one steady path over its
+//! horizon instead of one that starts anew under the robot every cycle (the paper's point about
+//! paths that fluctuate over the CLMPC horizon, section 4.2.2). A new plan starts with a short
+//! lead-in along the robot's heading ([`LEAD_IN_M`]), so it leaves the robot tangent to where it
+//! is going.
 
 use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{
@@ -24,6 +32,13 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     outputs: &[Port::required("path", MsgKind::Path)],
 };
 
+/// A held path is dropped once the robot is farther than this from it, m.
+pub const HOLD_DEVIATION_M: f64 = 0.25;
+/// A held path that does not end at the goal is extended once less than this is left, m.
+pub const REPLAN_REMAINING_M: f64 = 3.0;
+/// A new plan starts this far ahead of the robot along its heading (when that is free), m.
+pub const LEAD_IN_M: f64 = 0.5;
+
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
     r.register(SPEC, build);
@@ -38,6 +53,7 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
         grid: None,
         pose: None,
         mission: None,
+        held: None,
         seq: 0,
         failures: 0,
     }))
@@ -48,22 +64,69 @@ struct PlannerOp {
     grid: Option<Box<CostGrid>>,
     pose: Option<Odometry>,
     mission: Option<Mission>,
+    /// The last good plan, kept while it stays good.
+    held: Option<Box<Path>>,
     seq: u64,
     /// Plans that ended in an error (bad grid, start outside it): sent as `no_path`.
     failures: u64,
 }
 
 impl PlannerOp {
+    /// Whether the held path can be followed on: the robot near it, the rest of it free and long
+    /// enough.
+    fn hold_ok(&self, held: &Path) -> bool {
+        let (Some(grid), Some(pose)) = (&self.grid, &self.pose) else {
+            return false;
+        };
+        let here = pose.pose.position();
+        let Some(proj) = msgs::polyline::project(&held.points, here) else {
+            return false;
+        };
+        if proj.lateral_m.abs() > HOLD_DEVIATION_M {
+            return false;
+        }
+        let rule = self.planner.params().traversability();
+        let mut s = 0.0;
+        let mut left = 0.0;
+        for w in held.points.windows(2) {
+            let len = w[0].dist(w[1]);
+            s += len;
+            if s < proj.s_m {
+                continue;
+            }
+            left += len;
+            match grid.cost_at(w[1]) {
+                Some(c) if rule.allows(c) => {}
+                Some(_) => return false,
+                None => break, // beyond the window: nothing known against it
+            }
+        }
+        held.status == PlanStatus::Found || left >= REPLAN_REMAINING_M
+    }
+
     fn plan(&mut self, out: &mut Path) {
         let (Some(grid), Some(pose), Some(mission)) = (&self.grid, &self.pose, &self.mission)
         else {
             out.status = PlanStatus::NoPath;
             return;
         };
-        let start = pose.pose.position();
-        let direction = msgs::polyline::project(&mission.corridor.centre, start)
+        let here = pose.pose.position();
+        let direction = msgs::polyline::project(&mission.corridor.centre, here)
             .map(|p| Point2::new(p.heading_rad.cos(), p.heading_rad.sin()))
             .unwrap_or_default();
+        // Lead in along the heading when the cell there is free, so the path leaves the robot
+        // tangent to its heading.
+        let rule = self.planner.params().traversability();
+        let ahead = pose.pose.transform(Point2::new(LEAD_IN_M, 0.0));
+        let lead_in = grid.cost_at(ahead).is_some_and(|c| rule.allows(c))
+            && costmap::free_distance_until(
+                grid,
+                here,
+                Point2::new(ahead.x - here.x, ahead.y - here.y),
+                LEAD_IN_M,
+                |c| !rule.allows(c),
+            ) >= LEAD_IN_M - grid.resolution_m;
+        let start = if lead_in { ahead } else { here };
         let request = PlanRequest {
             start,
             goal: mission.goal,
@@ -74,7 +137,15 @@ impl PlannerOp {
                 out.status = result.status;
                 out.expansions = result.expansions;
                 out.target = result.target;
-                if fill_path(out, result, grid, DEFAULT_PATH_SPACING_M).is_err() {
+                if lead_in
+                    && !matches!(result.status, PlanStatus::NoPath | PlanStatus::StartBlocked)
+                {
+                    let _ = out.points.push(here);
+                }
+                let mut tail: Box<Path> = zeroed_box();
+                if fill_path(&mut tail, result, grid, DEFAULT_PATH_SPACING_M).is_err()
+                    || out.points.extend_from_slice(&tail.points).is_err()
+                {
                     out.points.clear();
                     out.status = PlanStatus::NoPath;
                 }
@@ -101,7 +172,22 @@ impl Operator for PlannerOp {
                 path.header = Header::new(s.header.stamp_ns, self.seq, Frame::Map);
                 self.seq += 1;
                 if matches!(s.state, NavState::Avoid | NavState::Stop) {
-                    self.plan(&mut path);
+                    match self.held.take().filter(|h| self.hold_ok(h)) {
+                        Some(h) => {
+                            let header = path.header;
+                            msgs::copy_into(&mut *path, &h);
+                            path.header = header;
+                            self.held = Some(h);
+                        }
+                        None => {
+                            self.plan(&mut path);
+                            if matches!(path.status, PlanStatus::Found | PlanStatus::SubTarget) {
+                                self.held = Some(boxed_copy(&*path));
+                            }
+                        }
+                    }
+                } else {
+                    self.held = None;
                 }
                 out.send("path", path);
             }

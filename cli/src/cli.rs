@@ -1,0 +1,179 @@
+//! Commands and their arguments.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Parser, Subcommand};
+use flow::{Dataflow, Diagnostics};
+
+/// The navigation stack of an autonomous forklift, as a dataflow.
+#[derive(Debug, Parser)]
+#[command(name = "forkflow", version, about, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate a dataflow file; print its nodes and links (exit 0) or every error, located (exit 2).
+    Check {
+        /// The dataflow file.
+        #[arg(default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// Print the validated graph as JSON instead.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a dataflow file's graph as a Mermaid flowchart.
+    Graph {
+        /// The dataflow file.
+        #[arg(default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+    },
+    /// List the built-in operators with their typed inputs and outputs.
+    Operators,
+    /// Run scenarios through the whole graph in process, in lockstep with the simulator, and
+    /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
+    Sim {
+        /// Scenario files (sim/scenarios/*.yml).
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// The graph to run.
+        #[arg(long, default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// One JSON object per scenario, one line each, instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Write a picture of the run (with several scenarios: one file each, named after them).
+        #[arg(long)]
+        svg: Option<PathBuf>,
+        /// Write a trace of the run as CSV (with several scenarios: one file each).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+}
+
+/// Exit code: success.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: the mission (or the command's job) failed.
+pub const EXIT_FAILED: u8 = 1;
+/// Exit code: bad input (a file that does not validate, a bad argument).
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+/// Runs a command; returns the process exit code.
+pub fn run(cli: Cli) -> u8 {
+    match cli.command {
+        Command::Check { dataflow, json } => check(&dataflow, json),
+        Command::Graph { dataflow } => match load(&dataflow) {
+            Ok(df) => {
+                print!("{}", df.to_mermaid());
+                EXIT_OK
+            }
+            Err(code) => code,
+        },
+        Command::Operators => {
+            print!("{}", operators());
+            EXIT_OK
+        }
+        Command::Sim {
+            scenarios,
+            dataflow,
+            json,
+            svg,
+            csv,
+        } => crate::sim::run(&crate::sim::SimArgs {
+            scenarios,
+            dataflow,
+            json,
+            svg,
+            csv,
+        }),
+    }
+}
+
+/// Loads and validates a dataflow file against the built-in operators, printing every error.
+pub fn load(path: &Path) -> Result<Dataflow, u8> {
+    Dataflow::load(path, &crate::registry()).map_err(|e| report(&e))
+}
+
+/// Prints every diagnostic and the closing line; returns the bad-input exit code.
+pub fn report(e: &Diagnostics) -> u8 {
+    eprintln!("{e}");
+    let n = e.0.len();
+    eprintln!(
+        "error: {n} problem{} found; nothing was started",
+        if n == 1 { "" } else { "s" }
+    );
+    EXIT_BAD_INPUT
+}
+
+fn check(path: &Path, json: bool) -> u8 {
+    let df = match load(path) {
+        Ok(df) => df,
+        Err(code) => return code,
+    };
+    if json {
+        println!("{}", graph_json(&df));
+    } else {
+        print!("{}", df.summary());
+        println!("ok: {} is a valid graph", path.display());
+    }
+    EXIT_OK
+}
+
+/// The validated graph as JSON: robot, machines, nodes (with outputs) and links.
+pub fn graph_json(df: &Dataflow) -> serde_json::Value {
+    let nodes: Vec<serde_json::Value> = df
+        .order()
+        .iter()
+        .map(|&i| {
+            let n = df.node(i);
+            let (kind, what) = match &n.kind {
+                flow::NodeKind::Operator(o) => ("operator", o.clone()),
+                flow::NodeKind::Executable { path, .. } => ("executable", path.clone()),
+            };
+            serde_json::json!({
+                "id": n.id(),
+                kind: what,
+                "machine": df.machines()[n.machine.0].name,
+                "outputs": n.outputs.iter().map(|o| serde_json::json!({"name": o.name, "type": o.kind.name()})).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let links: Vec<serde_json::Value> = df
+        .links()
+        .map(|(to, inp)| {
+            let from = df.node(inp.from);
+            serde_json::json!({
+                "from": format!("{}/{}", from.id(), from.outputs[inp.output].name),
+                "to": format!("{}/{}", df.node(to).id(), inp.name),
+                "type": inp.kind.name(),
+                "delay": inp.delay,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "robot": df.robot(),
+        "machines": df.machines().iter().map(|m| serde_json::json!({"name": m.name, "listen": m.listen, "connect": m.connect})).collect::<Vec<_>>(),
+        "nodes": nodes,
+        "links": links,
+    })
+}
+
+/// The built-in operators with their ports, one block each.
+pub fn operators() -> String {
+    let r = crate::registry();
+    let mut s = String::new();
+    for spec in r.specs() {
+        s += &format!("{}\n  {}\n", spec.name, spec.summary);
+        for (dir, ports) in [("in ", spec.inputs), ("out", spec.outputs)] {
+            for p in ports {
+                let opt = if p.required { "" } else { " (optional)" };
+                s += &format!("  {dir} {:<10} {}{opt}\n", p.name, p.kind);
+            }
+        }
+    }
+    s
+}

@@ -1,0 +1,21 @@
+//! The `forkflow` command line: the registry of built-in operators and the commands.
+//!
+//! `main.rs` only parses and calls [`cli::run`]; every command is a function here.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod sim;
+
+use flow::Registry;
+
+/// Every built-in operator a dataflow file may name.
+pub fn registry() -> Registry {
+    let mut r = Registry::new();
+    lidar::operator::register(&mut r);
+    costmap::operator::register(&mut r);
+    planner::operator::register(&mut r);
+    clmpc::operator::register(&mut r);
+    fsm::operator::register(&mut r);
+    sim_bridge::register(&mut r);
+    r
+}

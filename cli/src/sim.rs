@@ -1,0 +1,229 @@
+//! `forkflow sim`: scenarios through the whole graph, in process, as fast as the CPU allows; the
+//! paper's Table 1 for the runs, a JSON line per scenario, a picture and a trace on request.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+use config::Diagnostics;
+use flow::Dataflow;
+use sim::{Report, Scenario};
+use sim_bridge::{ScenarioRun, run_scenario};
+
+use crate::cli::{EXIT_FAILED, EXIT_OK};
+
+/// What `forkflow sim` was asked.
+#[derive(Debug, Clone)]
+pub struct SimArgs {
+    /// Scenario files.
+    pub scenarios: Vec<PathBuf>,
+    /// The graph.
+    pub dataflow: PathBuf,
+    /// One JSON object per scenario on stdout instead of the table.
+    pub json: bool,
+    /// Write an SVG picture of each run here.
+    pub svg: Option<PathBuf>,
+    /// Write a CSV trace of each run here.
+    pub csv: Option<PathBuf>,
+}
+
+/// `out.svg` for one scenario; `out-<name>.svg` for each of several.
+fn per_scenario(path: &Path, name: &str, several: bool) -> PathBuf {
+    if !several {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    path.with_file_name(format!("{stem}-{name}{ext}"))
+}
+
+/// Runs the command; returns the exit code.
+pub fn run(args: &SimArgs) -> u8 {
+    // Everything is checked before anything runs.
+    let mut errors = Vec::new();
+    let mut scenarios = Vec::new();
+    for p in &args.scenarios {
+        match Scenario::load(p) {
+            Ok(s) => scenarios.push(s),
+            Err(Diagnostics(d)) => errors.extend(d),
+        }
+    }
+    let registry = crate::registry();
+    let df = match Dataflow::load(&args.dataflow, &registry) {
+        Ok(df) => Some(df),
+        Err(Diagnostics(d)) => {
+            errors.extend(d);
+            None
+        }
+    };
+    let (Some(df), true) = (df, errors.is_empty()) else {
+        return crate::cli::report(&Diagnostics(errors));
+    };
+
+    let several = scenarios.len() > 1;
+    let bar = (several && std::io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(scenarios.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let mut runs: Vec<ScenarioRun> = Vec::new();
+    for s in &scenarios {
+        if let Some(b) = &bar {
+            b.set_message(s.name.clone());
+        } else if several && !args.json {
+            eprintln!("running {} …", s.name);
+        }
+        let run = match run_scenario(
+            &df,
+            &registry,
+            s,
+            &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
+        ) {
+            Ok(r) => r,
+            Err(e) => return crate::cli::report(&e),
+        };
+        if let Some(e) = &run.error {
+            eprintln!("{}: {e}", s.name);
+        }
+        if let Err(e) = write_outputs(args, s, &run, several) {
+            eprintln!("error: {e}");
+            return EXIT_FAILED;
+        }
+        if args.json {
+            match serde_json::to_string(&run.report) {
+                Ok(line) => println!("{line}"),
+                Err(e) => eprintln!("error: {e}"),
+            }
+        }
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+        runs.push(run);
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if !args.json {
+        print!("{}", table(&runs));
+    }
+    if runs.iter().all(|r| r.report.success) {
+        EXIT_OK
+    } else {
+        EXIT_FAILED
+    }
+}
+
+fn write_outputs(
+    args: &SimArgs,
+    s: &Scenario,
+    run: &ScenarioRun,
+    several: bool,
+) -> Result<(), String> {
+    let Some(world) = &run.world else {
+        return Ok(());
+    };
+    if let Some(p) = &args.svg {
+        let p = per_scenario(p, &s.name, several);
+        std::fs::write(&p, sim::render_svg(s, world.trace()))
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        if !args.json {
+            eprintln!("picture: {}", p.display());
+        }
+    }
+    if let Some(p) = &args.csv {
+        let p = per_scenario(p, &s.name, several);
+        std::fs::write(&p, sim::write_csv(world.trace()))
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into())
+}
+
+/// The runs side by side, one column a scenario, like the paper's Table 1.
+pub fn table(runs: &[ScenarioRun]) -> String {
+    type Row = (&'static str, fn(&ScenarioRun) -> String);
+    let rows: &[Row] = &[
+        ("success", |r| {
+            if r.report.success {
+                "yes".into()
+            } else {
+                "NO".into()
+            }
+        }),
+        ("distance traveled (m)", |r| {
+            format!("{:.3}", r.report.distance_m)
+        }),
+        ("energy expended (J)", |r| {
+            format!("{:.1}", r.report.energy_j)
+        }),
+        ("time in avoid state (s)", |r| {
+            format!("{:.2}", r.report.avoid_time_s)
+        }),
+        ("distance in avoid (m)", |r| {
+            format!("{:.3}", r.report.avoid_distance_m)
+        }),
+        ("cumulative angle (rad)", |r| {
+            format!("{:.3}", r.report.cumulative_yaw_rad)
+        }),
+        ("collisions (steps)", |r| r.report.collisions.to_string()),
+        ("corridor violations", |r| {
+            r.report.corridor_violations.to_string()
+        }),
+        ("min clearance (m)", |r| opt(r.report.min_clearance_m)),
+        ("max lateral error (m)", |r| {
+            format!("{:.3}", r.report.max_lateral_error_m)
+        }),
+        ("sim time (s)", |r| format!("{:.2}", r.report.sim_time_s)),
+        ("real-time factor", |r| {
+            format!("{:.0}x", r.real_time_factor())
+        }),
+    ];
+    let w0 = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
+    let cells: Vec<Vec<String>> = runs
+        .iter()
+        .map(|run| rows.iter().map(|(_, f)| f(run)).collect())
+        .collect();
+    let widths: Vec<usize> = runs
+        .iter()
+        .zip(&cells)
+        .map(|(run, c)| {
+            c.iter()
+                .map(String::len)
+                .chain([run.report.scenario.len()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut s = format!("{:<w0$}", "");
+    for (run, w) in runs.iter().zip(&widths) {
+        s += &format!("  {:>w$}", run.report.scenario);
+    }
+    s += "\n";
+    for (i, (name, _)) in rows.iter().enumerate() {
+        s += &format!("{name:<w0$}");
+        for (c, w) in cells.iter().zip(&widths) {
+            s += &format!("  {:>w$}", c[i]);
+        }
+        s += "\n";
+    }
+    for run in runs {
+        s += &format!("{}: {}\n", run.report.scenario, run.report.reason);
+    }
+    s
+}
+
+/// The reports of a run, for callers that want them without printing.
+pub fn reports(runs: &[ScenarioRun]) -> Vec<&Report> {
+    runs.iter().map(|r| &r.report).collect()
+}

@@ -1,0 +1,198 @@
+//! The command-line contracts: exit codes, located errors, output.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn forkflow(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn check_accepts_the_default_graph_and_lists_it() {
+    let (code, out, err) = forkflow(&["check", "dataflow.yml"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("robot `forklift-1`: 7 node(s) on 1 machine(s)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("lidar/points -> costmap/points  [points]"),
+        "{out}"
+    );
+    assert!(
+        out.contains("clmpc/cmd -> bridge/cmd  [drive_cmd]  (delay 1)"),
+        "{out}"
+    );
+    assert!(
+        out.ends_with("ok: dataflow.yml is a valid graph\n"),
+        "{out}"
+    );
+}
+
+#[test]
+fn check_json_names_every_node_and_link() {
+    let (code, out, _) = forkflow(&["check", "--json", "dataflow.yml"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["robot"], "forklift-1");
+    let ids: Vec<&str> = v["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_str().unwrap())
+        .collect();
+    // Dependency order: the bridge and the mission first, the tracker last.
+    assert_eq!(
+        ids,
+        [
+            "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc"
+        ]
+    );
+    assert_eq!(v["links"].as_array().unwrap().len(), 24);
+}
+
+/// Position (line, column) of `value` on the last line of `fixture` that contains `line_token`.
+fn locate(fixture: &str, line_token: &str, value: &str) -> (usize, usize) {
+    let text = std::fs::read_to_string(root().join(fixture)).unwrap();
+    let (i, l) = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.contains(line_token))
+        .last()
+        .unwrap();
+    (i + 1, l[..l.find(value).unwrap()].chars().count() + 1)
+}
+
+/// Each bad fixture: exit 2, `file:line:col:` at the offending value, the expected words.
+#[test]
+fn check_refuses_every_bad_fixture_with_a_located_error() {
+    // (fixture, a token on the offending line, the value the column points at, expected words)
+    let cases: &[(&str, &str, &str, &str)] = &[
+        (
+            "unknown_key.yml",
+            "colour",
+            "colour",
+            "unknown field `colour`",
+        ),
+        (
+            "missing_node.yml",
+            "lidr/points",
+            "lidr",
+            "no node `lidr` in this graph",
+        ),
+        (
+            "missing_output.yml",
+            "lidar/pts",
+            "lidar",
+            "node `lidar` has no output `pts`",
+        ),
+        (
+            "unknown_operator.yml",
+            "astar",
+            "astar",
+            "unknown operator `astar`",
+        ),
+        (
+            "duplicate_id.yml",
+            "- id: fsm",
+            "fsm",
+            "duplicate node id `fsm`",
+        ),
+        (
+            "cycle.yml",
+            "state: fsm/state",
+            "fsm",
+            "cycle without a declared delay: fsm → planner → fsm",
+        ),
+        (
+            "undeclared_machine.yml",
+            "machine: offboard",
+            "offboard",
+            "machine `offboard` is not declared",
+        ),
+        (
+            "wrong_type.yml",
+            "scan: bridge/pose",
+            "bridge",
+            "input `scan` takes `scan` messages but `bridge/pose` sends `odometry`",
+        ),
+    ];
+    for (file, line_token, value, words) in cases {
+        let fixture = format!("tests/fixtures/{file}");
+        let (code, out, err) = forkflow(&["check", &fixture]);
+        assert_eq!(code, 2, "{file}: {err}");
+        assert!(out.is_empty(), "{file}: nothing on stdout, got {out}");
+        let (line, col) = locate(&fixture, line_token, value);
+        let want = format!("{fixture}:{line}:{col}: ");
+        assert!(
+            err.starts_with(&want),
+            "{file}: expected `{want}…`, got:\n{err}"
+        );
+        assert!(err.contains(words), "{file}: expected `{words}` in:\n{err}");
+        assert!(err.contains("nothing was started"), "{file}: {err}");
+    }
+}
+
+#[test]
+fn check_refuses_a_syntax_error_and_a_missing_file() {
+    let (code, _, err) = forkflow(&["check", "tests/fixtures/syntax.yml"]);
+    assert_eq!(code, 2);
+    assert!(err.starts_with("tests/fixtures/syntax.yml:2:"), "{err}");
+    let (code, _, err) = forkflow(&["check", "tests/fixtures/no_such_file.yml"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.starts_with("tests/fixtures/no_such_file.yml: cannot read:"),
+        "{err}"
+    );
+}
+
+#[test]
+fn graph_prints_a_mermaid_flowchart() {
+    let (code, out, _) = forkflow(&["graph", "dataflow.yml"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.starts_with("flowchart LR\n  subgraph m_robot[\"machine: robot\"]\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("  costmap -->|\"grid: grid\"| planner\n"),
+        "{out}"
+    );
+    assert!(
+        out.contains("  clmpc -.->|\"cmd: drive_cmd (delay 1)\"| bridge\n"),
+        "{out}"
+    );
+    let (code, _, _) = forkflow(&["graph", "tests/fixtures/cycle.yml"]);
+    assert_eq!(code, 2);
+}
+
+#[test]
+fn operators_lists_typed_ports() {
+    let (code, out, _) = forkflow(&["operators"]);
+    assert_eq!(code, 0);
+    for name in [
+        "clmpc",
+        "costmap",
+        "fsm",
+        "lidar",
+        "planner",
+        "sim_bridge",
+        "mission_source",
+    ] {
+        assert!(out.lines().any(|l| l == name), "{name} missing:\n{out}");
+    }
+    assert!(out.contains("  out grid       grid\n"), "{out}");
+}

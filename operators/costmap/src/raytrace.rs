@@ -1,0 +1,504 @@
+//! Exact grid traversal (Amanatides–Woo) and the tracker's free-distance query.
+
+use msgs::{CostGrid, Point2, cost};
+
+/// The cells a segment crosses, in order, with the segment parameter at which it enters each:
+/// Amanatides & Woo's traversal, clipped to the grid.
+///
+/// Coordinates are in cell units: cell `(i, j)` spans `[i, i + 1) × [j, j + 1)`, the grid
+/// `[0, width] × [0, height]`. The walk is 4-connected (where the segment goes exactly through a
+/// cell corner it visits one of the two side cells too), starts in the cell of the first point
+/// inside the grid and ends exactly in the cell of the last one.
+#[derive(Debug, Clone)]
+pub(crate) struct CellWalk {
+    ix: i64,
+    iy: i64,
+    end_ix: i64,
+    end_iy: i64,
+    t_max_x: f64,
+    t_max_y: f64,
+    t_delta_x: f64,
+    t_delta_y: f64,
+    t_enter: f64,
+    t_exit: f64,
+    remaining: u64,
+}
+
+impl CellWalk {
+    /// The walk from `a` to `b` (cell units, `t = 0` at `a`, `t = 1` at `b`), or `None` if the
+    /// segment misses the grid or is not finite.
+    pub(crate) fn new(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<Self> {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        if !(a.0.is_finite() && a.1.is_finite() && dx.is_finite() && dy.is_finite())
+            || width == 0
+            || height == 0
+        {
+            return None;
+        }
+        let (w, h) = (f64::from(width), f64::from(height));
+        // Liang–Barsky clipping to [0, w] × [0, h].
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for (p, q) in [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    if r > t1 {
+                        return None;
+                    }
+                    t0 = t0.max(r);
+                } else {
+                    if r < t0 {
+                        return None;
+                    }
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        // The cell of a point on the clipped segment; truncation is floor here since negative
+        // coordinates (rounding at the edge) clamp to 0 either way.
+        let cell = |t: f64| {
+            let x = (a.0 + t * dx).clamp(0.0, w - 1.0) as i64;
+            let y = (a.1 + t * dy).clamp(0.0, h - 1.0) as i64;
+            (x, y)
+        };
+        let (ix, iy) = cell(t0);
+        let (end_ix, end_iy) = cell(t1);
+        let next = |i: i64, a: f64, d: f64| -> (f64, f64) {
+            if d > 0.0 {
+                ((i as f64 + 1.0 - a) / d, 1.0 / d)
+            } else if d < 0.0 {
+                ((i as f64 - a) / d, -1.0 / d)
+            } else {
+                (f64::INFINITY, f64::INFINITY)
+            }
+        };
+        let (t_max_x, t_delta_x) = next(ix, a.0, dx);
+        let (t_max_y, t_delta_y) = next(iy, a.1, dy);
+        Some(Self {
+            ix,
+            iy,
+            end_ix,
+            end_iy,
+            t_max_x,
+            t_max_y,
+            t_delta_x,
+            t_delta_y,
+            t_enter: t0,
+            t_exit: t1,
+            remaining: end_ix.abs_diff(ix) + end_iy.abs_diff(iy) + 1,
+        })
+    }
+
+    /// The parameter at which the segment leaves the grid (1 if it ends inside).
+    pub(crate) fn t_exit(&self) -> f64 {
+        self.t_exit
+    }
+}
+
+impl Iterator for CellWalk {
+    /// `(ix, iy, t)`: a cell, and the segment parameter at which the walk enters it.
+    type Item = (u32, u32, f64);
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.remaining == 0 {
+            return None;
+        }
+        self.remaining -= 1;
+        let out = (self.ix as u32, self.iy as u32, self.t_enter);
+        if self.remaining > 0 {
+            // Step along the axis whose boundary comes first, but never past the end cell's
+            // column or row: that keeps the walk ending exactly in the end cell whatever the
+            // rounding of the t values.
+            let step_x = if self.ix == self.end_ix {
+                false
+            } else if self.iy == self.end_iy {
+                true
+            } else {
+                self.t_max_x < self.t_max_y
+            };
+            if step_x {
+                self.t_enter = self.t_max_x.min(self.t_exit);
+                self.ix += (self.end_ix - self.ix).signum();
+                self.t_max_x += self.t_delta_x;
+            } else {
+                self.t_enter = self.t_max_y.min(self.t_exit);
+                self.iy += (self.end_iy - self.iy).signum();
+                self.t_max_y += self.t_delta_y;
+            }
+        }
+        Some(out)
+    }
+}
+
+/// Calls `f` with the row-major index (rows of `width` cells) of every cell the segment from `a`
+/// to `b` (cell units, as [`CellWalk::new`]) crosses inside a `width × height` grid, in order,
+/// and returns the first and last of them (`None` if the segment misses the grid).
+///
+/// The same traversal as [`CellWalk`] (Amanatides–Woo: step along the axis whose next cell
+/// boundary the segment reaches first), without the entry parameters, in exact integer arithmetic
+/// on the end points floored to 2⁻²⁰ cell: this is the obstacle layer's inner loop. Comparing the
+/// two boundary distances is a cross-multiplication kept as one running error term, and the step
+/// is chosen with masks rather than a branch (a beam's steps alternate between x and y
+/// unpredictably, and a mispredicted branch per cell costs more than the rest of the step).
+/// Where the segment passes within 2⁻²⁰ cell of a cell corner the side cell may differ from
+/// [`CellWalk`]'s; the walk is 4-connected and starts and ends in the end points' cells either
+/// way.
+#[inline]
+pub(crate) fn for_each_cell_index(
+    a: (f64, f64),
+    b: (f64, f64),
+    width: u32,
+    height: u32,
+    mut f: impl FnMut(usize),
+) -> Option<(usize, usize)> {
+    /// One cell in fixed point.
+    const ONE: i64 = 1 << 20;
+    let walk = CellWalk::new(a, b, width, height)?;
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    // The clipped segment in fixed point, kept strictly inside the grid. Truncating the
+    // (non-negative, clamped) scaled value is flooring it, and scaling by a power of two is exact:
+    // an end point's fixed-point cell is its `floor` cell, as everywhere else.
+    let fix = |v: f64, n: u32| {
+        let top = i64::from(n) * ONE - 1;
+        ((v * ONE as f64).clamp(0.0, top as f64) as i64).min(top)
+    };
+    // The clipped end points (the given ones, bit for bit, when they are inside).
+    let at = |t: f64| match t {
+        0.0 => a,
+        1.0 => b,
+        t => (a.0 + t * dx, a.1 + t * dy),
+    };
+    let (pa, pb) = (at(walk.t_enter), at(walk.t_exit));
+    let (ax, ay) = (fix(pa.0, width), fix(pa.1, height));
+    let (bx, by) = (fix(pb.0, width), fix(pb.1, height));
+    let (ix, iy) = (ax >> 20, ay >> 20);
+    let steps = (ix - (bx >> 20)).unsigned_abs() + (iy - (by >> 20)).unsigned_abs();
+    let (adx, ady) = ((bx - ax).abs(), (by - ay).abs());
+    let w = i64::from(width);
+    let step_x = (bx - ax).signum();
+    let step_y = (by - ay).signum() * w;
+    // Distance (fixed point) from the start to the next x and y cell boundaries along the
+    // direction of travel; an axis without motion never comes first.
+    let next = |p: i64, i: i64, d: i64| match d.signum() {
+        1 => (i + 1) * ONE - p,
+        -1 => p - i * ONE,
+        _ => ONE,
+    };
+    let (nx, ny) = (next(ax, ix, bx - ax), next(ay, iy, by - ay));
+    // The x boundary comes first iff nx / adx < ny / ady, i.e. err = nx·ady − ny·adx < 0. A step
+    // in x moves the x boundary one cell on (err += ONE·ady), a step in y the y one
+    // (err −= ONE·adx).
+    let mut err = nx * ady - ny * adx;
+    let (inc_x, dec_y) = (ONE * ady, ONE * adx);
+    let first = iy * w + ix;
+    let mut i = first;
+    f(i as usize);
+    for _ in 0..steps {
+        // −1 when stepping x, 0 when stepping y.
+        let x_mask = err >> 63;
+        i += step_y + (x_mask & (step_x - step_y));
+        err += -dec_y + (x_mask & (inc_x + dec_y));
+        f(i as usize);
+    }
+    Some((first as usize, i as usize))
+}
+
+/// Free distance along a ray, m: how far from `from` in direction `dir` the ray goes before it
+/// enters the first [`LETHAL`](cost::LETHAL) cell of `grid`, at most `max_m`.
+///
+/// `dir` need not be normalised (a zero or non-finite `dir` gives 0). The walk is exact
+/// (Amanatides–Woo): the answer is the distance to the boundary of the first lethal cell the ray
+/// crosses. What lies outside the grid is not known to be free, so a ray that leaves the grid
+/// stops there: the answer is then the distance to the grid's edge. `from` outside the grid, or in
+/// a lethal cell, gives 0. [`UNKNOWN`](cost::UNKNOWN) cells do not stop the ray; use
+/// [`free_distance_until`] for another rule.
+pub fn free_distance(grid: &CostGrid, from: Point2, dir: Point2, max_m: f64) -> f64 {
+    free_distance_until(grid, from, dir, max_m, |c| c == cost::LETHAL)
+}
+
+/// Like [`free_distance`], but the ray stops at the first cell whose cost `blocks` (for example
+/// `|c| c >= cost::INSCRIBED` to keep the inscribed band too). A cell missing from a malformed
+/// grid (fewer cells than `width × height`) blocks.
+pub fn free_distance_until(
+    grid: &CostGrid,
+    from: Point2,
+    dir: Point2,
+    max_m: f64,
+    mut blocks: impl FnMut(u8) -> bool,
+) -> f64 {
+    let res = grid.resolution_m;
+    let norm = dir.x.hypot(dir.y);
+    if !(norm > 0.0 && norm.is_finite() && res > 0.0 && res.is_finite() && max_m > 0.0) {
+        return 0.0;
+    }
+    if grid.cell_of(from).is_none() {
+        return 0.0;
+    }
+    // No ray inside the grid is longer than its diagonal.
+    let diagonal_m = f64::from(grid.width).hypot(f64::from(grid.height)) * res;
+    let len_m = max_m.min(diagonal_m + res);
+    let a = (
+        (from.x - grid.origin.x) / res,
+        (from.y - grid.origin.y) / res,
+    );
+    let cells = len_m / res;
+    let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
+    let Some(mut walk) = CellWalk::new(a, b, grid.width, grid.height) else {
+        return 0.0;
+    };
+    for (ix, iy, t) in walk.by_ref() {
+        match grid.cost(ix, iy) {
+            Some(c) if !blocks(c) => {}
+            _ => return t * len_m,
+        }
+    }
+    walk.t_exit() * len_m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use std::collections::HashSet;
+
+    fn cells(a: (f64, f64), b: (f64, f64), w: u32, h: u32) -> Vec<(u32, u32, f64)> {
+        CellWalk::new(a, b, w, h)
+            .map(|w| w.collect())
+            .unwrap_or_default()
+    }
+
+    #[test]
+    fn walk_by_hand() {
+        // Horizontal, inside one row.
+        let c: Vec<_> = cells((0.5, 0.5), (3.5, 0.5), 10, 10)
+            .iter()
+            .map(|c| (c.0, c.1))
+            .collect();
+        assert_eq!(c, [(0, 0), (1, 0), (2, 0), (3, 0)]);
+        // Diagonal through the corners: 4-connected.
+        let c: Vec<_> = cells((0.5, 0.5), (2.5, 2.5), 10, 10)
+            .iter()
+            .map(|c| (c.0, c.1))
+            .collect();
+        assert_eq!(c.len(), 5);
+        assert_eq!(c.first(), Some(&(0, 0)));
+        assert_eq!(c.last(), Some(&(2, 2)));
+        // Entry parameters: (0.5, 0.2) → (4.5, 0.2): enters cell 1 at t = 0.125.
+        let c = cells((0.5, 0.2), (4.5, 0.2), 10, 10);
+        assert!((c[1].2 - 0.125).abs() < 1e-12 && (c[2].2 - 0.375).abs() < 1e-12);
+        // Going backwards.
+        let c: Vec<_> = cells((3.5, 2.5), (0.5, 2.5), 10, 10)
+            .iter()
+            .map(|c| c.0)
+            .collect();
+        assert_eq!(c, [3, 2, 1, 0]);
+        // Clipped at both ends: from (−2, 1.5) to (12, 1.5) in a 10-wide grid.
+        let w = CellWalk::new((-2.0, 1.5), (12.0, 1.5), 10, 10).unwrap();
+        assert!((w.t_exit() - 12.0 / 14.0).abs() < 1e-12);
+        let c: Vec<_> = w.collect();
+        assert_eq!(c.len(), 10);
+        assert!((c[0].2 - 2.0 / 14.0).abs() < 1e-12);
+        // Misses.
+        assert!(CellWalk::new((-2.0, -1.0), (-1.0, 20.0), 10, 10).is_none());
+        assert!(CellWalk::new((f64::NAN, 0.0), (1.0, 1.0), 10, 10).is_none());
+        // A point.
+        assert_eq!(cells((4.2, 4.2), (4.2, 4.2), 10, 10).len(), 1);
+    }
+
+    /// Whether the segment passes within `tol` of cell `(ix, iy)`'s square.
+    fn touches(a: (f64, f64), b: (f64, f64), ix: u32, iy: u32, tol: f64) -> bool {
+        // CellWalk::new clips to the unit square: map the widened cell onto it.
+        let (x0, y0) = (ix as f64 - tol, iy as f64 - tol);
+        let side = 1.0 + 2.0 * tol;
+        let s = |p: (f64, f64)| ((p.0 - x0) / side, (p.1 - y0) / side);
+        CellWalk::new(s(a), s(b), 1, 1).is_some()
+    }
+
+    /// The properties every walk must have: no cell twice, 4-connected, every cell touches the
+    /// segment, every point of the segment away from cell boundaries is in a visited cell, and the
+    /// walk starts and ends in the end points' cells when they are inside.
+    fn check_walk(a: (f64, f64), b: (f64, f64), w: u32, h: u32, walk: &[(u32, u32)]) {
+        let set: HashSet<(u32, u32)> = walk.iter().copied().collect();
+        assert_eq!(set.len(), walk.len(), "{a:?} → {b:?}: a cell visited twice");
+        for pair in walk.windows(2) {
+            let d = pair[0].0.abs_diff(pair[1].0) + pair[0].1.abs_diff(pair[1].1);
+            assert_eq!(d, 1, "{a:?} → {b:?}: not 4-connected");
+        }
+        for &(ix, iy) in walk {
+            assert!(
+                touches(a, b, ix, iy, 1e-5),
+                "{a:?} → {b:?}: ({ix}, {iy}) is off the segment"
+            );
+        }
+        let n = 1500;
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            let near_edge = (x - x.round()).abs() < 1e-5 || (y - y.round()).abs() < 1e-5;
+            if x < 0.0 || y < 0.0 || x >= w as f64 || y >= h as f64 || near_edge {
+                continue;
+            }
+            assert!(
+                set.contains(&(x as u32, y as u32)),
+                "{a:?} → {b:?} misses ({x}, {y})"
+            );
+        }
+        let inside = |p: (f64, f64)| p.0 >= 0.0 && p.1 >= 0.0 && p.0 < w as f64 && p.1 < h as f64;
+        let cell = |p: (f64, f64)| (p.0 as u32, p.1 as u32);
+        if inside(a) {
+            assert_eq!(
+                walk.first(),
+                Some(&cell(a)),
+                "{a:?} → {b:?}: wrong first cell"
+            );
+        }
+        if inside(b) {
+            assert_eq!(
+                walk.last(),
+                Some(&cell(b)),
+                "{a:?} → {b:?}: wrong last cell"
+            );
+        }
+    }
+
+    /// Both traversals (the iterator with entry parameters, the integer one of the obstacle
+    /// layer) on random segments, in and across a 23 × 17 grid.
+    #[test]
+    fn walks_are_exact_on_random_segments() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let (w, h) = (23u32, 17u32);
+        let mut differ = 0;
+        let trials = 3000;
+        for _ in 0..trials {
+            let a = (rng.random_range(-3.0..26.0), rng.random_range(-3.0..20.0));
+            let b = (rng.random_range(-3.0..26.0), rng.random_range(-3.0..20.0));
+            let walk = cells(a, b, w, h);
+            let xy: Vec<(u32, u32)> = walk.iter().map(|c| (c.0, c.1)).collect();
+            check_walk(a, b, w, h, &xy);
+            for pair in walk.windows(2) {
+                assert!(pair[1].2 >= pair[0].2, "t decreases");
+            }
+            // The entry point of each cell lies in the cell.
+            for &(ix, iy, t) in &walk {
+                let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+                let tol = 1e-9;
+                assert!(
+                    x >= ix as f64 - tol
+                        && x <= ix as f64 + 1.0 + tol
+                        && y >= iy as f64 - tol
+                        && y <= iy as f64 + 1.0 + tol,
+                    "{a:?} → {b:?}: entry ({x}, {y}) not in cell ({ix}, {iy})"
+                );
+            }
+            let mut fixed = Vec::new();
+            for_each_cell_index(a, b, w, h, |i| {
+                fixed.push(((i % w as usize) as u32, (i / w as usize) as u32))
+            });
+            check_walk(a, b, w, h, &fixed);
+            if fixed != xy {
+                differ += 1;
+            }
+        }
+        // Flooring to 2⁻²⁰ cell changes a side cell only when a segment passes that close to a
+        // corner: almost never with random end points.
+        assert!(differ <= trials / 500, "{differ} of {trials} walks differ");
+    }
+
+    #[test]
+    fn integer_walk_by_hand() {
+        let walk = |a, b| {
+            let mut v = Vec::new();
+            let ends = for_each_cell_index(a, b, 10, 10, |i| v.push((i % 10, i / 10)));
+            assert_eq!(
+                ends.map(|(f, l)| ((f % 10, f / 10), (l % 10, l / 10))),
+                v.first().zip(v.last()).map(|(f, l)| (*f, *l))
+            );
+            v
+        };
+        assert_eq!(
+            walk((0.5, 0.5), (3.5, 0.5)),
+            [(0, 0), (1, 0), (2, 0), (3, 0)]
+        );
+        assert_eq!(walk((3.5, 2.5), (3.5, 0.2)), [(3, 2), (3, 1), (3, 0)]);
+        // Exactly through the corners: like the iterator, y first at a tie.
+        assert_eq!(
+            walk((0.5, 0.5), (2.5, 2.5)),
+            [(0, 0), (0, 1), (1, 1), (1, 2), (2, 2)]
+        );
+        let it: Vec<_> = cells((0.5, 0.5), (2.5, 2.5), 10, 10)
+            .iter()
+            .map(|c| (c.0 as usize, c.1 as usize))
+            .collect();
+        assert_eq!(walk((0.5, 0.5), (2.5, 2.5)), it);
+        // Clipped: from outside to outside, and ending exactly on the far edge.
+        assert_eq!(walk((-5.0, 9.5), (15.0, 9.5)).len(), 10);
+        assert_eq!(walk((9.5, 5.5), (10.0, 5.5)), [(9, 5)]);
+        assert!(walk((-5.0, -1.0), (15.0, -1.0)).is_empty());
+        assert_eq!(walk((4.2, 4.7), (4.2, 4.7)), [(4, 4)]);
+    }
+
+    fn grid(w: u32, h: u32, res: f64, origin: Point2) -> Box<CostGrid> {
+        let mut g = msgs::zeroed_box::<CostGrid>();
+        g.width = w;
+        g.height = h;
+        g.resolution_m = res;
+        g.origin = origin;
+        g.cells.resize((w * h) as usize, cost::FREE).unwrap();
+        g
+    }
+
+    #[test]
+    fn free_distance_by_hand() {
+        // 40 × 40 cells of 0.1 m from (−2, −2); a lethal column at ix = 30 (x ∈ [1.0, 1.1)).
+        let mut g = grid(40, 40, 0.1, Point2::new(-2.0, -2.0));
+        for iy in 0..40 {
+            g.cells[iy * 40 + 30] = cost::LETHAL;
+        }
+        g.cells[5 * 40 + 5] = cost::INSCRIBED;
+        let o = Point2::new(0.0, 0.0);
+        // Straight ahead: the wall's face is 1.0 m away.
+        assert!((free_distance(&g, o, Point2::new(1.0, 0.0), 5.0) - 1.0).abs() < 1e-9);
+        // Not normalised: same answer.
+        assert!((free_distance(&g, o, Point2::new(3.0, 0.0), 5.0) - 1.0).abs() < 1e-9);
+        // At 60°: 1.0 / cos 60° = 2.0 m.
+        let d60 = Point2::new(0.5, 3f64.sqrt() / 2.0);
+        assert!((free_distance(&g, o, d60, 5.0) - 2.0).abs() < 1e-9);
+        // Capped by max_m.
+        assert!((free_distance(&g, o, Point2::new(1.0, 0.0), 0.7) - 0.7).abs() < 1e-12);
+        // Backwards: no wall, the grid's edge at x = −2 is 2 m away.
+        assert!((free_distance(&g, o, Point2::new(-1.0, 0.0), 5.0) - 2.0).abs() < 1e-9);
+        assert!((free_distance(&g, o, Point2::new(-1.0, 0.0), f64::INFINITY) - 2.0).abs() < 1e-9);
+        // Inscribed does not stop free_distance, but can stop free_distance_until.
+        // (−1.45, −1.05) straight down crosses the inscribed cell (5, 5), y ∈ [−1.5, −1.4), 0.35 m
+        // away, and reaches the grid's edge 0.95 m away.
+        let p = Point2::new(-1.45, -1.05);
+        let down = Point2::new(0.0, -1.0);
+        assert!((free_distance(&g, p, down, 5.0) - 0.95).abs() < 1e-9);
+        let until = free_distance_until(&g, p, down, 5.0, |c| c >= cost::INSCRIBED);
+        assert!((until - 0.35).abs() < 1e-9, "{until}");
+        // Starting in the wall, outside the grid, or with no direction: 0.
+        assert_eq!(
+            free_distance(&g, Point2::new(1.05, 0.0), Point2::new(1.0, 0.0), 5.0),
+            0.0
+        );
+        assert_eq!(
+            free_distance(&g, Point2::new(5.0, 0.0), Point2::new(-1.0, 0.0), 5.0),
+            0.0
+        );
+        assert_eq!(free_distance(&g, o, Point2::new(0.0, 0.0), 5.0), 0.0);
+        assert_eq!(free_distance(&g, o, Point2::new(f64::NAN, 0.0), 5.0), 0.0);
+        // A malformed grid (cells missing) blocks where the data ends.
+        let mut short = grid(40, 40, 0.1, Point2::new(-2.0, -2.0));
+        short.cells.resize(20 * 40, cost::FREE).unwrap();
+        assert!(
+            (free_distance(&short, Point2::new(0.05, -0.5), Point2::new(0.0, 1.0), 5.0) - 0.5)
+                .abs()
+                < 1e-9
+        );
+    }
+}
