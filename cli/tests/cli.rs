@@ -79,8 +79,9 @@ fn locate(fixture: &str, line_token: &str, value: &str) -> (usize, usize) {
 /// Each bad fixture: exit 2, `file:line:col:` at the offending value, the expected words.
 #[test]
 fn check_refuses_every_bad_fixture_with_a_located_error() {
-    // (fixture, a token on the offending line, the value the column points at, expected words)
-    let cases: &[(&str, &str, &str, &str)] = &[
+    // (fixture, a token on the offending line, which such line, the value the column points at,
+    // expected words)
+    let cases: &[(&str, &str, usize, &str, &str)] = &[
         (
             "unknown_key.yml",
             "colour",
@@ -130,12 +131,12 @@ fn check_refuses_every_bad_fixture_with_a_located_error() {
             "input `scan` takes `scan` messages but `bridge/pose` sends `odometry`",
         ),
     ];
-    for (file, line_token, value, words) in cases {
+    for (file, line_token, nth, value, words) in cases {
         let fixture = format!("tests/fixtures/{file}");
         let (code, out, err) = forkflow(&["check", &fixture]);
         assert_eq!(code, 2, "{file}: {err}");
         assert!(out.is_empty(), "{file}: nothing on stdout, got {out}");
-        let (line, col) = locate(&fixture, line_token, value);
+        let (line, col) = locate(&fixture, line_token, *nth, value);
         let want = format!("{fixture}:{line}:{col}: ");
         assert!(
             err.starts_with(&want),

@@ -38,6 +38,15 @@ pub const HOLD_DEVIATION_M: f64 = 0.25;
 pub const REPLAN_REMAINING_M: f64 = 3.0;
 /// A new plan starts this far ahead of the robot along its heading (when that is free), m.
 pub const LEAD_IN_M: f64 = 0.5;
+/// The waypoint of a plan: this far ahead along the corridor centre (or the goal, if nearer), m.
+/// It stays inside the default 10 m window, so "not reached" means blocked, never clipped.
+pub const WAYPOINT_AHEAD_M: f64 = 4.0;
+/// A path to a sub-target (the waypoint is blocked) ends this much short of it, m: the forklift
+/// waits far enough back to swing round the obstacle once it goes (Figure 15).
+pub const STANDOFF_M: f64 = 1.0;
+/// A sub-target path shorter than this (after the standoff) means the way ahead is blocked here:
+/// reported as `no_path`, so the FSM stops and waits.
+pub const MIN_PROGRESS_M: f64 = 0.3;
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -101,7 +110,10 @@ impl PlannerOp {
                 None => break, // beyond the window: nothing known against it
             }
         }
-        held.status == PlanStatus::Found || left >= REPLAN_REMAINING_M
+        let at_goal = self
+            .mission
+            .is_some_and(|m| held.target.dist(m.goal) < 0.01);
+        at_goal || left >= REPLAN_REMAINING_M
     }
 
     fn plan(&mut self, out: &mut Path) {
@@ -127,9 +139,19 @@ impl PlannerOp {
                 |c| !rule.allows(c),
             ) >= LEAD_IN_M - grid.resolution_m;
         let start = if lead_in { ahead } else { here };
+        let centre = &mission.corridor.centre;
+        let waypoint = match (
+            msgs::polyline::project(centre, here),
+            msgs::polyline::project(centre, mission.goal),
+        ) {
+            (Some(h), Some(g)) if h.s_m + WAYPOINT_AHEAD_M < g.s_m => {
+                msgs::polyline::point_at(centre, h.s_m + WAYPOINT_AHEAD_M).unwrap_or(mission.goal)
+            }
+            _ => mission.goal,
+        };
         let request = PlanRequest {
             start,
-            goal: mission.goal,
+            goal: waypoint,
             direction,
         };
         match self.planner.plan(grid, &request) {
@@ -149,6 +171,19 @@ impl PlannerOp {
                     out.points.clear();
                     out.status = PlanStatus::NoPath;
                 }
+                if out.status == PlanStatus::SubTarget {
+                    let keep = msgs::polyline::length(&out.points) - STANDOFF_M;
+                    match msgs::polyline::point_at(&out.points, keep) {
+                        Some(end) if keep >= MIN_PROGRESS_M => {
+                            truncate(&mut out.points, keep, end);
+                            out.target = end;
+                        }
+                        _ => {
+                            out.points.clear();
+                            out.status = PlanStatus::NoPath;
+                        }
+                    }
+                }
             }
             Err(e) => {
                 self.failures += 1;
@@ -156,6 +191,22 @@ impl PlannerOp {
             }
         }
     }
+}
+
+/// Cuts `points` at arc length `s_m`, ending at `end` (the point there).
+fn truncate(points: &mut msgs::FixedVec<Point2, { msgs::MAX_PATH_POINTS }>, s_m: f64, end: Point2) {
+    let mut s = 0.0;
+    let mut n = 1;
+    for w in points.windows(2) {
+        s += w[0].dist(w[1]);
+        if s >= s_m {
+            break;
+        }
+        n += 1;
+    }
+    let n = n.min(points.len());
+    let _ = points.resize(n, end);
+    let _ = points.push(end);
 }
 
 impl Operator for PlannerOp {
@@ -181,7 +232,8 @@ impl Operator for PlannerOp {
                         }
                         None => {
                             self.plan(&mut path);
-                            if matches!(path.status, PlanStatus::Found | PlanStatus::SubTarget) {
+                            // Only a path to the waypoint is kept: behind a blockage, look again every cycle.
+                            if path.status == PlanStatus::Found {
                                 self.held = Some(boxed_copy(&*path));
                             }
                         }
