@@ -64,14 +64,15 @@ fn check_json_names_every_node_and_link() {
     assert_eq!(v["links"].as_array().unwrap().len(), 24);
 }
 
-/// Position (line, column) of `value` on the last line of `fixture` that contains `line_token`.
-fn locate(fixture: &str, line_token: &str, value: &str) -> (usize, usize) {
+/// Position (line, column) of `value` on the `nth` line (from 0) of `fixture` that contains
+/// `line_token`.
+fn locate(fixture: &str, line_token: &str, nth: usize, value: &str) -> (usize, usize) {
     let text = std::fs::read_to_string(root().join(fixture)).unwrap();
     let (i, l) = text
         .lines()
         .enumerate()
         .filter(|(_, l)| l.contains(line_token))
-        .last()
+        .nth(nth)
         .unwrap();
     (i + 1, l[..l.find(value).unwrap()].chars().count() + 1)
 }
@@ -81,55 +82,16 @@ fn locate(fixture: &str, line_token: &str, value: &str) -> (usize, usize) {
 fn check_refuses_every_bad_fixture_with_a_located_error() {
     // (fixture, a token on the offending line, which such line, the value the column points at,
     // expected words)
+    #[rustfmt::skip]
     let cases: &[(&str, &str, usize, &str, &str)] = &[
-        (
-            "unknown_key.yml",
-            "colour",
-            "colour",
-            "unknown field `colour`",
-        ),
-        (
-            "missing_node.yml",
-            "lidr/points",
-            "lidr",
-            "no node `lidr` in this graph",
-        ),
-        (
-            "missing_output.yml",
-            "lidar/pts",
-            "lidar",
-            "node `lidar` has no output `pts`",
-        ),
-        (
-            "unknown_operator.yml",
-            "astar",
-            "astar",
-            "unknown operator `astar`",
-        ),
-        (
-            "duplicate_id.yml",
-            "- id: fsm",
-            "fsm",
-            "duplicate node id `fsm`",
-        ),
-        (
-            "cycle.yml",
-            "state: fsm/state",
-            "fsm",
-            "cycle without a declared delay: fsm → planner → fsm",
-        ),
-        (
-            "undeclared_machine.yml",
-            "machine: offboard",
-            "offboard",
-            "machine `offboard` is not declared",
-        ),
-        (
-            "wrong_type.yml",
-            "scan: bridge/pose",
-            "bridge",
-            "input `scan` takes `scan` messages but `bridge/pose` sends `odometry`",
-        ),
+        ("unknown_key.yml", "colour", 0, "colour", "unknown field `colour`"),
+        ("missing_node.yml", "lidr/points", 0, "lidr", "no node `lidr` in this graph"),
+        ("missing_output.yml", "lidar/pts", 0, "lidar", "node `lidar` has no output `pts`"),
+        ("unknown_operator.yml", "astar", 0, "astar", "unknown operator `astar`"),
+        ("duplicate_id.yml", "- id: fsm", 1, "fsm", "duplicate node id `fsm`"),
+        ("cycle.yml", "state: fsm/state", 0, "fsm", "cycle without a declared delay: fsm → planner → fsm"),
+        ("undeclared_machine.yml", "machine: offboard", 0, "offboard", "machine `offboard` is not declared"),
+        ("wrong_type.yml", "scan: bridge/pose", 0, "bridge", "input `scan` takes `scan` messages but `bridge/pose` sends `odometry`"),
     ];
     for (file, line_token, nth, value, words) in cases {
         let fixture = format!("tests/fixtures/{file}");

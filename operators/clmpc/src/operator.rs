@@ -314,15 +314,6 @@ impl ClmpcOp {
                 DriveStatus::Tracking,
             ),
             Status::SafetyStop(why) => {
-                if std::env::var_os("FORKFLOW_DEBUG").is_some() {
-                    eprintln!("clmpc safety stop: {why:?} err={:?}", out.error);
-                    for (k, h) in out.horizon.iter().enumerate().step_by(4) {
-                        eprintln!(
-                            "  k={k} s={:.2} y={:.3} th={:.3} tol={:?} corners={:?} pose={:?}",
-                            h.s_m, h.lateral_m, h.heading_rad, h.tolerances, h.corners, h.pose
-                        );
-                    }
-                }
                 self.last_stop = Some(format!("{why:?}"));
                 (0.0, 0.0, DriveStatus::SafetyStop)
             }
