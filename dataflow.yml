@@ -57,7 +57,8 @@ nodes:
   # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
   - id: planner
     operator: planner
-    # A 2 m box blur keeps the A* path's bends within what the forklift can follow (see README).
+    # A 2 m box blur keeps the A* path's bends within what the tracker can follow: with the
+    # planner's default 1 m, the S-bend after the dynamic block asks for more than 2 rad/m.
     params: { smoothing_window_m: 2.0 }
     inputs:
       grid: costmap/grid
