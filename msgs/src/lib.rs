@@ -557,3 +557,12 @@ pub fn copy_into<T: Copy>(dst: &mut T, src: &T) {
     // `T: Copy`, so a bitwise copy is a valid value and the overwritten one needs no drop.
     unsafe { std::ptr::copy_nonoverlapping(src as *const T, dst as *mut T, 1) };
 }
+
+/// Keeps a copy of `value` in `slot`, reusing the allocation already there (operators keep the
+/// latest grid this way without allocating 160 KB every cycle).
+pub fn keep_latest<T: Copy + bytemuck::Zeroable>(slot: &mut Option<Box<T>>, value: &T) {
+    match slot {
+        Some(b) => copy_into(&mut **b, value),
+        None => *slot = Some(boxed_copy(value)),
+    }
+}

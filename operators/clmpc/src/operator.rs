@@ -11,7 +11,7 @@
 use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{
     CostGrid, Direction as MsgDirection, DriveCmd, DriveStatus, FsmState, Header, Mission, MsgKind,
-    MsgRef, NavState, Odometry, PlanStatus, Point2, boxed_copy, cost, polyline,
+    MsgRef, NavState, Odometry, PlanStatus, Point2, cost, polyline,
 };
 use serde::Deserialize;
 
@@ -337,10 +337,7 @@ impl Operator for ClmpcOp {
                 }
             }
             ("state", MsgRef::FsmState(s)) => self.state = Some(*s),
-            ("grid", MsgRef::Grid(g)) => match &mut self.grid {
-                Some(b) => msgs::copy_into(&mut **b, g),
-                None => self.grid = Some(boxed_copy(g)),
-            },
+            ("grid", MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
             ("path", MsgRef::Path(p)) => {
                 let (v, w, status) = self.command(p);
                 let stamp = self

@@ -212,10 +212,7 @@ fn truncate(points: &mut msgs::FixedVec<Point2, { msgs::MAX_PATH_POINTS }>, s_m:
 impl Operator for PlannerOp {
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("grid", MsgRef::Grid(g)) => match &mut self.grid {
-                Some(b) => msgs::copy_into(&mut **b, g),
-                None => self.grid = Some(boxed_copy(g)),
-            },
+            ("grid", MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
             ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
             ("mission", MsgRef::Mission(m)) => self.mission = Some(*m),
             ("state", MsgRef::FsmState(s)) => {

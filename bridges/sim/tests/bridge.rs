@@ -1,0 +1,119 @@
+//! The simulated forklift as a node: its clock, its watchdog, its mission source.
+
+use flow::{Operator, Outputs};
+use msgs::{DriveCmd, DriveStatus, Frame, Header, Msg, MsgRef};
+use sim::Scenario;
+use sim_bridge::{MissionSource, SimBridge};
+
+fn scenario() -> Scenario {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../sim/scenarios/lateral_offset.yml");
+    Scenario::load(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn outputs() -> Outputs {
+    Outputs::new(vec!["pose".into(), "odom".into(), "scan".into()])
+}
+
+fn cmd(stamp_ns: u64, v: f64) -> DriveCmd {
+    DriveCmd {
+        header: Header::new(stamp_ns, 0, Frame::Base),
+        v_mps: v,
+        omega_rps: 0.0,
+        status: DriveStatus::Tracking,
+    }
+}
+
+#[test]
+fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans() {
+    let mut b = SimBridge::new(&scenario(), 50, 200);
+    let mut out = outputs();
+    let mut stamps = Vec::new();
+    let mut scans = 0;
+    for _ in 0..5 {
+        b.on_tick(&mut out).unwrap();
+        for (name, m) in out.drain() {
+            match (name, m.as_ref()) {
+                ("pose", MsgRef::Odometry(o)) => {
+                    assert_eq!(o.header.frame, Frame::Map);
+                    stamps.push(o.header.stamp_ns);
+                }
+                ("scan", MsgRef::Scan(s)) => {
+                    assert_eq!(s.ranges.len(), 1081);
+                    scans += 1;
+                }
+                ("odom", MsgRef::Odometry(o)) => assert_eq!(o.header.frame, Frame::Odom),
+                (n, m) => panic!("unexpected {n}: {:?}", m.kind()),
+            }
+        }
+    }
+    // The first tick publishes the start (t = 0), then 50 ms per tick; the lidar runs at 20 Hz.
+    assert_eq!(
+        stamps,
+        [0, 50_000_000, 100_000_000, 150_000_000, 200_000_000]
+    );
+    assert_eq!(scans, 5);
+}
+
+#[test]
+fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
+    let mut b = SimBridge::new(&scenario(), 50, 200);
+    let mut out = outputs();
+    b.on_tick(&mut out).unwrap();
+    // Drive at 0.5 m/s, re-commanded every tick, for 2 s.
+    for _ in 0..40 {
+        let now = b.world().time_ns();
+        b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, 0.5)), &mut out)
+            .unwrap();
+        b.on_tick(&mut out).unwrap();
+    }
+    assert!(
+        b.world().truth_twist().v > 0.45,
+        "{:?}",
+        b.world().truth_twist()
+    );
+    assert_eq!(b.watchdog_trips, 0);
+    // The commander goes silent: its last command ages past 200 ms.
+    for _ in 0..40 {
+        b.on_tick(&mut out).unwrap();
+    }
+    assert!(
+        b.world().truth_twist().v.abs() < 0.01,
+        "still moving: {:?}",
+        b.world().truth_twist()
+    );
+    // 200 ms of grace (4 ticks at 50 ms) and then every tick trips it.
+    assert_eq!(b.watchdog_trips, 40 - 4);
+    let _ = out.drain().count();
+}
+
+#[test]
+fn the_mission_source_sends_the_scenarios_corridor_once_a_second() {
+    let s = scenario();
+    let mut m = MissionSource::new(&s, 1.0);
+    let mut out = Outputs::new(vec!["mission".into()]);
+    let mut sent = Vec::new();
+    for k in 0..41u64 {
+        let pose = msgs::Odometry {
+            header: Header::new(k * 50_000_000, k, Frame::Map),
+            ..Default::default()
+        };
+        m.on_input("pose", MsgRef::Odometry(&pose), &mut out)
+            .unwrap();
+        for (_, msg) in out.drain() {
+            let Msg::Mission(mission) = msg else { panic!() };
+            sent.push((
+                mission.header.stamp_ns,
+                mission.goal,
+                mission.corridor.width_m,
+                mission.id,
+            ));
+        }
+    }
+    let stamps: Vec<u64> = sent.iter().map(|s| s.0).collect();
+    assert_eq!(stamps, [0, 1_000_000_000, 2_000_000_000]);
+    assert!(
+        sent.iter()
+            .all(|&(_, goal, width, id)| goal == s.goal && width == s.corridor.width_m && id == 0)
+    );
+}
