@@ -6,12 +6,15 @@
 //! - [`Dataflow`]: `dataflow.yml`, parsed and validated before anything starts; every refusal
 //!   is located (`file:line:column`).
 //! - [`InProcess`]: the lockstep executor — one process, deterministic, driven by a source.
+//! - [`supervisor::Supervisor`]: one child process per node, output prefixed, failures restarted
+//!   by policy, everything stopped on the way out.
 #![warn(missing_docs)]
 
 pub mod descriptor;
 pub mod inprocess;
 pub mod operator;
 pub mod registry;
+pub mod supervisor;
 
 pub use descriptor::{
     Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Restart,
