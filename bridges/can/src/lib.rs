@@ -1,0 +1,41 @@
+//! The forklift's drive over CAN.
+//!
+//! - [`dbc`]: a DBC file parsed by `can-dbc`, messages and signals looked up by name once, and a
+//!   generic codec from their layout (bit position, length, byte order, signedness, factor,
+//!   offset, range). The shipped file is `bridges/can/forklift.dbc`.
+//! - [`protocol`]: the forklift's frames on that layout ([`ForkliftCan`]): the drive command,
+//!   both wheels' feedback, the drive's status, the fork command and status, each sealed with a
+//!   4-bit rolling counter and a CRC-8; a receiver's [`protocol::Counters`].
+//! - [`kinematics`]: v, ω ↔ wheel speeds ([`DiffDrive`]) and odometry from encoder ticks,
+//!   integrated as exact arcs ([`TickOdometry`]).
+//! - [`bus`]: the [`CanBus`] trait (non-blocking send and receive) and the in-process
+//!   [`VirtualBus`] with fault injection; [`socketcan`]: Linux SocketCAN behind the `socketcan`
+//!   feature.
+//! - [`drive`]: a simulated drive controller ([`SimDrive`]) on a bus, moving a [`sim::World`]:
+//!   it checks every frame, stops the wheels when the heartbeat stops, obeys an emergency stop.
+//! - [`operator`]: the `can_bridge` operator ([`CanBridge`], registered by [`register`]); [`run`]:
+//!   a rehearsal of a whole graph on the virtual bus ([`run_rehearsal`]).
+#![warn(missing_docs)]
+
+pub mod bus;
+pub mod dbc;
+pub mod drive;
+pub mod kinematics;
+pub mod operator;
+pub mod protocol;
+pub mod run;
+pub mod socketcan;
+
+pub use bus::{BusError, BusEvent, CanBus, CanFrame, CanId, VirtualBus, VirtualEndpoint};
+pub use dbc::{ByteOrder, Database, MessageLayout, SignalLayout};
+pub use drive::{DriveConfig, DriveStats, EStopButton, SimDrive};
+pub use kinematics::{DiffDrive, TickOdometry, WheelRates, arc};
+pub use operator::{
+    BridgeConfig, BridgeStats, BusKind, CAN_BRIDGE, CanBridge, CanBridgeParams, StatsHandle,
+    StopReason, StopTicks, WorldSlot, build_bridge, register,
+};
+pub use protocol::{
+    CounterCheck, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
+    ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback, crc8,
+};
+pub use run::{Rehearsal, run_rehearsal};

@@ -1,0 +1,783 @@
+//! The `can_bridge` operator: the forklift's drive over CAN as a dataflow node.
+//!
+//! Each tick it turns the latest drive command (v, ω) into wheel setpoints and sends one sealed
+//! `DriveCommand` frame (counter and CRC), then reads every frame that arrived into odometry and
+//! the drive's status, and publishes the pose, the odometry and, when due, a scan.
+//!
+//! Safety is its last word. The command sent is zero, with the enable bit clear, when
+//! - no fresh command arrived within `watchdog_ms` (its own watchdog, as `sim_bridge`'s);
+//! - the drive reports an emergency stop or a fault, and for `watchdog_ms` after it clears;
+//! - the bus is off, or an error frame was seen, and for `watchdog_ms` after;
+//! - no valid wheel feedback arrived within `watchdog_ms` (or no status within 2.5 × that).
+//!
+//! Each tick stopped is counted by its reason, and the current and last reasons are kept
+//! ([`BridgeStats`]). A received frame with the wrong length, a bad checksum or a counter that
+//! did not advance is dropped and counted, and never used.
+//!
+//! On the virtual bus (`bus: virtual`, the rehearsal) the bridge makes the bus and a simulated
+//! drive controller ([`SimDrive`]) on it, which owns the scenario's world; each tick the bridge
+//! steps that drive by one period (the drive runs its own 10 ms substeps), so every command and
+//! every measurement crosses the CAN path. The world's localization and lidar stand in for the
+//! SLAM and lidar nodes the truck will have, and the run ends with the simulator's report, as
+//! `sim_bridge`'s does. On SocketCAN (`bus: socketcan`, a real truck) the bridge is the clock: a
+//! tick is one period, and it publishes its wheel odometry as the pose and no scan.
+
+use std::sync::{Arc, Mutex};
+
+use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Odometry, Pose2, Twist2};
+use serde::Deserialize;
+use sim::{Scenario, World};
+
+use crate::bus::{BusError, BusEvent, CanBus, VirtualBus};
+use crate::dbc::Database;
+use crate::drive::{DriveConfig, DriveStats, SimDrive};
+use crate::kinematics::{DiffDrive, TickOdometry, WheelRates};
+use crate::protocol::{
+    CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkStatus, ForkliftCan, FrameError,
+    MessageKind, Payload, WheelFeedback,
+};
+
+/// Ports of the `can_bridge` operator.
+pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
+    name: "can_bridge",
+    summary: "the forklift's drive over CAN (virtual bus rehearsal or SocketCAN): wheel setpoints out, odometry in; the clock",
+    inputs: &[
+        Port::required("cmd", MsgKind::DriveCmd),
+        Port::optional("state", MsgKind::FsmState),
+        Port::optional("path", MsgKind::Path),
+    ],
+    outputs: &[
+        Port::required("pose", MsgKind::Odometry),
+        Port::required("odom", MsgKind::Odometry),
+        Port::required("scan", MsgKind::Scan),
+    ],
+};
+
+/// Registers `can_bridge`.
+pub fn register(r: &mut Registry) {
+    r.register(CAN_BRIDGE, build);
+}
+
+/// Which transport the bridge uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BusKind {
+    /// The in-process virtual bus with a simulated drive controller (rehearsal).
+    #[default]
+    Virtual,
+    /// A Linux SocketCAN interface (the real truck; needs the `socketcan` feature).
+    Socketcan,
+}
+
+/// Parameters of `can_bridge`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanBridgeParams {
+    /// The DBC file, relative to the dataflow file. Default: the shipped `bridges/can/forklift.dbc`.
+    #[serde(default)]
+    pub dbc: Option<String>,
+    /// `virtual` (default) or `socketcan`.
+    #[serde(default)]
+    pub bus: BusKind,
+    /// The SocketCAN interface. Default `can0`.
+    #[serde(default = "default_interface")]
+    pub interface: String,
+    /// Wheel radius, m. Default 0.10.
+    #[serde(default = "default_wheel_radius")]
+    pub wheel_radius_m: f64,
+    /// Wheel track, m. Default 0.60.
+    #[serde(default = "default_track")]
+    pub track_m: f64,
+    /// Encoder ticks per wheel revolution. Default 4096.
+    #[serde(default = "default_ticks")]
+    pub ticks_per_rev: u32,
+    /// No fresh command within this long → zero command, ms. Default 200.
+    #[serde(default = "default_watchdog_ms")]
+    pub watchdog_ms: u64,
+    /// Control period: one command frame per period, ms. Default 50 (20 Hz).
+    #[serde(default = "default_period_ms")]
+    pub period_ms: u64,
+    /// For `bus: virtual`: the scenario whose world the simulated drive moves (and whose
+    /// simulated lidar gives the scans), relative to the dataflow file.
+    #[serde(default)]
+    pub scenario: Option<String>,
+}
+
+fn default_interface() -> String {
+    "can0".into()
+}
+fn default_wheel_radius() -> f64 {
+    DiffDrive::default().wheel_radius_m
+}
+fn default_track() -> f64 {
+    DiffDrive::default().track_m
+}
+fn default_ticks() -> u32 {
+    DiffDrive::default().ticks_per_rev
+}
+fn default_watchdog_ms() -> u64 {
+    200
+}
+fn default_period_ms() -> u64 {
+    50
+}
+
+/// The bridge's own settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeConfig {
+    /// What the bridge takes the drive's geometry to be.
+    pub kinematics: DiffDrive,
+    /// Control period, ms.
+    pub period_ms: u64,
+    /// Watchdog and hold period, ms.
+    pub watchdog_ms: u64,
+}
+
+impl Default for BridgeConfig {
+    fn default() -> Self {
+        Self {
+            kinematics: DiffDrive::default(),
+            period_ms: default_period_ms(),
+            watchdog_ms: default_watchdog_ms(),
+        }
+    }
+}
+
+/// Why the bridge commands zero.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// No fresh command within the watchdog period.
+    Watchdog,
+    /// The drive reports an emergency stop.
+    EmergencyStop,
+    /// The drive reports a fault.
+    DriveFault {
+        /// The drive's fault code.
+        code: u8,
+    },
+    /// The CAN controller is (or was just) bus-off.
+    BusOff,
+    /// Error frames on the bus.
+    ErrorFrames,
+    /// No valid feedback or status from the drive in time.
+    DriveSilent,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Watchdog => write!(f, "no fresh command within the watchdog period"),
+            StopReason::EmergencyStop => write!(f, "the drive reports an emergency stop"),
+            StopReason::DriveFault { code } => write!(f, "the drive reports fault {code}"),
+            StopReason::BusOff => write!(f, "the CAN controller is bus-off"),
+            StopReason::ErrorFrames => write!(f, "error frames on the CAN bus"),
+            StopReason::DriveSilent => write!(f, "no valid feedback from the drive"),
+        }
+    }
+}
+
+/// Ticks the bridge commanded zero, by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct StopTicks {
+    /// [`StopReason::Watchdog`].
+    pub watchdog: u64,
+    /// [`StopReason::EmergencyStop`].
+    pub emergency_stop: u64,
+    /// [`StopReason::DriveFault`].
+    pub drive_fault: u64,
+    /// [`StopReason::BusOff`].
+    pub bus_off: u64,
+    /// [`StopReason::ErrorFrames`].
+    pub error_frames: u64,
+    /// [`StopReason::DriveSilent`].
+    pub drive_silent: u64,
+}
+
+impl StopTicks {
+    fn count(&mut self, r: StopReason) {
+        match r {
+            StopReason::Watchdog => self.watchdog += 1,
+            StopReason::EmergencyStop => self.emergency_stop += 1,
+            StopReason::DriveFault { .. } => self.drive_fault += 1,
+            StopReason::BusOff => self.bus_off += 1,
+            StopReason::ErrorFrames => self.error_frames += 1,
+            StopReason::DriveSilent => self.drive_silent += 1,
+        }
+    }
+
+    /// All stopped ticks.
+    pub fn total(&self) -> u64 {
+        self.watchdog
+            + self.emergency_stop
+            + self.drive_fault
+            + self.bus_off
+            + self.error_frames
+            + self.drive_silent
+    }
+}
+
+/// What the bridge saw and did.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct BridgeStats {
+    /// Command frames sent.
+    pub frames_sent: u64,
+    /// Frames that could not be sent.
+    pub send_failures: u64,
+    /// Frames received and used.
+    pub frames_used: u64,
+    /// Frames dropped: checksum mismatch.
+    pub dropped_checksum: u64,
+    /// Frames dropped: length not the message's size.
+    pub dropped_length: u64,
+    /// Frames dropped: counter repeated, went back or jumped.
+    pub dropped_counter: u64,
+    /// Frames with an id the bridge does not listen to (or commands of another node).
+    pub ignored: u64,
+    /// Error frames seen.
+    pub error_frames: u64,
+    /// Bus-off events.
+    pub bus_off_events: u64,
+    /// Receive calls the transport failed (each treated as an error frame).
+    pub receive_errors: u64,
+    /// Ticks stopped, by reason.
+    pub stop_ticks: StopTicks,
+    /// Why the bridge commands zero now, if it does.
+    pub reason: Option<StopReason>,
+    /// The last reason it commanded zero, and when (ns).
+    pub last_reason: Option<(StopReason, u64)>,
+    /// The drive's latest valid status.
+    pub drive_status: Option<DriveStatusFrame>,
+    /// The forks' latest valid status.
+    pub fork_status: Option<ForkStatus>,
+    /// The simulated drive's own counts (rehearsal only).
+    pub drive: Option<DriveStats>,
+}
+
+impl BridgeStats {
+    /// Frames dropped for any reason.
+    pub fn dropped(&self) -> u64 {
+        self.dropped_checksum + self.dropped_length + self.dropped_counter
+    }
+}
+
+/// Where the bridge copies its [`BridgeStats`] after every tick, for whoever runs it.
+pub type StatsHandle = Arc<Mutex<BridgeStats>>;
+/// Where a finished rehearsal leaves its world (as `sim_bridge::WorldSlot`).
+pub type WorldSlot = Arc<Mutex<Option<World>>>;
+
+/// The simulated drive and its bus, in a rehearsal.
+struct Rehearsal {
+    drive: SimDrive,
+    bus: VirtualBus,
+    scan: Box<LaserScan>,
+}
+
+/// The CAN bridge as an operator.
+pub struct CanBridge {
+    can: ForkliftCan,
+    cfg: BridgeConfig,
+    bus: Box<dyn CanBus>,
+    rehearsal: Option<Rehearsal>,
+    clock_ns: u64,
+    started: bool,
+    done: bool,
+    cmd: Option<DriveCmd>,
+    tx: CounterGen,
+    counters: Counters,
+    odom: TickOdometry,
+    pending: [Option<(WheelFeedback, u8)>; 2],
+    twist: Twist2,
+    last_feedback_ns: u64,
+    last_status_ns: u64,
+    hazard: Option<(StopReason, u64)>,
+    bus_off: bool,
+    stats: BridgeStats,
+    stats_handle: Option<StatsHandle>,
+    slot: Option<WorldSlot>,
+    odom_seq: u64,
+    pose_seq: u64,
+}
+
+impl CanBridge {
+    /// A bridge on `bus` (a real one): it is the clock, one tick one period from 0; its odometry
+    /// starts at `start`.
+    pub fn new(can: ForkliftCan, bus: Box<dyn CanBus>, cfg: BridgeConfig, start: Pose2) -> Self {
+        CanBridge {
+            can,
+            cfg,
+            bus,
+            rehearsal: None,
+            clock_ns: 0,
+            started: false,
+            done: false,
+            cmd: None,
+            tx: CounterGen::default(),
+            counters: Counters::default(),
+            odom: TickOdometry::new(cfg.kinematics, start),
+            pending: [None, None],
+            twist: Twist2::default(),
+            last_feedback_ns: 0,
+            last_status_ns: 0,
+            hazard: None,
+            bus_off: false,
+            stats: BridgeStats::default(),
+            stats_handle: None,
+            slot: None,
+            odom_seq: 0,
+            pose_seq: 0,
+        }
+    }
+
+    /// A rehearsal: a virtual bus, a simulated drive controller (`drive`) on it that owns a fresh
+    /// world of `scenario`, and the bridge on the same bus.
+    pub fn rehearsal(
+        can: ForkliftCan,
+        scenario: &Scenario,
+        cfg: BridgeConfig,
+        drive: Option<DriveConfig>,
+    ) -> Self {
+        let bus = VirtualBus::new();
+        let world = World::new(scenario);
+        let dcfg = drive.unwrap_or_else(|| DriveConfig::for_world(&world));
+        let start = world.scenario().start;
+        let sim_drive = SimDrive::new(world, Box::new(bus.endpoint()), can.clone(), dcfg);
+        let mut b = CanBridge::new(can, Box::new(bus.endpoint()), cfg, start);
+        b.clock_ns = sim_drive.world().time_ns();
+        b.last_feedback_ns = b.clock_ns;
+        b.last_status_ns = b.clock_ns;
+        b.rehearsal = Some(Rehearsal {
+            drive: sim_drive,
+            bus,
+            scan: msgs::zeroed_box(),
+        });
+        b
+    }
+
+    /// Copies the stats into `handle` after every tick.
+    pub fn with_stats(mut self, handle: StatsHandle) -> Self {
+        self.stats_handle = Some(handle);
+        self
+    }
+
+    /// Leaves the rehearsal's world in `slot` when the run ends.
+    pub fn with_slot(mut self, slot: WorldSlot) -> Self {
+        self.slot = Some(slot);
+        self
+    }
+
+    /// What the bridge saw and did.
+    pub fn stats(&self) -> BridgeStats {
+        let mut s = self.stats;
+        s.drive = self.rehearsal.as_ref().map(|r| r.drive.stats());
+        s
+    }
+
+    /// The simulated drive (rehearsal only).
+    pub fn drive(&self) -> Option<&SimDrive> {
+        self.rehearsal.as_ref().map(|r| &r.drive)
+    }
+
+    /// The simulated drive, to press its emergency stop or raise a fault (rehearsal only).
+    pub fn drive_mut(&mut self) -> Option<&mut SimDrive> {
+        self.rehearsal.as_mut().map(|r| &mut r.drive)
+    }
+
+    /// The virtual bus, to inject faults and forged frames (rehearsal only).
+    pub fn virtual_bus(&self) -> Option<&VirtualBus> {
+        self.rehearsal.as_ref().map(|r| &r.bus)
+    }
+
+    /// The receiver's counter checks (the last counter accepted of each message).
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The wheel odometry's pose (odometry frame, heading unwrapped).
+    pub fn odometry_pose(&self) -> Pose2 {
+        self.odom.pose()
+    }
+
+    /// The bridge's time, ns: the drive's world in a rehearsal, else its own tick clock.
+    pub fn time_ns(&self) -> u64 {
+        match &self.rehearsal {
+            Some(r) => r.drive.world().time_ns(),
+            None => self.clock_ns,
+        }
+    }
+
+    fn period_ns(&self) -> u64 {
+        self.cfg.period_ms * 1_000_000
+    }
+
+    fn watchdog_ns(&self) -> u64 {
+        self.cfg.watchdog_ms * 1_000_000
+    }
+
+    fn raise(&mut self, reason: StopReason, now: u64) {
+        self.hazard = Some((reason, now + self.watchdog_ns()));
+    }
+
+    /// Why the command must be zero at `now`, if it must.
+    fn stop_reason(&mut self, now: u64) -> Option<StopReason> {
+        let wd = self.watchdog_ns();
+        let silent = now.saturating_sub(self.last_feedback_ns) > wd
+            || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
+        if silent {
+            // Whoever speaks next starts new counter sequences.
+            for k in [
+                MessageKind::WheelLeft,
+                MessageKind::WheelRight,
+                MessageKind::Status,
+                MessageKind::ForkStatus,
+            ] {
+                self.counters.reset(k);
+            }
+        }
+        if self.bus_off {
+            self.raise(StopReason::BusOff, now);
+        }
+        if let Some((r, until)) = self.hazard {
+            if now < until {
+                return Some(r);
+            }
+            self.hazard = None;
+        }
+        if silent {
+            return Some(StopReason::DriveSilent);
+        }
+        match self.cmd {
+            Some(c) if now.saturating_sub(c.header.stamp_ns) > wd => Some(StopReason::Watchdog),
+            _ => None,
+        }
+    }
+
+    /// The command to send now: zero and disabled when a stop reason holds (counted and kept).
+    fn command(&mut self, now: u64) -> DriveCommand {
+        let reason = self.stop_reason(now);
+        self.stats.reason = reason;
+        if let Some(r) = reason {
+            self.stats.stop_ticks.count(r);
+            self.stats.last_reason = Some((r, now));
+            return DriveCommand::default();
+        }
+        match self.cmd {
+            Some(c) if c.v_mps.is_finite() && c.omega_rps.is_finite() => {
+                let w = self.cfg.kinematics.wheel_rates(Twist2 {
+                    v: c.v_mps,
+                    omega: c.omega_rps,
+                });
+                DriveCommand {
+                    left_radps: w.left_radps,
+                    right_radps: w.right_radps,
+                    enable: true,
+                }
+            }
+            // No command yet (or a malformed one): zero, disabled.
+            _ => DriveCommand::default(),
+        }
+    }
+
+    fn send_command(&mut self, cmd: DriveCommand) {
+        let frame = self
+            .can
+            .encode(&Payload::DriveCommand(cmd), self.tx.next_value());
+        match self.bus.send(&frame) {
+            Ok(()) => self.stats.frames_sent += 1,
+            Err(e) => {
+                self.stats.send_failures += 1;
+                if e == BusError::BusOff {
+                    self.bus_off = true;
+                }
+            }
+        }
+    }
+
+    /// Reads everything that arrived.
+    fn poll(&mut self, now: u64) {
+        loop {
+            match self.bus.recv() {
+                Ok(Some(BusEvent::Frame(f)))
+                    if matches!(
+                        self.can.kind_of(f.id()),
+                        Some(MessageKind::DriveCommand | MessageKind::ForkCommand)
+                    ) =>
+                {
+                    // Commands are the bridge's to send: another commander's are not obeyed.
+                    self.stats.ignored += 1;
+                }
+                Ok(Some(BusEvent::Frame(f))) => match self.can.decode(&f) {
+                    Ok((payload, ctr)) => match self.counters.accept(payload.kind(), ctr) {
+                        Ok(()) => self.receive(payload, ctr, now),
+                        Err(_) => self.stats.dropped_counter += 1,
+                    },
+                    Err(FrameError::UnknownId(_)) => self.stats.ignored += 1,
+                    Err(FrameError::WrongLength { .. }) => self.stats.dropped_length += 1,
+                    Err(FrameError::BadChecksum { .. }) => self.stats.dropped_checksum += 1,
+                    Err(FrameError::StaleCounter { .. }) => self.stats.dropped_counter += 1,
+                },
+                Ok(Some(BusEvent::ErrorFrame)) => {
+                    self.stats.error_frames += 1;
+                    self.raise(StopReason::ErrorFrames, now);
+                }
+                Ok(Some(BusEvent::BusOff)) => {
+                    self.stats.bus_off_events += 1;
+                    self.bus_off = true;
+                    self.raise(StopReason::BusOff, now);
+                }
+                Ok(Some(BusEvent::Restarted)) => {
+                    self.bus_off = false;
+                    // Held for a watchdog period after the recovery.
+                    self.raise(StopReason::BusOff, now);
+                }
+                Ok(None) => break,
+                Err(_) => {
+                    self.stats.receive_errors += 1;
+                    self.raise(StopReason::ErrorFrames, now);
+                    break;
+                }
+            }
+        }
+    }
+
+    fn receive(&mut self, payload: Payload, ctr: u8, now: u64) {
+        match payload {
+            Payload::Wheel(w, fb) => {
+                self.stats.frames_used += 1;
+                self.last_feedback_ns = now;
+                self.pending[w as usize] = Some((fb, ctr));
+                // The two wheels of one sample carry the same counter: a pair is integrated only
+                // when they match (a lost frame must not pair one wheel with the other's
+                // previous sample).
+                if let [Some((l, cl)), Some((r, cr))] = self.pending
+                    && cl == cr
+                {
+                    self.odom.update(l.ticks, r.ticks);
+                    self.twist = self.cfg.kinematics.twist(WheelRates {
+                        left_radps: l.speed_radps,
+                        right_radps: r.speed_radps,
+                    });
+                    self.pending = [None, None];
+                }
+            }
+            Payload::Status(s) => {
+                self.stats.frames_used += 1;
+                self.last_status_ns = now;
+                self.stats.drive_status = Some(s);
+                if s.estop {
+                    self.raise(StopReason::EmergencyStop, now);
+                } else if s.drive_fault {
+                    self.raise(StopReason::DriveFault { code: s.fault_code }, now);
+                }
+            }
+            Payload::ForkStatus(s) => {
+                self.stats.frames_used += 1;
+                self.stats.fork_status = Some(s);
+            }
+            // Filtered out before decoding (see `poll`).
+            Payload::DriveCommand(_) | Payload::ForkCommand(_) => self.stats.ignored += 1,
+        }
+    }
+
+    fn odometry_msg(&self, now: u64, seq: u64, frame: Frame) -> Odometry {
+        let p = self.odom.pose();
+        Odometry {
+            header: Header::new(now, seq, frame),
+            pose: Pose2::new(p.x, p.y, msgs::wrap_angle(p.yaw)),
+            twist: self.twist,
+        }
+    }
+
+    fn publish(&mut self, out: &mut Outputs) {
+        let now = self.time_ns();
+        let odom = self.odometry_msg(now, self.odom_seq, Frame::Odom);
+        self.odom_seq += 1;
+        match &mut self.rehearsal {
+            Some(r) => {
+                // Localization and lidar from the world: the SLAM and lidar nodes of a truck.
+                out.send("pose", r.drive.world_mut().localization());
+                out.send("odom", odom);
+                if r.drive.world().scan_due() {
+                    r.drive.world_mut().fill_scan(&mut r.scan);
+                    out.send("scan", msgs::boxed_copy(&*r.scan));
+                }
+            }
+            None => {
+                // No localization yet on the truck: the wheel odometry stands in for it.
+                let pose = self.odometry_msg(now, self.pose_seq, Frame::Map);
+                self.pose_seq += 1;
+                out.send("pose", pose);
+                out.send("odom", odom);
+            }
+        }
+    }
+
+    fn share_stats(&self) {
+        if let Some(h) = &self.stats_handle
+            && let Ok(mut s) = h.lock()
+        {
+            *s = self.stats();
+        }
+    }
+
+    fn hand_over(&mut self) {
+        if let (Some(slot), Some(r)) = (&self.slot, &self.rehearsal)
+            && let Ok(mut s) = slot.lock()
+        {
+            *s = Some(r.drive.world().clone());
+        }
+    }
+}
+
+impl Operator for CanBridge {
+    fn on_input(
+        &mut self,
+        input: &str,
+        msg: MsgRef<'_>,
+        _out: &mut Outputs,
+    ) -> Result<(), OpError> {
+        match (input, msg) {
+            ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            ("state", MsgRef::FsmState(s)) => {
+                if let Some(r) = &mut self.rehearsal {
+                    r.drive.world_mut().set_nav_state(s.state);
+                }
+            }
+            ("path", MsgRef::Path(p)) => {
+                if let Some(r) = &mut self.rehearsal
+                    && !p.points.is_empty()
+                {
+                    r.drive.world_mut().push_path(&p.points);
+                }
+            }
+            (_, m) => return Err(OpError::unexpected(input, m)),
+        }
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        if self.done {
+            return Ok(());
+        }
+        if self.started {
+            let now = self.time_ns();
+            let cmd = self.command(now);
+            self.send_command(cmd);
+            let period = self.period_ns();
+            match &mut self.rehearsal {
+                Some(r) => r.drive.step(period),
+                None => self.clock_ns += period,
+            }
+        }
+        self.started = true;
+        let now = self.time_ns();
+        self.poll(now);
+        self.publish(out);
+        let finished = self
+            .rehearsal
+            .as_ref()
+            .is_some_and(|r| r.drive.world().finished().is_some());
+        if finished && let Some(r) = &self.rehearsal {
+            self.done = true;
+            let report = r.drive.world().report(0.0);
+            let value =
+                serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
+            self.hand_over();
+            out.finish(Finish {
+                success: report.success,
+                reason: report.reason.clone(),
+                report: Some(value),
+            });
+        }
+        self.share_stats();
+        Ok(())
+    }
+
+    fn on_stop(&mut self, _out: &mut Outputs) {
+        // Safety's last word: whatever comes, the drive is told to stop and hold.
+        self.cmd = None;
+        self.send_command(DriveCommand::default());
+        if !self.done {
+            self.hand_over();
+        }
+        self.share_stats();
+    }
+}
+
+/// Builds a `can_bridge` from a node's parameters (what the registry's factory does).
+pub fn build_bridge(ctx: &NodeContext<'_>) -> Result<CanBridge, flow::Diagnostic> {
+    let p: CanBridgeParams = ctx.params()?;
+    let id = ctx.id();
+    let positive = |x: f64| x.is_finite() && x > 0.0;
+    if !positive(p.wheel_radius_m) || !positive(p.track_m) {
+        return Err(ctx.error(format!(
+            "node `{id}`: wheel_radius_m and track_m must be positive"
+        )));
+    }
+    if p.ticks_per_rev == 0 || p.watchdog_ms == 0 || p.period_ms == 0 {
+        return Err(ctx.error(format!(
+            "node `{id}`: ticks_per_rev, watchdog_ms and period_ms must be positive"
+        )));
+    }
+    let db = match &p.dbc {
+        Some(path) => Database::load(&ctx.resolve_path(path))?,
+        None => Database::shipped()?,
+    };
+    let can = ForkliftCan::new(&db).map_err(|d| {
+        let mut all = d.0.into_iter();
+        let mut first = all.next().unwrap_or_else(|| db.source_error("invalid"));
+        let rest: Vec<String> = all.map(|d| d.to_string()).collect();
+        if !rest.is_empty() {
+            first.message = format!(
+                "{} ({} more: {})",
+                first.message,
+                rest.len(),
+                rest.join("; ")
+            );
+        }
+        first
+    })?;
+    let cfg = BridgeConfig {
+        kinematics: DiffDrive {
+            wheel_radius_m: p.wheel_radius_m,
+            track_m: p.track_m,
+            ticks_per_rev: p.ticks_per_rev,
+        },
+        period_ms: p.period_ms,
+        watchdog_ms: p.watchdog_ms,
+    };
+    match p.bus {
+        BusKind::Virtual => {
+            let Some(path) = &p.scenario else {
+                return Err(ctx.error(format!(
+                    "node `{id}`: `bus: virtual` rehearses on a simulated truck: `params: {{ scenario: <file> }}` is needed"
+                )));
+            };
+            let full = ctx.resolve_path(path);
+            let scenario = Scenario::load(&full).map_err(|e| {
+                e.0.into_iter().next().unwrap_or_else(|| {
+                    ctx.error(format!(
+                        "node `{id}`: scenario {} could not be read",
+                        full.display()
+                    ))
+                })
+            })?;
+            Ok(CanBridge::rehearsal(can, &scenario, cfg, None))
+        }
+        BusKind::Socketcan => {
+            if p.scenario.is_some() {
+                return Err(ctx.error(format!(
+                    "node `{id}`: `scenario` is for the virtual bus rehearsal; a SocketCAN truck drives in the real world"
+                )));
+            }
+            let bus = crate::socketcan::open(&p.interface)
+                .map_err(|e| ctx.error(format!("node `{id}`: {e}")))?;
+            Ok(CanBridge::new(can, bus, cfg, Pose2::default()))
+        }
+    }
+}
+
+fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    Ok(Box::new(build_bridge(ctx)?))
+}
