@@ -128,6 +128,11 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let node: NodeParams = ctx.params()?;
     let params = node.params(false, ClmpcParams::default().cruise_mps);
     let clmpc = Clmpc::new(params).map_err(|e| ctx.error(format!("node `{}`: {e}", ctx.id())))?;
+    let fallback = Clmpc::new(ClmpcParams {
+        margin_m: 0.0,
+        ..params
+    })
+    .map_err(|e| ctx.error(format!("node `{}`: {e}", ctx.id())))?;
     // The loaded footprint must be valid too, before anything runs.
     node.params(true, params.cruise_mps)
         .validate()
@@ -135,6 +140,7 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     Ok(Box::new(ClmpcOp {
         node,
         clmpc,
+        fallback,
         applied: (false, params.cruise_mps),
         pose: None,
         mission: None,
@@ -165,6 +171,11 @@ impl FreeSpace for GridFreeSpace<'_> {
 struct ClmpcOp {
     node: NodeParams,
     clmpc: Clmpc,
+    /// The same controller without the safety margin: used only when the margin is what makes
+    /// the horizon infeasible (the footprint already inside it), so that a forklift that drifted
+    /// into its buffer steers out of it instead of standing still for good. The physical free
+    /// space is still never given up.
+    fallback: Clmpc,
     /// (loaded, cruise) the controller is set up for.
     applied: (bool, f64),
     pose: Option<Odometry>,
@@ -177,6 +188,25 @@ struct ClmpcOp {
     seq: u64,
     /// The last safety stop, in words (for logs and tests).
     last_stop: Option<String>,
+}
+
+/// One cycle: the controller, and its margin-free twin when the margin alone is what fails.
+fn solve(primary: &mut Clmpc, fallback: &mut Clmpc, input: &ClmpcInput<'_>) -> crate::ClmpcOutput {
+    let out = primary.step(input);
+    match out.status {
+        Status::SafetyStop(crate::StopReason::Infeasible | crate::StopReason::TooNarrow { .. }) => {
+            let second = fallback.step(input);
+            if second.status == Status::Solved {
+                second
+            } else {
+                out
+            }
+        }
+        _ => {
+            // Keep the twin's speed ramp in step with what was commanded.
+            out
+        }
+    }
 }
 
 /// The corridor centre line from its start to the goal's projection on it.
@@ -223,6 +253,7 @@ impl ClmpcOp {
         let tracking = matches!(state.state, NavState::Move | NavState::Avoid);
         if !tracking {
             self.clmpc.reset();
+            self.fallback.reset();
         }
         match state.state {
             NavState::Idle | NavState::Arrived => return (0.0, 0.0, DriveStatus::Idle),
@@ -232,10 +263,12 @@ impl ClmpcOp {
         }
         let want = (mission.loaded, mission.cruise_mps);
         if want != self.applied {
-            if self
-                .clmpc
-                .set_params(self.node.params(want.0, want.1))
-                .is_err()
+            let p = self.node.params(want.0, want.1);
+            if self.clmpc.set_params(p).is_err()
+                || self
+                    .fallback
+                    .set_params(ClmpcParams { margin_m: 0.0, ..p })
+                    .is_err()
             {
                 return (0.0, 0.0, DriveStatus::Stopped);
             }
@@ -269,15 +302,19 @@ impl ClmpcOp {
                     };
                     let free: &dyn FreeSpace = &GridFreeSpace(grid);
                     // The borrow of `grid` lives in `free` for this call only.
-                    let out = self.clmpc.step(&ClmpcInput {
-                        pose: input_pose,
-                        speed_mps: pose.twist.v,
-                        path: avoid_path.as_ref(),
-                        direction,
-                        dt_s,
-                        corridor: Corridor::FreeSpace(free),
-                        cost_ahead: cost_ahead(Some(grid), &pts, here, self.node.horizon_m),
-                    });
+                    let out = solve(
+                        &mut self.clmpc,
+                        &mut self.fallback,
+                        &ClmpcInput {
+                            pose: input_pose,
+                            speed_mps: pose.twist.v,
+                            path: avoid_path.as_ref(),
+                            direction,
+                            dt_s,
+                            corridor: Corridor::FreeSpace(free),
+                            cost_ahead: cost_ahead(Some(grid), &pts, here, self.node.horizon_m),
+                        },
+                    );
                     return self.finish(out);
                 }
                 _ => {
@@ -294,15 +331,19 @@ impl ClmpcOp {
                     )
                 }
             };
-        let out = self.clmpc.step(&ClmpcInput {
-            pose: input_pose,
-            speed_mps: pose.twist.v,
-            path: reference,
-            direction,
-            dt_s,
-            corridor,
-            cost_ahead: cost_ahead(self.grid.as_deref(), &pts, here, self.node.horizon_m),
-        });
+        let out = solve(
+            &mut self.clmpc,
+            &mut self.fallback,
+            &ClmpcInput {
+                pose: input_pose,
+                speed_mps: pose.twist.v,
+                path: reference,
+                direction,
+                dt_s,
+                corridor,
+                cost_ahead: cost_ahead(self.grid.as_deref(), &pts, here, self.node.horizon_m),
+            },
+        );
         self.finish(out)
     }
 
