@@ -34,6 +34,50 @@ pub enum Command {
     },
     /// List the built-in operators with their typed inputs and outputs.
     Operators,
+    /// Run a graph as processes, one per node of this machine, linked over shared memory; with a
+    /// simulated forklift it ends when the mission ends (exit 0 success, 1 failure, 2 bad input).
+    Run {
+        /// The dataflow file.
+        #[arg(default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// The machine whose nodes to start (default: the graph's only machine).
+        #[arg(long)]
+        machine: Option<String>,
+        /// Run the simulated world this many times faster than real time.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// The graph's tick in ms (the simulated bridge's period).
+        #[arg(long, default_value_t = 50)]
+        tick_ms: u64,
+        /// Print the result as one JSON line (the same as `forkflow sim --json`).
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure: `transport` — one-way latency and throughput of the local link (iceoryx2) beside
+    /// zenoh over TCP, zenoh's shared memory and the bare wake-up floor, 64 B to 4 MB, publisher
+    /// and subscriber in separate processes.
+    Bench {
+        /// What to measure.
+        #[arg(value_enum)]
+        what: BenchWhat,
+        /// One JSON line per transport and size: transport, bytes, p50_us, p99_us, msgs_per_s.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run one node of a graph (what `forkflow run` starts for each built-in operator).
+    Node {
+        /// The node's id.
+        id: String,
+        /// The dataflow file.
+        #[arg(long, default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// Time runs this many times faster than real time.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// The graph's tick in ms.
+        #[arg(long, default_value_t = 50)]
+        tick_ms: u64,
+    },
     /// Run scenarios through the whole graph in process, in lockstep with the simulator, and
     /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
     Sim {
@@ -53,6 +97,13 @@ pub enum Command {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+}
+
+/// What `forkflow bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchWhat {
+    /// The links: iceoryx2, zenoh TCP, zenoh shared memory, and the wake-up floor.
+    Transport,
 }
 
 /// Exit code: success.
@@ -77,6 +128,23 @@ pub fn run(cli: Cli) -> u8 {
             print!("{}", operators());
             EXIT_OK
         }
+        Command::Run {
+            dataflow,
+            machine,
+            speed,
+            tick_ms,
+            json,
+        } => crate::run::run(&dataflow, machine.as_deref(), speed, tick_ms, json),
+        Command::Bench {
+            what: BenchWhat::Transport,
+            json,
+        } => transport::bench::run_cli(json),
+        Command::Node {
+            id,
+            dataflow,
+            speed,
+            tick_ms,
+        } => crate::run::node(&id, &dataflow, speed, tick_ms),
         Command::Sim {
             scenarios,
             dataflow,

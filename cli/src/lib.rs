@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod run;
 pub mod sim;
 
 use flow::Registry;
@@ -17,5 +18,6 @@ pub fn registry() -> Registry {
     clmpc::operator::register(&mut r);
     fsm::operator::register(&mut r);
     sim_bridge::register(&mut r);
+    can_bridge::register(&mut r);
     r
 }

@@ -5,6 +5,9 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // The transport benchmark re-runs this program as its subscriber process; that child mode is
+    // dispatched here, before argument parsing, and exits.
+    transport::bench::main_hook();
     let cli = forkflow::cli::Cli::parse();
     ExitCode::from(forkflow::cli::run(cli))
 }

@@ -85,8 +85,15 @@ impl Outputs {
             .map(move |(i, m)| (names[i].as_str(), m))
     }
 
-    pub(crate) fn take_error(&mut self) -> Option<OpError> {
+    /// The error of a send on an undeclared output, if one happened (executors check it after
+    /// each call).
+    pub fn take_error(&mut self) -> Option<OpError> {
         self.error.take()
+    }
+
+    /// The end of the run, if the node asked for it.
+    pub fn take_finish(&mut self) -> Option<Finish> {
+        self.finish.take()
     }
 }
 

@@ -1,0 +1,131 @@
+//! `forkflow run` and `forkflow node`: the graph as processes.
+
+use std::path::Path;
+use std::time::Duration;
+
+use runtime::graph::{RunEnd, RunOptions, default_work_dir, run_graph};
+use runtime::node::{NodeExit, NodeOptions, run_node, stop_flag};
+
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+
+fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
+    if !(speed.is_finite() && speed > 0.0) || tick_ms == 0 {
+        eprintln!("error: --speed must be a positive number and --tick-ms at least 1");
+        return Err(EXIT_BAD_INPUT);
+    }
+    Ok(())
+}
+
+/// `forkflow run`: returns the exit code.
+pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: bool) -> u8 {
+    if let Err(code) = check_speed(speed, tick_ms) {
+        return code;
+    }
+    let df = match crate::cli::load(dataflow) {
+        Ok(df) => df,
+        Err(code) => return code,
+    };
+    let m = match machine {
+        Some(name) => match df.find_machine(name) {
+            Some(m) => m,
+            None => {
+                let known: Vec<&str> = df.machines().iter().map(|m| m.name.as_str()).collect();
+                eprintln!(
+                    "error: no machine `{name}` in {} (machines: {})",
+                    dataflow.display(),
+                    known.join(", ")
+                );
+                return EXIT_BAD_INPUT;
+            }
+        },
+        None if df.machines().len() == 1 => flow::MachineIndex(0),
+        None => {
+            let known: Vec<&str> = df.machines().iter().map(|m| m.name.as_str()).collect();
+            eprintln!(
+                "error: {} has several machines; say which with --machine ({})",
+                dataflow.display(),
+                known.join(", ")
+            );
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let program = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot find the forkflow program to start nodes with: {e}");
+            return EXIT_FAILED;
+        }
+    };
+    let opts = RunOptions {
+        dataflow: dataflow.to_path_buf(),
+        machine: m,
+        speed,
+        tick_ms,
+        program,
+        work_dir: default_work_dir(dataflow, df.robot()),
+    };
+    let end = run_graph(&df, &opts);
+    let _ = std::fs::remove_dir_all(&opts.work_dir);
+    match end {
+        Ok(RunEnd::Finished(v)) => {
+            let success = v["success"].as_bool().unwrap_or(false);
+            if json {
+                println!("{}", v["report"]);
+            } else {
+                println!(
+                    "{}: {}",
+                    if success { "success" } else { "FAILED" },
+                    v["reason"].as_str().unwrap_or("")
+                );
+                if let Some(r) = v["report"].as_object() {
+                    for k in [
+                        "collisions",
+                        "corridor_violations",
+                        "distance_m",
+                        "avoid_time_s",
+                        "energy_j",
+                        "min_clearance_m",
+                        "sim_time_s",
+                    ] {
+                        if let Some(x) = r.get(k) {
+                            println!("  {k:<20} {x}");
+                        }
+                    }
+                }
+            }
+            if success { EXIT_OK } else { EXIT_FAILED }
+        }
+        Ok(RunEnd::Interrupted) => EXIT_FAILED,
+        Ok(RunEnd::AllExited) => {
+            eprintln!("error: every node exited before the mission ended");
+            EXIT_FAILED
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_FAILED
+        }
+    }
+}
+
+/// `forkflow node`: returns the exit code.
+pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64) -> u8 {
+    if let Err(code) = check_speed(speed, tick_ms) {
+        return code;
+    }
+    let df = match crate::cli::load(dataflow) {
+        Ok(df) => df,
+        Err(code) => return code,
+    };
+    let opts = NodeOptions {
+        speed,
+        tick: Duration::from_millis(tick_ms),
+        report: std::env::var_os("FORKFLOW_REPORT").map(Into::into),
+    };
+    match run_node(&df, &crate::registry(), id, &opts, stop_flag()) {
+        Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => EXIT_OK,
+        Err(e) => {
+            eprintln!("{e}");
+            e.exit_code()
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! `forkflow run`: the default graph as seven processes over shared memory.
+
+use std::path::Path;
+use std::process::Command;
+
+fn forkflow(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(args)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn json_line(out: &str) -> serde_json::Value {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON line in:\n{out}"));
+    serde_json::from_str(line).unwrap()
+}
+
+/// Both graphs are the same robot (`forklift-1`), so they share its links: they run one after
+/// the other, in one test.
+#[test]
+fn the_default_and_the_hardware_graphs_as_processes_complete_the_scenario() {
+    default_graph_as_processes_completes_the_scenario_like_the_in_process_run();
+    hardware_graph_on_the_virtual_can_bus_completes_the_scenario();
+}
+
+fn hardware_graph_on_the_virtual_can_bus_completes_the_scenario() {
+    let (code, out, err) = forkflow(&["run", "dataflows/hardware.yml", "--speed", "20", "--json"]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    let run = json_line(&out);
+    assert_eq!(run["success"], true, "{run}");
+    assert_eq!(run["collisions"], 0, "{run}");
+    assert_eq!(run["corridor_violations"], 0, "{run}");
+}
+
+fn default_graph_as_processes_completes_the_scenario_like_the_in_process_run() {
+    let (code, out, err) = forkflow(&["run", "dataflow.yml", "--speed", "20", "--json"]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    let run = json_line(&out);
+    assert_eq!(run["success"], true, "{run}");
+    assert_eq!(run["collisions"], 0, "{run}");
+    assert_eq!(run["corridor_violations"], 0, "{run}");
+    // Every node was started, each output line prefixed with its id.
+    for id in [
+        "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc",
+    ] {
+        assert!(err.contains(id), "{id} not started:\n{err}");
+    }
+    let (code, out, _) = forkflow(&["sim", "sim/scenarios/right_obstacle.yml", "--json"]);
+    assert_eq!(code, 0);
+    let sim = json_line(&out);
+    assert_eq!(sim["success"], run["success"]);
+    assert_eq!(sim["collisions"], run["collisions"]);
+    // Same scenario, same stack: the distance driven agrees within 5 % (the process run is paced
+    // by the wall clock, so it is not bit-identical to the lockstep one).
+    let (a, b) = (
+        sim["distance_m"].as_f64().unwrap(),
+        run["distance_m"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() < 0.05 * a, "sim {a} m, run {b} m");
+}
+
+#[test]
+fn a_bad_dataflow_is_refused_before_any_process_starts() {
+    let (code, out, err) = forkflow(&["run", "tests/fixtures/missing_node.yml", "--speed", "20"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(out.is_empty());
+    assert!(err.starts_with("tests/fixtures/missing_node.yml:"), "{err}");
+    assert!(!err.contains("starting"), "something was started:\n{err}");
+}
+
+#[test]
+fn an_unknown_machine_is_refused() {
+    let (code, _, err) = forkflow(&["run", "dataflow.yml", "--machine", "offboard"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no machine `offboard`"), "{err}");
+}
