@@ -24,7 +24,7 @@
 
 use std::sync::{Arc, Mutex};
 
-use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
 use sim::{Scenario, World};
@@ -622,10 +622,8 @@ impl CanBridge {
     }
 
     fn hand_over(&mut self) {
-        if let (Some(slot), Some(r)) = (&self.slot, &self.rehearsal)
-            && let Ok(mut s) = slot.lock()
-        {
-            *s = Some(r.drive.world().clone());
+        if let Some(r) = &self.rehearsal {
+            sim_bridge::hand_over(r.drive.world(), self.slot.as_ref());
         }
     }
 }
@@ -639,16 +637,10 @@ impl Operator for CanBridge {
     ) -> Result<(), OpError> {
         match (input, msg) {
             ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            ("state", MsgRef::FsmState(s)) => {
+            // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
+            ("state", MsgRef::FsmState(_)) | ("path", MsgRef::Path(_)) => {
                 if let Some(r) = &mut self.rehearsal {
-                    r.drive.world_mut().set_nav_state(s.state);
-                }
-            }
-            ("path", MsgRef::Path(p)) => {
-                if let Some(r) = &mut self.rehearsal
-                    && !p.points.is_empty()
-                {
-                    r.drive.world_mut().push_path(&p.points);
+                    sim_bridge::observe(r.drive.world_mut(), input, msg);
                 }
             }
             (_, m) => return Err(OpError::unexpected(input, m)),
@@ -680,15 +672,7 @@ impl Operator for CanBridge {
             .is_some_and(|r| r.drive.world().finished().is_some());
         if finished && let Some(r) = &self.rehearsal {
             self.done = true;
-            let report = r.drive.world().report(0.0);
-            let value =
-                serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
-            self.hand_over();
-            out.finish(Finish {
-                success: report.success,
-                reason: report.reason.clone(),
-                report: Some(value),
-            });
+            sim_bridge::finish_run(r.drive.world(), self.slot.as_ref(), out)?;
         }
         self.share_stats();
         Ok(())

@@ -143,6 +143,49 @@ fn build_mission(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagn
 /// Where a finished bridge leaves its world, for pictures and traces after the run.
 pub type WorldSlot = Arc<Mutex<Option<World>>>;
 
+/// Leaves a copy of `world` in `slot`, if there is one.
+pub fn hand_over(world: &World, slot: Option<&WorldSlot>) {
+    if let Some(slot) = slot
+        && let Ok(mut s) = slot.lock()
+    {
+        *s = Some(world.clone());
+    }
+}
+
+/// Ends the run with the world's judgement (the simulator's report), leaving the world in
+/// `slot`: what every bridge that owns a simulated world does when the world says it is done.
+pub fn finish_run(
+    world: &World,
+    slot: Option<&WorldSlot>,
+    out: &mut Outputs,
+) -> Result<(), OpError> {
+    let report = world.report(0.0);
+    let value = serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
+    hand_over(world, slot);
+    out.finish(Finish {
+        success: report.success,
+        reason: report.reason.clone(),
+        report: Some(value),
+    });
+    Ok(())
+}
+
+/// Records what the stack says that a simulated world keeps for its judgement and its picture:
+/// the FSM's state (time and distance in Avoid) and the planner's paths. `false` for any other
+/// input.
+pub fn observe(world: &mut World, input: &str, msg: MsgRef<'_>) -> bool {
+    match (input, msg) {
+        ("state", MsgRef::FsmState(s)) => world.set_nav_state(s.state),
+        ("path", MsgRef::Path(p)) => {
+            if !p.points.is_empty() {
+                world.push_path(&p.points);
+            }
+        }
+        _ => return false,
+    }
+    true
+}
+
 /// The simulated forklift as an operator.
 pub struct SimBridge {
     world: World,
@@ -208,14 +251,6 @@ impl SimBridge {
             None => Twist2::default(),
         }
     }
-
-    fn hand_over(&mut self) {
-        if let Some(slot) = &self.slot
-            && let Ok(mut s) = slot.lock()
-        {
-            *s = Some(self.world.clone());
-        }
-    }
 }
 
 impl Operator for SimBridge {
@@ -227,12 +262,7 @@ impl Operator for SimBridge {
     ) -> Result<(), OpError> {
         match (input, msg) {
             ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            ("state", MsgRef::FsmState(s)) => self.world.set_nav_state(s.state),
-            ("path", MsgRef::Path(p)) => {
-                if !p.points.is_empty() {
-                    self.world.push_path(&p.points);
-                }
-            }
+            (_, m) if observe(&mut self.world, input, m) => {}
             (_, m) => return Err(OpError::unexpected(input, m)),
         }
         Ok(())
@@ -250,15 +280,7 @@ impl Operator for SimBridge {
         self.publish(out);
         if self.world.finished().is_some() {
             self.done = true;
-            let report = self.world.report(0.0);
-            let value =
-                serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
-            self.hand_over();
-            out.finish(Finish {
-                success: report.success,
-                reason: report.reason.clone(),
-                report: Some(value),
-            });
+            finish_run(&self.world, self.slot.as_ref(), out)?;
         }
         Ok(())
     }
@@ -267,7 +289,7 @@ impl Operator for SimBridge {
         // Safety's last word: whatever comes, the drive is commanded to zero.
         self.cmd = None;
         if !self.done {
-            self.hand_over();
+            hand_over(&self.world, self.slot.as_ref());
         }
     }
 }
