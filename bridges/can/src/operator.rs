@@ -24,8 +24,8 @@
 
 use std::sync::{Arc, Mutex};
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
-use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Odometry, Pose2, Twist2};
+use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
+use msgs::{DriveCmd, Frame, Header, LaserScan, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
 use sim::{Scenario, World};
 
@@ -42,16 +42,8 @@ use crate::protocol::{
 pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
     name: "can_bridge",
     summary: "the forklift's drive over CAN (virtual bus rehearsal or SocketCAN): wheel setpoints out, odometry in; the clock",
-    inputs: &[
-        Port::required("cmd", MsgKind::DriveCmd),
-        Port::optional("state", MsgKind::FsmState),
-        Port::optional("path", MsgKind::Path),
-    ],
-    outputs: &[
-        Port::required("pose", MsgKind::Odometry),
-        Port::required("odom", MsgKind::Odometry),
-        Port::required("scan", MsgKind::Scan),
-    ],
+    inputs: sim_bridge::BRIDGE_INPUTS,
+    outputs: sim_bridge::BRIDGE_OUTPUTS,
 };
 
 /// Registers `can_bridge`.

@@ -20,20 +20,28 @@ use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_b
 use serde::Deserialize;
 use sim::{Scenario, World};
 
+/// The inputs every bridge takes: the drive command (and, for a simulated world's judgement and
+/// picture, the FSM state and the planner's path). Bridges share their ports, so swapping one for
+/// another changes one node of a graph and no link.
+pub const BRIDGE_INPUTS: &[Port] = &[
+    Port::required("cmd", MsgKind::DriveCmd),
+    Port::optional("state", MsgKind::FsmState),
+    Port::optional("path", MsgKind::Path),
+];
+
+/// The outputs every bridge sends: the localized pose, the wheel odometry, the lidar scans.
+pub const BRIDGE_OUTPUTS: &[Port] = &[
+    Port::required("pose", MsgKind::Odometry),
+    Port::required("odom", MsgKind::Odometry),
+    Port::required("scan", MsgKind::Scan),
+];
+
 /// Ports of the `sim_bridge` operator.
 pub const SIM_BRIDGE: OperatorSpec = OperatorSpec {
     name: "sim_bridge",
     summary: "simulated forklift: localized pose, odometry and scans out, drive commands in; the clock",
-    inputs: &[
-        Port::required("cmd", MsgKind::DriveCmd),
-        Port::optional("state", MsgKind::FsmState),
-        Port::optional("path", MsgKind::Path),
-    ],
-    outputs: &[
-        Port::required("pose", MsgKind::Odometry),
-        Port::required("odom", MsgKind::Odometry),
-        Port::required("scan", MsgKind::Scan),
-    ],
+    inputs: BRIDGE_INPUTS,
+    outputs: BRIDGE_OUTPUTS,
 };
 
 /// Ports of the `mission_source` operator.
