@@ -17,6 +17,7 @@ pub fn registry() -> Registry {
     planner::operator::register(&mut r);
     clmpc::operator::register(&mut r);
     fsm::operator::register(&mut r);
+    monitor::register(&mut r);
     sim_bridge::register(&mut r);
     can_bridge::register(&mut r);
     r

@@ -92,6 +92,7 @@ pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, jso
                         }
                     }
                 }
+                print_process_figures(&v);
             }
             if success { EXIT_OK } else { EXIT_FAILED }
         }
@@ -120,6 +121,11 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64) -> u8 {
         speed,
         tick: Duration::from_millis(tick_ms),
         report: std::env::var_os("FORKFLOW_REPORT").map(Into::into),
+        router: std::env::var("FORKFLOW_ZENOH").ok(),
+        restarts: std::env::var("FORKFLOW_RESTARTS")
+            .ok()
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(0),
     };
     match run_node(&df, &crate::registry(), id, &opts, stop_flag()) {
         Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => EXIT_OK,
@@ -127,5 +133,40 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64) -> u8 {
             eprintln!("{e}");
             e.exit_code()
         }
+    }
+}
+
+/// The figures only a run as processes has: the control loop's latency (the bridge's output to
+/// the command that answers it) and the machine's memory.
+fn print_process_figures(v: &serde_json::Value) {
+    if let Some(loops) = v["loop_latency_us"].as_object() {
+        for (input, h) in loops {
+            println!(
+                "  loop latency → {input:<7} p50 {} µs, p99 {} µs, max {} µs ({} loops)",
+                h["p50_us"], h["p99_us"], h["max_us"], h["n"]
+            );
+        }
+    }
+    let m = &v["memory"];
+    if let Some(peaks) = m["peak_rss_kb"].as_object() {
+        let list: Vec<String> = peaks
+            .iter()
+            .map(|(n, k)| format!("{n} {:.1}", k.as_f64().unwrap_or(0.0) / 1024.0))
+            .collect();
+        println!("  peak RSS (MB)        {}", list.join(", "));
+        let t = &m["total_pss_kb"];
+        let mb = |x: &serde_json::Value| x.as_f64().unwrap_or(0.0) / 1024.0;
+        println!(
+            "  machine PSS (MB)     first {:.1}, peak {:.1}, last {:.1}",
+            mb(&t["first"]),
+            mb(&t["peak"]),
+            mb(&t["last"])
+        );
+    }
+    if let Some(lost) = v["lost_machines"].as_array()
+        && !lost.is_empty()
+    {
+        let names: Vec<&str> = lost.iter().filter_map(|x| x.as_str()).collect();
+        println!("  lost machines        {}", names.join(", "));
     }
 }

@@ -64,6 +64,8 @@ struct Running {
     child: Option<Child>,
     restarts: u32,
     pumps: Vec<JoinHandle<()>>,
+    /// A failed child waiting out the restart delay.
+    restart_at: Option<Instant>,
 }
 
 /// The running children of one machine's part of a graph.
@@ -71,7 +73,12 @@ pub struct Supervisor {
     children: Vec<Running>,
     out: Sink,
     err: Sink,
+    restart_delay: Duration,
 }
+
+/// How long a failed node waits before it is started again: a node that crashes at once does
+/// not spin the machine, and the bridge's watchdog holds the forklift meanwhile.
+pub const RESTART_DELAY: Duration = Duration::from_millis(500);
 
 /// A status in words.
 pub fn describe(status: ExitStatus) -> String {
@@ -128,11 +135,13 @@ impl Supervisor {
             children: Vec::new(),
             out,
             err,
+            restart_delay: RESTART_DELAY,
         };
         for spec in specs {
             sup.children.push(Running {
                 spec,
                 child: None,
+                restart_at: None,
                 restarts: 0,
                 pumps: Vec::new(),
             });
@@ -148,8 +157,28 @@ impl Supervisor {
     fn spawn(&mut self, i: usize) -> Result<(), SpawnError> {
         let (out, err) = (self.out.clone(), self.err.clone());
         let r = &mut self.children[i];
+        // A restarted node says in its health how many times it was restarted.
+        r.spec
+            .command
+            .env("FORKFLOW_RESTARTS", r.restarts.to_string());
         // Each node leads its own process group, so that stopping it stops whatever it started.
         std::os::unix::process::CommandExt::process_group(&mut r.spec.command, 0);
+        // If the supervisor itself dies (even by SIGKILL), each node is told to stop (SIGTERM: the
+        // bridge commands zero velocity) instead of running on as an orphan.
+        // SAFETY: the closure runs in the child between fork and exec and only calls `prctl` and
+        // `getppid`, which are async-signal-safe.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut r.spec.command, || {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                if libc::getppid() == 1 {
+                    // The supervisor died before the prctl took effect.
+                    return Err(std::io::Error::other("the supervisor is gone"));
+                }
+                Ok(())
+            });
+        }
         r.spec
             .command
             .stdin(Stdio::null())
@@ -179,15 +208,36 @@ impl Supervisor {
             .map(Child::id)
     }
 
-    /// How many children are running.
+    /// Sets the delay before a failed node is started again (default [`RESTART_DELAY`]).
+    pub fn set_restart_delay(&mut self, delay: Duration) {
+        self.restart_delay = delay;
+    }
+
+    /// How many children are running (or waiting to be restarted).
     pub fn running(&self) -> usize {
-        self.children.iter().filter(|r| r.child.is_some()).count()
+        self.children
+            .iter()
+            .filter(|r| r.child.is_some() || r.restart_at.is_some())
+            .count()
     }
 
     /// Reaps the children that exited since the last call, restarting failed ones within their
     /// policy; never blocks.
     pub fn poll(&mut self) -> Vec<Event> {
         let mut events = Vec::new();
+        let now = Instant::now();
+        for i in 0..self.children.len() {
+            if self.children[i].restart_at.is_some_and(|t| t <= now) {
+                self.children[i].restart_at = None;
+                if self.spawn(i).is_err() {
+                    events.push(Event::Failed {
+                        id: self.children[i].spec.id.clone(),
+                        status: "could not be restarted".into(),
+                        restart: None,
+                    });
+                }
+            }
+        }
         for i in 0..self.children.len() {
             let status = match self.children[i].child.as_mut().map(Child::try_wait) {
                 Some(Ok(Some(status))) => status,
@@ -218,20 +268,24 @@ impl Supervisor {
                 status: describe(status),
                 restart: again,
             });
-            if again.is_some() && self.spawn(i).is_err() {
-                events.push(Event::Failed {
-                    id,
-                    status: "could not be restarted".into(),
-                    restart: None,
-                });
+            if again.is_some() {
+                self.children[i].restart_at = Some(now + self.restart_delay);
             }
         }
         events
     }
 
+    /// The delay before a failed node is started again.
+    pub fn restart_delay(&self) -> Duration {
+        self.restart_delay
+    }
+
     /// Stops every child: SIGTERM in reverse start order, then SIGKILL for those still running
     /// after `grace`; waits for all of them. Nothing is left running.
     pub fn stop(&mut self, grace: Duration) {
+        for r in &mut self.children {
+            r.restart_at = None;
+        }
         for r in self.children.iter().rev() {
             if let Some(c) = &r.child {
                 signal_group(c, libc::SIGTERM);

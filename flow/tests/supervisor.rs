@@ -73,7 +73,15 @@ fn a_crash_is_reported_with_its_status_and_restarted_within_the_policy() {
         err,
     )
     .unwrap();
+    sup.set_restart_delay(Duration::from_millis(150));
+    let t0 = Instant::now();
     let ev = events(&mut sup, 3);
+    // Two restarts, each after the restart delay (a crash loop does not spin).
+    assert!(
+        t0.elapsed() >= Duration::from_millis(300),
+        "{:?}",
+        t0.elapsed()
+    );
     assert_eq!(
         ev,
         vec![

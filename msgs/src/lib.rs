@@ -403,6 +403,13 @@ pub struct Health {
     pub restarts: u32,
     /// The last error, empty if none.
     pub last_error: Text<128>,
+    /// The node's process id (0 in process).
+    pub pid: u32,
+    /// Control-loop latency seen by this node (from one of its outputs to an input carrying the
+    /// same stamp back, e.g. the bridge's scan → command), median over the run, µs; 0 if none.
+    pub loop_p50_us: u32,
+    /// The same, 99th percentile, µs.
+    pub loop_p99_us: u32,
 }
 
 macro_rules! messages {

@@ -135,7 +135,10 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 msgs_in: k,
                 msgs_out: k / 2,
                 restarts: 1,
-                last_error: e
+                last_error: e,
+                pid: 4242,
+                loop_p50_us: (k % 1000) as u32,
+                loop_p99_us: (k % 5000) as u32,
             }
         )),
     ]

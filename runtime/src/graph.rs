@@ -3,11 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant};
 
 use flow::supervisor::{ChildSpec, Event, Sink, Supervisor};
 use flow::{Dataflow, MachineIndex, NodeKind};
+use transport::{Mode, RemoteConfig, RemoteSession};
+use zenoh::Wait;
 
 /// What `forkflow run` was asked.
 #[derive(Debug, Clone)]
@@ -37,7 +39,7 @@ pub enum RunEnd {
     AllExited,
 }
 
-fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions) -> ChildSpec {
+fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions, router: &str) -> ChildSpec {
     let node = df.node(i);
     let report = opts.work_dir.join(format!("{}.report.json", node.id()));
     let mut command = match &node.kind {
@@ -93,7 +95,11 @@ fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions) -> ChildSpec
         .env("FORKFLOW_NODE", node.id())
         .env("FORKFLOW_ROBOT", df.robot())
         .env("FORKFLOW_DATAFLOW", &opts.dataflow)
-        .env("FORKFLOW_NAMESPACE", crate::namespace(df.robot()))
+        .env(
+            "FORKFLOW_NAMESPACE",
+            crate::namespace(df.robot(), &df.machines()[node.machine.0].name),
+        )
+        .env("FORKFLOW_ZENOH", router)
         .env("FORKFLOW_INPUTS", inputs.join(","))
         .env("FORKFLOW_OUTPUTS", outputs.join(","))
         .env(
@@ -117,17 +123,123 @@ fn say(sink: &Sink, line: &str) {
     }
 }
 
-/// Runs the nodes of `opts.machine` as processes until one ends the run, all exit, or the
-/// process is told to stop; returns how it ended. Nothing is left running.
+/// The machine's zenoh router: it listens on the machine's endpoints (a free loopback port if
+/// the file gives none), connects to the other machines', and carries its nodes' taps and
+/// remote links. Endpoints written in the dataflow file are the user's choice, so addresses off
+/// loopback are allowed there (never an unspecified one).
+fn open_router(df: &Dataflow, m: MachineIndex) -> Result<(RemoteSession, String), String> {
+    let machine = &df.machines()[m.0];
+    let listen = if machine.listen.is_empty() {
+        vec!["tcp/127.0.0.1:0".to_string()]
+    } else {
+        machine.listen.clone()
+    };
+    let session = RemoteSession::open(&RemoteConfig {
+        listen: listen.clone(),
+        connect: machine.connect.clone(),
+        mode: Mode::Router,
+        allow_off_host: true,
+        ..RemoteConfig::default()
+    })
+    .map_err(|e| {
+        format!(
+            "machine `{}`: the zenoh router cannot start on {} ({e}); is another `forkflow run` using it?",
+            machine.name,
+            listen.join(", ")
+        )
+    })?;
+    let locators = session.locators();
+    let router = locators
+        .iter()
+        .find(|l| l.starts_with("tcp/127."))
+        .or_else(|| locators.first())
+        .cloned()
+        .ok_or_else(|| {
+            format!(
+                "machine `{}`: the zenoh router listens nowhere",
+                machine.name
+            )
+        })?;
+    Ok((session, router))
+}
+
+/// What the router hears from the other machines.
+enum Remote {
+    Joined(String),
+    Left(String),
+    Report(serde_json::Value),
+}
+
+/// Declares this machine's liveliness token and listens for the others' and for a report.
+fn watch_machines(
+    session: &RemoteSession,
+    df: &Dataflow,
+    me: &str,
+) -> Result<(Vec<Box<dyn std::any::Any>>, mpsc::Receiver<Remote>), String> {
+    let z = session.zenoh();
+    let robot = df.robot();
+    let token = z
+        .liveliness()
+        .declare_token(crate::machine_key(robot, me))
+        .wait()
+        .map_err(|e| format!("declaring the machine's liveliness token: {e}"))?;
+    let (tx, rx) = mpsc::channel();
+    let prefix = crate::machine_key(robot, "");
+    let me_owned = me.to_string();
+    let tx_live = tx.clone();
+    let live = z
+        .liveliness()
+        .declare_subscriber(crate::machine_key(robot, "*"))
+        .history(true)
+        .callback(move |sample: zenoh::sample::Sample| {
+            let name = sample
+                .key_expr()
+                .as_str()
+                .strip_prefix(&prefix)
+                .unwrap_or("")
+                .to_string();
+            if name == me_owned || name.is_empty() {
+                return;
+            }
+            let ev = match sample.kind() {
+                zenoh::sample::SampleKind::Put => Remote::Joined(name),
+                zenoh::sample::SampleKind::Delete => Remote::Left(name),
+            };
+            let _ = tx_live.send(ev);
+        })
+        .wait()
+        .map_err(|e| format!("watching the other machines: {e}"))?;
+    let report = z
+        .declare_subscriber(crate::report_key(robot))
+        .callback(move |sample: zenoh::sample::Sample| {
+            // A malformed report from the network is ignored, never a panic.
+            let bytes = sample.payload().to_bytes();
+            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes)
+                && v.get("success").is_some()
+            {
+                let _ = tx.send(Remote::Report(v));
+            }
+        })
+        .wait()
+        .map_err(|e| format!("listening for the run's report: {e}"))?;
+    Ok((vec![Box::new(token), Box::new(live), Box::new(report)], rx))
+}
+
+/// Runs the nodes of `opts.machine` as processes until one ends the run (here or on another
+/// machine of the graph), all exit, or the process is told to stop; returns how it ended.
+/// Nothing is left running.
 pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let out: Sink = Arc::new(Mutex::new(std::io::stdout()));
     let err: Sink = Arc::new(Mutex::new(std::io::stderr()));
     let stop = crate::node::stop_flag();
     std::fs::create_dir_all(&opts.work_dir)
         .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
+    let machine = df.machines()[opts.machine.0].name.clone();
+    let (session, router) = open_router(df, opts.machine)?;
+    let (_watch, remote) = watch_machines(&session, df, &machine)?;
     let specs: Vec<ChildSpec> = df
         .nodes_on(opts.machine)
-        .map(|i| child_spec(df, i, opts))
+        .map(|i| child_spec(df, i, opts, &router))
         .collect();
     let ids: Vec<String> = specs.iter().map(|s| s.id.clone()).collect();
     for id in &ids {
@@ -136,13 +248,16 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     say(
         &err,
         &format!(
-            "starting {} node(s) on machine `{}`: {}",
+            "starting {} node(s) on machine `{machine}` (zenoh router at {router}): {}",
             ids.len(),
-            df.machines()[opts.machine.0].name,
             ids.join(", ")
         ),
     );
     let mut sup = Supervisor::start(specs, out, err.clone()).map_err(|e| e.to_string())?;
+    let mut memory = Memory::default();
+    let mut next_sample = Instant::now();
+    let mut others: Vec<String> = Vec::new();
+    let mut lost: Vec<String> = Vec::new();
     let end = loop {
         if stop.load(Ordering::Relaxed) {
             say(
@@ -152,6 +267,29 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
             break RunEnd::Interrupted;
         }
         let mut finished = None;
+        while let Ok(ev) = remote.try_recv() {
+            match ev {
+                Remote::Joined(m) => {
+                    say(&err, &format!("machine `{m}` joined"));
+                    lost.retain(|x| x != &m);
+                    others.push(m);
+                }
+                Remote::Left(m) => {
+                    say(
+                        &err,
+                        &format!(
+                            "machine `{m}` lost: its nodes' outputs no longer arrive; the nodes here go on with what they last had"
+                        ),
+                    );
+                    others.retain(|x| x != &m);
+                    lost.push(m);
+                }
+                Remote::Report(v) => {
+                    say(&err, "the run ended on another machine");
+                    finished = Some(v);
+                }
+            }
+        }
         for ev in sup.poll() {
             match ev {
                 Event::Failed {
@@ -161,7 +299,10 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                 } => match restart {
                     Some(n) => say(
                         &err,
-                        &format!("node `{id}` failed ({status}); restarting ({n})"),
+                        &format!(
+                            "node `{id}` failed ({status}); restarting in {:.1} s (restart {n}) — the bridge's watchdog holds the forklift meanwhile",
+                            sup.restart_delay().as_secs_f64()
+                        ),
                     ),
                     None => say(
                         &err,
@@ -174,31 +315,119 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                     let path = opts.work_dir.join(format!("{id}.report.json"));
                     match std::fs::read_to_string(&path)
                         .ok()
-                        .and_then(|t| serde_json::from_str(&t).ok())
+                        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
                     {
-                        Some(v) => finished = Some(v),
+                        Some(v) => {
+                            // Tell the other machines how the run ended.
+                            let _ = session
+                                .zenoh()
+                                .put(crate::report_key(df.robot()), v.to_string())
+                                .wait();
+                            finished = Some(v);
+                        }
                         None => say(&err, &format!("node `{id}` exited")),
                     }
                 }
             }
         }
-        if let Some(v) = finished {
+        if Instant::now() >= next_sample {
+            memory.sample(&sup, &ids);
+            next_sample = Instant::now() + Duration::from_millis(500);
+        }
+        if let Some(mut v) = finished {
+            memory.sample(&sup, &ids);
+            if let Some(o) = v.as_object_mut() {
+                o.insert("machine".into(), machine.clone().into());
+                o.insert("memory".into(), memory.json());
+                o.insert("lost_machines".into(), lost.clone().into());
+            }
             break RunEnd::Finished(v);
         }
-        if sup.running() == 0 {
+        if sup.running() == 0 && !ids.is_empty() {
             break RunEnd::AllExited;
         }
         std::thread::sleep(Duration::from_millis(10));
     };
     sup.stop(Duration::from_secs(2));
-    clean_shared_memory(df);
+    clean_shared_memory(df, &machine);
+    if !others.is_empty() {
+        // Give the report a moment to leave before the router closes.
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    drop(session);
     Ok(end)
+}
+
+/// Resident memory of the machine's processes (the nodes and this supervisor), sampled while
+/// the graph runs: each one's peak (`VmHWM`) and the peak and last of the whole machine's
+/// proportional set size (`Pss`: shared memory is counted once, split between its users).
+#[derive(Debug, Default)]
+struct Memory {
+    peak_kb: Vec<(String, u64)>,
+    first_total_pss_kb: Option<u64>,
+    peak_total_pss_kb: u64,
+    last_total_pss_kb: u64,
+    samples: u64,
+}
+
+impl Memory {
+    fn sample(&mut self, sup: &Supervisor, ids: &[String]) {
+        let mut total = 0u64;
+        let mut seen = 0;
+        let me = std::process::id();
+        for (id, pid) in ids
+            .iter()
+            .filter_map(|id| sup.pid(id).map(|p| (id.as_str(), p)))
+            .chain(std::iter::once(("forkflow-run", me)))
+        {
+            if let Some(hwm) = proc_kb(pid, "status", "VmHWM:") {
+                match self.peak_kb.iter_mut().find(|(n, _)| n == id) {
+                    Some((_, p)) => *p = (*p).max(hwm),
+                    None => self.peak_kb.push((id.to_string(), hwm)),
+                }
+            }
+            if let Some(pss) = proc_kb(pid, "smaps_rollup", "Pss:") {
+                total += pss;
+                seen += 1;
+            }
+        }
+        if seen == 0 {
+            return;
+        }
+        self.samples += 1;
+        self.first_total_pss_kb.get_or_insert(total);
+        self.peak_total_pss_kb = self.peak_total_pss_kb.max(total);
+        self.last_total_pss_kb = total;
+    }
+
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "peak_rss_kb": serde_json::Value::Object(
+                self.peak_kb.iter().map(|(n, k)| (n.clone(), (*k).into())).collect()
+            ),
+            "total_pss_kb": {
+                "first": self.first_total_pss_kb,
+                "peak": self.peak_total_pss_kb,
+                "last": self.last_total_pss_kb,
+                "samples": self.samples,
+            },
+        })
+    }
+}
+
+/// A `kB` field of `/proc/<pid>/<file>`.
+fn proc_kb(pid: u32, file: &str, field: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/{file}")).ok()?;
+    text.lines()
+        .find_map(|l| l.strip_prefix(field))
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
 }
 
 /// Removes what this robot's nodes left in shared memory (dead nodes' resources, and the
 /// namespace itself once no node is left in it).
-fn clean_shared_memory(df: &Dataflow) {
-    if let Ok(cfg) = transport::LocalConfig::new(&crate::namespace(df.robot())) {
+fn clean_shared_memory(df: &Dataflow, machine: &str) {
+    if let Ok(cfg) = transport::LocalConfig::new(&crate::namespace(df.robot(), machine)) {
         drop(transport::Local::open(&cfg, "forkflow-supervisor"));
         let _ = transport::Local::purge_namespace(&cfg);
     }

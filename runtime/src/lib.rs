@@ -1,24 +1,56 @@
 //! The process runtime: `forkflow run` starts one process per node of a machine; each runs
-//! `forkflow node`, which builds its operator and links it to the others over iceoryx2 shared
-//! memory ([`transport::local`]).
+//! `forkflow node`, which builds its operator and links it to the others: over iceoryx2 shared
+//! memory ([`transport::local`]) on its own machine, over zenoh ([`transport::remote`]) to the
+//! other machines of the graph.
 //!
 //! - [`node::run_node`]: one node's loop — wait on every input at once, hand each message to the
-//!   operator in place (a [`msgs::MsgRef`] into the shared-memory sample), publish what it sends,
-//!   and tick it every `tick / speed` of wall time (sources: the bridge steps its world there).
-//! - [`graph::run_graph`]: the supervisor of one machine — children in dependency order, output
-//!   prefixed with their ids, failures logged and restarted by policy, the mission's report
-//!   collected from the node that ends the run, everything stopped on Ctrl-C / SIGTERM or at the
-//!   end, and the shared memory of dead nodes cleaned.
-//!
-//! Today both ends of every link must sit on the same machine; links between machines (zenoh)
-//! and the monitoring taps are the next step.
+//!   operator (in place, a [`msgs::MsgRef`] into the shared-memory sample, for a local input),
+//!   publish what it sends, and tick it every `tick / speed` of wall time (sources: the bridge
+//!   steps its world there). Every output is also a zenoh *tap*: encoded and put on
+//!   `forkflow/<robot>/<node>/<output>` only while a remote subscriber matches — which is also how
+//!   an input on another machine is fed. Each node holds a liveliness token and puts a
+//!   [`msgs::Health`] once a second on `forkflow/<robot>/@health/<node>`.
+//! - [`graph::run_graph`]: the supervisor of one machine — a zenoh router on the machine's
+//!   endpoints (its nodes are its clients; it connects to the other machines' routers), children
+//!   in dependency order, output prefixed with their ids, failures logged and restarted by policy,
+//!   other machines reported as they join and leave, the mission's report collected from the node
+//!   that ends the run (and shared with the other machines), everything stopped on Ctrl-C /
+//!   SIGTERM or at the end, and the shared memory of dead nodes cleaned.
 #![warn(missing_docs)]
 
 pub mod graph;
+pub mod latency;
 pub mod node;
 
-/// The iceoryx2 namespace of a robot's graph: its links are `forkflow/<robot>/<node>/<output>`
-/// inside it, so two robots on one machine never see each other's services.
-pub fn namespace(robot: &str) -> String {
-    format!("forkflow-{robot}")
+/// The iceoryx2 namespace of one machine's part of a robot's graph: its links are
+/// `forkflow/<robot>/<node>/<output>` inside it, so two robots (or two machines sharing one
+/// `/dev/shm`, as network namespaces do) never see each other's services.
+pub fn namespace(robot: &str, machine: &str) -> String {
+    format!("forkflow-{robot}-{machine}")
+}
+
+/// Where a node reaches its machine's router: the machine's first loopback listen endpoint, or
+/// else its first one.
+pub fn router_endpoint(machine: &flow::Machine) -> Option<String> {
+    machine
+        .listen
+        .iter()
+        .find(|e| e.starts_with("tcp/127."))
+        .or_else(|| machine.listen.first())
+        .cloned()
+}
+
+/// The liveliness token and health key of a node.
+pub fn health_key(robot: &str, node: &str) -> String {
+    format!("forkflow/{robot}/@health/{node}")
+}
+
+/// The liveliness token of a machine's supervisor.
+pub fn machine_key(robot: &str, machine: &str) -> String {
+    format!("forkflow/{robot}/@machine/{machine}")
+}
+
+/// Where the machine that ends the run puts its report for the others.
+pub fn report_key(robot: &str) -> String {
+    format!("forkflow/{robot}/@report")
 }

@@ -6,7 +6,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use flow::{Dataflow, Diagnostic, Finish, NodeContext, NodeKind, Outputs, Registry};
-use transport::{LinkName, Local, LocalConfig, LocalPublisher, LocalQos, LocalSubscriber, Waiter};
+use transport::{
+    LinkName, Local, LocalConfig, LocalPublisher, LocalQos, LocalSubscriber, Mode, RemoteConfig,
+    RemotePublisher, RemoteSession, RemoteSubscriber, Waiter,
+};
+use zenoh::Wait;
 
 /// How a node runs.
 #[derive(Debug, Clone)]
@@ -18,6 +22,11 @@ pub struct NodeOptions {
     pub tick: Duration,
     /// Where to write the run's report if this node ends the run (set by the supervisor).
     pub report: Option<PathBuf>,
+    /// The zenoh endpoint of this machine's router (the supervisor's); default: the machine's
+    /// first listen endpoint in the dataflow file.
+    pub router: Option<String>,
+    /// How many times the supervisor restarted this node before (reported in its health).
+    pub restarts: u32,
 }
 
 impl Default for NodeOptions {
@@ -26,6 +35,8 @@ impl Default for NodeOptions {
             speed: 1.0,
             tick: Duration::from_millis(50),
             report: None,
+            router: None,
+            restarts: 0,
         }
     }
 }
@@ -73,6 +84,35 @@ impl NodeError {
     }
 }
 
+/// One input of a node: a local link, or one from another machine over zenoh.
+enum InputPort {
+    Local(LocalSubscriber),
+    Remote(RemoteSubscriber),
+}
+
+/// The zenoh side of a node: its monitoring taps and remote inputs go through the machine's
+/// router (the supervisor), as a client of it.
+fn open_zenoh(
+    df: &Dataflow,
+    node: &flow::Node,
+    opts: &NodeOptions,
+) -> Result<RemoteSession, String> {
+    let endpoint = match &opts.router {
+        Some(e) => e.clone(),
+        None => crate::router_endpoint(&df.machines()[node.machine.0]).ok_or_else(|| {
+            "the machine has no zenoh endpoint to reach its router on".to_string()
+        })?,
+    };
+    RemoteSession::open(&RemoteConfig {
+        connect: vec![endpoint.clone()],
+        mode: Mode::Client,
+        // The endpoint is the dataflow file's own (or the supervisor's): an address of this machine.
+        allow_off_host: true,
+        ..RemoteConfig::default()
+    })
+    .map_err(|e| format!("zenoh router at {endpoint}: {e}"))
+}
+
 /// Runs node `id` of `df` until its operator ends the run or `stop` is set.
 pub fn run_node(
     df: &Dataflow,
@@ -106,58 +146,101 @@ pub fn run_node(
         node: id.to_string(),
         what,
     };
-    let cfg =
-        LocalConfig::new(&crate::namespace(df.robot())).map_err(|e| link_err(e.to_string()))?;
+    let machine = &df.machines()[node.machine.0].name;
+    let cfg = LocalConfig::new(&crate::namespace(df.robot(), machine))
+        .map_err(|e| link_err(e.to_string()))?;
     let local = Local::open(&cfg, id).map_err(|e| link_err(e.to_string()))?;
+    let remote_inputs = node
+        .inputs
+        .iter()
+        .filter(|inp| df.node(inp.from).machine != node.machine)
+        .count();
+    let zenoh = match open_zenoh(df, node, opts) {
+        Ok(s) => Some(s),
+        Err(e) if remote_inputs > 0 => return Err(link_err(e)),
+        Err(e) => {
+            eprintln!("warning: {e}; this node runs without monitoring taps");
+            None
+        }
+    };
     let qos = LocalQos::default();
-    let mut publishers: Vec<(String, LocalPublisher)> = Vec::new();
+    let mut publishers: Vec<(String, LocalPublisher, Option<RemotePublisher>)> = Vec::new();
     for o in &node.outputs {
         let name = LinkName::new(df.robot(), id, &o.name).map_err(|e| link_err(e.to_string()))?;
         let p = local
             .publisher(&name, o.kind, &qos)
             .map_err(|e| link_err(e.to_string()))?;
-        publishers.push((o.name.clone(), p));
+        // The tap: the same output on zenoh, encoded only while a remote subscriber matches.
+        let tap = match &zenoh {
+            Some(z) => Some(
+                z.publisher(&name, o.kind)
+                    .map_err(|e| link_err(e.to_string()))?,
+            ),
+            None => None,
+        };
+        publishers.push((o.name.clone(), p, tap));
     }
-    let mut subscribers: Vec<(String, LocalSubscriber)> = Vec::new();
+    let mut inputs: Vec<(String, InputPort)> = Vec::new();
     for inp in &node.inputs {
         let src = df.node(inp.from);
-        if src.machine != node.machine {
-            return Err(link_err(format!(
-                "input `{}` comes from `{}` on machine `{}`: links between machines are not built yet",
-                inp.name,
-                src.id(),
-                df.machines()[src.machine.0].name
-            )));
-        }
         let name = LinkName::new(df.robot(), src.id(), &src.outputs[inp.output].name)
             .map_err(|e| link_err(e.to_string()))?;
-        let s = local
-            .subscriber(&name, inp.kind, &qos)
-            .map_err(|e| link_err(e.to_string()))?;
-        subscribers.push((inp.name.clone(), s));
+        let port = match &zenoh {
+            Some(z) if src.machine != node.machine => InputPort::Remote(
+                z.subscriber(&name, inp.kind, REMOTE_DEPTH)
+                    .map_err(|e| link_err(e.to_string()))?,
+            ),
+            _ => InputPort::Local(
+                local
+                    .subscriber(&name, inp.kind, &qos)
+                    .map_err(|e| link_err(e.to_string()))?,
+            ),
+        };
+        inputs.push((inp.name.clone(), port));
     }
     let waiter = Waiter::new().map_err(|e| link_err(e.to_string()))?;
     let mut list = waiter.list();
-    for (_, s) in &subscribers {
-        list.add_local(s).map_err(|e| link_err(e.to_string()))?;
+    for (_, port) in &inputs {
+        match port {
+            InputPort::Local(s) => list.add_local(s),
+            InputPort::Remote(s) => list.add_remote(s),
+        }
+        .map_err(|e| link_err(e.to_string()))?;
     }
+    let health = match &zenoh {
+        Some(z) => Some(Health::declare(z, df.robot(), id).map_err(link_err)?),
+        None => None,
+    };
 
     let mut out = Outputs::new(node.outputs.iter().map(|o| o.name.clone()).collect());
     let period = Duration::from_secs_f64(opts.tick.as_secs_f64() / opts.speed.max(1e-3));
     let mut next_tick = Instant::now();
+    let mut next_health = Instant::now();
+    let mut stats = NodeStats {
+        restarts: opts.restarts,
+        ..NodeStats::default()
+    };
     let fail = |error: flow::OpError| NodeError::Operator {
         node: id.to_string(),
         error,
     };
-    let flush = |out: &mut Outputs| -> Result<(), NodeError> {
+    let flush = |out: &mut Outputs, stats: &mut NodeStats| -> Result<(), NodeError> {
         if let Some(e) = out.take_error() {
             return Err(fail(e));
         }
+        let now = Instant::now();
         for (name, msg) in out.drain() {
-            if let Some((_, p)) = publishers.iter().find(|(n, _)| n == name) {
+            if let Some((_, p, tap)) = publishers.iter().find(|(n, _, _)| n == name) {
                 // One copy into a loaned shared-memory block; readers use it in place.
                 p.send_copy(msg.as_ref())
                     .map_err(|e| link_err(e.to_string()))?;
+                stats.sent(msg.header().stamp_ns, now);
+                if let Some(tap) = tap
+                    && let Err(e) = tap.publish(msg.as_ref())
+                {
+                    // Monitoring and remote readers never stop the local loop.
+                    stats.error(format!("{}: {e}", tap.key()));
+                }
             }
         }
         Ok(())
@@ -175,36 +258,170 @@ pub fn run_node(
         })
         .map_err(|e| link_err(e.to_string()))?;
         for &i in &ready {
-            let (name, sub) = &subscribers[i];
-            while let Ok(Some(sample)) = sub.receive() {
-                op.on_input(name, sample.msg(), &mut out).map_err(fail)?;
-                flush(&mut out)?;
+            let (name, port) = &inputs[i];
+            match port {
+                InputPort::Local(sub) => {
+                    while let Ok(Some(sample)) = sub.receive() {
+                        stats.received(name, sample.msg().header().stamp_ns);
+                        op.on_input(name, sample.msg(), &mut out).map_err(fail)?;
+                        flush(&mut out, &mut stats)?;
+                    }
+                }
+                InputPort::Remote(sub) => {
+                    while let Some(msg) = sub.try_recv() {
+                        stats.received(name, msg.header().stamp_ns);
+                        op.on_input(name, msg.as_ref(), &mut out).map_err(fail)?;
+                        flush(&mut out, &mut stats)?;
+                    }
+                }
             }
         }
         let now = Instant::now();
         if now >= next_tick {
             op.on_tick(&mut out).map_err(fail)?;
-            flush(&mut out)?;
+            flush(&mut out, &mut stats)?;
             next_tick += period;
             if next_tick < now {
                 next_tick = now + period; // fell behind: do not burst to catch up
             }
         }
+        if now >= next_health {
+            if let Some(h) = &health {
+                h.publish(&stats);
+            }
+            next_health = now + Duration::from_secs(1);
+        }
         if let Some(f) = out.take_finish() {
-            write_report(opts, &f);
+            write_report(opts, &f, &stats);
             op.on_stop(&mut out);
-            flush(&mut out)?;
+            flush(&mut out, &mut stats)?;
             return Ok(NodeExit::Finished(f));
         }
     }
     op.on_stop(&mut out);
-    flush(&mut out)?;
+    flush(&mut out, &mut stats)?;
     Ok(NodeExit::Stopped)
 }
 
-fn write_report(opts: &NodeOptions, f: &Finish) {
+/// How many messages a remote input queues before it drops its oldest.
+const REMOTE_DEPTH: usize = 16;
+
+/// What a node counts about itself: messages in and out, its last error, and the loop latency
+/// of each input that answers one of its outputs.
+#[derive(Debug, Default)]
+pub struct NodeStats {
+    msgs_in: u64,
+    msgs_out: u64,
+    restarts: u32,
+    last_error: String,
+    sent_at: crate::latency::StampRing,
+    loops: Vec<(String, crate::latency::Histogram)>,
+}
+
+impl NodeStats {
+    fn sent(&mut self, stamp_ns: u64, at: Instant) {
+        self.msgs_out += 1;
+        self.sent_at.sent(stamp_ns, at);
+    }
+
+    fn received(&mut self, input: &str, stamp_ns: u64) {
+        self.msgs_in += 1;
+        let Some(t) = self.sent_at.when(stamp_ns) else {
+            return;
+        };
+        let us = t.elapsed().as_micros() as u64;
+        match self.loops.iter_mut().find(|(n, _)| n == input) {
+            Some((_, h)) => h.record_us(us),
+            None => {
+                let mut h = crate::latency::Histogram::default();
+                h.record_us(us);
+                self.loops.push((input.to_string(), h));
+            }
+        }
+    }
+
+    fn error(&mut self, e: String) {
+        if self.last_error != e {
+            eprintln!("warning: {e}");
+        }
+        self.last_error = e;
+    }
+
+    /// The loop latency of the input that answers most often (the bridge's `cmd`).
+    fn main_loop(&self) -> Option<&crate::latency::Histogram> {
+        self.loops.iter().map(|(_, h)| h).max_by_key(|h| h.count())
+    }
+
+    /// `{input: {"n", "p50_us", "p99_us", "max_us"}}`.
+    fn loops_json(&self) -> serde_json::Value {
+        serde_json::Value::Object(
+            self.loops
+                .iter()
+                .map(|(n, h)| (n.clone(), h.summary()))
+                .collect(),
+        )
+    }
+}
+
+/// A node's presence and health on zenoh: a liveliness token at
+/// `forkflow/<robot>/@health/<node>` (gone within a second when the process dies) and a
+/// [`msgs::Health`] put on the same key once a second.
+struct Health {
+    session: RemoteSession,
+    key: String,
+    node: String,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl Health {
+    fn declare(session: &RemoteSession, robot: &str, node: &str) -> Result<Self, String> {
+        let key = crate::health_key(robot, node);
+        let token = session
+            .zenoh()
+            .liveliness()
+            .declare_token(key.clone())
+            .wait()
+            .map_err(|e| format!("{key}: declaring the liveliness token: {e}"))?;
+        Ok(Self {
+            session: session.clone(),
+            key,
+            node: node.to_string(),
+            _token: token,
+        })
+    }
+
+    fn publish(&self, s: &NodeStats) {
+        let main = s.main_loop();
+        let q = |p: f64| {
+            main.and_then(|h| h.quantile_us(p))
+                .map(|v| v.min(u64::from(u32::MAX)) as u32)
+                .unwrap_or(0)
+        };
+        let h = msgs::Health {
+            header: msgs::Header::new(transport::monotonic_ns(), s.msgs_out, msgs::Frame::Map),
+            node: msgs::Text::new(&self.node),
+            msgs_in: s.msgs_in,
+            msgs_out: s.msgs_out,
+            restarts: s.restarts,
+            last_error: msgs::Text::new(&s.last_error),
+            pid: std::process::id(),
+            loop_p50_us: q(0.5),
+            loop_p99_us: q(0.99),
+        };
+        if let Ok(bytes) = msgs::codec::encode(&msgs::Msg::from(h)) {
+            let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();
+        }
+    }
+}
+
+fn write_report(opts: &NodeOptions, f: &Finish, stats: &NodeStats) {
     let Some(path) = &opts.report else { return };
-    let v = serde_json::json!({ "success": f.success, "reason": f.reason, "report": f.report });
+    let v = serde_json::json!({
+        "success": f.success,
+        "reason": f.reason,
+        "report": f.report,
+        "loop_latency_us": stats.loops_json(),
+    });
     let _ = std::fs::write(path, v.to_string());
 }
 

@@ -132,6 +132,28 @@ pub struct Report {
     pub wall_time_s: f64,
     /// Every state change.
     pub states: Vec<ReportState>,
+    /// Every stretch in which the bridge's watchdog held the drive at zero because no fresh
+    /// command came (a stage of the stack died or stalled), with the ground truth of the stop.
+    #[serde(default)]
+    pub watchdog_stops: Vec<WatchdogStop>,
+}
+
+/// A stretch in which the bridge's watchdog held the drive at zero, judged from ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WatchdogStop {
+    /// Stamp of the last fresh command, s of sim time.
+    pub last_command_s: f64,
+    /// When the watchdog zeroed the drive, s.
+    pub tripped_s: f64,
+    /// True speed then, m/s.
+    pub speed_at_trip_mps: f64,
+    /// When the forklift stood still (as the scenario's judgement means it), s; `null` if it
+    /// never did before commands came back.
+    pub standstill_s: Option<f64>,
+    /// When fresh commands came back, s; `null` if they never did.
+    pub resumed_s: Option<f64>,
+    /// True speed then, m/s.
+    pub speed_at_resume_mps: Option<f64>,
 }
 
 #[cfg(test)]

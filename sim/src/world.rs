@@ -5,7 +5,7 @@ use msgs::{Frame, Header, LaserScan, NavState, Odometry, Point2, Pose2, Twist2};
 use crate::corridor::CorridorGeometry;
 use crate::geom::{Rect, Segment};
 use crate::lidar::Lidar;
-use crate::metrics::{Metrics, MotionStep, Report, ReportState, StateChange};
+use crate::metrics::{Metrics, MotionStep, Report, ReportState, StateChange, WatchdogStop};
 use crate::noise::Gaussian;
 use crate::robot::{Drive, WheelOdometry, unicycle};
 use crate::scenario::{Expect, Scenario};
@@ -69,6 +69,7 @@ pub struct World {
     goal_reached_ns: Option<u64>,
     last_clearance_m: f64,
     last_lateral_m: f64,
+    watchdog_stops: Vec<WatchdogStop>,
 }
 
 fn to_ns(s: f64) -> u64 {
@@ -121,6 +122,7 @@ impl World {
             goal_reached_ns: None,
             last_clearance_m: f64::INFINITY,
             last_lateral_m: 0.0,
+            watchdog_stops: Vec::new(),
         };
         w.measure_pose(false);
         w.check_goal();
@@ -192,9 +194,48 @@ impl World {
             );
         }
         self.time_ns += dt_ns;
+        if let Some(w) = self.watchdog_stops.last_mut()
+            && w.resumed_s.is_none()
+            && w.standstill_s.is_none()
+            && self.drive.v.abs() <= STOPPED_SPEED_MPS
+            && self.drive.omega.abs() <= STOPPED_YAW_RATE_RPS
+        {
+            w.standstill_s = Some(self.time_ns as f64 * 1e-9);
+        }
         self.measure_pose(true);
         self.check_goal();
         self.record_trace();
+    }
+
+    /// Tells the world that the bridge's watchdog zeroed the drive now: the last fresh command was
+    /// stamped `last_command_ns`. Opens a [`WatchdogStop`] unless one is open.
+    pub fn watchdog_tripped(&mut self, last_command_ns: u64) {
+        if self
+            .watchdog_stops
+            .last()
+            .is_some_and(|w| w.resumed_s.is_none())
+        {
+            return;
+        }
+        let now = self.time_ns as f64 * 1e-9;
+        self.watchdog_stops.push(WatchdogStop {
+            last_command_s: last_command_ns as f64 * 1e-9,
+            tripped_s: now,
+            speed_at_trip_mps: self.drive.v,
+            standstill_s: self.stopped().then_some(now),
+            resumed_s: None,
+            speed_at_resume_mps: None,
+        });
+    }
+
+    /// Tells the world that the bridge applies a fresh command: closes an open [`WatchdogStop`].
+    pub fn command_fresh(&mut self) {
+        if let Some(w) = self.watchdog_stops.last_mut()
+            && w.resumed_s.is_none()
+        {
+            w.resumed_s = Some(self.time_ns as f64 * 1e-9);
+            w.speed_at_resume_mps = Some(self.drive.v);
+        }
     }
 
     /// Tells the world the FSM's current state (it only records it: time and distance in Avoid,
@@ -514,6 +555,7 @@ impl World {
                     state: s.state.name().to_string(),
                 })
                 .collect(),
+            watchdog_stops: self.watchdog_stops.clone(),
         }
     }
 }

@@ -64,7 +64,7 @@ pub use local::{
     LocalPublisher, LocalQos, LocalSubscriber, Received, ReceivedBytes,
 };
 pub use remote::{
-    Published, RemoteConfig, RemoteError, RemotePublisher, RemoteSession, RemoteSubscriber,
+    Mode, Published, RemoteConfig, RemoteError, RemotePublisher, RemoteSession, RemoteSubscriber,
     zenoh_config,
 };
 pub use wait::{WaitError, WaitList, WaitOutcome, Waiter};

@@ -99,8 +99,36 @@ pub struct RemoteConfig {
     /// (the benchmark's `zenoh-shm`). Default: off.
     pub shared_memory: bool,
     /// Whether endpoints outside 127.0.0.0/8 are allowed (a deployment across machines). Default:
-    /// off, and tests never turn it on.
+    /// off; tests turn it on only for addresses inside network namespaces they made themselves.
     pub allow_off_host: bool,
+    /// The session's role. Default: [`Mode::Peer`].
+    pub mode: Mode,
+}
+
+/// The role of a zenoh session.
+///
+/// The process runtime uses two: each machine's supervisor is a [`Mode::Router`] listening on the
+/// machine's endpoints and connecting to the other machines' routers, and each node process is a
+/// [`Mode::Client`] of its own machine's router (over loopback or the machine's own address).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// A peer (the default; the benchmark and the tests of this crate).
+    #[default]
+    Peer,
+    /// A router: routes between its clients and the other routers it is connected to.
+    Router,
+    /// A client of the router it connects to.
+    Client,
+}
+
+impl Mode {
+    fn json(self) -> &'static str {
+        match self {
+            Mode::Peer => "\"peer\"",
+            Mode::Router => "\"router\"",
+            Mode::Client => "\"client\"",
+        }
+    }
 }
 
 impl RemoteConfig {
@@ -167,7 +195,7 @@ pub fn zenoh_config(cfg: &RemoteConfig) -> Result<zenoh::Config, RemoteError> {
         c.insert_json5(key, value)
             .map_err(|e| RemoteError::Config(format!("{key} = {value}: {e}")))
     };
-    set("mode", "\"peer\"")?;
+    set("mode", cfg.mode.json())?;
     set("scouting/multicast/enabled", "false")?;
     set("scouting/multicast/listen", "false")?;
     set("scouting/gossip/enabled", "false")?;

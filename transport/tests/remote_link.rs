@@ -265,3 +265,62 @@ fn one_wait_covers_local_and_remote_inputs() {
             .is_some()
     );
 }
+
+/// The process runtime's topology: a router per machine (the second connecting to the first) and
+/// a client node on each; a client's publisher learns that a client of the *other* router
+/// subscribes (matching status through two routers), and the message crosses.
+#[test]
+fn clients_of_two_connected_routers_match_and_exchange() {
+    use transport::Mode;
+    let robot = RemoteSession::open(&RemoteConfig {
+        mode: Mode::Router,
+        ..RemoteConfig::listen_loopback(0)
+    })
+    .unwrap();
+    let robot_port = robot.listen_port().unwrap();
+    let offboard = RemoteSession::open(&RemoteConfig {
+        mode: Mode::Router,
+        connect: vec![format!("tcp/127.0.0.1:{robot_port}")],
+        ..RemoteConfig::listen_loopback(0)
+    })
+    .unwrap();
+    let offboard_port = offboard.listen_port().unwrap();
+    let client = |port: u16| {
+        RemoteSession::open(&RemoteConfig {
+            mode: Mode::Client,
+            ..RemoteConfig::connect_loopback(port)
+        })
+        .unwrap()
+    };
+    let bridge = client(robot_port);
+    let monitor = client(offboard_port);
+    let link = LinkName::new("r", "bridge", "cmd").unwrap();
+    let publisher = bridge.publisher(&link, MsgKind::DriveCmd).unwrap();
+    assert!(!publisher.has_subscribers());
+    let sub = monitor.subscriber(&link, MsgKind::DriveCmd, 8).unwrap();
+    wait_until(
+        "the match through two routers",
+        Duration::from_secs(5),
+        || publisher.has_subscribers(),
+    );
+    let cmd = DriveCmd {
+        v_mps: 0.75,
+        ..DriveCmd::default()
+    };
+    let mut got = None;
+    for _ in 0..50 {
+        publisher.publish(msgs::MsgRef::DriveCmd(&cmd)).unwrap();
+        got = recv(&sub, Duration::from_millis(100));
+        if got.is_some() {
+            break;
+        }
+    }
+    match got {
+        Some(Msg::DriveCmd(c)) => assert_eq!(c.v_mps, 0.75),
+        other => panic!("expected the command, got {other:?}"),
+    }
+    drop(sub);
+    wait_until("the unmatch", Duration::from_secs(5), || {
+        !publisher.has_subscribers()
+    });
+}

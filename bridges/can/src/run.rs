@@ -131,6 +131,7 @@ fn fallback(world: Option<&World>, why: &str) -> Report {
             sim_time_s: 0.0,
             wall_time_s: 0.0,
             states: Vec::new(),
+            watchdog_stops: Vec::new(),
         },
     };
     r.success = false;

@@ -248,12 +248,16 @@ impl SimBridge {
     fn command(&mut self) -> Twist2 {
         let now = self.world.time_ns();
         match self.cmd {
-            Some(c) if now.saturating_sub(c.header.stamp_ns) <= self.watchdog_ns => Twist2 {
-                v: c.v_mps,
-                omega: c.omega_rps,
-            },
-            Some(_) => {
+            Some(c) if now.saturating_sub(c.header.stamp_ns) <= self.watchdog_ns => {
+                self.world.command_fresh();
+                Twist2 {
+                    v: c.v_mps,
+                    omega: c.omega_rps,
+                }
+            }
+            Some(c) => {
                 self.watchdog_trips += 1;
+                self.world.watchdog_tripped(c.header.stamp_ns);
                 Twist2::default()
             }
             None => Twist2::default(),

@@ -84,6 +84,38 @@ fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
     );
     // 200 ms of grace (4 ticks at 50 ms) and then every tick trips it.
     assert_eq!(b.watchdog_trips, 40 - 4);
+    // The world keeps the stop for the report: the last command was stamped 1.95 s (the 40th
+    // tick's time), and the first tick more than 200 ms later is at 2.2 s.
+    let report = b.world().report(0.0);
+    assert_eq!(
+        report.watchdog_stops.len(),
+        1,
+        "{:?}",
+        report.watchdog_stops
+    );
+    let w = &report.watchdog_stops[0];
+    assert!((w.last_command_s - 1.95).abs() < 1e-9, "{w:?}");
+    assert!((w.tripped_s - 2.2).abs() < 1e-9, "{w:?}");
+    assert!(w.speed_at_trip_mps > 0.45, "{w:?}");
+    // From 0.5 m/s at the 0.5 m/s² limit: about 1 s to stand still.
+    let still = w.standstill_s.expect("never stood still");
+    assert!(
+        still > w.tripped_s + 0.9 && still < w.tripped_s + 1.5,
+        "{w:?}"
+    );
+    assert_eq!(w.resumed_s, None);
+    // A fresh command closes it.
+    let now = b.world().time_ns();
+    b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, 0.5)), &mut out)
+        .unwrap();
+    b.on_tick(&mut out).unwrap();
+    let w = b.world().report(0.0).watchdog_stops[0].clone();
+    // The tick that applies it, at the command's own time.
+    assert_eq!(w.resumed_s, Some(now as f64 * 1e-9), "{w:?}");
+    assert!(
+        w.speed_at_resume_mps.is_some_and(|v| v.abs() < 0.01),
+        "{w:?}"
+    );
     let _ = out.drain().count();
 }
 
