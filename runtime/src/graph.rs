@@ -170,12 +170,15 @@ enum Remote {
     Report(serde_json::Value),
 }
 
+/// What keeps the machine's token and its listeners alive (dropped: undeclared).
+type Watch = Vec<Box<dyn std::any::Any>>;
+
 /// Declares this machine's liveliness token and listens for the others' and for a report.
 fn watch_machines(
     session: &RemoteSession,
     df: &Dataflow,
     me: &str,
-) -> Result<(Vec<Box<dyn std::any::Any>>, mpsc::Receiver<Remote>), String> {
+) -> Result<(Watch, mpsc::Receiver<Remote>), String> {
     let z = session.zenoh();
     let robot = df.robot();
     let token = z

@@ -86,7 +86,7 @@ impl NodeError {
 
 /// One input of a node: a local link, or one from another machine over zenoh.
 enum InputPort {
-    Local(LocalSubscriber),
+    Local(Box<LocalSubscriber>),
     Remote(RemoteSubscriber),
 }
 
@@ -190,11 +190,11 @@ pub fn run_node(
                 z.subscriber(&name, inp.kind, REMOTE_DEPTH)
                     .map_err(|e| link_err(e.to_string()))?,
             ),
-            _ => InputPort::Local(
+            _ => InputPort::Local(Box::new(
                 local
                     .subscriber(&name, inp.kind, &qos)
                     .map_err(|e| link_err(e.to_string()))?,
-            ),
+            )),
         };
         inputs.push((inp.name.clone(), port));
     }

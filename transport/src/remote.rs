@@ -653,12 +653,23 @@ mod tests {
                 connect: vec!["tcp/127.0.0.2:7448".into()],
                 shared_memory: true,
                 allow_off_host: false,
+                mode: Mode::Peer,
             },
         ];
         for cfg in &configs {
             let c = zenoh_config(cfg).unwrap();
             assert_loopback_only(&c);
             assert_eq!(c.get_json("mode").unwrap(), "\"peer\"");
+        }
+        // The runtime's roles: multicast off in every one of them too.
+        for (mode, name) in [(Mode::Router, "\"router\""), (Mode::Client, "\"client\"")] {
+            let c = zenoh_config(&RemoteConfig {
+                mode,
+                ..RemoteConfig::connect_loopback(7447)
+            })
+            .unwrap();
+            assert_loopback_only(&c);
+            assert_eq!(c.get_json("mode").unwrap(), name);
         }
         // The default listens nowhere (not zenoh's own default of every interface).
         let c = zenoh_config(&RemoteConfig::default()).unwrap();

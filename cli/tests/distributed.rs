@@ -1,0 +1,470 @@
+//! `forkflow run` as a distributed system: the split graph on two machines (two network
+//! namespaces joined by a veth pair when run as root, loopback otherwise), losing the offboard
+//! machine mid-run, and a planner killed with SIGKILL and restarted while the bridge's watchdog
+//! holds the forklift.
+//!
+//! Each test runs its own copy of a shipped dataflow file under its own robot id and zenoh
+//! ports, so nothing it starts can meet another test's graph (or a user's running one).
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The graphs of these tests run one at a time: two cores, and a watchdog of 50 ms of wall time
+/// at `--speed 4`.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A copy of the shipped dataflow `src` as robot `robot`, scenario paths made absolute, with
+/// `edits` (from, to) applied; written under the test's temporary directory.
+fn variant(src: &str, robot: &str, edits: &[(&str, String)]) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join(src)).unwrap();
+    let scenarios = repo().join("sim/scenarios/");
+    let scenarios = scenarios.to_string_lossy();
+    let mut text = text
+        .replace("robot: forklift-1", &format!("robot: {robot}"))
+        .replace(
+            "scenario: ../sim/scenarios/",
+            &format!("scenario: {scenarios}"),
+        )
+        .replace(
+            "scenario: sim/scenarios/",
+            &format!("scenario: {scenarios}"),
+        );
+    for (from, to) in edits {
+        assert!(text.contains(from), "`{from}` not in {src}");
+        text = text.replace(from, to);
+    }
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.yml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A TCP port of 127.0.0.1 that was free a moment ago.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A running `forkflow run`, its output collected as it comes.
+struct Run {
+    child: Child,
+    out: Arc<Mutex<String>>,
+    err: Arc<Mutex<String>>,
+    pumps: Vec<std::thread::JoinHandle<()>>,
+}
+
+fn collect(
+    stream: impl std::io::Read + Send + 'static,
+    into: Arc<Mutex<String>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines() {
+            let Ok(line) = line else { break };
+            let mut s = into.lock().unwrap();
+            s.push_str(&line);
+            s.push('\n');
+        }
+    })
+}
+
+impl Run {
+    /// `forkflow run <dataflow> --machine <machine> --speed <speed> --json`, inside network
+    /// namespace `netns` if given.
+    fn start(dataflow: &Path, machine: &str, speed: f64, netns: Option<&str>) -> Run {
+        let bin = env!("CARGO_BIN_EXE_forkflow");
+        let mut c = match netns {
+            Some(ns) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", ns, bin]);
+                c
+            }
+            None => Command::new(bin),
+        };
+        c.arg("run")
+            .arg(dataflow)
+            .args([
+                "--machine",
+                machine,
+                "--speed",
+                &speed.to_string(),
+                "--json",
+            ])
+            .current_dir(repo())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let mut child = c.spawn().unwrap();
+        let out = Arc::new(Mutex::new(String::new()));
+        let err = Arc::new(Mutex::new(String::new()));
+        let pumps = vec![
+            collect(child.stdout.take().unwrap(), out.clone()),
+            collect(child.stderr.take().unwrap(), err.clone()),
+        ];
+        Run {
+            child,
+            out,
+            err,
+            pumps,
+        }
+    }
+
+    fn stdout(&self) -> String {
+        self.out.lock().unwrap().clone()
+    }
+
+    fn stderr(&self) -> String {
+        self.err.lock().unwrap().clone()
+    }
+
+    /// Waits until stdout holds `what`; panics with both outputs after `timeout`.
+    fn wait_for(&mut self, what: &str, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        while !self.stdout().contains(what) {
+            if Instant::now() > deadline || matches!(self.child.try_wait(), Ok(Some(_))) {
+                panic!(
+                    "no `{what}` within {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                    self.stdout(),
+                    self.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Waits for the exit (killing it after `timeout`): (exit code, stdout, stderr).
+    fn finish(mut self, timeout: Duration) -> (i32, String, String) {
+        let deadline = Instant::now() + timeout;
+        let status = loop {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                break s;
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                break self.child.wait().unwrap();
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        for p in self.pumps.drain(..) {
+            let _ = p.join();
+        }
+        (status.code().unwrap_or(-1), self.stdout(), self.stderr())
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn json_line(out: &str) -> serde_json::Value {
+    let line = out
+        .lines()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON line in:\n{out}"));
+    serde_json::from_str(line).unwrap()
+}
+
+fn sh(args: &[&str]) -> bool {
+    Command::new(args[0])
+        .args(&args[1..])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Two network namespaces joined by a veth pair, `10.77.<n>.1` and `10.77.<n>.2`, loopback up
+/// in both; removed (with whatever still runs in them) when dropped, whatever happened.
+struct TwoHosts {
+    names: [String; 2],
+    addrs: [String; 2],
+}
+
+impl TwoHosts {
+    /// `None` (with the reason) when this process is not root or cannot make namespaces.
+    fn create() -> Result<TwoHosts, String> {
+        let uid = std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("Uid:"))
+                    .and_then(|r| r.split_whitespace().next().map(str::to_string))
+            })
+            .unwrap_or_default();
+        if uid != "0" {
+            return Err("needs root (network namespaces)".into());
+        }
+        let n = std::process::id() % 250 + 1;
+        let hosts = TwoHosts {
+            names: [format!("ffrobot{n}"), format!("ffoffb{n}")],
+            addrs: [format!("10.77.{n}.1"), format!("10.77.{n}.2")],
+        };
+        hosts.remove(); // left over from a killed run with the same pid
+        let [a, b] = [&hosts.names[0], &hosts.names[1]];
+        let (va, vb) = (format!("ffr{n}"), format!("ffo{n}"));
+        let steps: Vec<Vec<String>> = vec![
+            vec!["ip".into(), "netns".into(), "add".into(), a.clone()],
+            vec!["ip".into(), "netns".into(), "add".into(), b.clone()],
+            format!("ip link add {va} netns {a} type veth peer name {vb} netns {b}")
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {a} addr add {}/24 dev {va}", hosts.addrs[0])
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {b} addr add {}/24 dev {vb}", hosts.addrs[1])
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {a} link set {va} up")
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {b} link set {vb} up")
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {a} link set lo up")
+                .split(' ')
+                .map(String::from)
+                .collect(),
+            format!("ip -n {b} link set lo up")
+                .split(' ')
+                .map(String::from)
+                .collect(),
+        ];
+        for step in &steps {
+            let args: Vec<&str> = step.iter().map(String::as_str).collect();
+            if !sh(&args) {
+                return Err(format!("`{}` failed", step.join(" ")));
+            }
+        }
+        Ok(hosts)
+    }
+
+    fn remove(&self) {
+        for ns in &self.names {
+            if let Ok(out) = Command::new("ip").args(["netns", "pids", ns]).output() {
+                for pid in String::from_utf8_lossy(&out.stdout).split_whitespace() {
+                    sh(&["kill", "-9", pid]);
+                }
+            }
+            sh(&["ip", "netns", "del", ns]);
+        }
+    }
+}
+
+impl Drop for TwoHosts {
+    fn drop(&mut self) {
+        self.remove();
+    }
+}
+
+/// The split graph and where its two machines run: in two namespaces when possible, else both
+/// on loopback (a user's plain test run).
+struct Split {
+    dataflow: PathBuf,
+    hosts: Option<TwoHosts>,
+}
+
+impl Split {
+    fn new(robot: &str) -> Split {
+        let hosts = match TwoHosts::create() {
+            Ok(h) => Some(h),
+            Err(why) => {
+                eprintln!("two network namespaces skipped ({why}): both machines on loopback");
+                None
+            }
+        };
+        let (robot_ep, offboard_ep) = match &hosts {
+            Some(h) => (
+                format!("tcp/{}:7447", h.addrs[0]),
+                format!("tcp/{}:7448", h.addrs[1]),
+            ),
+            None => (
+                format!("tcp/127.0.0.1:{}", free_port()),
+                format!("tcp/127.0.0.1:{}", free_port()),
+            ),
+        };
+        let dataflow = variant(
+            "dataflows/split.yml",
+            robot,
+            &[
+                (
+                    "zenoh: { listen: [tcp/127.0.0.1:7447] }",
+                    format!("zenoh: {{ listen: [{robot_ep}] }}"),
+                ),
+                (
+                    "zenoh: { listen: [tcp/127.0.0.1:7448], connect: [tcp/127.0.0.1:7447] }",
+                    format!("zenoh: {{ listen: [{offboard_ep}], connect: [{robot_ep}] }}"),
+                ),
+            ],
+        );
+        Split { dataflow, hosts }
+    }
+
+    fn start(&self, machine: &str, speed: f64) -> Run {
+        let ns = self.hosts.as_ref().map(|h| match machine {
+            "robot" => h.names[0].as_str(),
+            _ => h.names[1].as_str(),
+        });
+        Run::start(&self.dataflow, machine, speed, ns)
+    }
+}
+
+fn assert_clean_success(who: &str, code: i32, out: &str, err: &str) -> serde_json::Value {
+    assert_eq!(code, 0, "{who}: stdout:\n{out}\nstderr:\n{err}");
+    let r = json_line(out);
+    assert_eq!(r["success"], true, "{who}: {r}");
+    assert_eq!(r["collisions"], 0, "{who}: {r}");
+    assert_eq!(r["corridor_violations"], 0, "{who}: {r}");
+    r
+}
+
+#[test]
+fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboard_one() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot_id = format!("split-{}", std::process::id());
+    let split = Split::new(&robot_id);
+
+    // 1. Both sides to the end: the mission comes from offboard, the monitor there sees the
+    //    robot's state, and both print the robot's result.
+    let robot = split.start("robot", 5.0);
+    let offboard = split.start("offboard", 5.0);
+    let (code, out, err) = robot.finish(Duration::from_secs(90));
+    let on_robot = assert_clean_success("robot", code, &out, &err);
+    assert!(err.contains("machine `offboard` joined"), "{err}");
+    let (code, out, err) = offboard.finish(Duration::from_secs(30));
+    let on_offboard = assert_clean_success("offboard", code, &out, &err);
+    assert_eq!(
+        on_offboard, on_robot,
+        "the offboard side prints the robot's result"
+    );
+    for seen in ["[monitor] t=", "state=Move", "state=Avoid", "→ Arrived"] {
+        assert!(out.contains(seen), "offboard never saw `{seen}`:\n{out}");
+    }
+
+    // 2. The offboard side dies mid-run (SIGKILL to its supervisor; its nodes follow): the robot
+    //    goes on with the mission it holds, reports the lost machine, and arrives.
+    let robot = split.start("robot", 5.0);
+    let mut offboard = split.start("offboard", 5.0);
+    offboard.wait_for("state=Avoid", Duration::from_secs(60));
+    offboard.child.kill().unwrap();
+    let (code, out, err) = robot.finish(Duration::from_secs(90));
+    assert_clean_success("robot after losing offboard", code, &out, &err);
+    assert!(
+        err.contains("machine `offboard` lost"),
+        "the loss was not reported:\n{err}"
+    );
+    drop(offboard);
+    // What the killed side left in shared memory, as its next start would clean it.
+    let cfg = transport::LocalConfig::new(&runtime::namespace(&robot_id, "offboard")).unwrap();
+    drop(transport::Local::open(&cfg, "test-cleanup"));
+    transport::Local::purge_namespace(&cfg).unwrap();
+    drop(split); // the namespaces go, with anything left in them
+}
+
+/// The pids of processes whose command line holds `words` in order, as separate arguments.
+fn pids_running(words: &[&str]) -> Vec<u32> {
+    let mut found = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return found;
+    };
+    for e in dir.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = raw.split(|b| *b == 0).collect();
+        if args
+            .windows(words.len())
+            .any(|w| w.iter().zip(words).all(|(a, b)| *a == b.as_bytes()))
+        {
+            found.push(pid);
+        }
+    }
+    found
+}
+
+#[test]
+fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("kill-{}", std::process::id());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[
+            (
+                "tcp/127.0.0.1:7447",
+                format!("tcp/127.0.0.1:{}", free_port()),
+            ),
+            (
+                "    operator: planner\n",
+                "    operator: planner\n    restart: on-failure\n".into(),
+            ),
+        ],
+    );
+    let path = dataflow.to_string_lossy().into_owned();
+    let run = Run::start(&dataflow, "robot", 4.0, None);
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let planner = loop {
+        if let Some(&pid) = pids_running(&["node", "planner", "--dataflow", &path]).first() {
+            break pid;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the planner never started:\n{}",
+            run.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    // Mid-run: ~8 s of graph time in (the forklift is moving from 1 s to ~26 s).
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(sh(&["kill", "-9", &planner.to_string()]));
+    let (code, out, err) = run.finish(Duration::from_secs(90));
+    let r = assert_clean_success("run", code, &out, &err);
+    assert!(
+        err.contains("node `planner` failed (killed by signal 9 (SIGKILL)); restarting"),
+        "{err}"
+    );
+    // Ground truth from the simulator: the longest stretch without fresh commands.
+    let stops = r["watchdog_stops"].as_array().unwrap();
+    let w = stops
+        .iter()
+        .max_by(|a, b| {
+            let d = |w: &serde_json::Value| {
+                w["resumed_s"].as_f64().unwrap_or(f64::MAX) - w["tripped_s"].as_f64().unwrap()
+            };
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap_or_else(|| panic!("the watchdog never held the forklift: {r}"));
+    let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
+    // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
+    // command; the gap lasted the restart (0.5 s of wall time = 2 s of graph time at 4×).
+    assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
+    let held = f("resumed_s") - f("tripped_s");
+    assert!(held >= 1.0, "{w}");
+    // It braked meanwhile at its acceleration limit (0.5 m/s²), or stood still.
+    let braked = f("speed_at_trip_mps") - f("speed_at_resume_mps");
+    assert!(
+        w["standstill_s"].is_number() || braked >= 0.4 * held,
+        "did not brake: {w}"
+    );
+    // And after the restart the mission went on to the goal (success above).
+}
