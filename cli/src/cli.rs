@@ -64,6 +64,59 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Show running robots: their machines, nodes (alive or lost, with their health), FSM state,
+    /// pose and control-loop latency. Read-only: it subscribes, never publishes into a graph.
+    Monitor {
+        /// The zenoh router to connect to (a `forkflow run` supervisor, here or on another machine).
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// Only this robot (default: every robot reachable).
+        #[arg(long)]
+        robot: Option<String>,
+        /// Print one snapshot and exit.
+        #[arg(long)]
+        once: bool,
+        /// With --once: the snapshot as one JSON line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// List the live topics (every node output being published) with their types and rates.
+    Topics {
+        /// The zenoh router to connect to.
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// How long to listen, s.
+        #[arg(long = "for", default_value_t = 2.0)]
+        for_s: f64,
+        /// One JSON line per topic: key, type, hz, count, bytes.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the messages on a key (e.g. `forkflow/forklift-1/fsm/state`) as JSON lines.
+    Echo {
+        /// The key (zenoh key expression; `*` and `**` allowed).
+        key: String,
+        /// The zenoh router to connect to.
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<usize>,
+        /// Stop after this long, s (default: until Ctrl-C).
+        #[arg(long = "for")]
+        for_s: Option<f64>,
+    },
+    /// Print the rate of the messages on a key once a second.
+    Hz {
+        /// The key (zenoh key expression).
+        key: String,
+        /// The zenoh router to connect to.
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// Stop after this long, s (default: until Ctrl-C).
+        #[arg(long = "for")]
+        for_s: Option<f64>,
+    },
     /// Run one node of a graph (what `forkflow run` starts for each built-in operator).
     Node {
         /// The node's id.
@@ -145,6 +198,28 @@ pub fn run(cli: Cli) -> u8 {
             speed,
             tick_ms,
         } => crate::run::node(&id, &dataflow, speed, tick_ms),
+        Command::Monitor {
+            connect,
+            robot,
+            once,
+            json,
+        } => crate::watch::monitor(&connect, robot.as_deref(), once, json),
+        Command::Topics {
+            connect,
+            for_s,
+            json,
+        } => crate::watch::topics(&connect, for_s, json),
+        Command::Echo {
+            key,
+            connect,
+            count,
+            for_s,
+        } => crate::watch::echo(&connect, &key, count, for_s),
+        Command::Hz {
+            key,
+            connect,
+            for_s,
+        } => crate::watch::hz(&connect, &key, for_s),
         Command::Sim {
             scenarios,
             dataflow,

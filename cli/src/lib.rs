@@ -6,6 +6,7 @@
 pub mod cli;
 pub mod run;
 pub mod sim;
+pub mod watch;
 
 use flow::Registry;
 

@@ -162,6 +162,12 @@ fn print_process_figures(v: &serde_json::Value) {
             mb(&t["peak"]),
             mb(&t["last"])
         );
+        if let Some(minutes) = t["by_minute"].as_array()
+            && minutes.len() > 1
+        {
+            let list: Vec<String> = minutes.iter().map(|x| format!("{:.1}", mb(x))).collect();
+            println!("  PSS by minute (MB)   {}", list.join(" "));
+        }
     }
     if let Some(lost) = v["lost_machines"].as_array()
         && !lost.is_empty()

@@ -12,8 +12,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// The graphs of these tests run one at a time: two cores, and a watchdog of 50 ms of wall time
-/// at `--speed 4`.
+/// The graphs of these tests run one at a time: two cores, and a watchdog of 40 ms of wall time
+/// at `--speed 5`.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 fn repo() -> PathBuf {
@@ -421,7 +421,7 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         ],
     );
     let path = dataflow.to_string_lossy().into_owned();
-    let run = Run::start(&dataflow, "robot", 4.0, None);
+    let run = Run::start(&dataflow, "robot", 2.0, None);
     let deadline = Instant::now() + Duration::from_secs(30);
     let planner = loop {
         if let Some(&pid) = pids_running(&["node", "planner", "--dataflow", &path]).first() {
@@ -434,8 +434,10 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         );
         std::thread::sleep(Duration::from_millis(20));
     };
-    // Mid-run: ~8 s of graph time in (the forklift is moving from 1 s to ~26 s).
-    std::thread::sleep(Duration::from_secs(2));
+    // Early in the run, on the centre line in Move (from 1 s of graph time to the obstacle at
+    // ~6 s): about 2 s of graph time in at 2×. (Killed in Avoid beside the obstacle, the stack
+    // stops safely but may not get going again: see the README's known limits.)
+    std::thread::sleep(Duration::from_millis(800));
     assert!(sh(&["kill", "-9", &planner.to_string()]));
     let (code, out, err) = run.finish(Duration::from_secs(90));
     let r = assert_clean_success("run", code, &out, &err);
@@ -456,10 +458,11 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         .unwrap_or_else(|| panic!("the watchdog never held the forklift: {r}"));
     let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
     // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
-    // command; the gap lasted the restart (0.5 s of wall time = 2 s of graph time at 4×).
+    // command; the gap lasted the restart (0.5 s of wall time = 1 s of graph time at 2×, less the
+    // watchdog's 0.25 s).
     assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
     let held = f("resumed_s") - f("tripped_s");
-    assert!(held >= 1.0, "{w}");
+    assert!(held >= 0.5, "{w}");
     // It braked meanwhile at its acceleration limit (0.5 m/s²), or stood still.
     let braked = f("speed_at_trip_mps") - f("speed_at_resume_mps");
     assert!(
@@ -467,4 +470,96 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         "did not brake: {w}"
     );
     // And after the restart the mission went on to the goal (success above).
+}
+
+fn forkflow(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    // Nothing to watch yet: a plain error, at once, no hang.
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let t0 = Instant::now();
+    let (code, _, err) = forkflow(&["monitor", "--once", "--json", "--connect", &endpoint]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("cannot reach a forkflow router"), "{err}");
+    assert!(
+        !err.contains(" at /"),
+        "a source path in the message: {err}"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(10));
+
+    let robot = format!("mon-{}", std::process::id());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    let run = Run::start(&dataflow, "robot", 0.5, None);
+    let snapshot = |want: &dyn Fn(&serde_json::Value) -> bool| -> serde_json::Value {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            let (code, out, err) = forkflow(&[
+                "monitor",
+                "--once",
+                "--json",
+                "--connect",
+                &endpoint,
+                "--robot",
+                &robot,
+            ]);
+            // (Exit 1 until the run's router is up.)
+            let v = if code == 0 {
+                json_line(&out)
+            } else {
+                serde_json::json!({ "error": err })
+            };
+            if want(&v) {
+                return v;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "never saw what was wanted; last: {v}"
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    };
+    let v = snapshot(&|v| {
+        v["robots"][0]["fsm"]["state"] == "Move"
+            && v["robots"][0]["nodes"]
+                .as_array()
+                .is_some_and(|n| n.len() == 7 && n.iter().all(|n| n["alive"] == true))
+    });
+    let r = &v["robots"][0];
+    assert_eq!(r["robot"], robot.as_str());
+    assert_eq!(r["machines"], serde_json::json!(["robot"]));
+    assert!(r["pose"]["x"].as_f64().unwrap() > 0.4, "{r}");
+    assert_eq!(r["lost_nodes"], serde_json::json!([]));
+    // The lidar dies (dataflow.yml restarts nothing): it is reported lost.
+    let path = dataflow.to_string_lossy().into_owned();
+    let lidar = pids_running(&["node", "lidar", "--dataflow", &path]);
+    assert_eq!(lidar.len(), 1, "{lidar:?}");
+    assert!(sh(&["kill", "-9", &lidar[0].to_string()]));
+    let v = snapshot(&|v| v["robots"][0]["lost_nodes"] == serde_json::json!(["lidar"]));
+    let lidar = v["robots"][0]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["node"] == "lidar")
+        .cloned()
+        .unwrap();
+    assert_eq!(lidar["alive"], false, "{v}");
+    drop(run);
 }

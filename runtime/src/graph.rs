@@ -178,9 +178,22 @@ fn watch_machines(
     session: &RemoteSession,
     df: &Dataflow,
     me: &str,
+    ids: &[String],
 ) -> Result<(Watch, mpsc::Receiver<Remote>), String> {
     let z = session.zenoh();
     let robot = df.robot();
+    // Who runs here, for `forkflow monitor`: a node in this list without a liveliness token is
+    // lost (crashed, waiting for its restart, or stalled).
+    let nodes = serde_json::json!({ "robot": robot, "machine": me, "nodes": ids }).to_string();
+    let nodes_key = format!("{}/nodes", crate::machine_key(robot, me));
+    let answer_key = nodes_key.clone();
+    let queryable = z
+        .declare_queryable(nodes_key.clone())
+        .callback(move |query: zenoh::query::Query| {
+            let _ = query.reply(answer_key.clone(), nodes.clone()).wait();
+        })
+        .wait()
+        .map_err(|e| format!("{nodes_key}: declaring the node list: {e}"))?;
     let token = z
         .liveliness()
         .declare_token(crate::machine_key(robot, me))
@@ -225,7 +238,15 @@ fn watch_machines(
         })
         .wait()
         .map_err(|e| format!("listening for the run's report: {e}"))?;
-    Ok((vec![Box::new(token), Box::new(live), Box::new(report)], rx))
+    Ok((
+        vec![
+            Box::new(token),
+            Box::new(live),
+            Box::new(report),
+            Box::new(queryable),
+        ],
+        rx,
+    ))
 }
 
 /// Runs the nodes of `opts.machine` as processes until one ends the run (here or on another
@@ -239,12 +260,12 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
         .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
     let machine = df.machines()[opts.machine.0].name.clone();
     let (session, router) = open_router(df, opts.machine)?;
-    let (_watch, remote) = watch_machines(&session, df, &machine)?;
     let specs: Vec<ChildSpec> = df
         .nodes_on(opts.machine)
         .map(|i| child_spec(df, i, opts, &router))
         .collect();
     let ids: Vec<String> = specs.iter().map(|s| s.id.clone()).collect();
+    let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;
     for id in &ids {
         let _ = std::fs::remove_file(opts.work_dir.join(format!("{id}.report.json")));
     }
@@ -371,6 +392,9 @@ struct Memory {
     peak_total_pss_kb: u64,
     last_total_pss_kb: u64,
     samples: u64,
+    started: Option<Instant>,
+    /// The machine's total PSS at each whole minute of the run (a soak's drift), at most a day.
+    by_minute_kb: Vec<u64>,
 }
 
 impl Memory {
@@ -398,6 +422,11 @@ impl Memory {
             return;
         }
         self.samples += 1;
+        let started = *self.started.get_or_insert_with(Instant::now);
+        let minute = (started.elapsed().as_secs() / 60) as usize;
+        if minute >= self.by_minute_kb.len() && self.by_minute_kb.len() < 24 * 60 {
+            self.by_minute_kb.push(total);
+        }
         self.first_total_pss_kb.get_or_insert(total);
         self.peak_total_pss_kb = self.peak_total_pss_kb.max(total);
         self.last_total_pss_kb = total;
@@ -413,6 +442,7 @@ impl Memory {
                 "peak": self.peak_total_pss_kb,
                 "last": self.last_total_pss_kb,
                 "samples": self.samples,
+                "by_minute": self.by_minute_kb,
             },
         })
     }

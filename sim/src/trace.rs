@@ -47,6 +47,12 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// Samples kept at most: past this, every other one is dropped and the interval doubles, so
+    /// a run of any length (a soak of hours) keeps a bounded trace of its whole span.
+    pub const MAX_SAMPLES: usize = 20_000;
+    /// Paths kept at most: past this, every other one is dropped.
+    pub const MAX_PATHS: usize = 2_000;
+
     /// An empty trace sampled every `interval_s`.
     pub fn new(interval_s: f64) -> Self {
         Self {
@@ -56,16 +62,41 @@ impl Trace {
         }
     }
 
+    /// Records a sample (the caller paces them every `interval_s`).
+    pub fn push_sample(&mut self, s: TraceSample) {
+        if self.samples.len() >= Self::MAX_SAMPLES {
+            keep_every_other(&mut self.samples);
+            self.interval_s = if self.interval_s > 0.0 {
+                2.0 * self.interval_s
+            } else {
+                0.05
+            };
+        }
+        self.samples.push(s);
+    }
+
     /// Records a planner path at `t_s` (an empty path, or one equal to the last, is skipped).
     pub fn push_path(&mut self, t_s: f64, points: &[Point2]) {
         if points.is_empty() || self.paths.last().is_some_and(|p| p.points == points) {
             return;
+        }
+        if self.paths.len() >= Self::MAX_PATHS {
+            keep_every_other(&mut self.paths);
         }
         self.paths.push(TracePath {
             t_s,
             points: points.to_vec(),
         });
     }
+}
+
+/// Keeps items 0, 2, 4, …
+fn keep_every_other<T>(v: &mut Vec<T>) {
+    let mut i = 0;
+    v.retain(|_| {
+        i += 1;
+        i % 2 == 1
+    });
 }
 
 /// The samples as CSV with a header line:
@@ -97,4 +128,43 @@ pub fn write_csv(trace: &Trace) -> String {
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t_s: f64) -> TraceSample {
+        TraceSample {
+            t_s,
+            pose: Pose2::new(t_s, 0.0, 0.0),
+            v_mps: 1.0,
+            omega_rps: 0.0,
+            state: NavState::Move,
+            odom: Pose2::new(t_s, 0.0, 0.0),
+            lateral_error_m: 0.0,
+            clearance_m: f64::INFINITY,
+        }
+    }
+
+    #[test]
+    fn a_long_run_keeps_a_bounded_trace_of_its_whole_span() {
+        let mut t = Trace::new(0.05);
+        let n = 5 * Trace::MAX_SAMPLES;
+        for k in 0..n {
+            t.push_sample(sample(k as f64 * 0.05));
+        }
+        assert!(t.samples.len() <= Trace::MAX_SAMPLES);
+        assert!(t.samples.len() > Trace::MAX_SAMPLES / 4);
+        assert_eq!(t.samples[0].t_s, 0.0);
+        assert_eq!(t.samples.last().unwrap().t_s, (n - 1) as f64 * 0.05);
+        // Each decimation doubled the interval the world paces its samples by.
+        assert!(t.interval_s >= 0.2, "{}", t.interval_s);
+        let mut paths = Trace::new(0.05);
+        for k in 0..3 * Trace::MAX_PATHS {
+            paths.push_path(k as f64, &[Point2::new(k as f64, 0.0)]);
+        }
+        assert!(paths.paths.len() <= Trace::MAX_PATHS);
+        assert_eq!(paths.paths[0].t_s, 0.0);
+    }
 }

@@ -451,7 +451,7 @@ impl World {
             return;
         }
         let odom = self.odom.pose;
-        self.trace.samples.push(TraceSample {
+        self.trace.push_sample(TraceSample {
             t_s: self.time_s(),
             pose: self.truth(),
             v_mps: self.drive.v,

@@ -445,10 +445,13 @@ fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
         "sim_time_s",
         "wall_time_s",
         "states",
+        "watchdog_stops",
     ];
     want.sort_unstable();
     assert_eq!(keys, want);
     assert_eq!(json["states"][0]["state"], "move");
+    // Nobody stopped commanding here (no bridge at all): no watchdog stop.
+    assert_eq!(json["watchdog_stops"], serde_json::json!([]));
     assert_eq!(json["scenario"], "t");
 }
 

@@ -83,7 +83,16 @@ fn zen<E: std::fmt::Display>(context: impl Into<String>) -> impl FnOnce(E) -> Re
     let context = context.into();
     move |e| RemoteError::Zenoh {
         context,
-        detail: e.to_string(),
+        detail: without_location(&e.to_string()),
+    }
+}
+
+/// zenoh's errors end with the source file they were raised in (` at /…/orchestrator.rs:447.`):
+/// a path of the machine that built the program, not something a user can act on.
+fn without_location(detail: &str) -> String {
+    match detail.find(" at /") {
+        Some(i) => detail[..i].trim_end().to_string(),
+        None => detail.to_string(),
     }
 }
 
@@ -639,6 +648,17 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn zenoh_error_texts_lose_their_source_location() {
+        assert_eq!(
+            without_location(
+                "Unable to connect to any of [Single(tcp/127.0.0.1:7447)]!  at /src/zenoh-1.10.2/src/net/runtime/orchestrator.rs:447."
+            ),
+            "Unable to connect to any of [Single(tcp/127.0.0.1:7447)]!"
+        );
+        assert_eq!(without_location("plain"), "plain");
     }
 
     #[test]
