@@ -28,6 +28,13 @@ fn window(for_s: Option<f64>) -> Result<Duration, u8> {
     }
 }
 
+/// The listening window (checked first: a bad argument is refused before connecting) and the
+/// connection.
+fn setup(endpoint: &str, for_s: Option<f64>) -> Result<(Duration, Watcher), u8> {
+    let d = window(for_s)?;
+    Ok((d, connect(endpoint)?))
+}
+
 /// `forkflow monitor`.
 pub fn monitor(endpoint: &str, robot: Option<&str>, once: bool, json: bool) -> u8 {
     let w = match connect(endpoint) {
@@ -117,12 +124,8 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
 
 /// `forkflow topics`.
 pub fn topics(endpoint: &str, for_s: f64, json: bool) -> u8 {
-    let d = match window(Some(for_s)) {
-        Ok(d) => d,
-        Err(code) => return code,
-    };
-    let w = match connect(endpoint) {
-        Ok(w) => w,
+    let (d, w) = match setup(endpoint, Some(for_s)) {
+        Ok(x) => x,
         Err(code) => return code,
     };
     let mut rates = Rates::default();
@@ -159,12 +162,8 @@ pub fn topics(endpoint: &str, for_s: f64, json: bool) -> u8 {
 
 /// `forkflow echo`.
 pub fn echo(endpoint: &str, key: &str, count: Option<usize>, for_s: Option<f64>) -> u8 {
-    let d = match window(for_s) {
-        Ok(d) => d,
-        Err(code) => return code,
-    };
-    let w = match connect(endpoint) {
-        Ok(w) => w,
+    let (d, w) = match setup(endpoint, for_s) {
+        Ok(x) => x,
         Err(code) => return code,
     };
     let stop = runtime::node::stop_flag();
@@ -197,12 +196,8 @@ pub fn echo(endpoint: &str, key: &str, count: Option<usize>, for_s: Option<f64>)
 
 /// `forkflow hz`.
 pub fn hz(endpoint: &str, key: &str, for_s: Option<f64>) -> u8 {
-    let d = match window(for_s) {
-        Ok(d) => d,
-        Err(code) => return code,
-    };
-    let w = match connect(endpoint) {
-        Ok(w) => w,
+    let (d, w) = match setup(endpoint, for_s) {
+        Ok(x) => x,
         Err(code) => return code,
     };
     let stop = runtime::node::stop_flag();

@@ -6,25 +6,25 @@
 //! Each test runs its own copy of a shipped dataflow file under its own robot id and zenoh
 //! ports, so nothing it starts can meet another test's graph (or a user's running one).
 
+mod common;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use common::{forkflow, json_line, root};
+
 /// The graphs of these tests run one at a time: two cores, and a watchdog of 40 ms of wall time
 /// at `--speed 5`.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
 /// A copy of the shipped dataflow `src` as robot `robot`, scenario paths made absolute, with
 /// `edits` (from, to) applied; written under the test's temporary directory.
 fn variant(src: &str, robot: &str, edits: &[(&str, String)]) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join(src)).unwrap();
-    let scenarios = repo().join("sim/scenarios/");
+    let text = std::fs::read_to_string(root().join(src)).unwrap();
+    let scenarios = root().join("sim/scenarios/");
     let scenarios = scenarios.to_string_lossy();
     let mut text = text
         .replace("robot: forklift-1", &format!("robot: {robot}"))
@@ -98,7 +98,7 @@ impl Run {
                 &speed.to_string(),
                 "--json",
             ])
-            .current_dir(repo())
+            .current_dir(root())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
@@ -167,14 +167,6 @@ impl Drop for Run {
             let _ = self.child.wait();
         }
     }
-}
-
-fn json_line(out: &str) -> serde_json::Value {
-    let line = out
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON line in:\n{out}"));
-    serde_json::from_str(line).unwrap()
 }
 
 fn sh(args: &[&str]) -> bool {
@@ -470,19 +462,6 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         "did not brake: {w}"
     );
     // And after the restart the mission went on to the goal (success above).
-}
-
-fn forkflow(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 #[test]

@@ -1,28 +1,8 @@
 //! `forkflow run`: the default graph as seven processes over shared memory.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn forkflow(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .args(args)
-        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn json_line(out: &str) -> serde_json::Value {
-    let line = out
-        .lines()
-        .find(|l| l.starts_with('{'))
-        .unwrap_or_else(|| panic!("no JSON line in:\n{out}"));
-    serde_json::from_str(line).unwrap()
-}
+use common::{forkflow, json_line};
 
 /// Both graphs are the same robot (`forklift-1`), so they share its links: they run one after
 /// the other, in one test.
