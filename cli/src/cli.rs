@@ -34,7 +34,8 @@ pub enum Command {
     },
     /// List the built-in operators with their typed inputs and outputs.
     Operators,
-    /// Run a graph as processes, one per node of this machine, linked over shared memory; with a
+    /// Run a graph as processes, one per node of this machine, linked over shared memory, and to
+    /// the graph's other machines over zenoh (this command is the machine's zenoh router); with a
     /// simulated forklift it ends when the mission ends (exit 0 success, 1 failure, 2 bad input).
     Run {
         /// The dataflow file.

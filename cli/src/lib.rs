@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod dashboard;
 pub mod run;
 pub mod sim;
 pub mod watch;

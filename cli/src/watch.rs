@@ -41,6 +41,10 @@ pub fn monitor(endpoint: &str, robot: Option<&str>, once: bool, json: bool) -> u
         Ok(w) => w,
         Err(code) => return code,
     };
+    if !once && std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+        return crate::dashboard::run(endpoint, w, robot.map(str::to_string));
+    }
+    // Not a terminal (a pipe, a log): a snapshot a second, as text or JSON lines.
     let stop = runtime::node::stop_flag();
     loop {
         let robots = match snapshot(&w, robot, Duration::from_millis(1500)) {

@@ -410,6 +410,8 @@ pub struct Health {
     pub loop_p50_us: u32,
     /// The same, 99th percentile, µs.
     pub loop_p99_us: u32,
+    /// How many loops those figures are over.
+    pub loop_samples: u64,
 }
 
 macro_rules! messages {

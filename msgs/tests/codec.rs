@@ -139,6 +139,7 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 pid: 4242,
                 loop_p50_us: (k % 1000) as u32,
                 loop_p99_us: (k % 5000) as u32,
+                loop_samples: k / 3,
             }
         )),
     ]

@@ -407,6 +407,7 @@ impl Health {
             pid: std::process::id(),
             loop_p50_us: q(0.5),
             loop_p99_us: q(0.99),
+            loop_samples: main.map_or(0, |h| h.count()),
         };
         if let Ok(bytes) = msgs::codec::encode(&msgs::Msg::from(h)) {
             let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();

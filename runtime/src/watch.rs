@@ -313,6 +313,7 @@ pub fn snapshot(
     }
     // Health comes once a second; the FSM's state and the pose every cycle.
     let started = Instant::now();
+    let mut best_loop = 0u64;
     let mut want_health: usize = robots
         .values()
         .map(|r| r.nodes.iter().filter(|n| n.alive).count())
@@ -358,7 +359,9 @@ pub fn snapshot(
                         n.restarts = Some(h.restarts);
                         n.last_error = Some(h.last_error.as_str().to_string());
                         n.pid = Some(h.pid);
-                        if h.loop_p50_us > 0 {
+                        // The loop as the node that sees most of them measures it (the bridge).
+                        if h.loop_samples > 0 && h.loop_samples >= best_loop {
+                            best_loop = h.loop_samples;
                             rv.loop_latency_us = Some((h.loop_p50_us, h.loop_p99_us));
                         }
                         if first {
