@@ -150,6 +150,46 @@ pub enum Command {
         /// Write a trace of the run as CSV (with several scenarios: one file each).
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Record every message of the run as MCAP (with several scenarios: one file each);
+        /// `forkflow replay` plays it back.
+        #[arg(long)]
+        record: Option<PathBuf>,
+    },
+    /// Record every output of a running graph (from its zenoh taps) into an MCAP file, until
+    /// Ctrl-C, --for, or the end of the run.
+    Record {
+        /// The MCAP file to write.
+        out: PathBuf,
+        /// The zenoh router to connect to.
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// Only this robot.
+        #[arg(long)]
+        robot: Option<String>,
+        /// Only these outputs, `node/output`, comma separated (default: all).
+        #[arg(long, value_delimiter = ',')]
+        topics: Vec<String>,
+        /// Stop after this long, s.
+        #[arg(long = "for")]
+        for_s: Option<f64>,
+    },
+    /// Play a recording back into the in-process stack in place of its bridge and check that the
+    /// stack produces the recorded commands again, bit for bit (exit 0 if it does, 1 if not).
+    Replay {
+        /// The MCAP recording.
+        recording: PathBuf,
+        /// The graph to replay into.
+        #[arg(long, default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// The node the recording stands in for.
+        #[arg(long, default_value = "bridge")]
+        bridge: String,
+        /// The robot, if the recording holds several.
+        #[arg(long)]
+        robot: Option<String>,
+        /// The result as one JSON line.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -227,13 +267,29 @@ pub fn run(cli: Cli) -> u8 {
             json,
             svg,
             csv,
+            record,
         } => crate::sim::run(&crate::sim::SimArgs {
             scenarios,
             dataflow,
             json,
             svg,
             csv,
+            record,
         }),
+        Command::Record {
+            out,
+            connect,
+            robot,
+            topics,
+            for_s,
+        } => crate::record::record(&out, &connect, robot.as_deref(), &topics, for_s),
+        Command::Replay {
+            recording,
+            dataflow,
+            bridge,
+            robot,
+            json,
+        } => crate::record::replay(&recording, &dataflow, &bridge, robot.as_deref(), json),
     }
 }
 

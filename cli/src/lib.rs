@@ -5,6 +5,7 @@
 
 pub mod cli;
 pub mod dashboard;
+pub mod record;
 pub mod run;
 pub mod sim;
 pub mod watch;

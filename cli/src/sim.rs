@@ -9,7 +9,7 @@ use flow::Dataflow;
 use sim::{Report, Scenario};
 use sim_bridge::{ScenarioRun, run_scenario};
 
-use crate::cli::{EXIT_FAILED, EXIT_OK};
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 
 /// What `forkflow sim` was asked.
 #[derive(Debug, Clone)]
@@ -24,6 +24,8 @@ pub struct SimArgs {
     pub svg: Option<PathBuf>,
     /// Write a CSV trace of each run here.
     pub csv: Option<PathBuf>,
+    /// Record every message of each run as MCAP here.
+    pub record: Option<PathBuf>,
 }
 
 /// `out.svg` for one scenario; `out-<name>.svg` for each of several.
@@ -81,15 +83,38 @@ pub fn run(args: &SimArgs) -> u8 {
         } else if several && !args.json {
             eprintln!("running {} …", s.name);
         }
-        let run = match run_scenario(
-            &df,
-            &registry,
-            s,
-            &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
-        ) {
+        let mut recorder = match &args.record {
+            Some(p) => match crate::record::SimRecorder::create(
+                &per_scenario(p, &s.name, several),
+                df.robot(),
+            ) {
+                Ok(r) => Some(r),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return EXIT_BAD_INPUT;
+                }
+            },
+            None => None,
+        };
+        let run = match &mut recorder {
+            Some(r) => run_scenario(&df, &registry, s, r),
+            None => run_scenario(
+                &df,
+                &registry,
+                s,
+                &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
+            ),
+        };
+        let run = match run {
             Ok(r) => r,
             Err(e) => return crate::cli::report(&e),
         };
+        if let Some(r) = recorder
+            && let Err(e) = r.finish()
+        {
+            eprintln!("error: {e}");
+            return EXIT_FAILED;
+        }
         if let Some(e) = &run.error {
             eprintln!("{}: {e}", s.name);
         }

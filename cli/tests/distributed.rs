@@ -542,3 +542,52 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     assert_eq!(lidar["alive"], false, "{v}");
     drop(run);
 }
+
+#[test]
+fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("rec-{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
+    let rec_s = rec.to_string_lossy().into_owned();
+    let run = Run::start(&dataflow, "robot", 5.0, None);
+    // The recorder waits for the router, then records until the run ends.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let recorder = loop {
+        let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .args(["record", &rec_s, "--connect", &endpoint, "--robot", &robot])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        if out.status.code() == Some(0) {
+            break String::from_utf8_lossy(&out.stdout).into_owned();
+        }
+        assert!(
+            err.contains("cannot reach") && Instant::now() < deadline,
+            "{err}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let (code, out, err) = run.finish(Duration::from_secs(60));
+    assert_clean_success("run", code, &out, &err);
+    assert!(recorder.contains("(the run ended;"), "{recorder}");
+    // Every output of the graph, from the start (or nearly) to the end.
+    let (code, out, err) = forkflow(&[
+        "replay",
+        &rec_s,
+        "--dataflow",
+        &dataflow.to_string_lossy(),
+        "--json",
+    ]);
+    assert!(code == 0 || code == 1, "{out}{err}");
+    let r = json_line(&out);
+    assert!(r["ticks"].as_u64().unwrap() > 400, "{r}");
+    assert!(r["recorded"].as_u64().unwrap() > 400, "{r}");
+    assert!(r["replayed"].as_u64().unwrap() > 400, "{r}");
+    let _ = std::fs::remove_file(&rec);
+}

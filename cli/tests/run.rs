@@ -63,3 +63,44 @@ fn an_unknown_machine_is_refused() {
     assert_eq!(code, 2);
     assert!(err.contains("no machine `offboard`"), "{err}");
 }
+
+#[test]
+fn a_simulated_run_recorded_as_mcap_replays_bit_for_bit_and_bad_files_are_refused() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let rec = dir.join(format!("sim-{}.mcap", std::process::id()));
+    let rec_s = rec.to_string_lossy().into_owned();
+    let (code, out, err) = forkflow(&[
+        "sim",
+        "sim/scenarios/right_obstacle.yml",
+        "--json",
+        "--record",
+        &rec_s,
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(json_line(&out)["success"], true);
+    let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let r = json_line(&out);
+    let n = r["recorded"].as_u64().unwrap();
+    assert!(n > 400, "{r}");
+    assert_eq!(r["identical"], n, "{r}");
+    assert_eq!(r["first_difference"], serde_json::Value::Null, "{r}");
+
+    // Cut short, foreign, missing: exit 2, a message that says which, nothing replayed.
+    let bytes = std::fs::read(&rec).unwrap();
+    let cut = dir.join(format!("cut-{}.mcap", std::process::id()));
+    std::fs::write(&cut, &bytes[..bytes.len() / 3]).unwrap();
+    let (code, out, err) = forkflow(&["replay", &cut.to_string_lossy()]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(err.contains("cut short or damaged"), "{err}");
+    assert!(out.is_empty(), "{out}");
+    std::fs::write(&cut, b"\x89PNG\r\n\x1a\n not a recording").unwrap();
+    let (code, _, err) = forkflow(&["replay", &cut.to_string_lossy()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not an MCAP file"), "{err}");
+    let (code, _, err) = forkflow(&["replay", "no/such/file.mcap"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no/such/file.mcap"), "{err}");
+    let _ = std::fs::remove_file(&rec);
+    let _ = std::fs::remove_file(&cut);
+}

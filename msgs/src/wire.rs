@@ -40,7 +40,19 @@ pub(crate) struct LaserScanRepr {
     angle_increment: f32,
     range_min: f32,
     range_max: f32,
+    #[serde(deserialize_with = "ranges")]
     ranges: Vec<f32>,
+}
+
+/// Scan ranges: `inf` marks a beam without a return. A text format (JSON, in recordings) has no
+/// infinity and writes it as `null`, which reads back as `inf`; binary formats carry the number.
+fn ranges<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+    if d.is_human_readable() {
+        let v: Vec<Option<f32>> = Deserialize::deserialize(d)?;
+        Ok(v.into_iter().map(|r| r.unwrap_or(f32::INFINITY)).collect())
+    } else {
+        Deserialize::deserialize(d)
+    }
 }
 
 impl Wire for LaserScan {

@@ -21,6 +21,7 @@
 pub mod graph;
 pub mod latency;
 pub mod node;
+pub mod recording;
 pub mod watch;
 
 /// The iceoryx2 namespace of one machine's part of a robot's graph: its links are

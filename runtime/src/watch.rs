@@ -80,6 +80,29 @@ impl Watcher {
         Ok(n)
     }
 
+    /// A subscription to `key_expr` that queues everything it receives (unbounded: the reader
+    /// is expected to keep up, as a recorder does) until dropped.
+    pub fn subscribe(&self, key_expr: &str) -> Result<Subscription, String> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let sub = self
+            .session
+            .zenoh()
+            .declare_subscriber(key_expr.to_string())
+            .callback(move |sample: zenoh::sample::Sample| {
+                let bytes = sample.payload().to_bytes();
+                let msg = msgs::codec::decode::<Msg>(&bytes).map_err(|e| e.to_string());
+                let _ = tx.send(Seen {
+                    key: sample.key_expr().as_str().to_string(),
+                    at: Instant::now(),
+                    msg,
+                    bytes: bytes.len(),
+                });
+            })
+            .wait()
+            .map_err(|e| format!("subscribing to {key_expr}: {e}"))?;
+        Ok(Subscription { rx, _sub: sub })
+    }
+
     /// The keys of the liveliness tokens alive under `key_expr` now.
     pub fn alive(&self, key_expr: &str, timeout: Duration) -> Result<Vec<String>, String> {
         let replies = self
@@ -123,6 +146,19 @@ impl Watcher {
             }
         }
         Ok(out)
+    }
+}
+
+/// What [`Watcher::subscribe`] returns.
+pub struct Subscription {
+    rx: std::sync::mpsc::Receiver<Seen>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Subscription {
+    /// The next message, waiting at most `timeout`.
+    pub fn next(&self, timeout: Duration) -> Option<Seen> {
+        self.rx.recv_timeout(timeout).ok()
     }
 }
 

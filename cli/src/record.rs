@@ -1,0 +1,439 @@
+//! `forkflow record`, `forkflow replay`, and the recording of `forkflow sim --record`.
+
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use flow::{Finish, InProcess, OpError, Operator, Outcome, Outputs};
+use msgs::{Msg, MsgRef};
+use runtime::recording::{Recorded, RecordingWriter, read};
+use runtime::watch::{Watcher, split_key};
+
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+
+/// `forkflow record`: every output of the robot(s) reachable through `endpoint` (or only
+/// `topics`, as `node/output`) into `out`, until Ctrl-C, `for_s`, or the run's end.
+pub fn record(
+    out: &Path,
+    endpoint: &str,
+    robot: Option<&str>,
+    topics: &[String],
+    for_s: Option<f64>,
+) -> u8 {
+    for t in topics {
+        if t.split('/').count() != 2 || t.contains(['*', '$', '#', '?']) {
+            eprintln!("error: --topics {t}: expected `node/output` (e.g. `bridge/pose`)");
+            return EXIT_BAD_INPUT;
+        }
+    }
+    if let Some(s) = for_s
+        && !(s.is_finite() && s > 0.0)
+    {
+        eprintln!("error: --for {s}: must be a positive number of seconds");
+        return EXIT_BAD_INPUT;
+    }
+    if let Err(e) = transport::remote::check_endpoint(endpoint, true, false) {
+        eprintln!("error: --connect {endpoint}: {e}");
+        return EXIT_BAD_INPUT;
+    }
+    let w = match Watcher::connect(endpoint) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("error: {e} (is `forkflow run` running there?)");
+            return EXIT_FAILED;
+        }
+    };
+    let r = robot.unwrap_or("*");
+    let (outputs, ended) = match (
+        w.subscribe(&format!("forkflow/{r}/*/*")),
+        w.subscribe(&runtime::report_key(r)),
+    ) {
+        (Ok(a), Ok(b)) => (a, b),
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("error: {e}");
+            return EXIT_FAILED;
+        }
+    };
+    let mut writer = match RecordingWriter::create(out) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let stop = runtime::node::stop_flag();
+    let started = Instant::now();
+    let until = for_s.map(|s| started + Duration::from_secs_f64(s));
+    let mut next_progress = started + Duration::from_secs(1);
+    let mut malformed = 0u64;
+    let (mut first_s, mut last_s) = (f64::INFINITY, 0.0f64);
+    let why = loop {
+        if stop.load(Ordering::Relaxed) {
+            break "interrupted";
+        }
+        if until.is_some_and(|u| Instant::now() >= u) {
+            break "--for elapsed";
+        }
+        if ended.next(Duration::ZERO).is_some() {
+            // The run ended: take what is still queued, then stop.
+            while let Some(seen) = outputs.next(Duration::from_millis(200)) {
+                if let Err(code) = keep(&mut writer, &seen, topics, &mut malformed) {
+                    return code;
+                }
+            }
+            break "the run ended";
+        }
+        if let Some(seen) = outputs.next(Duration::from_millis(100)) {
+            if let Ok(m) = &seen.msg {
+                let t = m.header().stamp_ns as f64 * 1e-9;
+                first_s = first_s.min(t);
+                last_s = last_s.max(t);
+            }
+            if let Err(code) = keep(&mut writer, &seen, topics, &mut malformed) {
+                return code;
+            }
+        }
+        if Instant::now() >= next_progress {
+            eprintln!(
+                "recording: {} messages on {} topics",
+                writer.messages(),
+                writer.channels()
+            );
+            next_progress += Duration::from_secs(1);
+        }
+    };
+    let (n, k) = (writer.messages(), writer.channels());
+    match writer.finish() {
+        Ok(path) => {
+            let span = if n > 0 {
+                format!(", graph time {first_s:.2}–{last_s:.2} s")
+            } else {
+                String::new()
+            };
+            println!(
+                "wrote {}: {n} messages on {k} topics{span} ({why}; {malformed} malformed dropped)",
+                path.display()
+            );
+            if n == 0 {
+                eprintln!(
+                    "warning: nothing was recorded (no robot publishing through {endpoint}?)"
+                );
+            }
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_FAILED
+        }
+    }
+}
+
+fn keep(
+    writer: &mut RecordingWriter,
+    seen: &runtime::watch::Seen,
+    topics: &[String],
+    malformed: &mut u64,
+) -> Result<(), u8> {
+    let Some((_, node, output)) = split_key(&seen.key) else {
+        return Ok(());
+    };
+    if node.starts_with('@') {
+        return Ok(()); // health and bookkeeping, not outputs
+    }
+    if !topics.is_empty() && !topics.iter().any(|t| *t == format!("{node}/{output}")) {
+        return Ok(());
+    }
+    match &seen.msg {
+        Ok(m) => writer.write(&seen.key, m).map_err(|e| {
+            eprintln!("error: {e}");
+            EXIT_FAILED
+        }),
+        Err(_) => {
+            *malformed += 1;
+            Ok(())
+        }
+    }
+}
+
+/// Records an in-process run: the observer of `forkflow sim --record`.
+pub struct SimRecorder {
+    robot: String,
+    writer: Option<RecordingWriter>,
+    error: Option<String>,
+}
+
+impl SimRecorder {
+    /// Starts recording robot `robot`'s run into `out`.
+    pub fn create(out: &Path, robot: &str) -> Result<SimRecorder, String> {
+        Ok(SimRecorder {
+            robot: robot.to_string(),
+            writer: Some(RecordingWriter::create(out)?),
+            error: None,
+        })
+    }
+
+    /// Completes the file: `(messages, topics)`.
+    pub fn finish(mut self) -> Result<(u64, usize), String> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let w = self.writer.take().ok_or("no recording")?;
+        let (n, k) = (w.messages(), w.channels());
+        w.finish()?;
+        Ok((n, k))
+    }
+}
+
+impl flow::Observer for SimRecorder {
+    fn on_message(&mut self, _tick: u64, node: &str, output: &str, msg: &Msg) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Some(w) = &mut self.writer
+            && let Err(e) = w.write(&format!("forkflow/{}/{node}/{output}", self.robot), msg)
+        {
+            self.error = Some(e);
+        }
+    }
+}
+
+/// In place of the bridge: each tick sends the recorded outputs of the next recorded stamp (what
+/// the stack sends back is seen by the replay's observer, not here).
+struct ReplayBridge {
+    ticks: Vec<Vec<(String, Msg)>>,
+    next: usize,
+}
+
+impl Operator for ReplayBridge {
+    fn on_input(&mut self, _: &str, _: MsgRef<'_>, _: &mut Outputs) -> Result<(), OpError> {
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        match self.ticks.get(self.next) {
+            Some(msgs) => {
+                for (name, m) in msgs {
+                    out.send(name, m.clone());
+                }
+            }
+            // Two ticks more for the last command to come back (its link is delayed one tick).
+            None if self.next >= self.ticks.len() + 2 => out.finish(Finish {
+                success: true,
+                reason: format!("replayed {} ticks", self.ticks.len()),
+                report: None,
+            }),
+            None => {}
+        }
+        self.next += 1;
+        Ok(())
+    }
+}
+
+/// What a replay found.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ReplayResult {
+    /// The robot.
+    pub robot: String,
+    /// Ticks replayed (distinct stamps of the bridge's outputs).
+    pub ticks: usize,
+    /// Commands in the recording.
+    pub recorded: usize,
+    /// Commands the replayed stack produced.
+    pub replayed: usize,
+    /// Recorded commands the replay reproduced bit for bit (same stamp, same encoding).
+    pub identical: usize,
+    /// The first recorded command that was not reproduced: its stamp (s), recorded and replayed.
+    pub first_difference: Option<serde_json::Value>,
+}
+
+/// Replays `recording` through the graph `dataflow`, its node `bridge` replaced by the recording.
+pub fn replay_file(
+    recording: &Path,
+    dataflow: &Path,
+    bridge: &str,
+    robot: Option<&str>,
+) -> Result<ReplayResult, (u8, String)> {
+    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let all = read(recording).map_err(bad)?;
+    let df = crate::cli::load(dataflow).map_err(|code| (code, String::new()))?;
+    let robots: std::collections::BTreeSet<&str> = all
+        .iter()
+        .filter_map(|r| split_key(&r.key).map(|k| k.0))
+        .collect();
+    let robot = match robot {
+        Some(r) if robots.contains(r) => r.to_string(),
+        Some(r) => {
+            return Err(bad(format!(
+                "{}: no robot `{r}` in it",
+                recording.display()
+            )));
+        }
+        None => match robots.iter().collect::<Vec<_>>()[..] {
+            [r] => r.to_string(),
+            [] => {
+                return Err(bad(format!(
+                    "{}: the recording is empty",
+                    recording.display()
+                )));
+            }
+            _ => {
+                return Err(bad(format!(
+                    "{}: several robots ({}); say which with --robot",
+                    recording.display(),
+                    robots.iter().copied().collect::<Vec<_>>().join(", ")
+                )));
+            }
+        },
+    };
+    let Some(b) = df.find(bridge) else {
+        return Err(bad(format!(
+            "{}: no node `{bridge}` to replace with the recording (--bridge)",
+            dataflow.display()
+        )));
+    };
+    let node = df.node(b);
+    let cmd_key = node
+        .inputs
+        .iter()
+        .find(|i| i.name == "cmd")
+        .map(|i| {
+            let src = df.node(i.from);
+            format!(
+                "forkflow/{robot}/{}/{}",
+                src.id(),
+                src.outputs[i.output].name
+            )
+        })
+        .ok_or_else(|| bad(format!("node `{bridge}` has no `cmd` input to compare")))?;
+    // The bridge's recorded outputs, by stamp, in the dataflow's output order within a stamp.
+    let mut by_stamp: std::collections::BTreeMap<u64, Vec<(usize, String, Msg)>> =
+        std::collections::BTreeMap::new();
+    let mut recorded_cmds: Vec<&Recorded> = Vec::new();
+    for r in &all {
+        let Some((rb, n, o)) = split_key(&r.key) else {
+            continue;
+        };
+        if rb != robot {
+            continue;
+        }
+        if r.key == cmd_key {
+            recorded_cmds.push(r);
+        }
+        if n == bridge
+            && let Some(i) = node.outputs.iter().position(|x| x.name == o)
+        {
+            by_stamp.entry(r.msg.header().stamp_ns).or_default().push((
+                i,
+                o.to_string(),
+                r.msg.clone(),
+            ));
+        }
+    }
+    if by_stamp.is_empty() {
+        return Err(bad(format!(
+            "{}: nothing from node `{bridge}` of robot `{robot}` to replay",
+            recording.display()
+        )));
+    }
+    let ticks: Vec<Vec<(String, Msg)>> = by_stamp
+        .into_values()
+        .map(|mut v| {
+            v.sort_by_key(|(i, _, _)| *i);
+            v.into_iter().map(|(_, n, m)| (n, m)).collect()
+        })
+        .collect();
+    let n_ticks = ticks.len();
+    let op = ReplayBridge { ticks, next: 0 };
+    let mut ex = InProcess::with_overrides(
+        &df,
+        &crate::registry(),
+        vec![(bridge.to_string(), Box::new(op))],
+    )
+    .map_err(|e| (EXIT_BAD_INPUT, e.to_string()))?;
+    // What the stack sends on the command's output, as it sends it (its last word on stop too).
+    let (cmd_node, cmd_output) = match split_key(&cmd_key) {
+        Some((_, n, o)) => (n.to_string(), o.to_string()),
+        None => return Err(bad(format!("bad command key {cmd_key}"))),
+    };
+    let mut replayed: Vec<msgs::DriveCmd> = Vec::new();
+    let mut observe = |_: u64, node: &str, output: &str, msg: &Msg| {
+        if node == cmd_node
+            && output == cmd_output
+            && let Msg::DriveCmd(c) = msg
+        {
+            replayed.push(**c);
+        }
+    };
+    match ex.run(n_ticks as u64 + 10, &mut observe) {
+        Ok(Outcome::Finished(_)) => {}
+        Ok(Outcome::TickLimit(n)) => {
+            return Err((
+                EXIT_FAILED,
+                format!("the replay did not end within {n} ticks"),
+            ));
+        }
+        Err(e) => return Err((EXIT_FAILED, format!("the replayed stack failed: {e}"))),
+    }
+    let encode = |c: &msgs::DriveCmd| msgs::codec::encode(&Msg::from(*c)).unwrap_or_default();
+    let mut identical = 0;
+    let mut first_difference = None;
+    for r in &recorded_cmds {
+        let Msg::DriveCmd(want) = &r.msg else {
+            continue;
+        };
+        let same_stamp: Vec<&msgs::DriveCmd> = replayed
+            .iter()
+            .filter(|c| c.header.stamp_ns == want.header.stamp_ns)
+            .collect();
+        if same_stamp.iter().any(|c| encode(c) == encode(want)) {
+            identical += 1;
+        } else if first_difference.is_none() {
+            first_difference = Some(serde_json::json!({
+                "t_s": want.header.stamp_ns as f64 * 1e-9,
+                "recorded": **want,
+                "replayed": same_stamp.first().map(|c| **c),
+            }));
+        }
+    }
+    Ok(ReplayResult {
+        robot,
+        ticks: n_ticks,
+        recorded: recorded_cmds.len(),
+        replayed: replayed.len(),
+        identical,
+        first_difference,
+    })
+}
+
+/// `forkflow replay`.
+pub fn replay(
+    recording: &Path,
+    dataflow: &Path,
+    bridge: &str,
+    robot: Option<&str>,
+    json: bool,
+) -> u8 {
+    match replay_file(recording, dataflow, bridge, robot) {
+        Ok(r) => {
+            let all = r.identical == r.recorded && r.recorded > 0;
+            if json {
+                println!("{}", serde_json::to_string(&r).unwrap_or_default());
+            } else {
+                println!(
+                    "replayed {} ticks of robot `{}`: {} of {} recorded commands reproduced bit for bit ({} produced)",
+                    r.ticks, r.robot, r.identical, r.recorded, r.replayed
+                );
+                if let Some(d) = &r.first_difference {
+                    println!("first difference: {d}");
+                }
+            }
+            if all { EXIT_OK } else { EXIT_FAILED }
+        }
+        Err((code, e)) => {
+            if !e.is_empty() {
+                eprintln!("error: {e}");
+            }
+            code
+        }
+    }
+}
