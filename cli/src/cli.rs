@@ -56,14 +56,22 @@ pub enum Command {
     },
     /// Measure: `transport` — one-way latency and throughput of the local link (iceoryx2) beside
     /// zenoh over TCP, zenoh's shared memory and the bare wake-up floor, 64 B to 4 MB, publisher
-    /// and subscriber in separate processes.
+    /// and subscriber in separate processes; `monitoring` — the control loop's latency with
+    /// nobody watching, with `monitor` and with `record` attached.
     Bench {
         /// What to measure.
         #[arg(value_enum)]
         what: BenchWhat,
-        /// One JSON line per transport and size: transport, bytes, p50_us, p99_us, msgs_per_s.
+        /// One JSON line per row (transport: transport, bytes, p50_us, p99_us, msgs_per_s;
+        /// monitoring: mode, p50_us, p99_us, loops).
         #[arg(long)]
         json: bool,
+        /// monitoring: the graph to run (one machine).
+        #[arg(long, default_value = "dataflow.yml")]
+        dataflow: PathBuf,
+        /// monitoring: the pace of its runs.
+        #[arg(long, default_value_t = 5.0)]
+        speed: f64,
     },
     /// Show running robots: their machines, nodes (alive or lost, with their health), FSM state,
     /// pose and control-loop latency. Read-only: it subscribes, never publishes into a graph.
@@ -198,6 +206,9 @@ pub enum Command {
 pub enum BenchWhat {
     /// The links: iceoryx2, zenoh TCP, zenoh shared memory, and the wake-up floor.
     Transport,
+    /// What watching costs the control loop: the graph run with nobody watching, with
+    /// `monitor` attached and with `record` attached, side by side.
+    Monitoring,
 }
 
 /// Exit code: success.
@@ -232,7 +243,14 @@ pub fn run(cli: Cli) -> u8 {
         Command::Bench {
             what: BenchWhat::Transport,
             json,
+            ..
         } => transport::bench::run_cli(json),
+        Command::Bench {
+            what: BenchWhat::Monitoring,
+            json,
+            dataflow,
+            speed,
+        } => crate::bench_monitoring::run(&dataflow, speed, json),
         Command::Node {
             id,
             dataflow,

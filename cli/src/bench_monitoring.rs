@@ -1,0 +1,202 @@
+//! `forkflow bench monitoring`: what watching costs the control loop. The same graph runs three
+//! times, one after the other in one invocation: with nobody watching, with `forkflow monitor`
+//! attached over zenoh, and with `forkflow record` attached (every output encoded, sent and
+//! written); each run's bridge measures its loop (scan → command) and the three are printed side
+//! by side, with the p99 of each against the unwatched one.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+
+/// One run's loop latency.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Row {
+    /// `none`, `monitor` or `record`.
+    pub mode: &'static str,
+    /// Median, µs.
+    pub p50_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Loops measured.
+    pub loops: u64,
+}
+
+/// Reads `loop latency → cmd  p50 X µs, p99 Y µs, max Z µs (N loops)` from `forkflow run`'s output.
+fn parse_loop(out: &str) -> Option<(f64, f64, u64)> {
+    let line = out.lines().find(|l| l.contains("loop latency → cmd"))?;
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let after = |w: &str| -> Option<f64> {
+        let i = words.iter().position(|x| *x == w)?;
+        words.get(i + 1)?.parse().ok()
+    };
+    let loops = words
+        .iter()
+        .find_map(|w| w.strip_prefix('('))
+        .and_then(|n| n.parse().ok())?;
+    Some((after("p50")?, after("p99")?, loops))
+}
+
+/// Keeps `args` running against the run's router: started again while it exits at once (the
+/// router is not up yet); stopped by the caller.
+fn attach(program: &Path, args: &[String], until: Instant) -> Option<Child> {
+    while Instant::now() < until {
+        let mut c = Command::new(program)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .ok()?;
+        std::thread::sleep(Duration::from_millis(300));
+        match c.try_wait() {
+            Ok(None) => return Some(c),
+            _ => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+    None
+}
+
+/// `forkflow bench monitoring`.
+pub fn run(dataflow: &Path, speed: f64, json: bool) -> u8 {
+    if !(speed.is_finite() && speed > 0.0) {
+        eprintln!("error: --speed must be a positive number");
+        return EXIT_BAD_INPUT;
+    }
+    let df = match crate::cli::load(dataflow) {
+        Ok(df) => df,
+        Err(code) => return code,
+    };
+    let machine = if df.machines().len() == 1 {
+        &df.machines()[0]
+    } else {
+        eprintln!("error: the monitoring benchmark runs a graph of one machine");
+        return EXIT_BAD_INPUT;
+    };
+    let Some(endpoint) = runtime::router_endpoint(machine) else {
+        eprintln!(
+            "error: machine `{}` has no zenoh endpoint to watch through",
+            machine.name
+        );
+        return EXIT_BAD_INPUT;
+    };
+    let program = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_FAILED;
+        }
+    };
+    let rec = std::env::temp_dir().join(format!("forkflow-bench-{}.mcap", std::process::id()));
+    let modes: [(&'static str, Vec<String>); 3] = [
+        ("none", vec![]),
+        (
+            "monitor",
+            vec!["monitor".into(), "--connect".into(), endpoint.clone()],
+        ),
+        (
+            "record",
+            vec![
+                "record".into(),
+                rec.to_string_lossy().into_owned(),
+                "--connect".into(),
+                endpoint.clone(),
+            ],
+        ),
+    ];
+    let mut rows = Vec::new();
+    for (mode, args) in modes {
+        eprintln!(
+            "bench monitoring: running {} with {mode} attached …",
+            dataflow.display()
+        );
+        let started = Instant::now();
+        let run = Command::new(&program)
+            .arg("run")
+            .arg(dataflow)
+            .args(["--speed", &speed.to_string()])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn();
+        let run = match run {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("error: cannot start `forkflow run`: {e}");
+                return EXIT_FAILED;
+            }
+        };
+        let mut watcher = if args.is_empty() {
+            None
+        } else {
+            let w = attach(&program, &args, started + Duration::from_secs(20));
+            if w.is_none() {
+                eprintln!(
+                    "error: `forkflow {}` could not attach to {endpoint}",
+                    args[0]
+                );
+            }
+            w
+        };
+        let out = match run.wait_with_output() {
+            Ok(o) => String::from_utf8_lossy(&o.stdout).into_owned(),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return EXIT_FAILED;
+            }
+        };
+        if let Some(w) = &mut watcher {
+            // SAFETY: kill(2) on our own unreaped child.
+            unsafe { libc::kill(w.id() as libc::pid_t, libc::SIGTERM) };
+            let _ = w.wait();
+        }
+        let _ = std::fs::remove_file(&rec);
+        let Some((p50, p99, loops)) = parse_loop(&out) else {
+            eprintln!("error: the run with {mode} attached reported no loop latency:\n{out}");
+            return EXIT_FAILED;
+        };
+        rows.push(Row {
+            mode,
+            p50_us: p50,
+            p99_us: p99,
+            loops,
+        });
+    }
+    let base = rows[0].p99_us.max(1.0);
+    if json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r).unwrap_or_default());
+        }
+    } else {
+        println!("the control loop (scan → command) at --speed {speed}, one run each:");
+        println!(
+            "{:<9} {:>9} {:>9} {:>8} {:>12}",
+            "watching", "p50 µs", "p99 µs", "loops", "p99 vs none"
+        );
+        for r in &rows {
+            println!(
+                "{:<9} {:>9.0} {:>9.0} {:>8} {:>11.2}×",
+                r.mode,
+                r.p50_us,
+                r.p99_us,
+                r.loops,
+                r.p99_us / base
+            );
+        }
+        println!("goal: a remote subscriber adds under 10 % to the loop's p99");
+    }
+    EXIT_OK
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_loop_line_of_a_run_is_read() {
+        let out = "success: …\n  loop latency → cmd     p50 1593 µs, p99 5398 µs, max 9757 µs (519 loops)\n  loop latency → path    p50 1 µs, p99 2 µs, max 3 µs (4 loops)\n";
+        assert_eq!(parse_loop(out), Some((1593.0, 5398.0, 519)));
+        assert_eq!(parse_loop("no such line"), None);
+    }
+}
