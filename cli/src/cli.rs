@@ -181,6 +181,22 @@ pub enum Command {
         #[arg(long = "for")]
         for_s: Option<f64>,
     },
+    /// Serve the running graph to the Foxglove app: a Foxglove WebSocket server fed from the
+    /// zenoh taps (scan, costmap, paths, pose, FSM state, …), on loopback unless --host.
+    Foxglove {
+        /// The zenoh router to connect to.
+        #[arg(long, default_value = runtime::watch::DEFAULT_CONNECT)]
+        connect: String,
+        /// The address to listen on.
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+        /// The port to listen on (0: a free one, printed).
+        #[arg(long, default_value_t = 8765)]
+        port: u16,
+        /// Only this robot.
+        #[arg(long)]
+        robot: Option<String>,
+    },
     /// Play a recording back into the in-process stack in place of its bridge and check that the
     /// stack produces the recorded commands again, bit for bit (exit 0 if it does, 1 if not).
     Replay {
@@ -301,6 +317,12 @@ pub fn run(cli: Cli) -> u8 {
             topics,
             for_s,
         } => crate::record::record(&out, &connect, robot.as_deref(), &topics, for_s),
+        Command::Foxglove {
+            connect,
+            host,
+            port,
+            robot,
+        } => crate::foxglove::run(&connect, &host, port, robot.as_deref()),
         Command::Replay {
             recording,
             dataflow,

@@ -6,6 +6,7 @@
 pub mod bench_monitoring;
 pub mod cli;
 pub mod dashboard;
+pub mod foxglove;
 pub mod record;
 pub mod run;
 pub mod sim;

@@ -591,3 +591,103 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
     assert!(r["replayed"].as_u64().unwrap() > 400, "{r}");
     let _ = std::fs::remove_file(&rec);
 }
+
+#[test]
+fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
+    use tungstenite::Message;
+    use tungstenite::client::IntoClientRequest;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("fox-{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    let run = Run::start(&dataflow, "robot", 1.0, None);
+    // The bridge, once the run's router is up; it prints the port it listens on.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let (mut fox, port) = loop {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .args([
+                "foxglove",
+                "--connect",
+                &endpoint,
+                "--port",
+                "0",
+                "--robot",
+                &robot,
+            ])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        let mut reader = BufReader::new(c.stdout.take().unwrap());
+        let _ = reader.read_line(&mut line);
+        if let Some(port) = line
+            .split("ws://127.0.0.1:")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|p| p.parse::<u16>().ok())
+        {
+            break (c, port);
+        }
+        let _ = c.wait();
+        assert!(
+            Instant::now() < deadline,
+            "the Foxglove bridge never started: {line}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let stream = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    let mut req = format!("ws://127.0.0.1:{port}")
+        .into_client_request()
+        .unwrap();
+    req.headers_mut()
+        .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tungstenite::client::client(req, stream).unwrap();
+    let topic = format!("forkflow/{robot}/fsm/state");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut subscribed = false;
+    let got = loop {
+        assert!(Instant::now() < deadline, "no message on {topic}");
+        match ws.read().unwrap() {
+            Message::Text(t) if !subscribed => {
+                let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                if v["op"] != "advertise" {
+                    continue;
+                }
+                let Some(ch) = v["channels"]
+                    .as_array()
+                    .and_then(|c| c.iter().find(|c| c["topic"] == topic.as_str()))
+                else {
+                    continue;
+                };
+                assert_eq!(ch["encoding"], "json", "{ch}");
+                assert_eq!(ch["schemaName"], "forkflow.fsm_state", "{ch}");
+                let sub = serde_json::json!({
+                    "op": "subscribe",
+                    "subscriptions": [{ "id": 7, "channelId": ch["id"] }],
+                });
+                ws.send(Message::Text(sub.to_string().into())).unwrap();
+                subscribed = true;
+            }
+            Message::Binary(b) if subscribed => {
+                // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
+                assert_eq!(b[0], 1);
+                assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 7);
+                break serde_json::from_slice::<msgs::Msg>(&b[13..]).unwrap();
+            }
+            _ => {}
+        }
+    };
+    assert!(matches!(got, msgs::Msg::FsmState(_)), "{got:?}");
+    let _ = fox.kill();
+    let _ = fox.wait();
+    drop(run);
+}

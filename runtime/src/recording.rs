@@ -32,7 +32,8 @@ pub struct RecordingWriter {
     messages: u64,
 }
 
-fn schema_of(kind: MsgKind) -> String {
+/// The JSON Schema of a message type's channel (recordings and the Foxglove bridge).
+pub fn schema_of(kind: MsgKind) -> String {
     serde_json::json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": format!("forkflow {kind}"),
