@@ -161,8 +161,16 @@ impl Run {
 }
 
 impl Drop for Run {
+    /// Stops a run still going the way Ctrl-C does (SIGTERM: its supervisor stops every node and
+    /// cleans its shared memory), and kills it only if it does not end within 5 s.
     fn drop(&mut self) {
         if matches!(self.child.try_wait(), Ok(None)) {
+            // SAFETY: kill(2) on our own unreaped child.
+            unsafe { libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM) };
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while matches!(self.child.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
