@@ -221,7 +221,6 @@ mod tests {
     use super::*;
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
-    use runtime::watch::{FsmView, NodeView, PoseView};
 
     fn screen(robots: &[RobotView]) -> String {
         let mut t = Terminal::new(TestBackend::new(120, 24)).unwrap();
@@ -247,45 +246,7 @@ mod tests {
 
     #[test]
     fn the_dashboard_shows_state_pose_latency_and_each_nodes_health() {
-        let r = RobotView {
-            robot: "forklift-1".into(),
-            machines: vec!["offboard".into(), "robot".into()],
-            nodes: vec![
-                NodeView {
-                    node: "bridge".into(),
-                    machine: Some("robot".into()),
-                    alive: true,
-                    msgs_in: Some(1234),
-                    msgs_out: Some(2345),
-                    restarts: Some(0),
-                    last_error: Some(String::new()),
-                    pid: Some(7),
-                },
-                NodeView {
-                    node: "planner".into(),
-                    machine: Some("robot".into()),
-                    restarts: Some(1),
-                    ..NodeView::default()
-                },
-            ],
-            lost_nodes: vec!["planner".into()],
-            fsm: Some(FsmView {
-                state: "Avoid".into(),
-                previous: "Move".into(),
-                cause: "obstacle 3.0 m ahead on the centre line".into(),
-                t_s: 7.25,
-            }),
-            pose: Some(PoseView {
-                x: 4.36,
-                y: 0.12,
-                yaw: 0.01,
-                v: 0.97,
-                omega: 0.0,
-                t_s: 7.3,
-            }),
-            loop_latency_us: Some((1593, 5398)),
-        };
-        let s = screen(&[r]);
+        let s = screen(&[crate::watch::sample_robot()]);
         for want in [
             "forkflow monitor",
             "robot forklift-1 — machines: offboard, robot",

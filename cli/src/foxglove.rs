@@ -9,7 +9,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer};
-use runtime::watch::{Watcher, split_key};
+use runtime::watch::split_key;
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 
@@ -19,16 +19,9 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         eprintln!("error: --host {host}: expected an IP address (127.0.0.1 by default)");
         return EXIT_BAD_INPUT;
     }
-    if let Err(e) = transport::remote::check_endpoint(endpoint, true, false) {
-        eprintln!("error: --connect {endpoint}: {e}");
-        return EXIT_BAD_INPUT;
-    }
-    let w = match Watcher::connect(endpoint) {
+    let w = match crate::watch::connect(endpoint) {
         Ok(w) => w,
-        Err(e) => {
-            eprintln!("error: {e} (is `forkflow run` running there?)");
-            return EXIT_FAILED;
-        }
+        Err(code) => return code,
     };
     let r = robot.unwrap_or("*");
     let sub = match w.subscribe(&format!("forkflow/{r}/*/*")) {

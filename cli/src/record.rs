@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use flow::{Finish, InProcess, OpError, Operator, Outcome, Outputs};
 use msgs::{Msg, MsgRef};
 use runtime::recording::{Recorded, RecordingWriter, read};
-use runtime::watch::{Watcher, split_key};
+use runtime::watch::split_key;
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 
@@ -32,16 +32,9 @@ pub fn record(
         eprintln!("error: --for {s}: must be a positive number of seconds");
         return EXIT_BAD_INPUT;
     }
-    if let Err(e) = transport::remote::check_endpoint(endpoint, true, false) {
-        eprintln!("error: --connect {endpoint}: {e}");
-        return EXIT_BAD_INPUT;
-    }
-    let w = match Watcher::connect(endpoint) {
+    let w = match crate::watch::connect(endpoint) {
         Ok(w) => w,
-        Err(e) => {
-            eprintln!("error: {e} (is `forkflow run` running there?)");
-            return EXIT_FAILED;
-        }
+        Err(code) => return code,
     };
     let r = robot.unwrap_or("*");
     let (outputs, ended) = match (

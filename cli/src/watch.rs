@@ -6,7 +6,8 @@ use runtime::watch::{Rates, RobotView, Watcher, snapshot};
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 
-fn connect(endpoint: &str) -> Result<Watcher, u8> {
+/// Checks `--connect` and connects: exit 2 for a malformed endpoint, 1 when nothing answers.
+pub(crate) fn connect(endpoint: &str) -> Result<Watcher, u8> {
     if let Err(e) = transport::remote::check_endpoint(endpoint, true, false) {
         eprintln!("error: --connect {endpoint}: {e}");
         return Err(EXIT_BAD_INPUT);
@@ -230,57 +231,63 @@ pub fn hz(endpoint: &str, key: &str, for_s: Option<f64>) -> u8 {
     }
 }
 
+/// A robot as the monitor sees it, for the tests of its views (text and dashboard).
+#[cfg(test)]
+pub(crate) fn sample_robot() -> RobotView {
+    use runtime::watch::{FsmView, NodeView, PoseView};
+    RobotView {
+        robot: "forklift-1".into(),
+        machines: vec!["offboard".into(), "robot".into()],
+        nodes: vec![
+            NodeView {
+                node: "bridge".into(),
+                machine: Some("robot".into()),
+                alive: true,
+                msgs_in: Some(1234),
+                msgs_out: Some(2345),
+                restarts: Some(0),
+                last_error: Some(String::new()),
+                pid: Some(7),
+            },
+            NodeView {
+                node: "planner".into(),
+                machine: Some("robot".into()),
+                restarts: Some(1),
+                ..NodeView::default()
+            },
+        ],
+        lost_nodes: vec!["planner".into()],
+        fsm: Some(FsmView {
+            state: "Avoid".into(),
+            previous: "Move".into(),
+            cause: "obstacle 3.0 m ahead on the centre line".into(),
+            t_s: 7.25,
+        }),
+        pose: Some(PoseView {
+            x: 4.36,
+            y: 0.12,
+            yaw: 0.01,
+            v: 0.97,
+            omega: 0.0,
+            t_s: 7.3,
+        }),
+        loop_latency_us: Some((1593, 5398)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use runtime::watch::{FsmView, NodeView, PoseView};
 
     #[test]
     fn the_snapshot_in_words_shows_state_pose_latency_and_lost_nodes() {
         assert!(render("tcp/127.0.0.1:7447", &[]).contains("no robot reachable"));
-        let r = RobotView {
-            robot: "forklift-1".into(),
-            machines: vec!["robot".into()],
-            nodes: vec![
-                NodeView {
-                    node: "bridge".into(),
-                    machine: Some("robot".into()),
-                    alive: true,
-                    msgs_in: Some(90),
-                    msgs_out: Some(93),
-                    restarts: Some(0),
-                    last_error: Some(String::new()),
-                    pid: Some(7),
-                },
-                NodeView {
-                    node: "planner".into(),
-                    machine: Some("robot".into()),
-                    ..NodeView::default()
-                },
-            ],
-            lost_nodes: vec!["planner".into()],
-            fsm: Some(FsmView {
-                state: "Avoid".into(),
-                previous: "Move".into(),
-                cause: "obstacle 3.0 m ahead".into(),
-                t_s: 7.25,
-            }),
-            pose: Some(PoseView {
-                x: 4.36,
-                y: 0.0,
-                yaw: 0.01,
-                v: 1.0,
-                omega: 0.0,
-                t_s: 7.3,
-            }),
-            loop_latency_us: Some((231, 1024)),
-        };
-        let text = render("tcp/127.0.0.1:7447", &[r]);
+        let text = render("tcp/127.0.0.1:7447", &[sample_robot()]);
         for want in [
-            "robot forklift-1   machines: robot",
-            "state  Avoid (from Move at 7.25 s: obstacle 3.0 m ahead)",
+            "robot forklift-1   machines: offboard, robot",
+            "state  Avoid (from Move at 7.25 s: obstacle 3.0 m ahead on the centre line)",
             "x 4.36 m",
-            "p50 231 µs  p99 1024 µs",
+            "p50 1593 µs  p99 5398 µs",
             "LOST",
             "lost: planner",
         ] {
@@ -288,7 +295,7 @@ mod tests {
         }
         let bridge = text.lines().find(|l| l.contains("bridge")).unwrap();
         assert!(
-            bridge.contains("alive") && bridge.contains("93"),
+            bridge.contains("alive") && bridge.contains("2345"),
             "{bridge}"
         );
     }
