@@ -615,7 +615,15 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     let run = Run::start(&dataflow, "robot", 1.0, None);
     // The bridge, once the run's router is up; it prints the port it listens on.
     let deadline = Instant::now() + Duration::from_secs(30);
-    let (mut fox, port) = loop {
+    /// The bridge process, killed whatever happens to the test.
+    struct Fox(std::process::Child);
+    impl Drop for Fox {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let (fox, port) = loop {
         let mut c = Command::new(env!("CARGO_BIN_EXE_forkflow"))
             .args([
                 "foxglove",
@@ -640,7 +648,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
             .and_then(|r| r.split_whitespace().next())
             .and_then(|p| p.parse::<u16>().ok())
         {
-            break (c, port);
+            break (Fox(c), port);
         }
         let _ = c.wait();
         assert!(
@@ -695,7 +703,6 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
         }
     };
     assert!(matches!(got, msgs::Msg::FsmState(_)), "{got:?}");
-    let _ = fox.kill();
-    let _ = fox.wait();
+    drop(fox);
     drop(run);
 }
