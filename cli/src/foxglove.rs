@@ -1,14 +1,20 @@
 //! `forkflow foxglove`: a live Foxglove WebSocket server fed from the zenoh taps, so the Foxglove
 //! app shows a running robot: one channel per output key (`forkflow/<robot>/<node>/<output>`),
-//! JSON messages with a JSON Schema per type, the same encoding as a recording. It listens on
-//! loopback unless `--host` says otherwise.
+//! JSON messages with a JSON Schema per type, the same encoding as a recording; and, for the 3D
+//! panel, Foxglove's own schemas: `/tf` (map → `<robot>/base` from each pose), `/<robot>/scan`
+//! (`foxglove.LaserScan` in the base frame) and `/<robot>/path` (`foxglove.PosesInFrame`, the
+//! planner's path in the map frame). It listens on loopback unless `--host` says otherwise.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer};
+use foxglove::messages::{
+    FrameTransform, LaserScan, Pose, PosesInFrame, Quaternion, Timestamp, Vector3,
+};
+use foxglove::{Channel, ChannelBuilder, RawChannel, Schema, WebSocketServer};
+use msgs::MsgRef;
 use runtime::watch::split_key;
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
@@ -51,6 +57,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
     let mut channels: HashMap<String, Arc<RawChannel>> = HashMap::new();
     let mut next_note = Instant::now() + Duration::from_secs(5);
     let mut sent = 0u64;
+    let mut views = Views::default();
     while !stop.load(Ordering::Relaxed) {
         let Some(seen) = sub.next(Duration::from_millis(200)) else {
             continue;
@@ -91,6 +98,9 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
             channel.log(&json);
             sent += 1;
         }
+        if let Some((robot, _, _)) = split_key(&seen.key) {
+            views.show(robot, msg);
+        }
         if Instant::now() >= next_note {
             eprintln!("foxglove: {} channels, {sent} messages", channels.len());
             next_note += Duration::from_secs(5);
@@ -98,4 +108,94 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
     }
     server.stop().wait_blocking();
     EXIT_OK
+}
+
+/// The typed channels of the 3D panel, made as their first message comes.
+#[derive(Default)]
+struct Views {
+    tf: Option<Channel<FrameTransform>>,
+    scans: HashMap<String, Channel<LaserScan>>,
+    paths: HashMap<String, Channel<PosesInFrame>>,
+}
+
+fn stamp(ns: u64) -> Option<Timestamp> {
+    Some(Timestamp::new(
+        (ns / 1_000_000_000).min(u64::from(u32::MAX)) as u32,
+        (ns % 1_000_000_000) as u32,
+    ))
+}
+
+fn yaw(theta: f64) -> Option<Quaternion> {
+    Some(Quaternion {
+        x: 0.0,
+        y: 0.0,
+        z: (theta / 2.0).sin(),
+        w: (theta / 2.0).cos(),
+    })
+}
+
+fn pose(x: f64, y: f64, theta: f64) -> Option<Pose> {
+    Some(Pose {
+        position: Some(Vector3 { x, y, z: 0.0 }),
+        orientation: yaw(theta),
+    })
+}
+
+impl Views {
+    fn show(&mut self, robot: &str, msg: &msgs::Msg) {
+        let base = format!("{robot}/base");
+        match msg.as_ref() {
+            // The localized pose (map frame) places the robot's base frame.
+            MsgRef::Odometry(o) if o.header.frame == msgs::Frame::Map => {
+                let tf = self
+                    .tf
+                    .get_or_insert_with(|| Channel::<FrameTransform>::new("/tf"));
+                tf.log(&FrameTransform {
+                    timestamp: stamp(o.header.stamp_ns),
+                    parent_frame_id: "map".into(),
+                    child_frame_id: base,
+                    translation: Some(Vector3 {
+                        x: o.pose.x,
+                        y: o.pose.y,
+                        z: 0.0,
+                    }),
+                    rotation: yaw(o.pose.yaw),
+                });
+            }
+            MsgRef::Scan(sc) => {
+                let ch = self
+                    .scans
+                    .entry(robot.to_string())
+                    .or_insert_with(|| Channel::<LaserScan>::new(format!("/{robot}/scan")));
+                let n = sc.ranges.len();
+                let end =
+                    sc.angle_min as f64 + sc.angle_increment as f64 * n.saturating_sub(1) as f64;
+                ch.log(&LaserScan {
+                    timestamp: stamp(sc.header.stamp_ns),
+                    frame_id: base,
+                    pose: pose(sc.mount.x, sc.mount.y, sc.mount.yaw),
+                    start_angle: sc.angle_min as f64,
+                    end_angle: end,
+                    ranges: sc.ranges.iter().map(|&r| r as f64).collect(),
+                    intensities: Vec::new(),
+                });
+            }
+            MsgRef::Path(p) if !p.points.is_empty() => {
+                let ch = self
+                    .paths
+                    .entry(robot.to_string())
+                    .or_insert_with(|| Channel::<PosesInFrame>::new(format!("/{robot}/path")));
+                ch.log(&PosesInFrame {
+                    timestamp: stamp(p.header.stamp_ns),
+                    frame_id: "map".into(),
+                    poses: p
+                        .points
+                        .iter()
+                        .filter_map(|q| pose(q.x, q.y, 0.0))
+                        .collect(),
+                });
+            }
+            _ => {}
+        }
+    }
 }

@@ -670,12 +670,27 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     let topic = format!("forkflow/{robot}/fsm/state");
     let deadline = Instant::now() + Duration::from_secs(20);
     let mut subscribed = false;
-    let got = loop {
-        assert!(Instant::now() < deadline, "no message on {topic}");
+    // The 3D panel's channels, in Foxglove's own schemas.
+    let mut typed: std::collections::BTreeMap<String, String> = Default::default();
+    let mut got = None;
+    while got.is_none() || typed.len() < 2 {
+        assert!(
+            Instant::now() < deadline,
+            "no message on {topic}, or missing typed channels: {typed:?}"
+        );
         match ws.read().unwrap() {
-            Message::Text(t) if !subscribed => {
+            Message::Text(t) => {
                 let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
                 if v["op"] != "advertise" {
+                    continue;
+                }
+                for c in v["channels"].as_array().into_iter().flatten() {
+                    let name = c["schemaName"].as_str().unwrap_or("");
+                    if name == "foxglove.LaserScan" || name == "foxglove.FrameTransform" {
+                        typed.insert(name.to_string(), c["topic"].as_str().unwrap_or("").into());
+                    }
+                }
+                if subscribed {
                     continue;
                 }
                 let Some(ch) = v["channels"]
@@ -693,16 +708,18 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
                 ws.send(Message::Text(sub.to_string().into())).unwrap();
                 subscribed = true;
             }
-            Message::Binary(b) if subscribed => {
+            Message::Binary(b) if subscribed && got.is_none() => {
                 // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
                 assert_eq!(b[0], 1);
                 assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 7);
-                break serde_json::from_slice::<msgs::Msg>(&b[13..]).unwrap();
+                got = Some(serde_json::from_slice::<msgs::Msg>(&b[13..]).unwrap());
             }
             _ => {}
         }
-    };
-    assert!(matches!(got, msgs::Msg::FsmState(_)), "{got:?}");
+    }
+    assert!(matches!(got, Some(msgs::Msg::FsmState(_))), "{got:?}");
+    assert_eq!(typed["foxglove.FrameTransform"], "/tf");
+    assert_eq!(typed["foxglove.LaserScan"], format!("/{robot}/scan"));
     drop(fox);
     drop(run);
 }
