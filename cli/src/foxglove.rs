@@ -3,7 +3,8 @@
 //! JSON messages with a JSON Schema per type, the same encoding as a recording; and, for the 3D
 //! panel, Foxglove's own schemas: `/tf` (map → `<robot>/base` from each pose), `/<robot>/scan`
 //! (`foxglove.LaserScan` in the base frame) and `/<robot>/path` (`foxglove.PosesInFrame`, the
-//! planner's path in the map frame). It listens on loopback unless `--host` says otherwise.
+//! planner's path in the map frame) and `/<robot>/footprint` (`foxglove.SceneUpdate`: the forklift's box, loaded or not, coloured by
+//! the FSM's state). It listens on loopback unless `--host` says otherwise.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -11,7 +12,8 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use foxglove::messages::{
-    FrameTransform, LaserScan, Pose, PosesInFrame, Quaternion, Timestamp, Vector3,
+    Color, CubePrimitive, FrameTransform, LaserScan, Pose, PosesInFrame, Quaternion, SceneEntity,
+    SceneUpdate, Timestamp, Vector3,
 };
 use foxglove::{Channel, ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use msgs::MsgRef;
@@ -116,6 +118,8 @@ struct Views {
     tf: Option<Channel<FrameTransform>>,
     scans: HashMap<String, Channel<LaserScan>>,
     paths: HashMap<String, Channel<PosesInFrame>>,
+    footprints: HashMap<String, Channel<SceneUpdate>>,
+    loaded: HashMap<String, bool>,
 }
 
 fn stamp(ns: u64) -> Option<Timestamp> {
@@ -193,6 +197,46 @@ impl Views {
                         .iter()
                         .filter_map(|q| pose(q.x, q.y, 0.0))
                         .collect(),
+                });
+            }
+            MsgRef::Mission(m) => {
+                self.loaded.insert(robot.to_string(), m.loaded);
+            }
+            MsgRef::FsmState(st) => {
+                let fp = if self.loaded.get(robot).copied().unwrap_or(false) {
+                    lidar::Footprint::LOADED
+                } else {
+                    lidar::Footprint::UNLOADED
+                };
+                let (r, g, b) = match st.state {
+                    msgs::NavState::Stop => (0.9, 0.1, 0.1),
+                    msgs::NavState::Avoid => (0.95, 0.7, 0.1),
+                    msgs::NavState::Arrived => (0.1, 0.8, 0.2),
+                    _ => (0.2, 0.5, 0.9),
+                };
+                let ch = self
+                    .footprints
+                    .entry(robot.to_string())
+                    .or_insert_with(|| Channel::<SceneUpdate>::new(format!("/{robot}/footprint")));
+                ch.log(&SceneUpdate {
+                    deletions: Vec::new(),
+                    entities: vec![SceneEntity {
+                        timestamp: stamp(st.header.stamp_ns),
+                        frame_id: base,
+                        id: "footprint".into(),
+                        frame_locked: true,
+                        cubes: vec![CubePrimitive {
+                            // From the rear (fork tips) to the front, about the control point.
+                            pose: pose(0.5 * (fp.front_m - fp.rear_m), 0.0, 0.0),
+                            size: Some(Vector3 {
+                                x: fp.front_m + fp.rear_m,
+                                y: fp.width_m,
+                                z: 0.3,
+                            }),
+                            color: Some(Color { r, g, b, a: 0.6 }),
+                        }],
+                        ..Default::default()
+                    }],
                 });
             }
             _ => {}

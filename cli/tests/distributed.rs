@@ -659,7 +659,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     };
     let stream = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
     stream
-        .set_read_timeout(Some(Duration::from_secs(10)))
+        .set_read_timeout(Some(Duration::from_secs(1)))
         .unwrap();
     let mut req = format!("ws://127.0.0.1:{port}")
         .into_client_request()
@@ -673,12 +673,19 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     // The 3D panel's channels, in Foxglove's own schemas.
     let mut typed: std::collections::BTreeMap<String, String> = Default::default();
     let mut got = None;
-    while got.is_none() || typed.len() < 2 {
+    while got.is_none() || typed.len() < 3 {
         assert!(
             Instant::now() < deadline,
             "no message on {topic}, or missing typed channels: {typed:?}"
         );
-        match ws.read().unwrap() {
+        let m = match ws.read() {
+            Ok(m) => m,
+            Err(tungstenite::Error::Io(e)) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                continue;
+            }
+            Err(e) => panic!("{e}"),
+        };
+        match m {
             Message::Text(t) => {
                 let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
                 if v["op"] != "advertise" {
@@ -686,7 +693,13 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
                 }
                 for c in v["channels"].as_array().into_iter().flatten() {
                     let name = c["schemaName"].as_str().unwrap_or("");
-                    if name == "foxglove.LaserScan" || name == "foxglove.FrameTransform" {
+                    if [
+                        "foxglove.LaserScan",
+                        "foxglove.FrameTransform",
+                        "foxglove.SceneUpdate",
+                    ]
+                    .contains(&name)
+                    {
                         typed.insert(name.to_string(), c["topic"].as_str().unwrap_or("").into());
                     }
                 }
@@ -720,6 +733,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     assert!(matches!(got, Some(msgs::Msg::FsmState(_))), "{got:?}");
     assert_eq!(typed["foxglove.FrameTransform"], "/tf");
     assert_eq!(typed["foxglove.LaserScan"], format!("/{robot}/scan"));
+    assert_eq!(typed["foxglove.SceneUpdate"], format!("/{robot}/footprint"));
     drop(fox);
     drop(run);
 }
