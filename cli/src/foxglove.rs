@@ -31,8 +31,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         Ok(w) => w,
         Err(code) => return code,
     };
-    let r = robot.unwrap_or("*");
-    let sub = match w.subscribe(&format!("forkflow/{r}/*/*")) {
+    let sub = match w.subscribe_outputs(robot) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -64,13 +63,10 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         let Some(seen) = sub.next(Duration::from_millis(200)) else {
             continue;
         };
-        let Some((_, node, _)) = split_key(&seen.key) else {
+        let Some((robot, _, _)) = split_key(&seen.key) else {
             continue;
         };
         let Ok(msg) = &seen.msg else { continue };
-        if node.starts_with('@') {
-            continue;
-        }
         let channel = match channels.get(&seen.key) {
             Some(c) => c.clone(),
             None => {
@@ -100,9 +96,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
             channel.log(&json);
             sent += 1;
         }
-        if let Some((robot, _, _)) = split_key(&seen.key) {
-            views.show(robot, msg);
-        }
+        views.show(robot, msg);
         if Instant::now() >= next_note {
             eprintln!("foxglove: {} channels, {sent} messages", channels.len());
             next_note += Duration::from_secs(5);

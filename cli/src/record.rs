@@ -36,10 +36,9 @@ pub fn record(
         Ok(w) => w,
         Err(code) => return code,
     };
-    let r = robot.unwrap_or("*");
     let (outputs, ended) = match (
-        w.subscribe(&format!("forkflow/{r}/*/*")),
-        w.subscribe(&runtime::report_key(r)),
+        w.subscribe_outputs(robot),
+        w.subscribe(&runtime::report_key(robot.unwrap_or("*"))),
     ) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
@@ -130,9 +129,6 @@ fn keep(
     let Some((_, node, output)) = split_key(&seen.key) else {
         return Ok(());
     };
-    if node.starts_with('@') {
-        return Ok(()); // health and bookkeeping, not outputs
-    }
     if !topics.is_empty() && !topics.iter().any(|t| *t == format!("{node}/{output}")) {
         return Ok(());
     }

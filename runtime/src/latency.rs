@@ -30,11 +30,7 @@ impl StampRing {
 
     /// Notes that a message stamped `stamp_ns` went out at `at` (the first time per stamp counts).
     pub fn sent(&mut self, stamp_ns: u64, at: Instant) {
-        let last = (self.next + Self::LEN - 1) % Self::LEN;
-        if self.slots[last].1.is_some() && self.slots[last].0 == stamp_ns {
-            return;
-        }
-        if self.slots.iter().any(|s| s.1.is_some() && s.0 == stamp_ns) {
+        if self.when(stamp_ns).is_some() {
             return;
         }
         self.slots[self.next] = (stamp_ns, Some(at));

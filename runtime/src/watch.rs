@@ -55,25 +55,12 @@ impl Watcher {
         window: Duration,
         mut on: impl FnMut(Seen) -> bool,
     ) -> Result<usize, String> {
-        let sub = self
-            .session
-            .zenoh()
-            .declare_subscriber(key_expr.to_string())
-            .wait()
-            .map_err(|e| format!("subscribing to {key_expr}: {e}"))?;
+        let sub = self.subscribe(key_expr)?;
         let deadline = Instant::now() + window;
         let mut n = 0;
-        while let Ok(Some(sample)) = sub.recv_deadline(deadline) {
-            let bytes = sample.payload().to_bytes();
-            let msg = msgs::codec::decode::<Msg>(&bytes).map_err(|e| e.to_string());
+        while let Some(seen) = sub.next(deadline.saturating_duration_since(Instant::now())) {
             n += 1;
-            let go_on = on(Seen {
-                key: sample.key_expr().as_str().to_string(),
-                at: Instant::now(),
-                msg,
-                bytes: bytes.len(),
-            });
-            if !go_on {
+            if !on(seen) {
                 break;
             }
         }
@@ -83,16 +70,37 @@ impl Watcher {
     /// A subscription to `key_expr` that queues everything it receives (unbounded: the reader
     /// is expected to keep up, as a recorder does) until dropped.
     pub fn subscribe(&self, key_expr: &str) -> Result<Subscription, String> {
+        self.subscribe_where(key_expr, |_| true)
+    }
+
+    /// A subscription to every node output of `robot` (all robots if `None`):
+    /// `forkflow/<robot>/<node>/<output>`, without the health and bookkeeping keys (`@…`).
+    pub fn subscribe_outputs(&self, robot: Option<&str>) -> Result<Subscription, String> {
+        let r = robot.unwrap_or("*");
+        self.subscribe_where(&format!("forkflow/{r}/*/*"), |key| {
+            split_key(key).is_some_and(|(_, node, _)| !node.starts_with('@'))
+        })
+    }
+
+    fn subscribe_where(
+        &self,
+        key_expr: &str,
+        keep: impl Fn(&str) -> bool + Send + Sync + 'static,
+    ) -> Result<Subscription, String> {
         let (tx, rx) = std::sync::mpsc::channel();
         let sub = self
             .session
             .zenoh()
             .declare_subscriber(key_expr.to_string())
             .callback(move |sample: zenoh::sample::Sample| {
+                let key = sample.key_expr().as_str();
+                if !keep(key) {
+                    return;
+                }
                 let bytes = sample.payload().to_bytes();
                 let msg = msgs::codec::decode::<Msg>(&bytes).map_err(|e| e.to_string());
                 let _ = tx.send(Seen {
-                    key: sample.key_expr().as_str().to_string(),
+                    key: key.to_string(),
                     at: Instant::now(),
                     msg,
                     bytes: bytes.len(),
