@@ -197,10 +197,23 @@ pub(crate) fn for_each_cell_index(
     let (inc_x, dec_y) = (ONE * ady, ONE * adx);
     let first = iy * w + ix;
     let mut i = first;
+    // Steps left along each axis. A segment that ends exactly on a cell corner ties its last x
+    // and y boundaries at t = 1; the tie must not take the walk past the end cell's column or
+    // row (out of the grid, when that corner is on its edge), so an axis with no step left is
+    // never chosen.
+    let (mut left_x, mut left_y) = ((ix - (bx >> 20)).abs(), (iy - (by >> 20)).abs());
     f(i as usize);
     for _ in 0..steps {
         // −1 when stepping x, 0 when stepping y.
-        let x_mask = err >> 63;
+        let x_mask = if left_y == 0 {
+            -1
+        } else if left_x == 0 {
+            0
+        } else {
+            err >> 63
+        };
+        left_x += x_mask;
+        left_y -= 1 + x_mask;
         i += step_y + (x_mask & (step_x - step_y));
         err += -dec_y + (x_mask & (inc_x + dec_y));
         f(i as usize);
@@ -440,6 +453,33 @@ mod tests {
         assert_eq!(walk((9.5, 5.5), (10.0, 5.5)), [(9, 5)]);
         assert!(walk((-5.0, -1.0), (15.0, -1.0)).is_empty());
         assert_eq!(walk((4.2, 4.7), (4.2, 4.7)), [(4, 4)]);
+    }
+
+    #[test]
+    fn a_walk_ending_on_a_corner_of_the_grid_edge_stays_inside() {
+        // Each ends exactly on a cell corner of the bottom or top edge (or is clipped to it):
+        // the last x and y boundaries tie at the end, and the walk once stepped out of the grid
+        // there (the costmap then panicked on the dirty bounds).
+        for (a, b) in [
+            ((150.5, 5.0), (189.5, -1.0)),
+            ((6.062683944280295, 114.25), (91.0, -0.0)),
+            ((79.57277211644231, 31.217329095721084), (183.0, -0.0)),
+            ((36.95628529928007, 17.25), (156.0, 0.0)),
+            ((20.5, 190.25), (60.0, 200.0)),
+        ] {
+            let mut v = Vec::new();
+            let ends = for_each_cell_index(a, b, 200, 200, |i| v.push(i));
+            assert!(
+                v.iter().all(|&i| i < 200 * 200),
+                "{a:?} → {b:?} left the grid"
+            );
+            let it: Vec<usize> = cells(a, b, 200, 200)
+                .iter()
+                .map(|c| c.1 as usize * 200 + c.0 as usize)
+                .collect();
+            assert_eq!(ends.map(|e| e.1), it.last().copied(), "{a:?} → {b:?}");
+            assert_eq!(v.len(), it.len(), "{a:?} → {b:?}");
+        }
     }
 
     fn grid(w: u32, h: u32, res: f64, origin: Point2) -> Box<CostGrid> {
