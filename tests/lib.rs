@@ -24,11 +24,31 @@ pub fn scenario(name: &str) -> Scenario {
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The default graph with the bridge's commands `ticks` ticks late instead of one: the
+/// actuation lag of a slow computer, a loaded bus or a slow drive.
+pub fn graph_with_command_lag(ticks: u32) -> Dataflow {
+    let path = root().join("dataflow.yml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
+    let from = "cmd: { from: clmpc/cmd, delay: 1 }";
+    assert_eq!(text.matches(from).count(), 2, "dataflow.yml changed");
+    let text = text.replace(from, &format!("cmd: {{ from: clmpc/cmd, delay: {ticks} }}"));
+    Dataflow::from_source(
+        config::Source::new(format!("dataflow.yml with delay {ticks}"), text),
+        root(),
+        &forkflow::registry(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// Runs a shipped scenario through the default graph in process.
 pub fn run(name: &str) -> ScenarioRun {
-    let df = default_graph();
+    run_on(&default_graph(), name)
+}
+
+/// Runs a shipped scenario through `df` in process.
+pub fn run_on(df: &Dataflow, name: &str) -> ScenarioRun {
     run_scenario(
-        &df,
+        df,
         &forkflow::registry(),
         &scenario(name),
         &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},

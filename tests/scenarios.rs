@@ -2,7 +2,7 @@
 //! succeeded (or failed safely, where that is what the scenario expects), touched nothing and
 //! never left its corridor.
 
-use forkflow_tests::{run, shipped};
+use forkflow_tests::{graph_with_command_lag, run, run_on, shipped};
 use sim::Report;
 
 fn states(r: &Report) -> Vec<&str> {
@@ -116,4 +116,38 @@ fn two_runs_give_identical_reports() {
         v.to_string()
     };
     assert_eq!(strip(&a), strip(&b));
+}
+
+/// The planner's path once turned sharply where its lead-in met the A* cells (the staircase of
+/// the first cells survived the blur at the path's pinned end). With more actuation lag the
+/// forklift stopped beside an obstacle, the tracker could not meet that kink from standstill
+/// (QP infeasible) and the FSM cycled Stop → Avoid → Stop until the time limit; with 250 ms
+/// it weaved into a wall. Every scenario must still succeed, touching nothing.
+#[test]
+fn every_scenario_holds_with_a_quarter_second_of_actuation_lag() {
+    for ticks in [3, 5] {
+        let df = graph_with_command_lag(ticks);
+        for name in shipped() {
+            let r = run_on(&df, &name).report;
+            assert!(
+                r.collisions == 0 && r.corridor_violations == 0 && r.success,
+                "{name} with the command {ticks} ticks late: {}\n{r:#?}",
+                r.reason
+            );
+        }
+    }
+}
+
+/// Past the bridge's 200 ms watchdog every command arrives stale: the forklift never moves.
+#[test]
+fn commands_later_than_the_watchdog_never_move_the_forklift() {
+    let df = graph_with_command_lag(6);
+    let r = run_on(&df, "right_obstacle").report;
+    assert!(!r.success, "{r:#?}");
+    assert!(
+        r.distance_m < 0.01,
+        "moved {} m on stale commands",
+        r.distance_m
+    );
+    assert_eq!(r.collisions, 0);
 }

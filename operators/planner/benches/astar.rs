@@ -87,6 +87,7 @@ fn bench(c: &mut Criterion) {
             start,
             goal: GOAL,
             direction: DIR,
+            lead_in_from: None,
         };
         let space = SearchSpace::new(&grid, &request, &paper).unwrap();
         let (a, d) = (Cell::new(0), Cell::new(0));

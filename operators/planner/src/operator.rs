@@ -153,17 +153,13 @@ impl PlannerOp {
             start,
             goal: waypoint,
             direction,
+            lead_in_from: lead_in.then_some(here),
         };
         match self.planner.plan(grid, &request) {
             Ok(result) => {
                 out.status = result.status;
                 out.expansions = result.expansions;
                 out.target = result.target;
-                if lead_in
-                    && !matches!(result.status, PlanStatus::NoPath | PlanStatus::StartBlocked)
-                {
-                    let _ = out.points.push(here);
-                }
                 let mut tail: Box<Path> = zeroed_box();
                 if fill_path(&mut tail, result, grid, DEFAULT_PATH_SPACING_M).is_err()
                     || out.points.extend_from_slice(&tail.points).is_err()

@@ -18,6 +18,14 @@ pub struct PlanRequest {
     /// forward of the start along it, and only the diagonals that point along it are used. A zero
     /// vector means "start → goal".
     pub direction: Point2,
+    /// Where the robot is when `start` is a point a little ahead of it along a straight lead-in
+    /// the caller has checked free (the search starts at `start` either way). The path then
+    /// begins at (the blur of) this point, and the lead-in, with half a blur window of it
+    /// extended behind the robot, is part of what the box blur averages: the turn from the
+    /// lead-in into the A* cells is spread over the whole window, instead of the first cells'
+    /// staircase being kept where the window shrinks at a pinned end. `None`: the path begins
+    /// at `start`.
+    pub lead_in_from: Option<Point2>,
 }
 
 /// Why a plan could not even be attempted: bad input, not a search outcome (those are
@@ -62,7 +70,8 @@ pub struct PlanResult {
     /// - [`PlanStatus::NoPath`]: nothing at least `min_progress_m` ahead is reachable;
     /// - [`PlanStatus::StartBlocked`]: the start cell is above the threshold.
     pub status: PlanStatus,
-    /// The smoothed path in world coordinates (m), from the start point to [`PlanResult::target`];
+    /// The smoothed path in world coordinates (m), from the start point (or the request's
+    /// `lead_in_from`) to [`PlanResult::target`];
     /// empty for `NoPath` and `StartBlocked`. Every grid cell it passes through is allowed by
     /// [`PlanResult::rule`].
     pub path: Vec<Point2>,
@@ -245,8 +254,37 @@ impl Planner {
         r.cells.reverse();
         r.cost = self.nodes[end as usize].g;
 
-        // Polyline: the start point, then cell centres.
+        // Polyline: with a lead-in, half a blur window of context behind the robot along it and
+        // the lead-in itself (both sampled at the grid's resolution, so the windows see them);
+        // the start point, then cell centres.
+        let half = (params.smoothing_window_m / (2.0 * grid.resolution_m)).round() as usize;
         self.raw.clear();
+        let mut context = 0;
+        if let Some(from) = request.lead_in_from {
+            let res = grid.resolution_m;
+            let d = from.dist(request.start);
+            let n = (d / res).ceil().max(1.0) as usize;
+            let (ux, uy) = if d > 0.0 {
+                (
+                    (request.start.x - from.x) / d,
+                    (request.start.y - from.y) / d,
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            context = if d > 0.0 { half } else { 0 };
+            self.raw.extend((1..=context).rev().map(|j| {
+                let back = j as f64 * res;
+                Point2::new(from.x - back * ux, from.y - back * uy)
+            }));
+            self.raw.extend((0..n).map(|i| {
+                let f = i as f64 / n as f64;
+                Point2::new(
+                    from.x + f * (request.start.x - from.x),
+                    from.y + f * (request.start.y - from.y),
+                )
+            }));
+        }
         self.raw.push(request.start);
         self.raw.extend(
             r.cells
@@ -264,8 +302,14 @@ impl Planner {
             self.raw.push(target);
         }
         r.target = target;
-        let half = (params.smoothing_window_m / (2.0 * grid.resolution_m)).round() as usize;
-        smooth_into(&self.raw, half, clear, &mut self.smooth, &mut r.path);
+        smooth_into(
+            &self.raw,
+            context,
+            half,
+            clear,
+            &mut self.smooth,
+            &mut r.path,
+        );
         Ok(&self.result)
     }
 
@@ -461,6 +505,7 @@ pub fn plan(
             start,
             goal,
             direction: direction_hint,
+            lead_in_from: None,
         },
     )?;
     Ok(planner.result)

@@ -88,12 +88,17 @@ const MAX_ROUNDS: usize = 64;
 /// Box blur of `raw` into `out`: point `i` becomes the mean of `raw[i − k_i ..= i + k_i]`, with
 /// `k_i = min(half_window, i, n − 1 − i)` so that both endpoints stay fixed.
 ///
+/// The first `context` points of `raw` are context only (where the robot came from): later
+/// windows reach into them, so the path's start is blurred with full windows instead of keeping
+/// the staircase of its first cells, but they are not checked and not part of `out`.
+///
 /// Then every segment of `out` is checked with `clear`; the two ends of a segment that fails get
 /// their windows halved and are recomputed, until every segment passes (a window of 0 is the raw
 /// point, and the raw polyline passes). So the blur is reduced only where it would cut into a
 /// blocked cell. After [`MAX_ROUNDS`] rounds the raw polyline is returned as it is.
 pub(crate) fn smooth_into(
     raw: &[Point2],
+    context: usize,
     half_window: usize,
     clear: impl Fn(Point2, Point2) -> bool,
     buf: &mut SmoothBuffers,
@@ -101,8 +106,9 @@ pub(crate) fn smooth_into(
 ) {
     out.clear();
     let n = raw.len();
+    let context = context.min(n);
     if half_window == 0 || n < 3 {
-        out.extend_from_slice(raw);
+        out.extend_from_slice(&raw[context..]);
         return;
     }
     // Sums relative to the first point keep the prefix sums small.
@@ -130,7 +136,7 @@ pub(crate) fn smooth_into(
     out.extend((0..n).map(|i| mean(i, buf.half[i])));
     for _ in 0..MAX_ROUNDS {
         let mut changed = false;
-        for i in 0..n - 1 {
+        for i in context..n - 1 {
             if clear(out[i], out[i + 1]) {
                 continue;
             }
@@ -143,11 +149,12 @@ pub(crate) fn smooth_into(
             }
         }
         if !changed {
+            out.drain(..context);
             return;
         }
     }
     out.clear();
-    out.extend_from_slice(raw);
+    out.extend_from_slice(&raw[context..]);
 }
 
 #[cfg(test)]
@@ -197,6 +204,7 @@ mod tests {
         let mut out = Vec::new();
         smooth_into(
             &raw,
+            0,
             1,
             |_, _| true,
             &mut SmoothBuffers::default(),
@@ -229,6 +237,7 @@ mod tests {
         let mut naive = Vec::new();
         smooth_into(
             &raw,
+            0,
             2,
             |_, _| true,
             &mut SmoothBuffers::default(),
@@ -245,6 +254,7 @@ mod tests {
         let mut out = Vec::new();
         smooth_into(
             &raw,
+            0,
             2,
             |a, b| segment_clear(&g, RULE, a, b),
             &mut SmoothBuffers::default(),

@@ -123,9 +123,14 @@ impl<'g> SearchSpace<'g> {
             start,
             goal,
             direction,
+            ..
         } = *request;
         let finite = |p: Point2| p.x.is_finite() && p.y.is_finite();
-        if !(finite(start) && finite(goal) && finite(direction)) {
+        if !(finite(start)
+            && finite(goal)
+            && finite(direction)
+            && request.lead_in_from.is_none_or(finite))
+        {
             return Err(PlanError::NonFinite);
         }
         let Some((sx, sy)) = grid.cell_of(start) else {

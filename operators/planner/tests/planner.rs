@@ -14,6 +14,7 @@ fn req(start: Point2, goal: Point2) -> PlanRequest {
         start,
         goal,
         direction: DIR,
+        lead_in_from: None,
     }
 }
 
@@ -484,4 +485,61 @@ fn path_message_is_resampled_collision_free_and_bounded() {
     fill_path(&mut msg, &blocked, &g, 0.05).unwrap();
     assert!(msg.points.is_empty());
     assert_eq!(msg.status, PlanStatus::StartBlocked);
+}
+
+/// The largest heading change from one segment of `path` to the next, rad.
+fn sharpest_turn(path: &[Point2]) -> f64 {
+    let heading: Vec<f64> = path
+        .windows(2)
+        .filter(|w| w[0].dist(w[1]) > 1e-9)
+        .map(|w| (w[1].y - w[0].y).atan2(w[1].x - w[0].x))
+        .collect();
+    heading
+        .windows(2)
+        .map(|h| msgs::wrap_angle(h[1] - h[0]).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_lead_in_is_blurred_into_the_path_so_it_turns_smoothly_where_the_cells_begin() {
+    // The robot 0.61 m right of the centre, heading along it; the search starts 0.5 m ahead
+    // (the lead-in) and heads for a goal on the centre line. Joined as two pieces, the lead-in
+    // meets the first cells' staircase with a sharp turn; blurred as one, it does not.
+    let params = PlannerParams {
+        smoothing_window_m: 2.0,
+        ..PlannerParams::default()
+    };
+    let grid = corridor(&[], &params);
+    let here = Point2::new(0.5, -0.61);
+    let start = Point2::new(1.0, -0.61);
+    let goal = Point2::new(6.0, 0.0);
+    let mut planner = Planner::new(params).unwrap();
+    let joined = {
+        let r = planner.plan(&grid, &req(start, goal)).unwrap();
+        assert_eq!(r.status, PlanStatus::Found);
+        let mut p = vec![here];
+        p.extend_from_slice(&r.path);
+        p
+    };
+    let blurred = planner
+        .plan(
+            &grid,
+            &PlanRequest {
+                lead_in_from: Some(here),
+                ..req(start, goal)
+            },
+        )
+        .unwrap()
+        .clone();
+    assert_eq!(blurred.status, PlanStatus::Found);
+    let first = blurred.path[0];
+    assert!(
+        first.dist(here) < 0.1,
+        "the path begins at {first:?}, the robot is at {here:?}"
+    );
+    assert_eq!(blurred.path.last(), Some(&goal));
+    let (a, b) = (sharpest_turn(&joined), sharpest_turn(&blurred.path));
+    eprintln!("joined {a} blurred {b}");
+    assert!(b < 0.5 * a, "sharpest turn {b} rad blurred, {a} rad joined");
+    assert!(b < 0.15, "sharpest turn {b} rad");
 }

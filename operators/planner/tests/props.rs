@@ -105,6 +105,7 @@ fn random_case(seed: u64) -> Case {
             start,
             goal,
             direction,
+            lead_in_from: None,
         },
         params,
     }
