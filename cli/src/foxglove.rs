@@ -3,17 +3,20 @@
 //! JSON messages with a JSON Schema per type, the same encoding as a recording; and, for the 3D
 //! panel, Foxglove's own schemas: `/tf` (map → `<robot>/base` from each pose), `/<robot>/scan`
 //! (`foxglove.LaserScan` in the base frame) and `/<robot>/path` (`foxglove.PosesInFrame`, the
-//! planner's path in the map frame) and `/<robot>/footprint` (`foxglove.SceneUpdate`: the forklift's box, loaded or not, coloured by
-//! the FSM's state). It listens on loopback unless `--host` says otherwise.
+//! planner's path in the map frame), `/<robot>/footprint` (`foxglove.SceneUpdate`: the
+//! forklift's box, loaded or not, coloured by the FSM's state) and `/<robot>/costmap`
+//! (`foxglove.Grid`, one `cost` byte a cell, at most [`GRID_HZ`] times a second). It listens on
+//! loopback unless `--host` says otherwise.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+use foxglove::messages::packed_element_field::NumericType;
 use foxglove::messages::{
-    Color, CubePrimitive, FrameTransform, LaserScan, Pose, PosesInFrame, Quaternion, SceneEntity,
-    SceneUpdate, Timestamp, Vector3,
+    Color, CubePrimitive, FrameTransform, Grid, LaserScan, PackedElementField, Pose, PosesInFrame,
+    Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector2, Vector3,
 };
 use foxglove::{Channel, ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use msgs::MsgRef;
@@ -106,9 +109,13 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
     EXIT_OK
 }
 
+/// The costmap is sent to the 3D panel at most this often, Hz (it is 40 kB a grid).
+pub const GRID_HZ: f64 = 5.0;
+
 /// The typed channels of the 3D panel, made as their first message comes.
 #[derive(Default)]
 struct Views {
+    grids: HashMap<String, (Channel<Grid>, u64)>,
     tf: Option<Channel<FrameTransform>>,
     scans: HashMap<String, Channel<LaserScan>>,
     paths: HashMap<String, Channel<PosesInFrame>>,
@@ -195,6 +202,36 @@ impl Views {
             }
             MsgRef::Mission(m) => {
                 self.loaded.insert(robot.to_string(), m.loaded);
+            }
+            MsgRef::Grid(g) => {
+                let (ch, last_ns) = self
+                    .grids
+                    .entry(robot.to_string())
+                    .or_insert_with(|| (Channel::<Grid>::new(format!("/{robot}/costmap")), 0));
+                let stamp_ns = g.header.stamp_ns;
+                let due = *last_ns == 0 || stamp_ns >= *last_ns + (1e9 / GRID_HZ) as u64;
+                if !due {
+                    return;
+                }
+                *last_ns = stamp_ns.max(1);
+                ch.log(&Grid {
+                    timestamp: stamp(stamp_ns),
+                    frame_id: "map".into(),
+                    pose: pose(g.origin.x, g.origin.y, 0.0),
+                    column_count: g.width,
+                    cell_size: Some(Vector2 {
+                        x: g.resolution_m,
+                        y: g.resolution_m,
+                    }),
+                    row_stride: g.width,
+                    cell_stride: 1,
+                    fields: vec![PackedElementField {
+                        name: "cost".into(),
+                        offset: 0,
+                        r#type: NumericType::Uint8 as i32,
+                    }],
+                    data: g.cells.to_vec().into(),
+                });
             }
             MsgRef::FsmState(st) => {
                 let fp = if self.loaded.get(robot).copied().unwrap_or(false) {

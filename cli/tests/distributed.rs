@@ -669,11 +669,11 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     let (mut ws, _) = tungstenite::client::client(req, stream).unwrap();
     let topic = format!("forkflow/{robot}/fsm/state");
     let deadline = Instant::now() + Duration::from_secs(20);
-    let mut subscribed = false;
+    let mut subscription: Option<serde_json::Value> = None;
     // The 3D panel's channels, in Foxglove's own schemas.
     let mut typed: std::collections::BTreeMap<String, String> = Default::default();
     let mut got = None;
-    while got.is_none() || typed.len() < 3 {
+    while got.is_none() || typed.len() < 4 {
         assert!(
             Instant::now() < deadline,
             "no message on {topic}, or missing typed channels: {typed:?}"
@@ -688,6 +688,19 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
         match m {
             Message::Text(t) => {
                 let v: serde_json::Value = serde_json::from_str(t.as_str()).unwrap();
+                // The SDK (0.30) sends a channel's advertisement before it records the channel
+                // as advertised to the client; a subscription that comes back in between is
+                // refused as an unknown channel. A client asks again.
+                if v["op"] == "status"
+                    && v["message"]
+                        .as_str()
+                        .is_some_and(|m| m.starts_with("Unknown channel ID"))
+                    && let Some(sub) = &subscription
+                {
+                    std::thread::sleep(Duration::from_millis(50));
+                    ws.send(Message::Text(sub.to_string().into())).unwrap();
+                    continue;
+                }
                 if v["op"] != "advertise" {
                     continue;
                 }
@@ -697,13 +710,14 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
                         "foxglove.LaserScan",
                         "foxglove.FrameTransform",
                         "foxglove.SceneUpdate",
+                        "foxglove.Grid",
                     ]
                     .contains(&name)
                     {
                         typed.insert(name.to_string(), c["topic"].as_str().unwrap_or("").into());
                     }
                 }
-                if subscribed {
+                if subscription.is_some() {
                     continue;
                 }
                 let Some(ch) = v["channels"]
@@ -719,9 +733,9 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
                     "subscriptions": [{ "id": 7, "channelId": ch["id"] }],
                 });
                 ws.send(Message::Text(sub.to_string().into())).unwrap();
-                subscribed = true;
+                subscription = Some(sub);
             }
-            Message::Binary(b) if subscribed && got.is_none() => {
+            Message::Binary(b) if subscription.is_some() && got.is_none() => {
                 // Message data: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
                 assert_eq!(b[0], 1);
                 assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 7);
@@ -734,6 +748,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     assert_eq!(typed["foxglove.FrameTransform"], "/tf");
     assert_eq!(typed["foxglove.LaserScan"], format!("/{robot}/scan"));
     assert_eq!(typed["foxglove.SceneUpdate"], format!("/{robot}/footprint"));
+    assert_eq!(typed["foxglove.Grid"], format!("/{robot}/costmap"));
     drop(fox);
     drop(run);
 }
