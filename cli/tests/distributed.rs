@@ -434,10 +434,9 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         );
         std::thread::sleep(Duration::from_millis(20));
     };
-    // Early in the run, on the centre line in Move (from 1 s of graph time to the obstacle at
-    // ~6 s): about 2 s of graph time in at 2×. (Killed in Avoid beside the obstacle, the stack
-    // stops safely but may not get going again: see the README's known limits.)
-    std::thread::sleep(Duration::from_millis(800));
+    // Mid-Avoid, beside the obstacle (Avoid lasts from ~6 s to ~16 s of graph time): about 8 s
+    // of graph time in at 2×.
+    std::thread::sleep(Duration::from_millis(4000));
     assert!(sh(&["kill", "-9", &planner.to_string()]));
     let (code, out, err) = run.finish(Duration::from_secs(90));
     let r = assert_clean_success("run", code, &out, &err);
@@ -457,6 +456,21 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         })
         .unwrap_or_else(|| panic!("the watchdog never held the forklift: {r}"));
     let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
+    // The kill came in Avoid: the state in force when the watchdog tripped.
+    let state_at = |t: f64| {
+        r["states"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .take_while(|s| s["t"].as_f64().unwrap() <= t)
+            .last()
+            .map(|s| s["state"].as_str().unwrap().to_string())
+    };
+    assert_eq!(
+        state_at(f("tripped_s")).as_deref(),
+        Some("avoid"),
+        "not killed in Avoid: {r}"
+    );
     // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
     // command; the gap lasted the restart (0.5 s of wall time = 1 s of graph time at 2×, less the
     // watchdog's 0.25 s).

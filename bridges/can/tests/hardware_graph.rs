@@ -197,3 +197,48 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
     assert!((can.distance_m - simr.distance_m).abs() < 0.05 * simr.distance_m);
     assert!((can.sim_time_s - simr.sim_time_s).abs() < 0.1 * simr.sim_time_s);
 }
+
+/// Every shipped scenario on the virtual CAN bus (the drive's wheel speeds quantised, one more
+/// tick of latency): the same outcome as on the simulator bridge, touching nothing.
+#[test]
+fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
+    let reg = registry();
+    let text = std::fs::read_to_string(root().join("dataflows/hardware.yml")).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(root().join("sim/scenarios"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            e.path()
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+        })
+        .collect();
+    names.sort();
+    assert!(names.len() >= 7, "{names:?}");
+    for name in names {
+        let df = Dataflow::from_source(
+            config::Source::new(
+                format!("hardware.yml on {name}"),
+                text.replace("right_obstacle.yml", &format!("{name}.yml")),
+            ),
+            root().join("dataflows"),
+            &reg,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let run =
+            can_bridge::run_rehearsal(&df, &reg, &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {})
+                .unwrap_or_else(|e| panic!("{e}"));
+        let r = &run.report;
+        println!(
+            "{name}: success {} collisions {} violations {} time {:.1} s",
+            r.success, r.collisions, r.corridor_violations, r.sim_time_s
+        );
+        assert_eq!(run.error, None, "{name}");
+        assert!(r.success, "{name} on CAN: {}\n{:?}", r.reason, r.states);
+        assert_eq!(
+            (r.collisions, r.corridor_violations),
+            (0, 0),
+            "{name} on CAN"
+        );
+    }
+}
