@@ -197,6 +197,28 @@ pub enum Command {
         #[arg(long)]
         robot: Option<String>,
     },
+    /// The shortest route on a road map (GeoJSON, Nav2 route-graph layout) between two nodes,
+    /// by id or name, with its legs (exit 0; 1 when there is no route; 2 for a bad map or node).
+    Route {
+        /// The map (maps/factory.geojson).
+        map: PathBuf,
+        /// The start node: its name or id.
+        #[arg(long)]
+        from: String,
+        /// The goal node: its name or id.
+        #[arg(long)]
+        to: String,
+        /// Edges to keep off (closed corridors), by feature id, comma separated.
+        #[arg(long, value_delimiter = ',')]
+        avoid: Vec<u64>,
+        /// The route as one JSON line: from, to, found, nodes, edges, length_m, drive_s, cost_s,
+        /// legs.
+        #[arg(long)]
+        json: bool,
+        /// Also write the route as GeoJSON (a LineString and its nodes), for a viewer.
+        #[arg(long)]
+        geojson: Option<PathBuf>,
+    },
     /// Play a recording back into the in-process stack in place of its bridge and check that the
     /// stack produces the recorded commands again, bit for bit (exit 0 if it does, 1 if not).
     Replay {
@@ -290,6 +312,14 @@ pub fn run(cli: Cli) -> u8 {
             count,
             for_s,
         } => crate::watch::echo(&connect, &key, count, for_s),
+        Command::Route {
+            map,
+            from,
+            to,
+            avoid,
+            json,
+            geojson,
+        } => crate::route::run(&map, &from, &to, &avoid, json, geojson.as_deref()),
         Command::Hz {
             key,
             connect,

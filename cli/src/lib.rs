@@ -8,6 +8,7 @@ pub mod cli;
 pub mod dashboard;
 pub mod foxglove;
 pub mod record;
+pub mod route;
 pub mod run;
 pub mod sim;
 pub mod watch;
