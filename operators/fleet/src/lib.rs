@@ -1,0 +1,2 @@
+//! The fleet manager (work in progress).
+#![warn(missing_docs)]
