@@ -143,3 +143,115 @@ fn operators_lists_typed_ports() {
     }
     assert!(out.contains("  out grid       grid\n"), "{out}");
 }
+
+#[test]
+fn route_prints_the_legs_and_json_and_refuses_a_bad_map_with_exit_2() {
+    let (code, out, err) = forkflow(&[
+        "route",
+        "maps/factory.geojson",
+        "--from",
+        "store_a",
+        "--to",
+        "press_1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // store_a → store_x → store_door → j_store → j_hall → j_press1 → h_press1 → press_1:
+    // 4 + 5 + 6 + 15 + 15 + 6 + 5 m.
+    assert!(out.starts_with("store_a → press_1: 56.0 m,"), "{out}");
+    assert!(
+        out.contains("door store_door") && out.contains("door hall_door"),
+        "{out}"
+    );
+
+    let (code, out, err) = forkflow(&[
+        "route",
+        "maps/factory.geojson",
+        "--from",
+        "press_1",
+        "--to",
+        "press_2",
+        "--avoid",
+        "102",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r = common::json_line(&out);
+    for k in [
+        "from", "to", "found", "nodes", "edges", "length_m", "drive_s", "cost_s", "legs",
+    ] {
+        assert!(r.get(k).is_some(), "no `{k}` in {r}");
+    }
+    // The aisle closed: up from press_1 to its holding point, the one-way lane, down to press_2.
+    assert_eq!(r["edges"], serde_json::json!(["108'", "112", "110"]));
+    assert_eq!(r["length_m"], 25.0);
+    assert_eq!(r["legs"][1]["rotate"], true);
+
+    // Back the other way the lane is one-way: no route, exit 1.
+    let (code, out, _) = forkflow(&[
+        "route",
+        "maps/factory.geojson",
+        "--from",
+        "press_2",
+        "--to",
+        "press_1",
+        "--avoid",
+        "102",
+        "--json",
+    ]);
+    assert_eq!(code, 1);
+    assert_eq!(common::json_line(&out)["found"], false);
+
+    // An unknown node, an unknown edge to avoid: exit 2, named.
+    let (code, _, err) = forkflow(&[
+        "route",
+        "maps/factory.geojson",
+        "--from",
+        "x9",
+        "--to",
+        "press_1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no node `x9`"), "{err}");
+    let (code, _, err) = forkflow(&[
+        "route",
+        "maps/factory.geojson",
+        "--from",
+        "store_a",
+        "--to",
+        "press_1",
+        "--avoid",
+        "999",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no edge 999"), "{err}");
+
+    // A bad map: located, exit 2, no route printed.
+    let dir = std::env::temp_dir().join(format!("forkflow-route-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("narrow.geojson");
+    let text = std::fs::read_to_string(root().join("maps/factory.geojson"))
+        .unwrap()
+        .replacen("\"width\": 1.6,", "\"width\": 1.2,", 1);
+    std::fs::write(&bad, &text).unwrap();
+    let (code, out, err) = forkflow(&[
+        "route",
+        bad.to_str().unwrap(),
+        "--from",
+        "store_a",
+        "--to",
+        "press_1",
+    ]);
+    assert_eq!(code, 2);
+    assert!(out.is_empty(), "{out}");
+    let line = text[..text.find("\"width\": 1.2,").unwrap()]
+        .matches('\n')
+        .count()
+        + 1;
+    assert!(
+        err.contains(&format!(
+            "narrow.geojson:{line}:20: edge 105: a corridor 1.20 m wide is narrower"
+        )),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
