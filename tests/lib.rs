@@ -56,11 +56,13 @@ pub fn run_on(df: &Dataflow, name: &str) -> ScenarioRun {
     .unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The names of every shipped scenario.
+/// The names of every shipped scenario (the files of `sim/scenarios`; the routes on road maps
+/// under `sim/scenarios/routes` need the `route` graph and are not among them).
 pub fn shipped() -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(root().join("sim/scenarios"))
         .unwrap()
         .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "yml"))
         .filter_map(|e| {
             e.path()
                 .file_stem()
@@ -69,4 +71,13 @@ pub fn shipped() -> Vec<String> {
         .collect();
     v.sort();
     v
+}
+
+/// A graph of the repository (`dataflows/<name>.yml`), validated.
+pub fn graph(name: &str) -> Dataflow {
+    Dataflow::load(
+        &root().join("dataflows").join(format!("{name}.yml")),
+        &forkflow::registry(),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }

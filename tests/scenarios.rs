@@ -2,7 +2,7 @@
 //! succeeded (or failed safely, where that is what the scenario expects), touched nothing and
 //! never left its corridor.
 
-use forkflow_tests::{graph_with_command_lag, run, run_on, shipped};
+use forkflow_tests::{graph, graph_with_command_lag, run, run_on, shipped};
 use sim::Report;
 
 fn states(r: &Report) -> Vec<&str> {
@@ -150,4 +150,67 @@ fn commands_later_than_the_watchdog_never_move_the_forklift() {
         r.distance_m
     );
     assert_eq!(r.collisions, 0);
+}
+
+/// A route on the factory's road map (`dataflows/route.yml`: the `route` operator sends the legs):
+/// along the main aisle to the press junction, a right turn in place there, down the one-lane
+/// spur. Every leg ends Arrived at its node, and the next starts from there.
+#[test]
+fn a_route_on_the_factory_map_is_driven_leg_by_leg_with_a_turn_at_the_junction() {
+    let r = run_on(&graph("route"), "routes/hall_to_press").report;
+    assert_safe(&r);
+    let s = states(&r);
+    assert_eq!(
+        s,
+        ["move", "arrived", "rotate", "move", "arrived"],
+        "{r:#?}"
+    );
+    // 15 m of aisle and 6 m of spur, from node to node.
+    assert!((r.distance_m - 21.0).abs() < 0.2, "{}", r.distance_m);
+    // The turn: a quarter turn clockwise, and not much else.
+    assert!(
+        (r.cumulative_yaw_rad - std::f64::consts::FRAC_PI_2).abs() < 0.3,
+        "{}",
+        r.cumulative_yaw_rad
+    );
+}
+
+#[test]
+fn a_route_scenario_is_refused_where_it_is_wrong() {
+    let load = |text: &str| {
+        sim::Scenario::from_source(config::Source::new(
+            forkflow_tests::root()
+                .join("sim/scenarios/routes/bad.yml")
+                .display()
+                .to_string(),
+            text.to_string(),
+        ))
+    };
+    let ok = "map: { file: ../../../maps/factory.geojson, from: j_hall, to: h_press1 }\nspeed: 1.0\ntime_limit_s: 60\n";
+    let s = load(ok).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.corridor.sections.len(), 2);
+    assert_eq!((s.start.x, s.start.y), (20.0, 15.0));
+    assert_eq!((s.goal.x, s.goal.y), (35.0, 9.0));
+    // An unknown node: at the `map` key's value.
+    let e = load(&ok.replace("h_press1", "h_press9")).unwrap_err();
+    assert!(
+        e.to_string().contains("bad.yml:1:6: map ") && e.to_string().contains("no node `h_press9`"),
+        "{e}"
+    );
+    // A map with a corridor too: refused.
+    let e = load(&format!(
+        "{ok}corridor: {{ points: [[0, 0], [1, 0]], width: 2 }}\n"
+    ))
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("leave `corridor`, `start` and `goal` out"),
+        "{e}"
+    );
+    // Neither: says what is missing.
+    let e = load("speed: 1.0\ntime_limit_s: 60\n").unwrap_err();
+    assert!(
+        e.to_string().contains("missing: corridor, start, goal"),
+        "{e}"
+    );
 }

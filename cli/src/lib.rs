@@ -24,6 +24,7 @@ pub fn registry() -> Registry {
     clmpc::operator::register(&mut r);
     fsm::operator::register(&mut r);
     monitor::register(&mut r);
+    ::route::operator::register(&mut r);
     sim_bridge::register(&mut r);
     can_bridge::register(&mut r);
     r

@@ -3,7 +3,7 @@
 
 use msgs::Point2;
 
-use crate::geom::{self, Segment};
+use crate::geom::{self, Rect, Segment};
 
 /// How far the band is extended past the corridor's two open ends when judging whether the
 /// footprint left it sideways (the forks may hang past the start line: that is not a violation).
@@ -19,6 +19,88 @@ pub struct CorridorGeometry {
     right: Vec<Point2>,
     band: Vec<Point2>,
     band_open: Vec<Point2>,
+    /// A corridor of sections of different widths (a route on a road map), if it is one.
+    sections: Option<Sections>,
+}
+
+/// The free space of a route: one rectangle per straight piece of each section, at the
+/// section's width, capped by half that width past both ends so that the junctions are covered
+/// (a forklift turns in place at a node); the walls are the boundary of their union, open at the
+/// route's two ends.
+#[derive(Debug, Clone)]
+struct Sections {
+    rects: Vec<Rect>,
+    /// The same, the first extended back and the last ahead by [`OPEN_END_M`].
+    open: Vec<Rect>,
+    walls: Vec<Segment>,
+}
+
+/// The parameter interval of segment `a → b` inside `r` (Liang–Barsky in the rectangle's frame).
+fn inside_interval(r: &Rect, a: Point2, b: Point2) -> Option<(f64, f64)> {
+    let (s, c) = r.yaw.sin_cos();
+    let local = |p: Point2| {
+        let d = geom::sub(p, r.centre);
+        (d.x * c + d.y * s, -d.x * s + d.y * c)
+    };
+    let (pa, pb) = (local(a), local(b));
+    let (dx, dy) = (pb.0 - pa.0, pb.1 - pa.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, pa.0 + r.half_x),
+        (dx, r.half_x - pa.0),
+        (-dy, pa.1 + r.half_y),
+        (dy, r.half_y - pa.1),
+    ] {
+        if p.abs() < 1e-15 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    (t1 > t0).then_some((t0, t1))
+}
+
+/// The pieces of `seg` not inside any of `others` (to within a millimetre).
+fn outside(seg: &Segment, others: &[&Rect]) -> Vec<Segment> {
+    let mut cuts: Vec<(f64, f64)> = others
+        .iter()
+        .filter_map(|r| {
+            // Shrink by a hair so an edge lying on another rectangle's edge stays a wall.
+            let inner = Rect {
+                half_x: r.half_x - 1e-6,
+                half_y: r.half_y - 1e-6,
+                ..**r
+            };
+            inside_interval(&inner, seg.a, seg.b)
+        })
+        .collect();
+    cuts.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let len = seg.length();
+    let at = |t: f64| {
+        Point2::new(
+            seg.a.x + t * (seg.b.x - seg.a.x),
+            seg.a.y + t * (seg.b.y - seg.a.y),
+        )
+    };
+    let mut out = Vec::new();
+    let mut from = 0.0;
+    for (c0, c1) in cuts {
+        if c0 > from && (c0 - from) * len > 1e-3 {
+            out.push(Segment::new(at(from), at(c0)));
+        }
+        from = from.max(c1);
+    }
+    if from < 1.0 && (1.0 - from) * len > 1e-3 {
+        out.push(Segment::new(at(from), at(1.0)));
+    }
+    out
 }
 
 impl CorridorGeometry {
@@ -86,7 +168,73 @@ impl CorridorGeometry {
             right,
             band,
             band_open,
+            sections: None,
         }
+    }
+
+    /// A corridor of sections, each a centre line (in the order of travel, each starting where
+    /// the previous ends) and its own width: a route on a road map. The free space is the union
+    /// of a rectangle per straight piece, capped by half its width past both ends (so the
+    /// junctions where the forklift turns are covered); the walls are the union's boundary, open
+    /// at the route's start and end. The centre line is the sections' lines joined; `width_m()`
+    /// is the narrowest width.
+    pub fn from_sections(sections: &[(Vec<Point2>, f64)]) -> Self {
+        let mut centre: Vec<Point2> = Vec::new();
+        let mut pieces: Vec<(Point2, Point2, f64)> = Vec::new();
+        for (line, w) in sections {
+            for seg in line.windows(2) {
+                if seg[0].dist(seg[1]) > 1e-9 {
+                    pieces.push((seg[0], seg[1], *w));
+                }
+            }
+            let skip = usize::from(!centre.is_empty());
+            centre.extend(line.iter().skip(skip).copied());
+        }
+        centre.dedup_by(|a, b| a.dist(*b) < 1e-9);
+        let width = sections.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+        let mut base = Self::new(&centre, width);
+        let rect = |a: Point2, b: Point2, w: f64, back: f64, ahead: f64| {
+            let (d, yaw) = (a.dist(b), (b.y - a.y).atan2(b.x - a.x));
+            let (ux, uy) = ((b.x - a.x) / d, (b.y - a.y) / d);
+            let mid = 0.5 * (ahead - back);
+            let c = Point2::new(0.5 * (a.x + b.x) + mid * ux, 0.5 * (a.y + b.y) + mid * uy);
+            Rect::new(c, d + back + ahead, w, yaw)
+        };
+        let n = pieces.len();
+        let rects: Vec<Rect> = pieces
+            .iter()
+            .map(|&(a, b, w)| rect(a, b, w, w / 2.0, w / 2.0))
+            .collect();
+        let open: Vec<Rect> = pieces
+            .iter()
+            .enumerate()
+            .map(|(i, &(a, b, w))| {
+                let back = if i == 0 { OPEN_END_M } else { w / 2.0 };
+                let ahead = if i + 1 == n { OPEN_END_M } else { w / 2.0 };
+                rect(a, b, w, back, ahead)
+            })
+            .collect();
+        let mut walls = Vec::new();
+        for i in 0..n {
+            let others: Vec<&Rect> = rects
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, r)| r)
+                .collect();
+            // Edges 0 and 2 of a rectangle are its ends, 1 and 3 its sides (see Rect::corners).
+            // The route's open ends have no wall; its sides are cut back to the real piece.
+            let real = &rects[i];
+            for (k, e) in real.edges().iter().enumerate() {
+                let is_end = k == 0 || k == 2;
+                if is_end && ((k == 2 && i == 0) || (k == 0 && i + 1 == n)) {
+                    continue;
+                }
+                walls.extend(outside(e, &others));
+            }
+        }
+        base.sections = Some(Sections { rects, open, walls });
+        base
     }
 
     /// The centre line.
@@ -109,8 +257,11 @@ impl CorridorGeometry {
         &self.right
     }
 
-    /// The segments of both walls.
+    /// The segments of both walls (of every section's boundary, for a route).
     pub fn wall_segments(&self) -> Vec<Segment> {
+        if let Some(s) = &self.sections {
+            return s.walls.clone();
+        }
         self.left
             .windows(2)
             .chain(self.right.windows(2))
@@ -123,15 +274,29 @@ impl CorridorGeometry {
         &self.band
     }
 
+    /// The free space as polygons to draw: the band, or a route's rectangles.
+    pub fn areas(&self) -> Vec<Vec<Point2>> {
+        match &self.sections {
+            Some(s) => s.rects.iter().map(|r| r.corners().to_vec()).collect(),
+            None => vec![self.band.clone()],
+        }
+    }
+
     /// Whether `p` is between the walls and between the corridor's two ends.
     pub fn contains(&self, p: Point2) -> bool {
-        geom::point_in_polygon(p, &self.band)
+        match &self.sections {
+            Some(s) => s.rects.iter().any(|r| r.contains(p)),
+            None => geom::point_in_polygon(p, &self.band),
+        }
     }
 
     /// Whether `p` is between the walls, the band being open at both ends (a point behind the
     /// start line but between the walls' extensions is inside).
     pub fn in_band(&self, p: Point2) -> bool {
-        geom::point_in_polygon(p, &self.band_open)
+        match &self.sections {
+            Some(s) => s.open.iter().any(|r| r.contains(p)),
+            None => geom::point_in_polygon(p, &self.band_open),
+        }
     }
 
     /// Distance from `p` to the centre line, m.
@@ -164,6 +329,47 @@ mod tests {
         assert!(c.in_band(Point2::new(-0.4, 0.0)));
         assert!(!c.in_band(Point2::new(-0.4, -1.6)));
         assert!((c.lateral_error(Point2::new(5.0, -0.7)) - 0.7).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_route_of_two_widths_is_the_union_of_its_pieces_with_its_junction_covered() {
+        // 3.4 m wide along x to (15, 0), then 1.6 m wide down to (15, −6): a T-junction's
+        // corner. The aisle's cap reaches 1.7 m past the node, so a forklift turning at the node
+        // (radius ≈ 1.2 m) stays inside; the spur starts inside the aisle.
+        let c = CorridorGeometry::from_sections(&[
+            (vec![Point2::new(0.0, 0.0), Point2::new(15.0, 0.0)], 3.4),
+            (vec![Point2::new(15.0, 0.0), Point2::new(15.0, -6.0)], 1.6),
+        ]);
+        assert_eq!(c.width_m(), 1.6);
+        assert_eq!(c.centre().len(), 3);
+        for p in [
+            (15.0, 1.69),
+            (16.69, 0.0),
+            (
+                15.0 + 1.2 * std::f64::consts::FRAC_1_SQRT_2,
+                1.2 * std::f64::consts::FRAC_1_SQRT_2,
+            ),
+            (14.3, -5.9),
+        ] {
+            assert!(c.contains(Point2::new(p.0, p.1)), "{p:?}");
+        }
+        for p in [(16.71, 0.0), (15.9, -3.0), (14.0, -3.0), (15.0, -6.9)] {
+            assert!(!c.contains(Point2::new(p.0, p.1)), "{p:?}");
+        }
+        // Open at the route's start (behind x = 0, between the aisle's walls), closed past its
+        // end for `contains` but open for `in_band`.
+        assert!(c.in_band(Point2::new(-3.0, 1.0)) && !c.contains(Point2::new(-3.0, 1.0)));
+        assert!(c.in_band(Point2::new(15.0, -50.0)));
+        // Walls: no wall across the start; the aisle's far cap is a wall; the spur's sides are
+        // walls only below the aisle (y < −1.7), and the aisle's lower wall has a gap for it.
+        let walls = c.wall_segments();
+        let on = |p: Point2| walls.iter().any(|w| w.dist_to_point(p) < 1e-6);
+        assert!(!on(Point2::new(0.0 - 0.8 - 0.9, 0.0)));
+        assert!(on(Point2::new(16.7, 0.5)));
+        assert!(on(Point2::new(15.8, -3.0)) && on(Point2::new(14.2, -3.0)));
+        assert!(!on(Point2::new(15.8, -1.0)));
+        assert!(!on(Point2::new(15.0, -1.7)) && on(Point2::new(10.0, -1.7)));
+        assert!(on(Point2::new(10.0, 1.7)));
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub fn render_svg(scenario: &Scenario, trace: &Trace) -> String {
 
 fn bounds(scenario: &Scenario, trace: &Trace) -> (Point2, Point2) {
     let geo = scenario.corridor.geometry();
-    let mut pts: Vec<Point2> = geo.band().to_vec();
+    let mut pts: Vec<Point2> = geo.areas().concat();
     pts.push(scenario.start.position());
     pts.push(scenario.goal);
     pts.extend(
@@ -164,13 +164,15 @@ fn draw(
 
     // Corridor: band, centre line, walls (dashed when virtual).
     let geo = scenario.corridor.geometry();
-    let band: Vec<(f64, f64)> = geo.band().iter().map(|p| (p.x, p.y)).collect();
-    chart
-        .draw_series(std::iter::once(Polygon::new(
-            band,
-            RGBColor(236, 236, 236).filled(),
-        )))
-        .map_err(e)?;
+    for area in geo.areas() {
+        let band: Vec<(f64, f64)> = area.iter().map(|p| (p.x, p.y)).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                band,
+                RGBColor(236, 236, 236).filled(),
+            )))
+            .map_err(e)?;
+    }
     let centre: Vec<(f64, f64)> = geo.centre().iter().map(|p| (p.x, p.y)).collect();
     chart
         .draw_series(DashedLineSeries::new(
@@ -180,8 +182,8 @@ fn draw(
             RGBColor(160, 160, 160).stroke_width(1),
         ))
         .map_err(e)?;
-    for wall in [geo.left_wall(), geo.right_wall()] {
-        let pts: Vec<(f64, f64)> = wall.iter().map(|p| (p.x, p.y)).collect();
+    for wall in geo.wall_segments() {
+        let pts: Vec<(f64, f64)> = vec![(wall.a.x, wall.a.y), (wall.b.x, wall.b.y)];
         if scenario.walls {
             chart
                 .draw_series(LineSeries::new(pts, BLACK.stroke_width(3)))

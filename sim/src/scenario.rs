@@ -5,6 +5,10 @@
 //! robot: { front: 0.45, rear: 0.92, width: 0.80, mass: 120, inertia: 25,
 //!          max_speed: 1.0, max_accel: 0.5, max_yaw_rate: 1.0, loaded: false }   # optional
 //! corridor: { points: [[0, 0], [20, 0]], width: 3.0 }
+//! # or, instead of corridor, start and goal: a route on a road map (relative to this file);
+//! # the corridor is the route's centre line at its narrowest leg's width, the start the first
+//! # node facing the first leg, the goal the last node:
+//! # map: { file: ../../maps/factory.geojson, from: j_store, to: h_press1 }
 //! walls: true                   # optional: real walls along both edges
 //! start: [0.5, 0.0, 0.0]        # x, y, yaw (rad) of the control point
 //! goal: [19.0, 0.0]             # x, y
@@ -302,14 +306,21 @@ impl Obstacle {
 pub struct CorridorSpec {
     /// Centre line, at least two points.
     pub points: Vec<Point2>,
-    /// Full width, m.
+    /// Full width, m (the narrowest section's, for a route).
     pub width_m: f64,
+    /// For a route on a road map: its legs, each a centre line and its width (empty for a
+    /// corridor written in the scenario).
+    pub sections: Vec<(Vec<Point2>, f64)>,
 }
 
 impl CorridorSpec {
     /// The corridor's geometry (walls, band).
     pub fn geometry(&self) -> CorridorGeometry {
-        CorridorGeometry::new(&self.points, self.width_m)
+        if self.sections.is_empty() {
+            CorridorGeometry::new(&self.points, self.width_m)
+        } else {
+            CorridorGeometry::from_sections(&self.sections)
+        }
     }
 
     /// The corridor as a message.
@@ -400,11 +411,16 @@ struct RawScenario {
     name: Option<String>,
     #[serde(default)]
     robot: Option<RawRobot>,
-    corridor: RawCorridor,
+    #[serde(default)]
+    corridor: Option<RawCorridor>,
+    #[serde(default)]
+    map: Option<Spanned<RawMapRoute>>,
     #[serde(default)]
     walls: Option<bool>,
-    start: Spanned<[f64; 3]>,
-    goal: Spanned<[f64; 2]>,
+    #[serde(default)]
+    start: Option<Spanned<[f64; 3]>>,
+    #[serde(default)]
+    goal: Option<Spanned<[f64; 2]>>,
     speed: Num,
     #[serde(default)]
     obstacles: Vec<RawObstacle>,
@@ -441,6 +457,14 @@ struct RawRobot {
 struct RawCorridor {
     points: Spanned<Vec<Spanned<[f64; 2]>>>,
     width: Num,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMapRoute {
+    file: String,
+    from: String,
+    to: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -551,29 +575,61 @@ impl Checker<'_> {
                 .unwrap_or_else(|| self.src.name().to_string())
         });
         let robot = self.robot(raw.robot.as_ref());
-        let corridor = self.corridor(&raw.corridor);
-        let geometry = corridor.as_ref().map(CorridorSpec::geometry);
-
-        let s = raw.start.value;
-        self.finite_all(&s, raw.start.referenced, "start");
-        let start = Pose2::new(s[0], s[1], s[2]);
-        let g = raw.goal.value;
-        self.finite_all(&g, raw.goal.referenced, "goal");
-        let goal = Point2::new(g[0], g[1]);
-        if let Some(geo) = &geometry {
-            if start.x.is_finite() && start.y.is_finite() && !geo.contains(start.position()) {
+        let (corridor, start, goal) = match (&raw.map, &raw.corridor, &raw.start, &raw.goal) {
+            (Some(m), None, None, None) => match self.route(m) {
+                Some((c, s, g)) => (Some(c), s, g),
+                None => (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0)),
+            },
+            (Some(m), ..) => {
                 self.err(
-                    raw.start.referenced,
-                    format!("start ({}, {}) is outside the corridor", start.x, start.y),
+                    m.referenced,
+                    "with `map`, the corridor, start and goal come from the route: leave `corridor`, `start` and `goal` out",
                 );
+                (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0))
             }
-            if goal.x.is_finite() && goal.y.is_finite() && !geo.contains(goal) {
-                self.err(
-                    raw.goal.referenced,
-                    format!("goal ({}, {}) is outside the corridor", goal.x, goal.y),
-                );
+            (None, Some(c), Some(rs), Some(rg)) => {
+                let corridor = self.corridor(c);
+                let geometry = corridor.as_ref().map(CorridorSpec::geometry);
+                let s = rs.value;
+                self.finite_all(&s, rs.referenced, "start");
+                let start = Pose2::new(s[0], s[1], s[2]);
+                let g = rg.value;
+                self.finite_all(&g, rg.referenced, "goal");
+                let goal = Point2::new(g[0], g[1]);
+                if let Some(geo) = &geometry {
+                    if start.x.is_finite() && start.y.is_finite() && !geo.contains(start.position())
+                    {
+                        self.err(
+                            rs.referenced,
+                            format!("start ({}, {}) is outside the corridor", start.x, start.y),
+                        );
+                    }
+                    if goal.x.is_finite() && goal.y.is_finite() && !geo.contains(goal) {
+                        self.err(
+                            rg.referenced,
+                            format!("goal ({}, {}) is outside the corridor", goal.x, goal.y),
+                        );
+                    }
+                }
+                (corridor, start, goal)
             }
-        }
+            (None, ..) => {
+                let missing: Vec<&str> = [
+                    ("corridor", raw.corridor.is_none()),
+                    ("start", raw.start.is_none()),
+                    ("goal", raw.goal.is_none()),
+                ]
+                .into_iter()
+                .filter(|(_, m)| *m)
+                .map(|(k, _)| k)
+                .collect();
+                self.errors.push(self.src.error(format!(
+                    "a scenario needs `corridor`, `start` and `goal` (or a `map` route instead); missing: {}",
+                    missing.join(", ")
+                )));
+                (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0))
+            }
+        };
 
         let speed_mps = self.num(&raw.speed, "speed", Range::Positive);
         let time_limit_s = self.num(&raw.time_limit_s, "time_limit_s", Range::Positive);
@@ -639,6 +695,54 @@ impl Checker<'_> {
         }
     }
 
+    /// The world of a route on a road map: the route's centre line as the corridor, its
+    /// narrowest leg's width, the start node facing the first leg, the goal node.
+    fn route(&mut self, m: &Spanned<RawMapRoute>) -> Option<(CorridorSpec, Pose2, Point2)> {
+        let r = &m.value;
+        let base = Path::new(self.src.name())
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        let file = base.join(&r.file);
+        let map = match route::RoadMap::load(&file) {
+            Ok(map) => map,
+            Err(e) => {
+                self.errors.extend(e.0);
+                return None;
+            }
+        };
+        let (line, width_m, sections) = match route::operator::route_line(&map, &r.from, &r.to) {
+            Ok(x) => x,
+            Err(e) => {
+                self.err(m.referenced, format!("map {}: {e}", file.display()));
+                return None;
+            }
+        };
+        if line.len() > msgs::MAX_CORRIDOR_POINTS {
+            self.err(
+                m.referenced,
+                format!(
+                    "the route has {} points, a corridor at most {}",
+                    line.len(),
+                    msgs::MAX_CORRIDOR_POINTS
+                ),
+            );
+            return None;
+        }
+        let (a, b) = (line[0], line[1]);
+        let start = Pose2::new(a.x, a.y, (b.y - a.y).atan2(b.x - a.x));
+        let goal = line[line.len() - 1];
+        Some((
+            CorridorSpec {
+                points: line,
+                width_m,
+                sections,
+            },
+            start,
+            goal,
+        ))
+    }
+
     fn corridor(&mut self, c: &RawCorridor) -> Option<CorridorSpec> {
         let width_m = self.num(&c.width, "corridor.width", Range::Positive);
         let pts = &c.points.value;
@@ -690,8 +794,13 @@ impl Checker<'_> {
                 );
             }
         }
-        (self.errors.len() == before && width_m.is_finite() && width_m > 0.0)
-            .then_some(CorridorSpec { points, width_m })
+        (self.errors.len() == before && width_m.is_finite() && width_m > 0.0).then_some(
+            CorridorSpec {
+                points,
+                width_m,
+                sections: Vec::new(),
+            },
+        )
     }
 
     fn obstacle(&mut self, o: &RawObstacle) -> Obstacle {

@@ -207,6 +207,7 @@ fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
     let mut names: Vec<String> = std::fs::read_dir(root().join("sim/scenarios"))
         .unwrap()
         .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "yml"))
         .filter_map(|e| {
             e.path()
                 .file_stem()

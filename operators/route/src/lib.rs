@@ -9,6 +9,7 @@
 pub mod generate;
 pub mod landmarks;
 pub mod map;
+pub mod operator;
 pub mod route;
 
 pub use landmarks::Landmarks;
