@@ -188,7 +188,8 @@ fn a_route_scenario_is_refused_where_it_is_wrong() {
     };
     let ok = "map: { file: ../../../maps/factory.geojson, from: j_hall, to: h_press1 }\nspeed: 1.0\ntime_limit_s: 60\n";
     let s = load(ok).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(s.corridor.sections.len(), 2);
+    // The whole map is the world: its 13 corridors.
+    assert_eq!(s.corridor.sections.len(), 13);
     assert_eq!((s.start.x, s.start.y), (20.0, 15.0));
     assert_eq!((s.goal.x, s.goal.y), (35.0, 9.0));
     // An unknown node: at the `map` key's value.
@@ -213,4 +214,29 @@ fn a_route_scenario_is_refused_where_it_is_wrong() {
         e.to_string().contains("missing: corridor, start, goal"),
         "{e}"
     );
+}
+
+/// The main aisle closed between the presses: the forklift stops short of the block, takes the
+/// corridor as closed after 8 s, backs out (in reverse) to the first press's junction and is
+/// rerouted down the spur, along the one-way service lane and up the second spur, touching
+/// nothing on the way.
+#[test]
+fn a_closed_corridor_is_backed_out_of_and_routed_around() {
+    let r = run_on(&graph("route"), "routes/closed_aisle").report;
+    assert_safe(&r);
+    let s = states(&r);
+    let stop = s
+        .iter()
+        .position(|x| *x == "stop")
+        .unwrap_or_else(|| panic!("never stopped at the block: {s:?}"));
+    let after = &s[stop + 1..];
+    // Backing out, then three turns in place: into the spur, onto the lane, into the next spur.
+    assert_eq!(after.first(), Some(&"move"), "{s:?}");
+    assert_eq!(after.iter().filter(|x| **x == "rotate").count(), 3, "{s:?}");
+    assert_eq!(s.last(), Some(&"arrived"));
+    // 15 m to the first junction, ~4 m on towards the block and back, then 6 + 15 + 6 m.
+    assert!((45.0..58.0).contains(&r.distance_m), "{}", r.distance_m);
+    // The stop lasted the 8 s it takes to call the corridor closed.
+    let t = |i: usize| r.states[i].t;
+    assert!(t(stop + 1) - t(stop) >= 8.0, "{:?}", r.states);
 }

@@ -249,7 +249,7 @@ fn route_prints_the_legs_and_json_and_refuses_a_bad_map_with_exit_2() {
         + 1;
     assert!(
         err.contains(&format!(
-            "narrow.geojson:{line}:20: edge 105: a corridor 1.20 m wide is narrower"
+            "narrow.geojson:{line}:20: edge 107: a corridor 1.20 m wide is narrower"
         )),
         "{err}"
     );

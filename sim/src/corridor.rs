@@ -172,6 +172,51 @@ impl CorridorGeometry {
         }
     }
 
+    /// The corridors of a whole road network (each a centre line and its width, every one
+    /// capped by half its width past both ends, so junctions are covered and dead ends closed),
+    /// with `route` as the centre line the forklift is measured against: the free space is their
+    /// union, the walls its boundary, with no open end; the lateral error is the distance to the
+    /// nearest corridor's centre line (after a reroute the forklift is on another route).
+    pub fn from_network(route: &[Point2], corridors: &[(Vec<Point2>, f64)]) -> Self {
+        let mut base = Self::new(
+            route,
+            corridors.iter().map(|c| c.1).fold(f64::INFINITY, f64::min),
+        );
+        let mut rects = Vec::new();
+        let mut centre_segments = Vec::new();
+        for (line, w) in corridors {
+            for seg in line.windows(2) {
+                let (a, b) = (seg[0], seg[1]);
+                let d = a.dist(b);
+                if d <= 1e-9 {
+                    continue;
+                }
+                let c = Point2::new(0.5 * (a.x + b.x), 0.5 * (a.y + b.y));
+                rects.push(Rect::new(c, d + w, *w, (b.y - a.y).atan2(b.x - a.x)));
+                centre_segments.push(Segment::new(a, b));
+            }
+        }
+        let mut walls = Vec::new();
+        for (i, r) in rects.iter().enumerate() {
+            let others: Vec<&Rect> = rects
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, r)| r)
+                .collect();
+            for e in r.edges() {
+                walls.extend(outside(&e, &others));
+            }
+        }
+        base.centre_segments = centre_segments;
+        base.sections = Some(Sections {
+            open: rects.clone(),
+            rects,
+            walls,
+        });
+        base
+    }
+
     /// A corridor of sections, each a centre line (in the order of travel, each starting where
     /// the previous ends) and its own width: a route on a road map. The free space is the union
     /// of a rectangle per straight piece, capped by half its width past both ends (so the

@@ -47,7 +47,7 @@ pub use metrics::{Metrics, Report, ReportState, StateChange, WatchdogStop};
 pub use render::render_svg;
 pub use scenario::{
     CorridorSpec, Expect, LidarParams, LocalizationNoise, Motion, Obstacle, OdometryNoise,
-    RobotParams, Scenario, Waypoint,
+    RobotParams, Scenario, ScenarioRoute, Waypoint,
 };
 pub use trace::{Trace, TracePath, TraceSample, write_csv};
 pub use world::{Outcome, World};

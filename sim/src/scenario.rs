@@ -6,8 +6,8 @@
 //!          max_speed: 1.0, max_accel: 0.5, max_yaw_rate: 1.0, loaded: false }   # optional
 //! corridor: { points: [[0, 0], [20, 0]], width: 3.0 }
 //! # or, instead of corridor, start and goal: a route on a road map (relative to this file);
-//! # the corridor is the route's centre line at its narrowest leg's width, the start the first
-//! # node facing the first leg, the goal the last node:
+//! # the world is every corridor of the map (walls where no corridor continues), the start the
+//! # first node facing the first leg, the goal the last node:
 //! # map: { file: ../../maps/factory.geojson, from: j_store, to: h_press1 }
 //! walls: true                   # optional: real walls along both edges
 //! start: [0.5, 0.0, 0.0]        # x, y, yaw (rad) of the control point
@@ -301,6 +301,17 @@ impl Obstacle {
     }
 }
 
+/// A scenario's route on a road map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioRoute {
+    /// The map file (resolved against the scenario's directory).
+    pub map: std::path::PathBuf,
+    /// The start node, by name or id.
+    pub from: String,
+    /// The goal node, by name or id.
+    pub to: String,
+}
+
 /// The corridor as written in the scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CorridorSpec {
@@ -308,8 +319,8 @@ pub struct CorridorSpec {
     pub points: Vec<Point2>,
     /// Full width, m (the narrowest section's, for a route).
     pub width_m: f64,
-    /// For a route on a road map: its legs, each a centre line and its width (empty for a
-    /// corridor written in the scenario).
+    /// For a route on a road map: every corridor of the map, each a centre line and its width
+    /// (empty for a corridor written in the scenario). The world is then the whole network.
     pub sections: Vec<(Vec<Point2>, f64)>,
 }
 
@@ -319,7 +330,7 @@ impl CorridorSpec {
         if self.sections.is_empty() {
             CorridorGeometry::new(&self.points, self.width_m)
         } else {
-            CorridorGeometry::from_sections(&self.sections)
+            CorridorGeometry::from_network(&self.points, &self.sections)
         }
     }
 
@@ -365,6 +376,9 @@ pub struct Scenario {
     pub time_limit_s: f64,
     /// How the run is meant to end.
     pub expect: Expect,
+    /// The route on a road map the scenario was made from (`map:`), if it was: the graph's
+    /// `route` nodes take it when the scenario is run.
+    pub route: Option<ScenarioRoute>,
 }
 
 impl Scenario {
@@ -653,6 +667,15 @@ impl Checker<'_> {
                 odometry,
                 time_limit_s,
                 expect: raw.expect.unwrap_or_default(),
+                route: raw.map.as_ref().map(|m| ScenarioRoute {
+                    map: Path::new(self.src.name())
+                        .parent()
+                        .map(Path::to_path_buf)
+                        .unwrap_or_default()
+                        .join(&m.value.file),
+                    from: m.value.from.clone(),
+                    to: m.value.to.clone(),
+                }),
             }),
             _ => Err(Diagnostics(self.errors)),
         }
@@ -711,7 +734,7 @@ impl Checker<'_> {
                 return None;
             }
         };
-        let (line, width_m, sections) = match route::operator::route_line(&map, &r.from, &r.to) {
+        let (line, width_m, _) = match route::operator::route_line(&map, &r.from, &r.to) {
             Ok(x) => x,
             Err(e) => {
                 self.err(m.referenced, format!("map {}: {e}", file.display()));
@@ -729,6 +752,14 @@ impl Checker<'_> {
             );
             return None;
         }
+        // Every physical corridor once (a two-way one is two edges).
+        let sections = map
+            .edges
+            .iter()
+            .enumerate()
+            .filter(|(i, e)| e.twin.is_none_or(|t| t > *i))
+            .map(|(_, e)| (e.line.clone(), e.width_m))
+            .collect();
         let (a, b) = (line[0], line[1]);
         let start = Pose2::new(a.x, a.y, (b.y - a.y).atan2(b.x - a.x));
         let goal = line[line.len() - 1];

@@ -41,7 +41,8 @@ fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item = NodeIndex
 }
 
 /// Runs `scenario` through the graph `df`: its `sim_bridge` node (exactly one) and its
-/// `mission_source` nodes take the scenario; every other node is built from `registry`.
+/// `mission_source` nodes take the scenario, and so do its `route` nodes when the scenario is a
+/// route on a road map; every other node is built from `registry`.
 pub fn run_scenario(
     df: &Dataflow,
     registry: &Registry,
@@ -64,6 +65,17 @@ pub fn run_scenario(
         df.node(bridge).id().to_string(),
         Box::new(SimBridge::new(scenario, bp.period_ms, bp.watchdog_ms).with_slot(slot.clone())),
     )];
+    if let Some(r) = &scenario.route {
+        for n in nodes_of(df, "route") {
+            let rp: route::operator::RouteParams = df.params(n)?;
+            let map = route::RoadMap::load(&r.map)?;
+            let op = route::operator::for_route(map, &r.from, &r.to, &rp).map_err(|e| {
+                df.source()
+                    .error(format!("node `{}`: {e}", df.node(n).id()))
+            })?;
+            overrides.push((df.node(n).id().to_string(), op));
+        }
+    }
     for m in nodes_of(df, "mission_source") {
         let mp: MissionParams = df.params(m)?;
         overrides.push((

@@ -28,6 +28,9 @@
 //!     2 when the corridor is wide enough for two loaded forklifts side by side, else 1;
 //!   - `door`: the name of a door on the corridor (costs [`DOOR_PENALTY_S`] more to pass).
 //!
+//!   Where corridors meet at an angle the forklift turns in place, so at such a node the widest
+//!   corridor must be at least twice [`turn_radius_m`] wide (2.38 m).
+//!
 //!   The line runs from the start node to the end node; its ends must lie within
 //!   [`SNAP_TOLERANCE_M`] of them (they are snapped onto them). Without `coordinates` (Nav2
 //!   allows that) the edge is the straight line between its nodes.
@@ -56,6 +59,13 @@ pub const SIDE_CLEARANCE_M: f64 = 0.20;
 /// [`SIDE_CLEARANCE_M`] on each side (0.90 + 2 × 0.20 = 1.30 m).
 pub fn min_corridor_width_m() -> f64 {
     lidar::Footprint::LOADED.width_m + 2.0 * SIDE_CLEARANCE_M
+}
+
+/// The radius the loaded forklift sweeps turning in place about its control point, m: its
+/// farthest corner (the load's rear corners, √(1.10² + 0.45²) ≈ 1.19 m).
+pub fn turn_radius_m() -> f64 {
+    let f = lidar::Footprint::LOADED;
+    f.rear_m.max(f.front_m).hypot(f.width_m / 2.0)
 }
 
 /// Index of a node in [`RoadMap::nodes`].
@@ -571,6 +581,45 @@ impl Checker<'_> {
             }) {
                 edges[i].twin = Some(j);
                 edges[j].twin = Some(i);
+            }
+        }
+        // Where a route turns at a node the forklift turns in place: the widest corridor there
+        // must hold the circle it sweeps.
+        let radius = turn_radius_m();
+        for (n, node) in nodes.iter().enumerate() {
+            let widest = edges
+                .iter()
+                .filter(|e| e.from == n || e.to == n)
+                .map(|e| e.width_m)
+                .fold(0.0, f64::max);
+            if widest / 2.0 >= radius {
+                continue;
+            }
+            let heading = |a: Point2, b: Point2| (b.y - a.y).atan2(b.x - a.x);
+            let turns = edges
+                .iter()
+                .enumerate()
+                .filter(|(_, e)| e.to == n)
+                .any(|(i, ein)| {
+                    let l = &ein.line;
+                    let arrive = heading(l[l.len() - 2], l[l.len() - 1]);
+                    edges.iter().enumerate().any(|(j, eout)| {
+                        eout.from == n
+                            && ein.twin != Some(j)
+                            && j != i
+                            && msgs::wrap_angle(heading(eout.line[0], eout.line[1]) - arrive).abs()
+                                > crate::route::ROTATE_ABOVE_RAD
+                    })
+                });
+            if turns && let Some(&at) = node_at.get(&node.id) {
+                self.err(
+                    at,
+                    format!(
+                        "node {}: corridors turn here, and the loaded forklift turning in place needs a corridor {:.2} m wide through the node (it sweeps {radius:.2} m); the widest here is {widest:.2} m",
+                        node.id,
+                        2.0 * radius
+                    ),
+                );
             }
         }
         if !self.errors.is_empty() {

@@ -3,6 +3,12 @@
 //! when the FSM reports the current one arrived; each is re-sent once a second for late joiners
 //! (the id stays the same).
 //!
+//! A corridor found closed: when the FSM has been in Stop on a leg for
+//! [`RouteParams::blocked_after_s`], the leg's corridor is taken as closed — the forklift backs
+//! out along it, in reverse, to the node it came from, and the route is planned again from there
+//! without it. With no other way, it stays stopped at that node and says so. Each of these steps
+//! is logged on stderr.
+//!
 //! Each leg's corridor is the edge's centre line, extended [`EXTEND_BACK_M`] behind its start
 //! node and [`EXTEND_AHEAD_M`] past its end node along its end segments: at a node the forklift
 //! stands with its forks in the corridor it came from, and the corridor layer of the costmap must
@@ -39,22 +45,52 @@ pub fn register(r: &mut Registry) {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RouteParams {
-    /// The road map, relative to the dataflow file.
-    pub map: String,
+    /// The road map, relative to the dataflow file (`forkflow sim` gives a route scenario's
+    /// own map, start and goal instead).
+    #[serde(default)]
+    pub map: Option<String>,
     /// The start node (name or id).
-    pub from: String,
+    #[serde(default)]
+    pub from: Option<String>,
     /// The goal node (name or id).
-    pub to: String,
+    #[serde(default)]
+    pub to: Option<String>,
     /// Whether the forks carry a load (the bigger footprint).
     #[serde(default)]
     pub loaded: bool,
     /// Re-send the current leg this often, s. Default 1.
     #[serde(default = "default_repeat_s")]
     pub repeat_s: f64,
+    /// A leg stopped on for this long (graph time) is taken as closed and the route is planned
+    /// again without it, s. Default 8 (a forklift crossing ahead has long gone by then).
+    #[serde(default = "default_blocked_after_s")]
+    pub blocked_after_s: f64,
 }
 
 fn default_repeat_s() -> f64 {
     1.0
+}
+
+fn default_blocked_after_s() -> f64 {
+    8.0
+}
+
+/// The legs of the route from node `a` to node `b` avoiding the `blocked` edges, as missions
+/// (ids from `first_id`) with the corridors extended at both ends, each with its edge.
+fn plan_legs(
+    map: &RoadMap,
+    a: usize,
+    b: usize,
+    blocked: &[bool],
+    first_id: u32,
+    loaded: bool,
+) -> Result<Vec<(Mission, usize)>, crate::RouteError> {
+    let route = Router::new().route(map, a, b, |e| blocked[e])?;
+    let mut missions = route.missions(map, Header::default(), first_id, loaded);
+    for m in &mut missions {
+        extend(&mut m.corridor.centre);
+    }
+    Ok(missions.into_iter().zip(route.edges).collect())
 }
 
 /// The legs of the route from `from` to `to` on the map at `path`, as missions (ids 1, 2, …),
@@ -127,10 +163,13 @@ fn extend(c: &mut msgs::FixedVec<Point2, { msgs::MAX_CORRIDOR_POINTS }>) {
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let p: RouteParams = ctx.params()?;
-    if !(p.repeat_s.is_finite() && p.repeat_s > 0.0) {
-        return Err(ctx.error(format!("node `{}`: repeat_s must be positive", ctx.id())));
-    }
-    let full = ctx.resolve_path(&p.map);
+    let (Some(map), Some(from), Some(to)) = (&p.map, &p.from, &p.to) else {
+        return Err(ctx.error(format!(
+            "node `{}`: `params: {{ map: <file>, from: <node>, to: <node> }}` is needed",
+            ctx.id()
+        )));
+    };
+    let full = ctx.resolve_path(map);
     let map = RoadMap::load(&full).map_err(|e| match e.0.into_iter().next() {
         Some(d) => d,
         None => ctx.error(format!(
@@ -139,45 +178,185 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
             full.display()
         )),
     })?;
-    let legs = leg_missions(&map, &p.from, &p.to, p.loaded)
-        .map_err(|e| ctx.error(format!("node `{}`: {}: {e}", ctx.id(), full.display())))?;
+    for_route(map, from, to, &p)
+        .map_err(|e| ctx.error(format!("node `{}`: {}: {e}", ctx.id(), full.display())))
+}
+
+/// The operator for the route from `from` to `to` on `map`, with the tunables of `p` (its
+/// `map`, `from` and `to` are not used): what a `route` node runs, and what `forkflow sim` gives
+/// a route scenario's `route` nodes.
+pub fn for_route(
+    map: RoadMap,
+    from: &str,
+    to: &str,
+    p: &RouteParams,
+) -> Result<Box<dyn Operator>, String> {
+    if !(p.repeat_s.is_finite() && p.repeat_s > 0.0) {
+        return Err("repeat_s must be positive".into());
+    }
+    if !(p.blocked_after_s.is_finite() && p.blocked_after_s > 0.0) {
+        return Err("blocked_after_s must be positive".into());
+    }
+    let a = map.find(from).map_err(|e| e.to_string())?;
+    let b = map.find(to).map_err(|e| e.to_string())?;
+    let blocked = vec![false; map.edges.len()];
+    let legs =
+        plan_legs(&map, a, b, &blocked, 1, p.loaded).map_err(|e| format!("{from} → {to}: {e}"))?;
     Ok(Box::new(RouteOp {
+        map,
+        goal: b,
+        loaded: p.loaded,
+        blocked,
+        next_id: legs.len() as u32 + 1,
         legs,
         current: 0,
+        phase: Phase::Driving,
         repeat_ns: (p.repeat_s * 1e9) as u64,
+        blocked_after_ns: (p.blocked_after_s * 1e9) as u64,
         last_sent_ns: None,
         seq: 0,
         now_ns: 0,
+        stop_since_ns: None,
     }))
 }
 
+/// What the operator is doing.
+#[derive(Debug, Clone, PartialEq)]
+enum Phase {
+    /// Sending the legs, `current` the one being driven.
+    Driving,
+    /// Backing out of the closed corridor of edge `edge` to its start node.
+    BackingOut { edge: usize, mission: Box<Mission> },
+    /// The goal reached, or no way there: nothing new to send.
+    Done,
+}
+
 struct RouteOp {
-    legs: Vec<Mission>,
+    map: RoadMap,
+    goal: usize,
+    loaded: bool,
+    blocked: Vec<bool>,
+    legs: Vec<(Mission, usize)>,
     current: usize,
+    phase: Phase,
+    next_id: u32,
     repeat_ns: u64,
+    blocked_after_ns: u64,
     last_sent_ns: Option<u64>,
     seq: u64,
     now_ns: u64,
+    /// Since when the FSM has reported Stop on the current leg.
+    stop_since_ns: Option<u64>,
 }
 
 impl RouteOp {
+    /// The mission in force, if any.
+    fn mission(&self) -> Option<Mission> {
+        match &self.phase {
+            Phase::Driving => self.legs.get(self.current).map(|l| l.0),
+            Phase::BackingOut { mission, .. } => Some(**mission),
+            Phase::Done => self.legs.last().map(|l| l.0),
+        }
+    }
+
     fn send(&mut self, out: &mut Outputs, force: bool) {
         let due = force
             || self
                 .last_sent_ns
                 .is_none_or(|t| self.now_ns.saturating_sub(t) >= self.repeat_ns);
-        let Some(leg) = self.legs.get(self.current) else {
+        let Some(mut m) = self.mission() else {
             return;
         };
         if due {
-            let mut m = *leg;
             m.header = Header::new(self.now_ns, self.seq, Frame::Map);
             self.seq += 1;
             self.last_sent_ns = Some(self.now_ns);
             out.send("mission", m);
         }
     }
+
+    fn label(&self, n: usize) -> String {
+        self.map.nodes[n].label()
+    }
+
+    /// The leg's corridor is closed: back out of it, in reverse, to its start node.
+    fn back_out(&mut self, edge: usize) {
+        let e = &self.map.edges[edge];
+        self.blocked[edge] = true;
+        if let Some(t) = e.twin {
+            self.blocked[t] = true;
+        }
+        let mut centre = msgs::FixedVec::new();
+        let back: Vec<Point2> = e.line.iter().rev().copied().collect();
+        let _ = centre.extend_from_slice(&back);
+        extend(&mut centre);
+        let mission = Mission {
+            header: Header::default(),
+            id: self.next_id,
+            corridor: msgs::Corridor {
+                centre,
+                width_m: e.width_m,
+            },
+            goal: self.map.nodes[e.from].position,
+            cruise_mps: e.speed_mps.min(REVERSE_MPS),
+            direction: msgs::Direction::Reverse,
+            loaded: self.loaded,
+        };
+        self.next_id += 1;
+        eprintln!(
+            "route: corridor {} ({} → {}) is closed: backing out to {}",
+            e.label(),
+            self.label(e.from),
+            self.label(e.to),
+            self.label(e.from)
+        );
+        self.phase = Phase::BackingOut {
+            edge,
+            mission: Box::new(mission),
+        };
+    }
+
+    /// Out of the closed corridor: the route again from its start node, without it.
+    fn reroute(&mut self, edge: usize) {
+        let from = self.map.edges[edge].from;
+        let planned = plan_legs(
+            &self.map,
+            from,
+            self.goal,
+            &self.blocked,
+            self.next_id,
+            self.loaded,
+        );
+        match planned {
+            Ok(legs) => {
+                self.next_id += legs.len() as u32;
+                let names: Vec<String> = std::iter::once(from)
+                    .chain(legs.iter().map(|l| self.map.edges[l.1].to))
+                    .map(|n| self.label(n))
+                    .collect();
+                eprintln!("route: rerouted: {}", names.join(" → "));
+                self.legs = legs;
+                self.current = 0;
+                self.phase = Phase::Driving;
+            }
+            Err(e) => {
+                eprintln!(
+                    "route: stopped at {}: to {}: {e}",
+                    self.label(from),
+                    self.label(self.goal)
+                );
+                if let Phase::BackingOut { mission, .. } = &self.phase {
+                    // Hold the node backed out to.
+                    self.legs = vec![(**mission, edge)];
+                }
+                self.phase = Phase::Done;
+            }
+        }
+    }
 }
+
+/// Backing out of a closed corridor goes no faster than this, m/s (the lidar looks ahead).
+pub const REVERSE_MPS: f64 = 0.5;
 
 impl Operator for RouteOp {
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
@@ -187,13 +366,40 @@ impl Operator for RouteOp {
                 self.send(out, false);
             }
             ("state", MsgRef::FsmState(s)) => {
-                let id = self.legs.get(self.current).map(|m| m.id);
-                if s.state == NavState::Arrived
-                    && Some(s.mission_id) == id
-                    && self.current + 1 < self.legs.len()
-                {
-                    self.current += 1;
-                    self.send(out, true);
+                let Some(m) = self.mission() else {
+                    return Ok(());
+                };
+                if s.mission_id != m.id {
+                    return Ok(());
+                }
+                let stamp = s.header.stamp_ns;
+                let stopped_s = if s.state == NavState::Stop {
+                    stamp.saturating_sub(*self.stop_since_ns.get_or_insert(stamp))
+                } else {
+                    self.stop_since_ns = None;
+                    0
+                };
+                match (&self.phase, s.state) {
+                    (Phase::Driving, NavState::Arrived) => {
+                        if self.current + 1 < self.legs.len() {
+                            self.current += 1;
+                            self.send(out, true);
+                        } else {
+                            self.phase = Phase::Done;
+                        }
+                    }
+                    (Phase::Driving, NavState::Stop) if stopped_s >= self.blocked_after_ns => {
+                        self.stop_since_ns = None;
+                        let edge = self.legs[self.current].1;
+                        self.back_out(edge);
+                        self.send(out, true);
+                    }
+                    (Phase::BackingOut { edge, .. }, NavState::Arrived) => {
+                        let edge = *edge;
+                        self.reroute(edge);
+                        self.send(out, true);
+                    }
+                    _ => {}
                 }
             }
             (_, m) => return Err(OpError::unexpected(input, m)),

@@ -241,6 +241,30 @@ fn every_bad_map_is_refused_where_it_is_wrong() {
     let d = refuse(&text);
     assert!(d.message.contains("two lanes need 2.60 m"), "{d}");
 
+    // The service lane narrowed to one the forklift cannot turn into from the spurs: both
+    // holding points where it meets them are refused, at their ids.
+    let text = good.replacen(
+        "\"width\": 2.6,\n          \"speed_limit\": 0.8,\n          \"two_way\": false,",
+        "\"width\": 1.6,\n          \"speed_limit\": 0.8,\n          \"two_way\": false,",
+        1,
+    );
+    assert_ne!(text, good, "the fixture did not apply");
+    let e = RoadMap::from_source(&Source::new("bad.geojson", text.as_str())).unwrap_err();
+    assert_eq!(e.0.len(), 2, "{e}");
+    assert!(
+        e.0[0].message.starts_with("node 8: corridors turn here"),
+        "{e}"
+    );
+    assert!(
+        e.0[0].message.contains("needs a corridor 2.38 m wide"),
+        "{e}"
+    );
+    assert!(
+        e.0[1].message.starts_with("node 10: corridors turn here"),
+        "{e}"
+    );
+    assert_eq!(e.0[0].line, line_col(&text, "\"id\": 8,", 0).0);
+
     // A file that cannot be read.
     let e = RoadMap::load("no/such/map.geojson").unwrap_err();
     assert!(
