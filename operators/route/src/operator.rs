@@ -76,7 +76,11 @@ fn default_blocked_after_s() -> f64 {
 }
 
 /// The legs of the route from node `a` to node `b` avoiding the `blocked` edges, as missions
-/// (ids from `first_id`) with the corridors extended at both ends, each with its edge.
+/// (ids from `first_id`) with the corridors extended at both ends, each with its edges.
+/// Consecutive edges that run on without a turn in place (at most
+/// [`ROTATE_ABOVE_RAD`](crate::ROTATE_ABOVE_RAD)) are one leg, so the forklift does not stop at
+/// every node along a straight aisle: the leg's corridor is their lines joined, its width the
+/// narrowest and its speed the lowest of theirs.
 fn plan_legs(
     map: &RoadMap,
     a: usize,
@@ -84,13 +88,55 @@ fn plan_legs(
     blocked: &[bool],
     first_id: u32,
     loaded: bool,
-) -> Result<Vec<(Mission, usize)>, crate::RouteError> {
+) -> Result<Vec<(Mission, Vec<usize>)>, crate::RouteError> {
     let route = Router::new().route(map, a, b, |e| blocked[e])?;
-    let mut missions = route.missions(map, Header::default(), first_id, loaded);
-    for m in &mut missions {
-        extend(&mut m.corridor.centre);
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut points = 0;
+    for leg in route.legs(map) {
+        let n = map.edges[leg.edge].line.len();
+        match groups.last_mut() {
+            Some(g) if !leg.rotate && points + n < msgs::MAX_CORRIDOR_POINTS => {
+                g.push(leg.edge);
+                points += n - 1;
+            }
+            _ => {
+                groups.push(vec![leg.edge]);
+                points = n;
+            }
+        }
     }
-    Ok(missions.into_iter().zip(route.edges).collect())
+    Ok(groups
+        .into_iter()
+        .enumerate()
+        .map(|(i, edges)| {
+            let mut centre = msgs::FixedVec::new();
+            for (k, &e) in edges.iter().enumerate() {
+                let line = &map.edges[e].line;
+                // The count was kept within the message's capacity above.
+                let _ = centre.extend_from_slice(&line[usize::from(k > 0)..]);
+            }
+            extend(&mut centre);
+            let width_m = edges
+                .iter()
+                .map(|&e| map.edges[e].width_m)
+                .fold(f64::INFINITY, f64::min);
+            let cruise_mps = edges
+                .iter()
+                .map(|&e| map.edges[e].speed_mps)
+                .fold(f64::INFINITY, f64::min);
+            let last = edges[edges.len() - 1];
+            let m = Mission {
+                header: Header::default(),
+                id: first_id.wrapping_add(i as u32),
+                corridor: msgs::Corridor { centre, width_m },
+                goal: map.nodes[map.edges[last].to].position,
+                cruise_mps,
+                direction: msgs::Direction::Forward,
+                loaded,
+            };
+            (m, edges)
+        })
+        .collect())
 }
 
 /// The legs of the route from `from` to `to` on the map at `path`, as missions (ids 1, 2, …),
@@ -217,6 +263,7 @@ pub fn for_route(
         seq: 0,
         now_ns: 0,
         stop_since_ns: None,
+        position: Point2::default(),
     }))
 }
 
@@ -236,7 +283,7 @@ struct RouteOp {
     goal: usize,
     loaded: bool,
     blocked: Vec<bool>,
-    legs: Vec<(Mission, usize)>,
+    legs: Vec<(Mission, Vec<usize>)>,
     current: usize,
     phase: Phase,
     next_id: u32,
@@ -247,6 +294,8 @@ struct RouteOp {
     now_ns: u64,
     /// Since when the FSM has reported Stop on the current leg.
     stop_since_ns: Option<u64>,
+    /// The last pose's position.
+    position: Point2,
 }
 
 impl RouteOp {
@@ -273,6 +322,21 @@ impl RouteOp {
             self.last_sent_ns = Some(self.now_ns);
             out.send("mission", m);
         }
+    }
+
+    /// Of the current leg's edges, the one the forklift is on (nearest its last pose).
+    fn edge_here(&self) -> usize {
+        let edges = &self.legs[self.current].1;
+        // The projection is onto the segments themselves, so its offset is the distance.
+        let dist = |e: usize| {
+            msgs::polyline::project(&self.map.edges[e].line, self.position)
+                .map_or(f64::INFINITY, |p| p.lateral_m.abs())
+        };
+        edges
+            .iter()
+            .copied()
+            .min_by(|&a, &b| dist(a).total_cmp(&dist(b)))
+            .unwrap_or(edges[0])
     }
 
     fn label(&self, n: usize) -> String {
@@ -331,7 +395,7 @@ impl RouteOp {
             Ok(legs) => {
                 self.next_id += legs.len() as u32;
                 let names: Vec<String> = std::iter::once(from)
-                    .chain(legs.iter().map(|l| self.map.edges[l.1].to))
+                    .chain(legs.iter().map(|l| self.map.edges[l.1[l.1.len() - 1]].to))
                     .map(|n| self.label(n))
                     .collect();
                 eprintln!("route: rerouted: {}", names.join(" → "));
@@ -347,7 +411,7 @@ impl RouteOp {
                 );
                 if let Phase::BackingOut { mission, .. } = &self.phase {
                     // Hold the node backed out to.
-                    self.legs = vec![(**mission, edge)];
+                    self.legs = vec![(**mission, vec![edge])];
                 }
                 self.phase = Phase::Done;
             }
@@ -363,6 +427,7 @@ impl Operator for RouteOp {
         match (input, msg) {
             ("pose", MsgRef::Odometry(o)) => {
                 self.now_ns = self.now_ns.max(o.header.stamp_ns);
+                self.position = o.pose.position();
                 self.send(out, false);
             }
             ("state", MsgRef::FsmState(s)) => {
@@ -390,7 +455,7 @@ impl Operator for RouteOp {
                     }
                     (Phase::Driving, NavState::Stop) if stopped_s >= self.blocked_after_ns => {
                         self.stop_since_ns = None;
-                        let edge = self.legs[self.current].1;
+                        let edge = self.edge_here();
                         self.back_out(edge);
                         self.send(out, true);
                     }
