@@ -57,13 +57,15 @@ pub enum Command {
     /// Measure: `transport` — one-way latency and throughput of the local link (iceoryx2) beside
     /// zenoh over TCP, zenoh's shared memory and the bare wake-up floor, 64 B to 4 MB, publisher
     /// and subscriber in separate processes; `monitoring` — the control loop's latency with
-    /// nobody watching, with `monitor` and with `record` attached.
+    /// nobody watching, with `monitor` and with `record` attached; `fleet` — the fleet manager
+    /// at fleet scale (exit 1 if any row has a conflict or a deadlock).
     Bench {
         /// What to measure.
         #[arg(value_enum)]
         what: BenchWhat,
         /// One JSON line per row (transport: transport, bytes, p50_us, p99_us, msgs_per_s;
-        /// monitoring: mode, p50_us, p99_us, loops).
+        /// monitoring: mode, p50_us, p99_us, loops; fleet: nodes, robots, missions_per_hour,
+        /// mean_wait_s, p99_wait_s, conflicts, deadlocks, decision_p50_ms, decision_p99_ms, …).
         #[arg(long)]
         json: bool,
         /// monitoring: the graph to run (one machine).
@@ -72,6 +74,9 @@ pub enum Command {
         /// monitoring: the pace of its runs.
         #[arg(long, default_value_t = 5.0)]
         speed: f64,
+        /// fleet: one small case (1k nodes, 10 robots, 1 simulated hour) instead of the table.
+        #[arg(long)]
+        quick: bool,
     },
     /// Show running robots: their machines, nodes (alive or lost, with their health), FSM state,
     /// pose and control-loop latency. Read-only: it subscribes, never publishes into a graph.
@@ -247,6 +252,10 @@ pub enum BenchWhat {
     /// What watching costs the control loop: the graph run with nobody watching, with
     /// `monitor` attached and with `record` attached, side by side.
     Monitoring,
+    /// The fleet manager at scale: a graph-level simulation of 10–100 forklifts on generated
+    /// 1k- and 10k-node factory maps for 8 simulated hours, with reservations and with
+    /// collisions ignored.
+    Fleet,
 }
 
 /// Exit code: success.
@@ -288,7 +297,14 @@ pub fn run(cli: Cli) -> u8 {
             json,
             dataflow,
             speed,
+            ..
         } => crate::bench_monitoring::run(&dataflow, speed, json),
+        Command::Bench {
+            what: BenchWhat::Fleet,
+            json,
+            quick,
+            ..
+        } => crate::bench_fleet::run(json, quick),
         Command::Node {
             id,
             dataflow,

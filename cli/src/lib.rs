@@ -3,6 +3,7 @@
 //! `main.rs` only parses and calls [`cli::run`]; every command is a function here.
 #![warn(missing_docs)]
 
+pub mod bench_fleet;
 pub mod bench_monitoring;
 pub mod cli;
 pub mod dashboard;

@@ -255,3 +255,32 @@ fn route_prints_the_legs_and_json_and_refuses_a_bad_map_with_exit_2() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bench_fleet_quick_reports_a_safe_row_with_the_named_keys() {
+    let (code, out, err) = forkflow(&["bench", "fleet", "--quick", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let r = common::json_line(&out);
+    for k in [
+        "nodes",
+        "robots",
+        "missions_per_hour",
+        "mean_wait_s",
+        "p99_wait_s",
+        "conflicts",
+        "deadlocks",
+        "decision_p50_ms",
+        "decision_p99_ms",
+        "ignored_missions_per_hour",
+        "safety_cost",
+    ] {
+        assert!(r.get(k).is_some(), "no `{k}` in {r}");
+    }
+    assert_eq!(
+        (r["conflicts"].as_u64(), r["deadlocks"].as_u64()),
+        (Some(0), Some(0))
+    );
+    assert!(r["missions_per_hour"].as_f64().unwrap() > 0.0, "{r}");
+    // The peer that ignores collisions does collide: the checker is not blind.
+    assert!(r["ignored_conflicts"].as_u64().unwrap() > 0, "{r}");
+}
