@@ -10,6 +10,41 @@ use common::{forkflow, json_line};
 fn the_default_and_the_hardware_graphs_as_processes_complete_the_scenario() {
     default_graph_as_processes_completes_the_scenario_like_the_in_process_run();
     hardware_graph_on_the_virtual_can_bus_completes_the_scenario();
+    route_graph_as_processes_drives_the_route_leg_by_leg();
+}
+
+/// The `route` operator as a process: the legs reach the FSM over shared memory and the next
+/// goes out on its Arrived, as in process.
+fn route_graph_as_processes_drives_the_route_leg_by_leg() {
+    let (code, out, err) = forkflow(&["run", "dataflows/route.yml", "--speed", "10", "--json"]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    let run = json_line(&out);
+    assert_eq!(run["success"], true, "{run}");
+    assert_eq!(
+        (
+            run["collisions"].as_u64(),
+            run["corridor_violations"].as_u64()
+        ),
+        (Some(0), Some(0)),
+        "{run}"
+    );
+    let states: Vec<&str> = run["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|s| s["state"].as_str())
+        .collect();
+    // Idle until the first leg arrives, then as in process: the aisle, the turn, the spur.
+    let from_move: Vec<&str> = states
+        .iter()
+        .copied()
+        .skip_while(|s| *s == "idle")
+        .collect();
+    assert_eq!(
+        from_move,
+        ["move", "arrived", "rotate", "move", "arrived"],
+        "{run}"
+    );
 }
 
 fn hardware_graph_on_the_virtual_can_bus_completes_the_scenario() {
