@@ -24,20 +24,33 @@ pub fn scenario(name: &str) -> Scenario {
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The default graph with the bridge's commands `ticks` ticks late instead of one: the
-/// actuation lag of a slow computer, a loaded bus or a slow drive.
-pub fn graph_with_command_lag(ticks: u32) -> Dataflow {
-    let path = root().join("dataflow.yml");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
-    let from = "cmd: { from: clmpc/cmd, delay: 1 }";
-    assert_eq!(text.matches(from).count(), 2, "dataflow.yml changed");
-    let text = text.replace(from, &format!("cmd: {{ from: clmpc/cmd, delay: {ticks} }}"));
+/// A graph of the repository (`file`, relative to its root) with each `(from, to)` replaced in
+/// its text (each `from` must be there), validated.
+pub fn graph_variant(file: &str, replace: &[(&str, String)]) -> Dataflow {
+    let path = root().join(file);
+    let mut text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{e}"));
+    for (from, to) in replace {
+        assert!(text.contains(from), "`{from}` is not in {file}");
+        text = text.replace(from, to);
+    }
     Dataflow::from_source(
-        config::Source::new(format!("dataflow.yml with delay {ticks}"), text),
-        root(),
+        config::Source::new(format!("{file} (a variant)"), text),
+        path.parent().map(Path::to_path_buf).unwrap_or_else(root),
         &forkflow::registry(),
     )
     .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The default graph with the bridge's commands `ticks` ticks late instead of one: the
+/// actuation lag of a slow computer, a loaded bus or a slow drive.
+pub fn graph_with_command_lag(ticks: u32) -> Dataflow {
+    graph_variant(
+        "dataflow.yml",
+        &[(
+            "cmd: { from: clmpc/cmd, delay: 1 }",
+            format!("cmd: {{ from: clmpc/cmd, delay: {ticks} }}"),
+        )],
+    )
 }
 
 /// Runs a shipped scenario through the default graph in process.

@@ -2,7 +2,7 @@
 //! succeeded (or failed safely, where that is what the scenario expects), touched nothing and
 //! never left its corridor.
 
-use forkflow_tests::{graph, graph_with_command_lag, run, run_on, shipped};
+use forkflow_tests::{graph, graph_variant, graph_with_command_lag, run, run_on, shipped};
 use sim::Report;
 
 fn states(r: &Report) -> Vec<&str> {
@@ -239,4 +239,32 @@ fn a_closed_corridor_is_backed_out_of_and_routed_around() {
     // The stop lasted the 8 s it takes to call the corridor closed.
     let t = |i: usize| r.states[i].t;
     assert!(t(stop + 1) - t(stop) >= 8.0, "{:?}", r.states);
+}
+
+/// Every shipped scenario on the virtual CAN bus (`dataflows/hardware.yml`: the drive's wheel
+/// speeds quantised, one more tick of latency): the same outcome as on the simulator bridge,
+/// touching nothing.
+#[test]
+fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
+    for name in shipped() {
+        // The rehearsal's world is the scenario's: the CAN bridge takes it like `sim_bridge`.
+        let df = graph_variant(
+            "dataflows/hardware.yml",
+            &[("right_obstacle.yml", format!("{name}.yml"))],
+        );
+        let run = can_bridge::run_rehearsal(
+            &df,
+            &forkflow::registry(),
+            &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(run.error, None, "{name}");
+        let r = &run.report;
+        assert!(r.success, "{name} on CAN: {}\n{:?}", r.reason, r.states);
+        assert_eq!(
+            (r.collisions, r.corridor_violations),
+            (0, 0),
+            "{name} on CAN"
+        );
+    }
 }

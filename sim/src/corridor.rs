@@ -23,15 +23,12 @@ pub struct CorridorGeometry {
     sections: Option<Sections>,
 }
 
-/// The free space of a route: one rectangle per straight piece of each section, at the
-/// section's width, capped by half that width past both ends so that the junctions are covered
-/// (a forklift turns in place at a node); the walls are the boundary of their union, open at the
-/// route's two ends.
+/// The free space of a road network: one rectangle per straight piece of each corridor, at its
+/// width, capped by half that width past both ends so that the junctions are covered (a
+/// forklift turns in place at a node); the walls are the boundary of their union.
 #[derive(Debug, Clone)]
 struct Sections {
     rects: Vec<Rect>,
-    /// The same, the first extended back and the last ahead by [`OPEN_END_M`].
-    open: Vec<Rect>,
     walls: Vec<Segment>,
 }
 
@@ -209,76 +206,7 @@ impl CorridorGeometry {
             }
         }
         base.centre_segments = centre_segments;
-        base.sections = Some(Sections {
-            open: rects.clone(),
-            rects,
-            walls,
-        });
-        base
-    }
-
-    /// A corridor of sections, each a centre line (in the order of travel, each starting where
-    /// the previous ends) and its own width: a route on a road map. The free space is the union
-    /// of a rectangle per straight piece, capped by half its width past both ends (so the
-    /// junctions where the forklift turns are covered); the walls are the union's boundary, open
-    /// at the route's start and end. The centre line is the sections' lines joined; `width_m()`
-    /// is the narrowest width.
-    pub fn from_sections(sections: &[(Vec<Point2>, f64)]) -> Self {
-        let mut centre: Vec<Point2> = Vec::new();
-        let mut pieces: Vec<(Point2, Point2, f64)> = Vec::new();
-        for (line, w) in sections {
-            for seg in line.windows(2) {
-                if seg[0].dist(seg[1]) > 1e-9 {
-                    pieces.push((seg[0], seg[1], *w));
-                }
-            }
-            let skip = usize::from(!centre.is_empty());
-            centre.extend(line.iter().skip(skip).copied());
-        }
-        centre.dedup_by(|a, b| a.dist(*b) < 1e-9);
-        let width = sections.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
-        let mut base = Self::new(&centre, width);
-        let rect = |a: Point2, b: Point2, w: f64, back: f64, ahead: f64| {
-            let (d, yaw) = (a.dist(b), (b.y - a.y).atan2(b.x - a.x));
-            let (ux, uy) = ((b.x - a.x) / d, (b.y - a.y) / d);
-            let mid = 0.5 * (ahead - back);
-            let c = Point2::new(0.5 * (a.x + b.x) + mid * ux, 0.5 * (a.y + b.y) + mid * uy);
-            Rect::new(c, d + back + ahead, w, yaw)
-        };
-        let n = pieces.len();
-        let rects: Vec<Rect> = pieces
-            .iter()
-            .map(|&(a, b, w)| rect(a, b, w, w / 2.0, w / 2.0))
-            .collect();
-        let open: Vec<Rect> = pieces
-            .iter()
-            .enumerate()
-            .map(|(i, &(a, b, w))| {
-                let back = if i == 0 { OPEN_END_M } else { w / 2.0 };
-                let ahead = if i + 1 == n { OPEN_END_M } else { w / 2.0 };
-                rect(a, b, w, back, ahead)
-            })
-            .collect();
-        let mut walls = Vec::new();
-        for i in 0..n {
-            let others: Vec<&Rect> = rects
-                .iter()
-                .enumerate()
-                .filter(|&(j, _)| j != i)
-                .map(|(_, r)| r)
-                .collect();
-            // Edges 0 and 2 of a rectangle are its ends, 1 and 3 its sides (see Rect::corners).
-            // The route's open ends have no wall; its sides are cut back to the real piece.
-            let real = &rects[i];
-            for (k, e) in real.edges().iter().enumerate() {
-                let is_end = k == 0 || k == 2;
-                if is_end && ((k == 2 && i == 0) || (k == 0 && i + 1 == n)) {
-                    continue;
-                }
-                walls.extend(outside(e, &others));
-            }
-        }
-        base.sections = Some(Sections { rects, open, walls });
+        base.sections = Some(Sections { rects, walls });
         base
     }
 
@@ -339,7 +267,8 @@ impl CorridorGeometry {
     /// start line but between the walls' extensions is inside).
     pub fn in_band(&self, p: Point2) -> bool {
         match &self.sections {
-            Some(s) => s.open.iter().any(|r| r.contains(p)),
+            // A network has no open end: its dead ends are walls.
+            Some(s) => s.rects.iter().any(|r| r.contains(p)),
             None => geom::point_in_polygon(p, &self.band_open),
         }
     }
@@ -377,44 +306,53 @@ mod tests {
     }
 
     #[test]
-    fn a_route_of_two_widths_is_the_union_of_its_pieces_with_its_junction_covered() {
-        // 3.4 m wide along x to (15, 0), then 1.6 m wide down to (15, −6): a T-junction's
-        // corner. The aisle's cap reaches 1.7 m past the node, so a forklift turning at the node
-        // (radius ≈ 1.2 m) stays inside; the spur starts inside the aisle.
-        let c = CorridorGeometry::from_sections(&[
-            (vec![Point2::new(0.0, 0.0), Point2::new(15.0, 0.0)], 3.4),
-            (vec![Point2::new(15.0, 0.0), Point2::new(15.0, -6.0)], 1.6),
-        ]);
+    fn a_network_of_two_widths_is_the_union_of_its_pieces_with_its_junction_covered() {
+        // 3.4 m wide along x from (0, 0) to (15, 0), then 1.6 m wide down to (15, −6): a
+        // T-junction's corner. The aisle's cap reaches 1.7 m past the node, so a forklift turning
+        // at the node (radius ≈ 1.2 m) stays inside; the spur starts inside the aisle.
+        let route = [
+            Point2::new(0.0, 0.0),
+            Point2::new(15.0, 0.0),
+            Point2::new(15.0, -6.0),
+        ];
+        let c = CorridorGeometry::from_network(
+            &route,
+            &[(route[..2].to_vec(), 3.4), (route[1..].to_vec(), 1.6)],
+        );
         assert_eq!(c.width_m(), 1.6);
-        assert_eq!(c.centre().len(), 3);
+        assert_eq!(c.centre(), &route);
+        let r = std::f64::consts::FRAC_1_SQRT_2 * 1.2;
         for p in [
             (15.0, 1.69),
             (16.69, 0.0),
-            (
-                15.0 + 1.2 * std::f64::consts::FRAC_1_SQRT_2,
-                1.2 * std::f64::consts::FRAC_1_SQRT_2,
-            ),
+            (15.0 + r, r),
             (14.3, -5.9),
+            (-1.6, 1.6),
         ] {
             assert!(c.contains(Point2::new(p.0, p.1)), "{p:?}");
+            assert!(c.in_band(Point2::new(p.0, p.1)), "{p:?}");
         }
-        for p in [(16.71, 0.0), (15.9, -3.0), (14.0, -3.0), (15.0, -6.9)] {
+        for p in [
+            (16.71, 0.0),
+            (15.9, -3.0),
+            (14.0, -3.0),
+            (15.0, -6.9),
+            (-1.8, 0.0),
+        ] {
             assert!(!c.contains(Point2::new(p.0, p.1)), "{p:?}");
+            assert!(!c.in_band(Point2::new(p.0, p.1)), "{p:?}");
         }
-        // Open at the route's start (behind x = 0, between the aisle's walls), closed past its
-        // end for `contains` but open for `in_band`.
-        assert!(c.in_band(Point2::new(-3.0, 1.0)) && !c.contains(Point2::new(-3.0, 1.0)));
-        assert!(c.in_band(Point2::new(15.0, -50.0)));
-        // Walls: no wall across the start; the aisle's far cap is a wall; the spur's sides are
-        // walls only below the aisle (y < −1.7), and the aisle's lower wall has a gap for it.
+        // Walls: both caps; the spur's sides only below the aisle (y < −1.7), and the aisle's
+        // lower wall has a gap for it.
         let walls = c.wall_segments();
         let on = |p: Point2| walls.iter().any(|w| w.dist_to_point(p) < 1e-6);
-        assert!(!on(Point2::new(0.0 - 0.8 - 0.9, 0.0)));
-        assert!(on(Point2::new(16.7, 0.5)));
+        assert!(on(Point2::new(-1.7, 0.5)) && on(Point2::new(16.7, 0.5)));
         assert!(on(Point2::new(15.8, -3.0)) && on(Point2::new(14.2, -3.0)));
         assert!(!on(Point2::new(15.8, -1.0)));
         assert!(!on(Point2::new(15.0, -1.7)) && on(Point2::new(10.0, -1.7)));
-        assert!(on(Point2::new(10.0, 1.7)));
+        assert!(on(Point2::new(10.0, 1.7)) && on(Point2::new(15.0, -6.8)));
+        // The lateral error is to the nearest corridor's centre line.
+        assert!((c.lateral_error(Point2::new(15.3, -4.0)) - 0.3).abs() < 1e-12);
     }
 
     #[test]

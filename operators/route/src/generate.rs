@@ -91,21 +91,7 @@ pub fn factory_grid(nodes: usize, seed: u64) -> RoadMap {
             twin: None,
         };
         next_id += 1;
-        if both {
-            let i = edges.len();
-            let mut back = e.clone();
-            back.reversed = true;
-            back.from = b;
-            back.to = a;
-            back.line.reverse();
-            back.twin = Some(i);
-            let mut fwd = e;
-            fwd.twin = Some(i + 1);
-            edges.push(fwd);
-            edges.push(back);
-        } else {
-            edges.push(e);
-        }
+        crate::map::push_corridor(edges, e, both);
     };
     for r in 0..rows {
         for c in 0..cols {

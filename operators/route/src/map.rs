@@ -145,6 +145,27 @@ pub struct Edge {
     pub twin: Option<EdgeIx>,
 }
 
+/// Appends the corridor `forward` to `edges` and, when it is `two_way`, its reverse right after
+/// it (same id, `reversed`, line backwards), the two each other's `twin`.
+pub fn push_corridor(edges: &mut Vec<Edge>, forward: Edge, two_way: bool) {
+    if !two_way {
+        edges.push(forward);
+        return;
+    }
+    let i = edges.len();
+    let mut back = forward.clone();
+    back.reversed = true;
+    back.from = forward.to;
+    back.to = forward.from;
+    back.line.reverse();
+    back.twin = Some(i);
+    edges.push(Edge {
+        twin: Some(i + 1),
+        ..forward
+    });
+    edges.push(back);
+}
+
 impl Edge {
     /// Time to drive it at its speed limit, plus its penalty, s: the routing cost.
     pub fn cost_s(&self) -> f64 {
@@ -553,21 +574,7 @@ impl Checker<'_> {
                 penalty_s,
                 twin: None,
             };
-            if p.two_way {
-                let i = edges.len();
-                let mut back = forward.clone();
-                back.reversed = true;
-                back.from = to;
-                back.to = from;
-                back.line.reverse();
-                back.twin = Some(i);
-                let mut forward = forward;
-                forward.twin = Some(i + 1);
-                edges.push(forward);
-                edges.push(back);
-            } else {
-                edges.push(forward);
-            }
+            push_corridor(&mut edges, forward, p.two_way);
         }
         // Nav2 style: the two directions as two features over the same nodes are twins too.
         let n = edges.len();

@@ -44,21 +44,7 @@ impl Builder {
             penalty_s: 0.0,
             twin: None,
         };
-        if both {
-            let i = self.edges.len();
-            let mut back = fwd.clone();
-            back.reversed = true;
-            back.from = b;
-            back.to = a;
-            back.line.reverse();
-            back.twin = Some(i);
-            let mut fwd = fwd;
-            fwd.twin = Some(i + 1);
-            self.edges.push(fwd);
-            self.edges.push(back);
-        } else {
-            self.edges.push(fwd);
-        }
+        route::map::push_corridor(&mut self.edges, fwd, both);
     }
 
     /// The map.
