@@ -21,7 +21,8 @@ nodes:
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
 
-  # The corridor and goal to drive to (a scenario file today; the road-network planner later).
+  # The corridor and goal to drive to, from a scenario file (dataflows/route.yml takes them from
+  # the road map instead: the `route` operator).
   - id: mission
     operator: mission_source
     params: { scenario: sim/scenarios/right_obstacle.yml }

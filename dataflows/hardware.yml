@@ -23,7 +23,8 @@
 #     stands in for the pose;
 #   - `forkflow run` (at `--speed 1`) paces the ticks in real time: on SocketCAN the bridge's
 #     clock is its tick count × period_ms.
-#   - the mission from the road-network planner instead of a scenario file.
+#   - the mission from the road map instead of a scenario file: the `route` operator of
+#     dataflows/route.yml in place of `mission`.
 robot: forklift-1
 
 machines:
@@ -47,7 +48,8 @@ nodes:
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
 
-  # The corridor and goal to drive to (a scenario file today; the road-network planner later).
+  # The corridor and goal to drive to, from a scenario file (dataflows/route.yml takes them from
+  # the road map instead: the `route` operator).
   - id: mission
     operator: mission_source
     params: { scenario: ../sim/scenarios/right_obstacle.yml }
