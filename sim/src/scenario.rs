@@ -734,7 +734,7 @@ impl Checker<'_> {
                 return None;
             }
         };
-        let (line, width_m, _) = match route::operator::route_line(&map, &r.from, &r.to) {
+        let (line, width_m) = match route::operator::route_line(&map, &r.from, &r.to) {
             Ok(x) => x,
             Err(e) => {
                 self.err(m.referenced, format!("map {}: {e}", file.display()));

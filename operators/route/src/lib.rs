@@ -17,4 +17,4 @@ pub use map::{
     Arc, DEFAULT_SPEED_MPS, DOOR_PENALTY_S, Edge, EdgeIx, Node, NodeIx, RoadMap, Station,
     StationKind, UnknownNode, min_corridor_width_m, turn_radius_m,
 };
-pub use route::{Leg, ROTATE_ABOVE_RAD, Route, RouteError, Router};
+pub use route::{Leg, ROTATE_ABOVE_RAD, Route, RouteError, Router, joined_line};

@@ -110,11 +110,8 @@ fn plan_legs(
         .enumerate()
         .map(|(i, edges)| {
             let mut centre = msgs::FixedVec::new();
-            for (k, &e) in edges.iter().enumerate() {
-                let line = &map.edges[e].line;
-                // The count was kept within the message's capacity above.
-                let _ = centre.extend_from_slice(&line[usize::from(k > 0)..]);
-            }
+            // The count was kept within the message's capacity above.
+            let _ = centre.extend_from_slice(&crate::route::joined_line(map, &edges));
             extend(&mut centre);
             let width_m = edges
                 .iter()
@@ -139,51 +136,20 @@ fn plan_legs(
         .collect())
 }
 
-/// The legs of the route from `from` to `to` on the map at `path`, as missions (ids 1, 2, …),
-/// with the corridors extended at both ends; the error says what is wrong, in words.
-pub fn leg_missions(
-    map: &RoadMap,
-    from: &str,
-    to: &str,
-    loaded: bool,
-) -> Result<Vec<Mission>, String> {
+/// The whole route's centre line (every edge's line, joined at the nodes) and its narrowest
+/// corridor width; the error says what is wrong, in words.
+pub fn route_line(map: &RoadMap, from: &str, to: &str) -> Result<(Vec<Point2>, f64), String> {
     let a = map.find(from).map_err(|e| e.to_string())?;
     let b = map.find(to).map_err(|e| e.to_string())?;
     let route = Router::new()
         .route(map, a, b, |_| false)
         .map_err(|e| format!("{from} → {to}: {e}"))?;
-    let mut missions = route.missions(map, Header::default(), 1, loaded);
-    for m in &mut missions {
-        extend(&mut m.corridor.centre);
-    }
-    Ok(missions)
-}
-
-/// The whole route's centre line (every leg's edge line, joined at the nodes), its narrowest
-/// corridor width and each leg's line and width: the world a simulation of the route is built
-/// on.
-#[allow(clippy::type_complexity)]
-pub fn route_line(
-    map: &RoadMap,
-    from: &str,
-    to: &str,
-) -> Result<(Vec<Point2>, f64, Vec<(Vec<Point2>, f64)>), String> {
-    let a = map.find(from).map_err(|e| e.to_string())?;
-    let b = map.find(to).map_err(|e| e.to_string())?;
-    let route = Router::new()
-        .route(map, a, b, |_| false)
-        .map_err(|e| format!("{from} → {to}: {e}"))?;
-    let mut line: Vec<Point2> = Vec::new();
-    let mut width = f64::INFINITY;
-    let mut legs = Vec::new();
-    for &e in &route.edges {
-        let edge = &map.edges[e];
-        width = width.min(edge.width_m);
-        legs.push((edge.line.clone(), edge.width_m));
-        let skip = usize::from(!line.is_empty());
-        line.extend(edge.line.iter().skip(skip).copied());
-    }
-    Ok((line, width, legs))
+    let width = route
+        .edges
+        .iter()
+        .map(|&e| map.edges[e].width_m)
+        .fold(f64::INFINITY, f64::min);
+    Ok((crate::route::joined_line(map, &route.edges), width))
 }
 
 /// Extends a polyline straight back at its start and ahead at its end (keeping within the

@@ -233,6 +233,17 @@ impl Router {
     }
 }
 
+/// The lines of `edges` joined into one (each edge starts where the one before ends, so the
+/// shared node is kept once).
+pub fn joined_line(map: &RoadMap, edges: &[EdgeIx]) -> Vec<Point2> {
+    let mut line: Vec<Point2> = Vec::new();
+    for &e in edges {
+        let skip = usize::from(!line.is_empty());
+        line.extend(map.edges[e].line.iter().skip(skip).copied());
+    }
+    line
+}
+
 fn heading(a: Point2, b: Point2) -> f64 {
     (b.y - a.y).atan2(b.x - a.x)
 }
@@ -294,12 +305,10 @@ impl Route {
     /// The route as GeoJSON: one `LineString` of the whole way, with the nodes' labels, the
     /// edges' labels, length and time in its properties, then a `Point` per node passed.
     pub fn to_geojson(&self, map: &RoadMap) -> geojson::FeatureCollection {
-        let mut coords: Vec<Vec<f64>> = Vec::new();
-        for &e in &self.edges {
-            let line = &map.edges[e].line;
-            let skip = usize::from(!coords.is_empty());
-            coords.extend(line.iter().skip(skip).map(|p| vec![p.x, p.y]));
-        }
+        let coords: Vec<Vec<f64>> = joined_line(map, &self.edges)
+            .iter()
+            .map(|p| vec![p.x, p.y])
+            .collect();
         let mut props = geojson::JsonObject::new();
         let labels = |v: Vec<String>| serde_json::Value::from(v);
         props.insert(
