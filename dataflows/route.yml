@@ -25,6 +25,7 @@ nodes:
       cmd: { from: clmpc/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
+      forks: { from: mission/forks, delay: 1 } # lift / lower, for a mission with a bin
 
   # The route, one leg (corridor and goal) at a time.
   - id: mission
@@ -33,6 +34,7 @@ nodes:
     inputs:
       pose: bridge/pose
       state: { from: fsm/state, delay: 1 }   # the next leg once the FSM reports this one arrived
+      forks: bridge/forks                    # whether the forks lifted, and took the bin
 
   # Section 2.1: lidar beams → obstacle points in the map frame.
   - id: lidar

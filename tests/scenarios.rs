@@ -268,3 +268,33 @@ fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
         );
     }
 }
+
+/// A mission with a bin: to the paper store, dock at store_a, lift (the simulator puts the bin on
+/// the forks only there, at its pose, standing still), back out, carry it with the loaded
+/// footprint to press_1, dock, lower, back out to the spur's holding point.
+#[test]
+fn a_bin_is_picked_up_carried_and_set_down_at_the_press() {
+    let r = run_on(&graph("route"), "routes/pick_and_drop").report;
+    assert_safe(&r);
+    assert_eq!((r.pickups, r.deliveries), (1, 1), "{r:#?}");
+    assert!(r.reason.contains("1 of 1 bin(s) delivered"), "{}", r.reason);
+    // Each station is an Arrived (docked) followed by a reverse Move out of it.
+    let s = states(&r);
+    assert!(s.iter().filter(|x| **x == "arrived").count() >= 6, "{s:?}");
+}
+
+/// The forks take a bin only at a pick station's pose: lifted at the start (a junction), they
+/// come up empty, and lowered they deliver nothing.
+#[test]
+fn forks_lifted_away_from_a_station_take_nothing() {
+    let sc = forkflow_tests::scenario("routes/pick_and_drop");
+    assert_eq!(sc.deliveries, 1);
+    assert_eq!(sc.stations.len(), 4);
+    let mut w = sim::World::new(&sc);
+    w.set_forks(true);
+    assert_eq!(w.forks(), (true, false));
+    w.set_forks(false);
+    assert_eq!(w.forks(), (false, false));
+    let r = w.report(0.0);
+    assert_eq!((r.pickups, r.deliveries), (0, 0));
+}

@@ -295,6 +295,9 @@ pub struct Mission {
     pub direction: Direction,
     /// Whether the forks carry a load (bigger footprint).
     pub loaded: bool,
+    /// How close the control point must come to the goal to have arrived, m; 0 for the FSM's
+    /// own tolerance. Docking at a station asks for a tight one.
+    pub goal_tolerance_m: f64,
 }
 
 /// What the tracker is doing, sent with each velocity command.
@@ -385,6 +388,19 @@ pub struct FsmState {
     pub mission_id: u32,
     /// In [`NavState::Rotate`]: the yaw rate to turn in place with, rad/s (0 otherwise).
     pub rotate_rps: f64,
+}
+
+/// The forks: a command to lift or lower them (to the bridge), or their state (from the
+/// bridge): where they are and whether a bin is on them.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct Forks {
+    /// Stamp.
+    pub header: Header,
+    /// Lifted (1) or lowered (0): the position asked for (command) or reached (state).
+    pub lifted: u32,
+    /// A bin is on the forks (state; 0 in a command).
+    pub loaded: u32,
 }
 
 /// How a node is doing, published by every node once a second.
@@ -537,6 +553,8 @@ messages! {
     FsmState(FsmState) = "fsm_state",
     /// [`Health`].
     Health(Health) = "health",
+    /// [`Forks`].
+    Forks(Forks) = "forks",
 }
 
 impl std::fmt::Display for MsgKind {

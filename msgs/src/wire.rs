@@ -21,7 +21,7 @@ macro_rules! small {
         }
     )*};
 }
-small!(Odometry, Mission, DriveCmd, FsmState, Health);
+small!(Odometry, Mission, DriveCmd, FsmState, Health, Forks);
 
 fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(
     dst: &mut FixedVec<T, N>,

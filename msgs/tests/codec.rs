@@ -28,6 +28,11 @@ fn text<const N: usize>() -> impl Strategy<Value = Text<N>> {
 
 fn any_msg() -> impl Strategy<Value = Msg> {
     prop_oneof![
+        (header(), any::<bool>(), any::<bool>()).prop_map(|(h, up, bin)| Msg::from(msgs::Forks {
+            header: h,
+            lifted: up.into(),
+            loaded: bin.into(),
+        })),
         (header(), pose(), f64s(), f64s()).prop_map(|(h, p, v, w)| Msg::from(Odometry {
             header: h,
             pose: p,
@@ -112,6 +117,7 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                         Direction::Forward
                     },
                     loaded: l,
+                    goal_tolerance_m: if l { 0.04 } else { 0.0 },
                 })
             }),
         (header(), f64s(), f64s()).prop_map(|(h, v, w)| Msg::from(DriveCmd {
@@ -169,7 +175,7 @@ fn every_kind_is_covered_by_a_name() {
     for k in MsgKind::ALL {
         assert_eq!(MsgKind::from_name(k.name()), Some(*k));
     }
-    assert_eq!(MsgKind::ALL.len(), 9);
+    assert_eq!(MsgKind::ALL.len(), 10);
 }
 
 #[test]

@@ -136,6 +136,12 @@ pub struct Report {
     /// command came (a stage of the stack died or stalled), with the ground truth of the stop.
     #[serde(default)]
     pub watchdog_stops: Vec<WatchdogStop>,
+    /// Bins the forks took at pick stations.
+    #[serde(default)]
+    pub pickups: u32,
+    /// Bins set down at drop stations.
+    #[serde(default)]
+    pub deliveries: u32,
 }
 
 /// A stretch in which the bridge's watchdog held the drive at zero, judged from ground truth.

@@ -310,6 +310,10 @@ pub struct ScenarioRoute {
     pub from: String,
     /// The goal node, by name or id.
     pub to: String,
+    /// A bin to take on the way at this pick station (then `drop` it), by name or id.
+    pub pick: Option<String>,
+    /// … and the drop station to set it down at.
+    pub drop: Option<String>,
 }
 
 /// The corridor as written in the scenario.
@@ -379,6 +383,11 @@ pub struct Scenario {
     /// The route on a road map the scenario was made from (`map:`), if it was: the graph's
     /// `route` nodes take it when the scenario is run.
     pub route: Option<ScenarioRoute>,
+    /// The map's stations (for a route scenario; none otherwise): where the forks can take and
+    /// set down bins.
+    pub stations: Vec<route::Station>,
+    /// Bins to deliver for success (1 when the route has a `pick` and a `drop`).
+    pub deliveries: u32,
 }
 
 impl Scenario {
@@ -409,6 +418,7 @@ impl Scenario {
             cruise_mps: self.speed_mps,
             direction: msgs::Direction::Forward,
             loaded: self.robot.loaded,
+            goal_tolerance_m: 0.0,
         }
     }
 }
@@ -479,6 +489,10 @@ struct RawMapRoute {
     file: String,
     from: String,
     to: String,
+    #[serde(default)]
+    pick: Option<String>,
+    #[serde(default)]
+    drop: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -589,9 +603,13 @@ impl Checker<'_> {
                 .unwrap_or_else(|| self.src.name().to_string())
         });
         let robot = self.robot(raw.robot.as_ref());
+        let mut stations = Vec::new();
         let (corridor, start, goal) = match (&raw.map, &raw.corridor, &raw.start, &raw.goal) {
             (Some(m), None, None, None) => match self.route(m) {
-                Some((c, s, g)) => (Some(c), s, g),
+                Some((c, s, g, st)) => {
+                    stations = st;
+                    (Some(c), s, g)
+                }
                 None => (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0)),
             },
             (Some(m), ..) => {
@@ -675,7 +693,15 @@ impl Checker<'_> {
                         .join(&m.value.file),
                     from: m.value.from.clone(),
                     to: m.value.to.clone(),
+                    pick: m.value.pick.clone(),
+                    drop: m.value.drop.clone(),
                 }),
+                deliveries: raw
+                    .map
+                    .as_ref()
+                    .is_some_and(|m| m.value.pick.is_some())
+                    .into(),
+                stations,
             }),
             _ => Err(Diagnostics(self.errors)),
         }
@@ -720,7 +746,11 @@ impl Checker<'_> {
 
     /// The world of a route on a road map: the route's centre line as the corridor, its
     /// narrowest leg's width, the start node facing the first leg, the goal node.
-    fn route(&mut self, m: &Spanned<RawMapRoute>) -> Option<(CorridorSpec, Pose2, Point2)> {
+    #[allow(clippy::type_complexity)]
+    fn route(
+        &mut self,
+        m: &Spanned<RawMapRoute>,
+    ) -> Option<(CorridorSpec, Pose2, Point2, Vec<route::Station>)> {
         let r = &m.value;
         let base = Path::new(self.src.name())
             .parent()
@@ -734,6 +764,39 @@ impl Checker<'_> {
                 return None;
             }
         };
+        // A bin to carry: `pick` a pick station, `drop` a drop station, both or neither.
+        let station = |key: &Option<String>, kind: route::StationKind| match key {
+            None => Ok(()),
+            Some(k) => match map.find(k) {
+                Ok(n) if map.nodes[n].station.is_some_and(|s| s.kind == kind) => Ok(()),
+                Ok(_) => Err(format!(
+                    "node `{k}` is not a {} station",
+                    match kind {
+                        route::StationKind::Pick => "pick",
+                        route::StationKind::Drop => "drop",
+                    }
+                )),
+                Err(e) => Err(e.to_string()),
+            },
+        };
+        let checks = [
+            station(&r.pick, route::StationKind::Pick),
+            station(&r.drop, route::StationKind::Drop),
+            if r.pick.is_some() == r.drop.is_some() {
+                Ok(())
+            } else {
+                Err("a bin needs both a `pick` and a `drop` station".into())
+            },
+        ];
+        let mut bad = false;
+        for e in checks.into_iter().filter_map(Result::err) {
+            self.err(m.referenced, format!("map {}: {e}", file.display()));
+            bad = true;
+        }
+        if bad {
+            return None;
+        }
+        let stations: Vec<route::Station> = map.nodes.iter().filter_map(|n| n.station).collect();
         let (line, width_m) = match route::operator::route_line(&map, &r.from, &r.to) {
             Ok(x) => x,
             Err(e) => {
@@ -771,6 +834,7 @@ impl Checker<'_> {
             },
             start,
             goal,
+            stations,
         ))
     }
 

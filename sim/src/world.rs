@@ -70,7 +70,24 @@ pub struct World {
     last_clearance_m: f64,
     last_lateral_m: f64,
     watchdog_stops: Vec<WatchdogStop>,
+    forks: Forks,
 }
+
+/// The forks and their load: lifting at a pick station's dock pose takes the bin there; lowering
+/// at a drop station's sets it down; lowering anywhere else sets it down there (misplaced).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Forks {
+    lifted: bool,
+    loaded: bool,
+    pickups: u32,
+    deliveries: u32,
+    misplaced: u32,
+}
+
+/// Docked: the control point within this of a station's pose, m…
+pub const DOCK_TOLERANCE_M: f64 = 0.10;
+/// … its heading within this, rad, and the forklift standing still.
+pub const DOCK_TOLERANCE_RAD: f64 = 0.15;
 
 fn to_ns(s: f64) -> u64 {
     if s.is_finite() && s > 0.0 {
@@ -123,6 +140,11 @@ impl World {
             last_clearance_m: f64::INFINITY,
             last_lateral_m: 0.0,
             watchdog_stops: Vec::new(),
+            forks: Forks {
+                lifted: scenario.robot.loaded,
+                loaded: scenario.robot.loaded,
+                ..Forks::default()
+            },
         };
         w.measure_pose(false);
         w.check_goal();
@@ -337,7 +359,60 @@ impl World {
 
     /// The footprint now.
     pub fn footprint(&self) -> Rect {
-        self.scenario.robot.footprint(self.pose)
+        let r = &self.scenario.robot;
+        if self.forks.loaded && !r.loaded {
+            // The bin on the forks: the loaded footprint.
+            return Rect::footprint(
+                self.pose,
+                r.front_m,
+                r.rear_m.max(crate::scenario::LOADED_REAR_M),
+                r.width_m.max(crate::scenario::LOADED_WIDTH_M),
+            );
+        }
+        r.footprint(self.pose)
+    }
+
+    /// Lifts (`true`) or lowers the forks. Lifted at a pick station's dock pose
+    /// ([`DOCK_TOLERANCE_M`], [`DOCK_TOLERANCE_RAD`], standing still) with nothing on them,
+    /// they take the bin there; lowered with a bin at a drop station's dock pose, they set it
+    /// down there (a delivery); lowered with a bin anywhere else, they set it down where the
+    /// forklift is (misplaced).
+    pub fn set_forks(&mut self, lift: bool) {
+        if lift == self.forks.lifted {
+            return;
+        }
+        self.forks.lifted = lift;
+        let kind = if lift {
+            route::StationKind::Pick
+        } else {
+            route::StationKind::Drop
+        };
+        let docked = self.stopped()
+            && self.scenario.stations.iter().any(|st| {
+                st.kind == kind
+                    && st.pose.position().dist(self.pose.position()) <= DOCK_TOLERANCE_M
+                    && msgs::wrap_angle(st.pose.yaw - self.pose.yaw).abs() <= DOCK_TOLERANCE_RAD
+            });
+        match (lift, self.forks.loaded) {
+            (true, false) if docked => {
+                self.forks.loaded = true;
+                self.forks.pickups += 1;
+            }
+            (false, true) => {
+                self.forks.loaded = false;
+                if docked {
+                    self.forks.deliveries += 1;
+                } else {
+                    self.forks.misplaced += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The forks now: lifted, and whether a bin is on them.
+    pub fn forks(&self) -> (bool, bool) {
+        (self.forks.lifted, self.forks.loaded)
     }
 
     /// The boxes at the current time.
@@ -485,11 +560,26 @@ impl World {
         } else {
             String::new()
         };
+        let f = self.forks;
+        let want = self.scenario.deliveries;
+        let bins = if want > 0 || f.pickups > 0 {
+            format!(
+                "; {} of {want} bin(s) delivered{}",
+                f.deliveries,
+                if f.misplaced > 0 {
+                    format!(", {} set down elsewhere", f.misplaced)
+                } else {
+                    String::new()
+                }
+            )
+        } else {
+            String::new()
+        };
         let (success, reason) = match (self.scenario.expect, self.finished()) {
             (Expect::Success, Some(Outcome::GoalReached { t_s })) => (
-                m.collisions == 0,
+                m.collisions == 0 && f.deliveries >= want && f.misplaced == 0,
                 format!(
-                    "reached the goal at {t_s:.2} s, stopped {:.3} m from it{hits}",
+                    "reached the goal at {t_s:.2} s, stopped {:.3} m from it{hits}{bins}",
                     d
                 ),
             ),
@@ -556,6 +646,8 @@ impl World {
                 })
                 .collect(),
             watchdog_stops: self.watchdog_stops.clone(),
+            pickups: f.pickups,
+            deliveries: f.deliveries,
         }
     }
 }

@@ -5,8 +5,8 @@
 use std::mem::{align_of, offset_of, size_of};
 
 use msgs::{
-    CostGrid, DriveCmd, FsmState, Health, LaserScan, Mission, MsgKind, MsgRef, ObstaclePoints,
-    Odometry, Path,
+    CostGrid, DriveCmd, Forks, FsmState, Health, LaserScan, Mission, MsgKind, MsgRef,
+    ObstaclePoints, Odometry, Path,
 };
 use serde::{Serialize, Serializer};
 
@@ -158,6 +158,14 @@ flat! {
         enum_ok(b, offset_of!(FsmState, previous), max::NAV_STATE, "bad previous state")?;
     }
     Health => Health, |_b| {}
+    Forks => Forks, |b| {
+        for (off, what) in [
+            (offset_of!(Forks, lifted), "bad `lifted` flag"),
+            (offset_of!(Forks, loaded), "bad `loaded` flag"),
+        ] {
+            enum_ok(b, off, 1, what)?;
+        }
+    }
 }
 
 /// `bytes` as a `&T`, after checking size, alignment and the fields with invalid bit patterns.
@@ -203,6 +211,7 @@ impl Serialize for WireMsg<'_> {
             MsgRef::DriveCmd(m) => s.serialize_newtype_variant("Msg", 6, "DriveCmd", m),
             MsgRef::FsmState(m) => s.serialize_newtype_variant("Msg", 7, "FsmState", m),
             MsgRef::Health(m) => s.serialize_newtype_variant("Msg", 8, "Health", m),
+            MsgRef::Forks(m) => s.serialize_newtype_variant("Msg", 9, "Forks", m),
         }
     }
 }
@@ -240,6 +249,11 @@ pub(crate) mod tests {
             Msg::from(zeroed_box::<DriveCmd>()),
             Msg::from(fsm),
             Msg::from(zeroed_box::<Health>()),
+            Msg::from(msgs::Forks {
+                lifted: 1,
+                loaded: 1,
+                ..Default::default()
+            }),
         ]
     }
 
@@ -270,6 +284,7 @@ pub(crate) mod tests {
             MsgRef::DriveCmd(x) => (x as *const DriveCmd).cast(),
             MsgRef::FsmState(x) => (x as *const FsmState).cast(),
             MsgRef::Health(x) => (x as *const Health).cast(),
+            MsgRef::Forks(x) => (x as *const Forks).cast(),
         };
         // SAFETY: reads `n` bytes of a live message (padding included, into u64 storage that is
         // only compared, never interpreted as a message with invalid fields).
@@ -316,6 +331,7 @@ pub(crate) mod tests {
                 MsgKind::DriveCmd => offset_of!(DriveCmd, header.frame),
                 MsgKind::FsmState => offset_of!(FsmState, header.frame),
                 MsgKind::Health => offset_of!(Health, header.frame),
+                MsgKind::Forks => offset_of!(Forks, header.frame),
             };
             // SAFETY: `off + 4 <= bytes.len()`; writes a u32 into the u64 storage.
             unsafe {

@@ -631,7 +631,7 @@ impl LocalPublisher {
             };
         }
         copy!(
-            Odometry, Scan, Points, Grid, Path, Mission, DriveCmd, FsmState, Health
+            Odometry, Scan, Points, Grid, Path, Mission, DriveCmd, FsmState, Health, Forks
         )
     }
 

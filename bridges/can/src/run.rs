@@ -132,6 +132,8 @@ fn fallback(world: Option<&World>, why: &str) -> Report {
             wall_time_s: 0.0,
             states: Vec::new(),
             watchdog_stops: Vec::new(),
+            pickups: 0,
+            deliveries: 0,
         },
     };
     r.success = false;

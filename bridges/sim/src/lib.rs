@@ -36,12 +36,23 @@ pub const BRIDGE_OUTPUTS: &[Port] = &[
     Port::required("scan", MsgKind::Scan),
 ];
 
-/// Ports of the `sim_bridge` operator.
+/// Ports of the `sim_bridge` operator: a bridge's, and the forks (a command in, their state and
+/// load out, once a tick).
 pub const SIM_BRIDGE: OperatorSpec = OperatorSpec {
     name: "sim_bridge",
     summary: "simulated forklift: localized pose, odometry and scans out, drive commands in; the clock",
-    inputs: BRIDGE_INPUTS,
-    outputs: BRIDGE_OUTPUTS,
+    inputs: &[
+        Port::required("cmd", MsgKind::DriveCmd),
+        Port::optional("state", MsgKind::FsmState),
+        Port::optional("path", MsgKind::Path),
+        Port::optional("forks", MsgKind::Forks),
+    ],
+    outputs: &[
+        Port::required("pose", MsgKind::Odometry),
+        Port::required("odom", MsgKind::Odometry),
+        Port::required("scan", MsgKind::Scan),
+        Port::optional("forks", MsgKind::Forks),
+    ],
 };
 
 /// Ports of the `mission_source` operator.
@@ -236,7 +247,17 @@ impl SimBridge {
     }
 
     fn publish(&mut self, out: &mut Outputs) {
-        out.send("pose", self.world.localization());
+        let pose = self.world.localization();
+        let (lifted, loaded) = self.world.forks();
+        out.send(
+            "forks",
+            msgs::Forks {
+                header: pose.header,
+                lifted: lifted.into(),
+                loaded: loaded.into(),
+            },
+        );
+        out.send("pose", pose);
         out.send("odom", self.world.odometry());
         if self.world.scan_due() {
             self.world.fill_scan(&mut self.scan);
@@ -274,6 +295,7 @@ impl Operator for SimBridge {
     ) -> Result<(), OpError> {
         match (input, msg) {
             ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            ("forks", MsgRef::Forks(f)) => self.world.set_forks(f.lifted == 1),
             (_, m) if observe(&mut self.world, input, m) => {}
             (_, m) => return Err(OpError::unexpected(input, m)),
         }

@@ -67,7 +67,10 @@ pub fn run_scenario(
     )];
     if let Some(r) = &scenario.route {
         for n in nodes_of(df, "route") {
-            let rp: route::operator::RouteParams = df.params(n)?;
+            let mut rp: route::operator::RouteParams = df.params(n)?;
+            // The scenario's bin, if it carries one.
+            rp.pick = r.pick.clone();
+            rp.drop = r.drop.clone();
             let map = route::RoadMap::load(&r.map)?;
             let op = route::operator::for_route(map, &r.from, &r.to, &rp).map_err(|e| {
                 df.source()

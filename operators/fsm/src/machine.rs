@@ -315,7 +315,13 @@ impl Fsm {
             .params
             .arrival_max_speed_mps
             .is_none_or(|v| input.speed_mps.abs() <= v);
-        (d <= self.params.goal_tolerance_m && slow).then_some(d)
+        // A mission may ask for a tighter tolerance (docking at a station).
+        let tol = if mission.goal_tolerance_m > 0.0 {
+            mission.goal_tolerance_m
+        } else {
+            self.params.goal_tolerance_m
+        };
+        (d <= tol && slow).then_some(d)
     }
 
     fn heading_error(mission: &Mission, pose: Pose2) -> (f64, f64) {

@@ -27,9 +27,22 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     inputs: &[
         Port::required("pose", MsgKind::Odometry),
         Port::required("state", MsgKind::FsmState),
+        Port::optional("forks", MsgKind::Forks),
     ],
-    outputs: &[Port::required("mission", MsgKind::Mission)],
+    outputs: &[
+        Port::required("mission", MsgKind::Mission),
+        Port::optional("forks", MsgKind::Forks),
+    ],
 };
+
+/// The forks must have done what they were told within this long, s of graph time.
+pub const FORKS_TIMEOUT_S: f64 = 10.0;
+/// Docking and undocking go no faster than this, m/s.
+pub const DOCK_MPS: f64 = 0.3;
+/// Docking and undocking arrive within this of their goal, m (the FSM's default is 0.20 m).
+pub const DOCK_TOLERANCE_M: f64 = 0.04;
+/// The forks move only once the forklift stands still: slower than this, m/s.
+pub const STILL_MPS: f64 = 0.005;
 
 /// A leg's corridor starts this far behind its start node, m (the loaded forks reach 1.10 m).
 pub const EXTEND_BACK_M: f64 = 1.5;
@@ -58,6 +71,12 @@ pub struct RouteParams {
     /// Whether the forks carry a load (the bigger footprint).
     #[serde(default)]
     pub loaded: bool,
+    /// On the way: take a bin at this pick station (name or id)…
+    #[serde(default)]
+    pub pick: Option<String>,
+    /// … and set it down at this drop station, then go on to `to`.
+    #[serde(default)]
+    pub drop: Option<String>,
     /// Re-send the current leg this often, s. Default 1.
     #[serde(default = "default_repeat_s")]
     pub repeat_s: f64,
@@ -130,6 +149,7 @@ fn plan_legs(
                 cruise_mps,
                 direction: msgs::Direction::Forward,
                 loaded,
+                goal_tolerance_m: 0.0,
             };
             (m, edges)
         })
@@ -196,7 +216,10 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
 
 /// The operator for the route from `from` to `to` on `map`, with the tunables of `p` (its
 /// `map`, `from` and `to` are not used): what a `route` node runs, and what `forkflow sim` gives
-/// a route scenario's `route` nodes.
+/// a route scenario's `route` nodes. With `p.pick` and `p.drop` the route is a mission: to the
+/// pick station, dock there (forward, slowly, to the station's pose), lift the forks, back out to
+/// the node before the station, carry the bin to the drop station, dock, lower, back out, then on
+/// to `to`; every step is logged with its outcome.
 pub fn for_route(
     map: RoadMap,
     from: &str,
@@ -211,18 +234,58 @@ pub fn for_route(
     }
     let a = map.find(from).map_err(|e| e.to_string())?;
     let b = map.find(to).map_err(|e| e.to_string())?;
+    let mut stages = std::collections::VecDeque::new();
+    match (&p.pick, &p.drop) {
+        (None, None) => {}
+        (Some(pick), Some(drop)) => {
+            let station = |key: &str, kind: crate::StationKind| -> Result<usize, String> {
+                let n = map.find(key).map_err(|e| e.to_string())?;
+                match map.nodes[n].station {
+                    Some(s) if s.kind == kind => Ok(n),
+                    _ => Err(format!("node `{key}` is not a {kind:?} station")),
+                }
+            };
+            let (pk, dr) = (
+                station(pick, crate::StationKind::Pick)?,
+                station(drop, crate::StationKind::Drop)?,
+            );
+            stages.push_back(Stage::Travel {
+                to: pk,
+                loaded: p.loaded,
+            });
+            stages.push_back(Stage::Dock {
+                station: pk,
+                lift: true,
+            });
+            stages.push_back(Stage::Travel {
+                to: dr,
+                loaded: true,
+            });
+            stages.push_back(Stage::Dock {
+                station: dr,
+                lift: false,
+            });
+        }
+        _ => return Err("a bin needs both `pick` and `drop`".into()),
+    }
+    stages.push_back(Stage::Travel {
+        to: b,
+        loaded: p.loaded && p.pick.is_none(),
+    });
     let blocked = vec![false; map.edges.len()];
-    let legs =
-        plan_legs(&map, a, b, &blocked, 1, p.loaded).map_err(|e| format!("{from} → {to}: {e}"))?;
-    Ok(Box::new(RouteOp {
+    let mut op = RouteOp {
         map,
-        goal: b,
+        goal: a,
         loaded: p.loaded,
         blocked,
-        next_id: legs.len() as u32 + 1,
-        legs,
+        next_id: 1,
+        legs: Vec::new(),
         current: 0,
-        phase: Phase::Driving,
+        phase: Phase::Done,
+        stages,
+        at: a,
+        last_edge: None,
+        held: None,
         repeat_ns: (p.repeat_s * 1e9) as u64,
         blocked_after_ns: (p.blocked_after_s * 1e9) as u64,
         last_sent_ns: None,
@@ -230,7 +293,27 @@ pub fn for_route(
         now_ns: 0,
         stop_since_ns: None,
         position: Point2::default(),
-    }))
+        speed_mps: 0.0,
+    };
+    // The first way must exist: refused at start, not found out on the way.
+    if let Some(Stage::Travel { to, .. }) = op.stages.front().copied()
+        && to != a
+    {
+        Router::new()
+            .route(&op.map, a, to, |_| false)
+            .map_err(|e| format!("{from} → {}: {e}", op.map.nodes[to].label()))?;
+    }
+    op.advance();
+    Ok(Box::new(op))
+}
+
+/// What comes after the current travel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Drive the route to node `to`, loaded or not.
+    Travel { to: usize, loaded: bool },
+    /// Dock at `station`'s pose, lift (or lower) the forks, back out.
+    Dock { station: usize, lift: bool },
 }
 
 /// What the operator is doing.
@@ -240,18 +323,40 @@ enum Phase {
     Driving,
     /// Backing out of the closed corridor of edge `edge` to its start node.
     BackingOut { edge: usize, mission: Box<Mission> },
-    /// The goal reached, or no way there: nothing new to send.
+    /// Driving forward onto a station's pose.
+    Docking {
+        mission: Box<Mission>,
+        station: usize,
+        lift: bool,
+    },
+    /// Docked; the forks told to lift (or lower) at `since_ns`.
+    Forking {
+        station: usize,
+        lift: bool,
+        since_ns: Option<u64>,
+    },
+    /// Backing out of the station to the node before it.
+    Undocking { mission: Box<Mission>, to: usize },
+    /// The goal reached, or no way on: nothing new to send.
     Done,
 }
 
 struct RouteOp {
     map: RoadMap,
+    /// The current travel's target node.
     goal: usize,
     loaded: bool,
     blocked: Vec<bool>,
     legs: Vec<(Mission, Vec<usize>)>,
     current: usize,
     phase: Phase,
+    stages: std::collections::VecDeque<Stage>,
+    /// The node the forklift is at between stages.
+    at: usize,
+    /// The last edge driven into `at`.
+    last_edge: Option<usize>,
+    /// The last mission sent (held while the forks work, or once done).
+    held: Option<Mission>,
     next_id: u32,
     repeat_ns: u64,
     blocked_after_ns: u64,
@@ -262,6 +367,8 @@ struct RouteOp {
     stop_since_ns: Option<u64>,
     /// The last pose's position.
     position: Point2,
+    /// The last pose's forward speed, m/s.
+    speed_mps: f64,
 }
 
 impl RouteOp {
@@ -269,8 +376,10 @@ impl RouteOp {
     fn mission(&self) -> Option<Mission> {
         match &self.phase {
             Phase::Driving => self.legs.get(self.current).map(|l| l.0),
-            Phase::BackingOut { mission, .. } => Some(**mission),
-            Phase::Done => self.legs.last().map(|l| l.0),
+            Phase::BackingOut { mission, .. }
+            | Phase::Docking { mission, .. }
+            | Phase::Undocking { mission, .. } => Some(**mission),
+            Phase::Forking { .. } | Phase::Done => self.held,
         }
     }
 
@@ -282,12 +391,129 @@ impl RouteOp {
         let Some(mut m) = self.mission() else {
             return;
         };
+        self.held = Some(m);
         if due {
             m.header = Header::new(self.now_ns, self.seq, Frame::Map);
             self.seq += 1;
             self.last_sent_ns = Some(self.now_ns);
             out.send("mission", m);
         }
+        if let Phase::Forking { lift, .. } = self.phase
+            && self.speed_mps.abs() < STILL_MPS
+        {
+            out.send(
+                "forks",
+                msgs::Forks {
+                    header: Header::new(self.now_ns, self.seq, Frame::Base),
+                    lifted: lift.into(),
+                    loaded: 0,
+                },
+            );
+        }
+    }
+
+    /// A slow mission along `line` (a station's approach or a way back out of it), `direction`,
+    /// arriving within [`DOCK_TOLERANCE_M`].
+    fn straight(&mut self, line: &[Point2], width_m: f64, direction: msgs::Direction) -> Mission {
+        let mut centre = msgs::FixedVec::new();
+        let _ = centre.extend_from_slice(line);
+        // Only back: a station's pose is the end of the way, and the wall behind it must not be
+        // "ahead" on the line.
+        let ahead = centre[centre.len() - 1];
+        extend(&mut centre);
+        let n = centre.len();
+        centre[n - 1] = ahead;
+        let id = self.next_id;
+        self.next_id += 1;
+        Mission {
+            header: Header::default(),
+            id,
+            corridor: msgs::Corridor { centre, width_m },
+            goal: line[line.len() - 1],
+            cruise_mps: DOCK_MPS,
+            direction,
+            loaded: self.loaded,
+            goal_tolerance_m: DOCK_TOLERANCE_M,
+        }
+    }
+
+    /// On to the next stage (or done).
+    fn advance(&mut self) {
+        while let Some(stage) = self.stages.pop_front() {
+            match stage {
+                Stage::Travel { to, loaded } => {
+                    self.loaded = loaded;
+                    self.goal = to;
+                    if to == self.at {
+                        continue;
+                    }
+                    match plan_legs(&self.map, self.at, to, &self.blocked, self.next_id, loaded) {
+                        Ok(legs) => {
+                            self.next_id += legs.len() as u32;
+                            self.legs = legs;
+                            self.current = 0;
+                            self.phase = Phase::Driving;
+                            return;
+                        }
+                        Err(e) => {
+                            eprintln!(
+                                "route: stopped at {}: to {}: {e}",
+                                self.label(self.at),
+                                self.label(to)
+                            );
+                            self.stages.clear();
+                            self.phase = Phase::Done;
+                            return;
+                        }
+                    }
+                }
+                Stage::Dock { station, lift } => {
+                    let Some(st) = self.map.nodes[station].station else {
+                        continue;
+                    };
+                    let node = self.map.nodes[station].position;
+                    let width = self
+                        .last_edge
+                        .map_or(crate::min_corridor_width_m(), |e| self.map.edges[e].width_m);
+                    let mission =
+                        self.straight(&[node, st.pose.position()], width, msgs::Direction::Forward);
+                    eprintln!(
+                        "route: docking at {} to {} a bin",
+                        self.label(station),
+                        if lift { "pick up" } else { "set down" }
+                    );
+                    self.phase = Phase::Docking {
+                        mission: Box::new(mission),
+                        station,
+                        lift,
+                    };
+                    return;
+                }
+            }
+        }
+        self.phase = Phase::Done;
+    }
+
+    /// Docked and the forks done: back out to the node before the station.
+    fn undock(&mut self, station: usize) {
+        let Some(edge) = self.last_edge else {
+            self.advance();
+            return;
+        };
+        let e = &self.map.edges[edge];
+        let (to, width) = (e.from, e.width_m);
+        let mut line = vec![
+            self.map.nodes[station]
+                .station
+                .map_or(self.map.nodes[station].position, |s| s.pose.position()),
+        ];
+        line.extend(e.line.iter().rev().copied());
+        line.dedup_by(|a, b| a.dist(*b) < 1e-6);
+        let mission = self.straight(&line, width, msgs::Direction::Reverse);
+        self.phase = Phase::Undocking {
+            mission: Box::new(mission),
+            to,
+        };
     }
 
     /// Of the current leg's edges, the one the forklift is on (nearest its last pose).
@@ -331,6 +557,7 @@ impl RouteOp {
             cruise_mps: e.speed_mps.min(REVERSE_MPS),
             direction: msgs::Direction::Reverse,
             loaded: self.loaded,
+            goal_tolerance_m: 0.0,
         };
         self.next_id += 1;
         eprintln!(
@@ -394,6 +621,12 @@ impl Operator for RouteOp {
             ("pose", MsgRef::Odometry(o)) => {
                 self.now_ns = self.now_ns.max(o.header.stamp_ns);
                 self.position = o.pose.position();
+                self.speed_mps = o.twist.v;
+                if matches!(self.phase, Phase::Forking { .. }) {
+                    // The fork command goes out (again) once the forklift stands still.
+                    self.send(out, true);
+                    return Ok(());
+                }
                 self.send(out, false);
             }
             ("state", MsgRef::FsmState(s)) => {
@@ -414,10 +647,27 @@ impl Operator for RouteOp {
                     (Phase::Driving, NavState::Arrived) => {
                         if self.current + 1 < self.legs.len() {
                             self.current += 1;
-                            self.send(out, true);
                         } else {
-                            self.phase = Phase::Done;
+                            self.at = self.goal;
+                            self.last_edge = self.legs[self.current].1.last().copied();
+                            self.advance();
                         }
+                        self.send(out, true);
+                    }
+                    (Phase::Docking { station, lift, .. }, NavState::Arrived) => {
+                        let (station, lift) = (*station, *lift);
+                        self.phase = Phase::Forking {
+                            station,
+                            lift,
+                            since_ns: None,
+                        };
+                        self.send(out, true);
+                    }
+                    (Phase::Undocking { to, .. }, NavState::Arrived) => {
+                        self.at = *to;
+                        self.last_edge = None;
+                        self.advance();
+                        self.send(out, true);
                     }
                     (Phase::Driving, NavState::Stop) if stopped_s >= self.blocked_after_ns => {
                         self.stop_since_ns = None;
@@ -431,6 +681,38 @@ impl Operator for RouteOp {
                         self.send(out, true);
                     }
                     _ => {}
+                }
+            }
+            ("forks", MsgRef::Forks(f)) => {
+                let Phase::Forking {
+                    station,
+                    lift,
+                    mut since_ns,
+                } = self.phase
+                else {
+                    return Ok(());
+                };
+                let since = *since_ns.get_or_insert(self.now_ns);
+                self.phase = Phase::Forking {
+                    station,
+                    lift,
+                    since_ns: Some(since),
+                };
+                let what = if lift { "picked up" } else { "set down" };
+                if (f.lifted == 1) == lift && (f.loaded == 1) == lift {
+                    eprintln!("route: bin {what} at {}", self.label(station));
+                    self.loaded = lift;
+                    self.undock(station);
+                    self.send(out, true);
+                } else if self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S {
+                    eprintln!(
+                        "route: stopped at {}: no bin {what} within {FORKS_TIMEOUT_S} s (forks {}, {})",
+                        self.label(station),
+                        if f.lifted == 1 { "up" } else { "down" },
+                        if f.loaded == 1 { "loaded" } else { "empty" }
+                    );
+                    self.stages.clear();
+                    self.phase = Phase::Done;
                 }
             }
             (_, m) => return Err(OpError::unexpected(input, m)),

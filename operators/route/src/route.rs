@@ -297,6 +297,7 @@ impl Route {
                     cruise_mps: edge.speed_mps,
                     direction: Direction::Forward,
                     loaded,
+                    goal_tolerance_m: 0.0,
                 }
             })
             .collect()
