@@ -446,12 +446,18 @@ fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
         "wall_time_s",
         "states",
         "watchdog_stops",
+        "pickups",
+        "deliveries",
     ];
     want.sort_unstable();
     assert_eq!(keys, want);
     assert_eq!(json["states"][0]["state"], "move");
-    // Nobody stopped commanding here (no bridge at all): no watchdog stop.
+    // Nobody stopped commanding here (no bridge at all): no watchdog stop; no bin to carry.
     assert_eq!(json["watchdog_stops"], serde_json::json!([]));
+    assert_eq!(
+        (json["pickups"].as_u64(), json["deliveries"].as_u64()),
+        (Some(0), Some(0))
+    );
     assert_eq!(json["scenario"], "t");
 }
 
