@@ -109,10 +109,7 @@ pub fn check(map: &RoadMap, safety: &Safety, trajs: &[Trajectory], end_s: f64) -
                 enter: d.enter_s,
                 exit: d.exit_s,
             };
-            let key = match e.twin {
-                Some(tw) if e.lanes <= 1 => d.edge.min(tw),
-                _ => d.edge,
-            };
+            let key = crate::table::corridor_key(d.edge, e, safety.lanes_apart);
             corridors[key].push(run);
             directed[d.edge].push(run);
             at = e.to;

@@ -10,6 +10,8 @@
 //!   timed with a safe-interval search along the route (waiting only at the start, at holding
 //!   points and at the stations it dwells at), and granted all or nothing; the final node stays
 //!   held until the robot's next grant.
+//! - [`Exec`] — carries grants out with robots that are late: each resource's holds in the
+//!   timetable's order, a robot driving only as far as the resources it may take.
 //! - [`check()`] — replays trajectories and counts head-on meetings, shared nodes and
 //!   too-close followers, knowing nothing of the table.
 //! - [`sim`] — robots serving random pick → drop missions, through the manager or with
@@ -19,11 +21,13 @@
 
 pub mod bench;
 pub mod check;
+pub mod exec;
 pub mod manager;
 pub mod sim;
 mod table;
 
 pub use bench::{BenchConfig, BenchRow, bench, bench_case};
 pub use check::{Conflicts, Drive, Trajectory, check};
+pub use exec::Exec;
 pub use manager::{FleetError, FleetManager, Grant, Pass, Place, Safety, Segment, Stop};
 pub use sim::{Mode, SimConfig, SimOutcome, SimReport};

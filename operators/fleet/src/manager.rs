@@ -34,16 +34,22 @@ pub struct Safety {
     pub gap_m: f64,
     /// Extra time added on both sides of every reservation, s (numerical headroom).
     pub margin_s: f64,
+    /// The two directions of a two-lane corridor keep to lanes of their own, so they never meet
+    /// (the graph-level model of [`crate::sim`]). The stack as built drives every corridor's
+    /// centre line: then (`false`) a two-lane corridor is one resource, like a single lane, and
+    /// only followers share it.
+    pub lanes_apart: bool,
 }
 
 impl Default for Safety {
     /// 2 m around a node (a forklift is about 2.5 m long with its forks), 4 m between
-    /// followers, 0.05 s of headroom.
+    /// followers, 0.05 s of headroom, lanes apart.
     fn default() -> Self {
         Self {
             node_radius_m: 2.0,
             gap_m: 4.0,
             margin_s: 0.05,
+            lanes_apart: true,
         }
     }
 }
@@ -265,7 +271,7 @@ impl<'m> FleetManager<'m> {
     /// A manager for robots parked at `starts` (distinct nodes) at time 0; each holds its node
     /// until its first grant. Maps of more than 2000 nodes get ALT landmarks for routing.
     pub fn new(map: &'m RoadMap, safety: Safety, starts: &[NodeIx]) -> Result<Self, FleetError> {
-        let mut table = Table::new(map);
+        let mut table = Table::new(map, safety.lanes_apart);
         for (r, &n) in starts.iter().enumerate() {
             if n >= map.nodes.len() {
                 return Err(FleetError::UnknownNode(n));

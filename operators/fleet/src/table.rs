@@ -52,20 +52,32 @@ pub(crate) struct Table {
     nodes: usize,
 }
 
+/// The resource of each edge's corridor: resources `0..nodes` are the nodes; a corridor driven
+/// both ways is one resource for both of its edges when it has a single lane or when the lanes
+/// are not kept apart ([`crate::Safety::lanes_apart`]); every other edge is its own.
+pub(crate) fn corridor_resources(map: &RoadMap, lanes_apart: bool) -> Vec<usize> {
+    let nodes = map.nodes.len();
+    map.edges
+        .iter()
+        .enumerate()
+        .map(|(e, edge)| nodes + corridor_key(e, edge, lanes_apart))
+        .collect()
+}
+
+/// The physical corridor edge `e` is driven in, as the smaller of its two edges when both
+/// directions share it (see [`corridor_resources`]).
+pub(crate) fn corridor_key(e: usize, edge: &route::Edge, lanes_apart: bool) -> usize {
+    match edge.twin {
+        Some(t) if edge.lanes <= 1 || !lanes_apart => e.min(t),
+        _ => e,
+    }
+}
+
 impl Table {
-    /// An empty table for `map`: a single-lane corridor driven both ways is one resource for
-    /// both of its edges; every other edge is its own resource.
-    pub fn new(map: &RoadMap) -> Self {
+    /// An empty table for `map`, its corridors' resources by [`corridor_resources`].
+    pub fn new(map: &RoadMap, lanes_apart: bool) -> Self {
         let nodes = map.nodes.len();
-        let corridor = map
-            .edges
-            .iter()
-            .enumerate()
-            .map(|(e, edge)| match edge.twin {
-                Some(t) if edge.lanes <= 1 => nodes + e.min(t),
-                _ => nodes + e,
-            })
-            .collect();
+        let corridor = corridor_resources(map, lanes_apart);
         Self {
             slots: vec![Slot::default(); nodes + map.edges.len()],
             tails: vec![None; nodes],

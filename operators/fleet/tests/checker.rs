@@ -99,6 +99,7 @@ fn catches_a_follower_closer_than_the_gap() {
         node_radius_m: 0.5,
         gap_m: 4.0,
         margin_s: 0.0,
+        lanes_apart: true,
     };
     let (pq, qr) = (edge(&map, p, q), edge(&map, q, r));
     let follower = |behind: f64| {

@@ -23,6 +23,7 @@ fn follower_waits_until_it_is_a_gap_behind() {
         node_radius_m: 0.5,
         gap_m: 4.0,
         margin_s: 0.05,
+        lanes_apart: true,
     };
     let mut fm = FleetManager::new(&map, safety, &[a, a2]).expect("starts");
     let lead = fm
