@@ -188,8 +188,8 @@ fn a_route_scenario_is_refused_where_it_is_wrong() {
     };
     let ok = "map: { file: ../../../maps/factory.geojson, from: j_hall, to: h_press1 }\nspeed: 1.0\ntime_limit_s: 60\n";
     let s = load(ok).unwrap_or_else(|e| panic!("{e}"));
-    // The whole map is the world: its 13 corridors.
-    assert_eq!(s.corridor.sections.len(), 13);
+    // The whole map is the world: its 15 corridors (two of them parking spurs).
+    assert_eq!(s.corridor.sections.len(), 15);
     assert_eq!((s.start.x, s.start.y), (20.0, 15.0));
     assert_eq!((s.goal.x, s.goal.y), (35.0, 9.0));
     // An unknown node: at the `map` key's value.

@@ -149,11 +149,28 @@ pub enum Command {
     /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
     Sim {
         /// Scenario files (sim/scenarios/*.yml).
-        #[arg(required = true)]
+        #[arg(required_unless_present = "map", conflicts_with = "map")]
         scenarios: Vec<PathBuf>,
-        /// The graph to run.
-        #[arg(long, default_value = "dataflow.yml")]
-        dataflow: PathBuf,
+        /// The graph to run (default: dataflow.yml; with --map: dataflows/route.yml, which has
+        /// the `route` node the fleet manager drives).
+        #[arg(long)]
+        dataflow: Option<PathBuf>,
+        /// Instead of scenarios: a fleet of forklifts sharing this road map (GeoJSON), each its
+        /// own whole stack in one simulated world, under the fleet manager.
+        #[arg(long)]
+        map: Option<PathBuf>,
+        /// With --map: how many forklifts (each starts at a parking place of its own).
+        #[arg(long, default_value_t = 3, requires = "map")]
+        fleet: usize,
+        /// With --map: missions per forklift (pick a bin, set it down, back home).
+        #[arg(long, default_value_t = 1, requires = "map")]
+        missions: usize,
+        /// With --map: chooses the missions' stations.
+        #[arg(long, default_value_t = 7, requires = "map")]
+        seed: u64,
+        /// With --map: the sim time limit, s.
+        #[arg(long = "time-limit", default_value_t = 1800.0, requires = "map")]
+        time_limit_s: f64,
         /// One JSON object per scenario, one line each, instead of the table.
         #[arg(long)]
         json: bool,
@@ -342,15 +359,39 @@ pub fn run(cli: Cli) -> u8 {
             for_s,
         } => crate::watch::hz(&connect, &key, for_s),
         Command::Sim {
+            map: Some(map),
+            dataflow,
+            fleet,
+            missions,
+            seed,
+            time_limit_s,
+            json,
+            svg,
+            ..
+        } => crate::sim::fleet(
+            &dataflow.unwrap_or_else(|| PathBuf::from("dataflows/route.yml")),
+            &sim_bridge::FleetSim {
+                map,
+                forklifts: fleet,
+                missions,
+                seed,
+                time_limit_s,
+                lose_manager_at_s: None,
+            },
+            json,
+            svg.as_deref(),
+        ),
+        Command::Sim {
             scenarios,
             dataflow,
             json,
             svg,
             csv,
             record,
+            ..
         } => crate::sim::run(&crate::sim::SimArgs {
             scenarios,
-            dataflow,
+            dataflow: dataflow.unwrap_or_else(|| PathBuf::from("dataflow.yml")),
             json,
             svg,
             csv,

@@ -252,3 +252,83 @@ pub fn table(runs: &[ScenarioRun]) -> String {
 pub fn reports(runs: &[ScenarioRun]) -> Vec<&Report> {
     runs.iter().map(|r| &r.report).collect()
 }
+
+/// `forkflow sim --map …`: a fleet on a road map, in process; the table (one column a forklift)
+/// or one JSON line per forklift (the keys of a scenario's line, plus `robot`, `missions` and
+/// `missions_done`); an SVG of every forklift's run on request. Exit 0 when every forklift did
+/// all its missions without touching anything, 1 otherwise, 2 for bad input.
+pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Option<&Path>) -> u8 {
+    let registry = crate::registry();
+    let df = match Dataflow::load(dataflow, &registry) {
+        Ok(df) => df,
+        Err(e) => return crate::cli::report(&e),
+    };
+    if !(cfg.time_limit_s.is_finite() && cfg.time_limit_s > 0.0) {
+        eprintln!("error: --time-limit must be positive");
+        return EXIT_BAD_INPUT;
+    }
+    let run = match sim_bridge::run_fleet(&df, &registry, cfg) {
+        Ok(r) => r,
+        Err(e) => return crate::cli::report(&e),
+    };
+    if let Some(e) = &run.error {
+        eprintln!("fleet: {e}");
+    }
+    if let Some(p) = svg {
+        let lanes: Vec<(&str, &sim::Scenario, &sim::Trace)> = run
+            .forklifts
+            .iter()
+            .filter_map(|f| {
+                f.world
+                    .as_ref()
+                    .map(|w| (f.robot.as_str(), &f.scenario, w.trace()))
+            })
+            .collect();
+        if let Err(e) = std::fs::write(p, sim::render::render_fleet_svg(&lanes)) {
+            eprintln!("error: {}: {e}", p.display());
+            return EXIT_FAILED;
+        }
+        if !json {
+            eprintln!("picture: {}", p.display());
+        }
+    }
+    if json {
+        for f in &run.forklifts {
+            let mut v = match serde_json::to_value(&f.report) {
+                Ok(v) => v,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    continue;
+                }
+            };
+            if let Some(o) = v.as_object_mut() {
+                o.insert("robot".into(), f.robot.clone().into());
+                o.insert("missions".into(), f.missions.into());
+                o.insert("missions_done".into(), f.missions_done.into());
+            }
+            println!("{v}");
+        }
+    } else {
+        let runs: Vec<ScenarioRun> = run
+            .forklifts
+            .iter()
+            .map(|f| {
+                let mut report = f.report.clone();
+                report.scenario = f.robot.clone();
+                ScenarioRun {
+                    report,
+                    world: None,
+                    ticks: 0,
+                    error: None,
+                }
+            })
+            .collect();
+        print!("{}", table(&runs));
+        println!("fleet: {:.1} s of sim time", run.sim_time_s);
+    }
+    if run.forklifts.iter().all(|f| f.report.success) {
+        EXIT_OK
+    } else {
+        EXIT_FAILED
+    }
+}

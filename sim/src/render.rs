@@ -162,38 +162,7 @@ fn draw(
         .draw()
         .map_err(e)?;
 
-    // Corridor: band, centre line, walls (dashed when virtual).
-    let geo = scenario.corridor.geometry();
-    for area in geo.areas() {
-        let band: Vec<(f64, f64)> = area.iter().map(|p| (p.x, p.y)).collect();
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                band,
-                RGBColor(236, 236, 236).filled(),
-            )))
-            .map_err(e)?;
-    }
-    let centre: Vec<(f64, f64)> = geo.centre().iter().map(|p| (p.x, p.y)).collect();
-    chart
-        .draw_series(DashedLineSeries::new(
-            centre,
-            8,
-            6,
-            RGBColor(160, 160, 160).stroke_width(1),
-        ))
-        .map_err(e)?;
-    for wall in geo.wall_segments() {
-        let pts: Vec<(f64, f64)> = vec![(wall.a.x, wall.a.y), (wall.b.x, wall.b.y)];
-        if scenario.walls {
-            chart
-                .draw_series(LineSeries::new(pts, BLACK.stroke_width(3)))
-                .map_err(e)?;
-        } else {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 10, 6, BLACK.stroke_width(2)))
-                .map_err(e)?;
-        }
-    }
+    draw_corridor(&mut chart, scenario)?;
 
     // Boxes.
     for o in &scenario.obstacles {
@@ -344,5 +313,177 @@ fn draw_legend(
         )?;
     }
     entry("footprint every 1 s", BLACK.mix(0.6).stroke_width(1), true)?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The corridor: band, centre line, walls (dashed when virtual).
+fn draw_corridor(chart: &mut Chart<'_, '_>, scenario: &Scenario) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let geo = scenario.corridor.geometry();
+    for area in geo.areas() {
+        let band: Vec<(f64, f64)> = area.iter().map(|p| (p.x, p.y)).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                band,
+                RGBColor(236, 236, 236).filled(),
+            )))
+            .map_err(e)?;
+    }
+    let centre: Vec<(f64, f64)> = geo.centre().iter().map(|p| (p.x, p.y)).collect();
+    chart
+        .draw_series(DashedLineSeries::new(
+            centre,
+            8,
+            6,
+            RGBColor(160, 160, 160).stroke_width(1),
+        ))
+        .map_err(e)?;
+    for wall in geo.wall_segments() {
+        let pts: Vec<(f64, f64)> = vec![(wall.a.x, wall.a.y), (wall.b.x, wall.b.y)];
+        if scenario.walls {
+            chart
+                .draw_series(LineSeries::new(pts, BLACK.stroke_width(3)))
+                .map_err(e)?;
+        } else {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 10, 6, BLACK.stroke_width(2)))
+                .map_err(e)?;
+        }
+    }
+
+    Ok(())
+}
+
+/// The colour of forklift `k` in a fleet's picture.
+fn fleet_colour(k: usize) -> RGBColor {
+    const P: [RGBColor; 6] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+        RGBColor(23, 190, 207),
+    ];
+    P[k % P.len()]
+}
+
+/// The SVG picture of a fleet sharing one world: the corridors of the first forklift's
+/// scenario, each forklift's driven path in its colour with its footprint every
+/// `FLEET_FOOTPRINT_S`, and its start. Errors are handled as in [`render_svg`].
+pub fn render_fleet_svg(fleet: &[(&str, &Scenario, &Trace)]) -> String {
+    let Some(&(_, first, _)) = fleet.first() else {
+        return String::from("<svg xmlns=\"http://www.w3.org/2000/svg\"/>\n");
+    };
+    let (mut lo, mut hi) = bounds(first, &Trace::new(1.0));
+    for (_, sc, tr) in fleet {
+        let (l, h) = bounds(sc, tr);
+        lo = Point2::new(lo.x.min(l.x), lo.y.min(l.y));
+        hi = Point2::new(hi.x.max(h.x), hi.y.max(h.y));
+    }
+    let ppm = PLOT_W_PX / (hi.x - lo.x);
+    let plot_h = ((hi.y - lo.y) * ppm).round() as u32;
+    let w = PLOT_W_PX as u32 + 2 * MARGIN_PX + Y_LABELS_PX;
+    let h = TITLE_PX + plot_h + 2 * MARGIN_PX + X_LABELS_PX + LEGEND_PX;
+    let mut svg = String::new();
+    let result = {
+        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+        draw_fleet(&root, fleet, (lo, hi)).and_then(|_| root.present().map_err(|e| e.to_string()))
+    };
+    if let Err(e) = result {
+        svg.push_str(&format!(
+            "\n<!-- sim::render_fleet_svg: drawing failed: {} -->\n",
+            e.replace("--", "- -")
+        ));
+    }
+    svg
+}
+
+/// A fleet's picture draws each footprint this often, s.
+const FLEET_FOOTPRINT_S: f64 = 4.0;
+
+fn draw_fleet(
+    root: &DrawingArea<SVGBackend<'_>, Shift>,
+    fleet: &[(&str, &Scenario, &Trace)],
+    (lo, hi): (Point2, Point2),
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (title, rest) = root.split_vertically(TITLE_PX);
+    let (chart_area, legend) = rest.split_vertically(rest.dim_in_pixel().1 - LEGEND_PX);
+    let t_end = fleet
+        .iter()
+        .filter_map(|f| f.2.samples.last().map(|s| s.t_s))
+        .fold(0.0, f64::max);
+    title
+        .draw_text(
+            &format!("{} forklifts sharing the map — {:.1} s", fleet.len(), t_end),
+            &TextStyle::from(("sans-serif", 18).into_font()).color(&BLACK),
+            (MARGIN_PX as i32 + Y_LABELS_PX as i32, 7),
+        )
+        .map_err(e)?;
+    let mut chart = ChartBuilder::on(&chart_area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABELS_PX)
+        .y_label_area_size(Y_LABELS_PX)
+        .build_cartesian_2d(lo.x..hi.x, lo.y..hi.y)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(e)?;
+    draw_corridor(&mut chart, fleet[0].1)?;
+    for (k, (_, sc, tr)) in fleet.iter().enumerate() {
+        let c = fleet_colour(k);
+        let mut next_t = 0.0;
+        for s in &tr.samples {
+            if s.t_s + 1e-9 >= next_t {
+                let r = sc.robot.footprint(s.pose);
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        closed(&r),
+                        c.mix(0.45).stroke_width(1),
+                    )))
+                    .map_err(e)?;
+                next_t = s.t_s + FLEET_FOOTPRINT_S;
+            }
+        }
+        let pts: Vec<(f64, f64)> = tr.samples.iter().map(|s| (s.pose.x, s.pose.y)).collect();
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+            .map_err(e)?;
+        let s = sc.start;
+        chart
+            .draw_series(std::iter::once(Circle::new((s.x, s.y), 5, c.filled())))
+            .map_err(e)?;
+    }
+    let font = TextStyle::from(("sans-serif", 13).into_font()).color(&BLACK);
+    let mut x = (MARGIN_PX + Y_LABELS_PX) as i32;
+    for (k, (name, _, _)) in fleet.iter().enumerate() {
+        legend
+            .draw(&PathElement::new(
+                vec![(x, 17), (x + 22, 17)],
+                fleet_colour(k).stroke_width(3),
+            ))
+            .map_err(e)?;
+        legend.draw_text(name, &font, (x + 28, 10)).map_err(e)?;
+        x += 36 + 8 * name.len() as i32;
+    }
+    legend
+        .draw_text(
+            &format!("footprint every {FLEET_FOOTPRINT_S} s; dot: start (parking place)"),
+            &font,
+            (x + 10, 10),
+        )
+        .map_err(e)?;
     Ok(())
 }

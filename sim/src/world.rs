@@ -71,6 +71,8 @@ pub struct World {
     last_lateral_m: f64,
     watchdog_stops: Vec<WatchdogStop>,
     forks: Forks,
+    /// The other forklifts' footprints (a world shared by a fleet): seen and collided with.
+    others: Vec<Rect>,
 }
 
 /// The forks and their load: lifting at a pick station's dock pose takes the bin there; lowering
@@ -145,6 +147,7 @@ impl World {
                 loaded: scenario.robot.loaded,
                 ..Forks::default()
             },
+            others: Vec::new(),
         };
         w.measure_pose(false);
         w.check_goal();
@@ -301,6 +304,9 @@ impl World {
         for o in self.scenario.obstacles.iter().filter(|o| o.is_dynamic()) {
             self.scan_segments.extend(o.rect_at(t).edges());
         }
+        for r in &self.others {
+            self.scan_segments.extend(r.edges());
+        }
         self.lidar
             .scan(self.truth(), &self.scan_segments, self.time_ns, scan);
         // The next scan is the first one scheduled after now.
@@ -415,6 +421,13 @@ impl World {
         (self.forks.lifted, self.forks.loaded)
     }
 
+    /// The other forklifts of a fleet sharing this world, as their footprints now: the lidar sees
+    /// them and touching one is a collision (from the next step on).
+    pub fn set_others(&mut self, footprints: &[Rect]) {
+        self.others.clear();
+        self.others.extend_from_slice(footprints);
+    }
+
     /// The boxes at the current time.
     pub fn obstacle_rects(&self) -> Vec<Rect> {
         let t = self.time_s();
@@ -479,7 +492,14 @@ impl World {
             .iter()
             .filter(|o| o.is_dynamic())
             .map(|o| o.rect_at(t));
-        for r in self.static_rects.iter().copied().chain(dynamic) {
+        let others = self.others.iter().copied();
+        for r in self
+            .static_rects
+            .iter()
+            .copied()
+            .chain(dynamic)
+            .chain(others)
+        {
             // The centres' distance less both circumradii bounds the gap from below: when it is
             // positive the two cannot touch, and when it is no less than the best gap so far the
             // exact distance cannot improve it.

@@ -12,7 +12,9 @@
 
 use std::sync::{Arc, Mutex};
 
+pub mod fleet;
 mod run;
+pub use fleet::{FleetRun, FleetSim, ForkliftRun, run_fleet};
 pub use run::{ScenarioRun, run_scenario};
 
 use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
@@ -215,8 +217,19 @@ pub struct SimBridge {
     done: bool,
     scan: Box<LaserScan>,
     slot: Option<WorldSlot>,
+    seat: Option<Seat>,
     /// Ticks on which the watchdog zeroed the command.
     pub watchdog_trips: u64,
+}
+
+/// Where the forklifts of a fleet sharing one world post their footprints, one place each.
+pub type Board = Arc<Mutex<Vec<Option<sim::geom::Rect>>>>;
+
+/// A bridge's place on a [`Board`].
+#[derive(Debug, Clone)]
+struct Seat {
+    board: Board,
+    index: usize,
 }
 
 impl SimBridge {
@@ -231,7 +244,26 @@ impl SimBridge {
             done: false,
             scan: zeroed_box(),
             slot: None,
+            seat: None,
             watchdog_trips: 0,
+        }
+    }
+
+    /// One forklift of a fleet in a shared world: before each step it sees the others'
+    /// footprints on `board` (obstacles to its lidar and to its footprint), after it posts its
+    /// own at `index`. The run is the fleet's: reaching the scenario's goal does not end it.
+    pub fn in_fleet(mut self, board: Board, index: usize) -> Self {
+        self.post(&board, index);
+        self.seat = Some(Seat { board, index });
+        self
+    }
+
+    fn post(&self, board: &Board, index: usize) {
+        if let Ok(mut b) = board.lock() {
+            if b.len() <= index {
+                b.resize(index + 1, None);
+            }
+            b[index] = Some(self.world.footprint());
         }
     }
 
@@ -306,13 +338,27 @@ impl Operator for SimBridge {
         if self.done {
             return Ok(());
         }
+        if let Some(seat) = &self.seat
+            && let Ok(b) = seat.board.lock()
+        {
+            let others: Vec<sim::geom::Rect> = b
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != seat.index)
+                .filter_map(|(_, r)| *r)
+                .collect();
+            self.world.set_others(&others);
+        }
         if self.started {
             let cmd = self.command();
             self.world.step(self.period_s, cmd);
         }
+        if let Some(seat) = &self.seat {
+            self.post(&seat.board, seat.index);
+        }
         self.started = true;
         self.publish(out);
-        if self.world.finished().is_some() {
+        if self.seat.is_none() && self.world.finished().is_some() {
             self.done = true;
             finish_run(&self.world, self.slot.as_ref(), out)?;
         }

@@ -10,6 +10,7 @@ pub mod generate;
 pub mod landmarks;
 pub mod map;
 pub mod operator;
+pub mod orders;
 pub mod route;
 
 pub use landmarks::Landmarks;

@@ -109,9 +109,20 @@ fn plan_legs(
     loaded: bool,
 ) -> Result<Vec<(Mission, Vec<usize>)>, crate::RouteError> {
     let route = Router::new().route(map, a, b, |e| blocked[e])?;
+    Ok(group_legs(map, &route.legs(map), first_id, loaded))
+}
+
+/// The legs of a chain of edges (each with whether the forklift turns in place at its start) as
+/// missions: edges that run straight on are one leg (see [`plan_legs`]).
+fn group_legs(
+    map: &RoadMap,
+    legs: &[crate::Leg],
+    first_id: u32,
+    loaded: bool,
+) -> Vec<(Mission, Vec<usize>)> {
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut points = 0;
-    for leg in route.legs(map) {
+    for leg in legs {
         let n = map.edges[leg.edge].line.len();
         match groups.last_mut() {
             Some(g) if !leg.rotate && points + n < msgs::MAX_CORRIDOR_POINTS => {
@@ -124,7 +135,7 @@ fn plan_legs(
             }
         }
     }
-    Ok(groups
+    groups
         .into_iter()
         .enumerate()
         .map(|(i, edges)| {
@@ -153,7 +164,7 @@ fn plan_legs(
             };
             (m, edges)
         })
-        .collect())
+        .collect()
 }
 
 /// The whole route's centre line (every edge's line, joined at the nodes) and its narrowest
@@ -226,6 +237,10 @@ pub fn for_route(
     to: &str,
     p: &RouteParams,
 ) -> Result<Box<dyn Operator>, String> {
+    Ok(Box::new(route_op(map, from, to, p)?))
+}
+
+fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<RouteOp, String> {
     if !(p.repeat_s.is_finite() && p.repeat_s > 0.0) {
         return Err("repeat_s must be positive".into());
     }
@@ -294,6 +309,9 @@ pub fn for_route(
         stop_since_ns: None,
         position: Point2::default(),
         speed_mps: 0.0,
+        yaw: 0.0,
+        link: None,
+        fleet: None,
     };
     // The first way must exist: refused at start, not found out on the way.
     if let Some(Stage::Travel { to, .. }) = op.stages.front().copied()
@@ -304,6 +322,29 @@ pub fn for_route(
             .map_err(|e| format!("{from} → {}: {e}", op.map.nodes[to].label()))?;
     }
     op.advance();
+    Ok(op)
+}
+
+/// The operator of a forklift that a fleet manager drives through `link` (see
+/// [`crate::orders`]), standing at node `at` of `map`; the tunables of `p` (its `map`, `from`,
+/// `to`, `pick` and `drop` are not used). No corridor is ever taken as closed: a forklift
+/// stopped behind another waits.
+pub fn for_fleet(
+    map: RoadMap,
+    at: usize,
+    link: crate::orders::Link,
+    p: &RouteParams,
+) -> Result<Box<dyn Operator>, String> {
+    let mut p = p.clone();
+    p.pick = None;
+    p.drop = None;
+    let label = map
+        .nodes
+        .get(at)
+        .map(|n| n.label())
+        .ok_or_else(|| format!("no node {at}"))?;
+    let mut op = route_op(map, &label, &label, &p)?;
+    op.link = Some(link);
     Ok(Box::new(op))
 }
 
@@ -314,6 +355,29 @@ enum Stage {
     Travel { to: usize, loaded: bool },
     /// Dock at `station`'s pose, lift (or lower) the forks, back out.
     Dock { station: usize, lift: bool },
+    /// Drive the fleet's path from its pass `first` up to (not including) pass `end`.
+    Follow { first: usize, end: usize },
+}
+
+/// What a forklift driven by a fleet manager is doing with its grant.
+#[derive(Debug, Clone)]
+struct FleetRun {
+    grant: u64,
+    nodes: Vec<usize>,
+    edges: Vec<usize>,
+    /// Arc length at each node of the path, m.
+    arcs: Vec<f64>,
+    limit_m: f64,
+    /// The first pass of each leg of the current `Follow`.
+    leg_pass: Vec<usize>,
+    /// The pass being driven (for the progress).
+    pass: usize,
+    /// One past the last pass of the current `Follow` (at a station: the pass out of it).
+    follow_end: usize,
+    along_m: f64,
+    /// The arc length the current leg's goal was cut at (the limit), if it was.
+    cut: Option<f64>,
+    tasks_done: u32,
 }
 
 /// What the operator is doing.
@@ -369,6 +433,11 @@ struct RouteOp {
     position: Point2,
     /// The last pose's forward speed, m/s.
     speed_mps: f64,
+    /// The last pose's heading, rad.
+    yaw: f64,
+    /// Driven by a fleet manager: its orders, and this forklift's progress back.
+    link: Option<crate::orders::Link>,
+    fleet: Option<FleetRun>,
 }
 
 impl RouteOp {
@@ -384,6 +453,7 @@ impl RouteOp {
     }
 
     fn send(&mut self, out: &mut Outputs, force: bool) {
+        let force = self.apply_limit() || force;
         let due = force
             || self
                 .last_sent_ns
@@ -467,6 +537,11 @@ impl RouteOp {
                         }
                     }
                 }
+                Stage::Follow { first, end } => {
+                    if self.follow(first, end) {
+                        return;
+                    }
+                }
                 Stage::Dock { station, lift } => {
                     let Some(st) = self.map.nodes[station].station else {
                         continue;
@@ -494,6 +569,226 @@ impl RouteOp {
         self.phase = Phase::Done;
     }
 
+    /// Starts driving passes `first..end` of the fleet's path; `false` when there is nothing to
+    /// drive. Out of a dead end the forklift faces (no room to turn at its node), the first
+    /// pass is driven in reverse.
+    fn follow(&mut self, first: usize, end: usize) -> bool {
+        let Some(f) = self.fleet.as_mut() else {
+            return false;
+        };
+        let end = end.min(f.edges.len());
+        self.goal = f.nodes[end];
+        if first >= end {
+            return false;
+        }
+        let route = crate::Route {
+            nodes: f.nodes[first..=end].to_vec(),
+            edges: f.edges[first..end].to_vec(),
+            length_m: 0.0,
+            drive_s: 0.0,
+            cost_s: 0.0,
+        };
+        let mut legs = route.legs(&self.map);
+        let e0 = &self.map.edges[route.edges[0]];
+        let out = msgs::wrap_angle(
+            (e0.line[1].y - e0.line[0].y).atan2(e0.line[1].x - e0.line[0].x) - self.yaw,
+        );
+        let room = self
+            .map
+            .arcs(route.nodes[0])
+            .iter()
+            .map(|a| self.map.edges[a.edge as usize].width_m)
+            .fold(0.0, f64::max)
+            >= 2.0 * crate::turn_radius_m();
+        let reverse = out.abs() > std::f64::consts::FRAC_PI_2 && !room;
+        if reverse && legs.len() > 1 {
+            legs[1].rotate = true;
+        }
+        let mut missions = group_legs(&self.map, &legs, self.next_id, self.loaded);
+        if reverse {
+            let m = &mut missions[0].0;
+            m.direction = msgs::Direction::Reverse;
+            m.cruise_mps = m.cruise_mps.min(REVERSE_MPS);
+        }
+        self.next_id += missions.len() as u32;
+        f.leg_pass.clear();
+        let mut p = first;
+        for (_, edges) in &missions {
+            f.leg_pass.push(p);
+            p += edges.len();
+        }
+        f.pass = first;
+        f.follow_end = end;
+        f.cut = None;
+        self.legs = missions;
+        self.current = 0;
+        self.phase = Phase::Driving;
+        true
+    }
+
+    /// Under a fleet manager: cuts the current leg's goal at the granted limit (a new mission
+    /// id whenever the cut moves); `true` when the mission changed.
+    fn apply_limit(&mut self) -> bool {
+        let Some(f) = self.fleet.as_mut() else {
+            return false;
+        };
+        // The mission being driven, its passes of the path, and where it would end.
+        let (m, passes) = match &mut self.phase {
+            Phase::Driving => match self.legs.get_mut(self.current) {
+                Some((m, edges)) => {
+                    let p0 = f.leg_pass[self.current];
+                    (m, p0..p0 + edges.len())
+                }
+                None => return false,
+            },
+            // Out of a station: its corridor, driven back (the pass after the station).
+            Phase::Undocking { mission, .. } if f.follow_end < f.edges.len() => {
+                (&mut **mission, f.follow_end..f.follow_end + 1)
+            }
+            _ => return false,
+        };
+        let (a0, a1) = (f.arcs[passes.start], f.arcs[passes.end]);
+        let want = (f.limit_m < a1 - 1e-6).then(|| f.limit_m.max(a0));
+        if want == f.cut {
+            return false;
+        }
+        let edges = &f.edges[passes];
+        m.goal = match want {
+            None => self.map.nodes[self.map.edges[edges[edges.len() - 1]].to].position,
+            Some(s) => {
+                let line = crate::route::joined_line(&self.map, edges);
+                msgs::polyline::point_at(&line, s - a0).unwrap_or(m.goal)
+            }
+        };
+        m.id = self.next_id;
+        self.next_id += 1;
+        f.cut = want;
+        true
+    }
+
+    /// How far along the fleet's path the forklift is, m (from its last pose).
+    fn along(&self, f: &FleetRun) -> f64 {
+        let on = |p: usize| {
+            let line = &self.map.edges[f.edges[p]].line;
+            msgs::polyline::project(line, self.position).map(|pr| {
+                (
+                    pr.lateral_m.abs(),
+                    f.arcs[p] + pr.s_m.clamp(0.0, f.arcs[p + 1] - f.arcs[p]),
+                )
+            })
+        };
+        let passes = match (&self.phase, self.legs.get(self.current)) {
+            (Phase::Driving, Some((_, edges))) => {
+                let p0 = f.leg_pass[self.current];
+                f.pass.max(p0)..p0 + edges.len()
+            }
+            (Phase::Undocking { .. }, _) if f.follow_end < f.edges.len() => {
+                f.follow_end..f.follow_end + 1
+            }
+            _ => return f.along_m,
+        };
+        passes
+            .filter_map(on)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or(f.along_m, |(_, s)| s.max(f.along_m))
+    }
+
+    /// Under a fleet manager: reads the orders (a new grant once the last one is done; the limit
+    /// always) and writes the progress.
+    fn exchange(&mut self) {
+        let Some(link) = self.link.clone() else {
+            return;
+        };
+        let Ok(mut x) = link.lock() else {
+            return;
+        };
+        let idle = matches!(self.phase, Phase::Done) && self.stages.is_empty();
+        let new = self
+            .fleet
+            .as_ref()
+            .is_none_or(|f| f.grant != x.orders.grant);
+        if new && idle && x.orders.grant != 0 && !x.orders.edges.is_empty() {
+            self.start_grant(&x.orders);
+        }
+        if let Some(mut f) = self.fleet.take() {
+            if f.grant == x.orders.grant {
+                f.limit_m = x.orders.limit_m;
+            }
+            f.along_m = self.along(&f);
+            if let (Phase::Driving, Some((_, edges))) = (&self.phase, self.legs.get(self.current)) {
+                // The pass nearest the pose, for the next projection.
+                let p0 = f.leg_pass[self.current];
+                if let Some(p) =
+                    (f.pass.max(p0)..p0 + edges.len()).find(|&p| f.along_m < f.arcs[p + 1] - 1e-9)
+                {
+                    f.pass = p;
+                }
+            }
+            let done = matches!(self.phase, Phase::Done) && self.stages.is_empty();
+            x.progress = crate::orders::Progress {
+                grant: f.grant,
+                along_m: f.along_m,
+                done,
+                tasks_done: f.tasks_done,
+                failed: None,
+            };
+            self.fleet = Some(f);
+        }
+    }
+
+    /// A new grant: its stages (drive to each task's station, the task, back out, on).
+    fn start_grant(&mut self, o: &crate::orders::Orders) {
+        let mut arcs = vec![0.0];
+        for &e in &o.edges {
+            let last = arcs[arcs.len() - 1];
+            arcs.push(last + self.map.edges[e].length_m);
+        }
+        let tasks_done = self.fleet.as_ref().map_or(0, |f| f.tasks_done);
+        self.fleet = Some(FleetRun {
+            grant: o.grant,
+            nodes: o.nodes.clone(),
+            edges: o.edges.clone(),
+            arcs,
+            limit_m: o.limit_m,
+            leg_pass: Vec::new(),
+            pass: 0,
+            follow_end: 0,
+            along_m: 0.0,
+            cut: None,
+            tasks_done,
+        });
+        self.stages.clear();
+        let mut first = 0;
+        let mut tasks = o.tasks.clone();
+        tasks.sort_by_key(|t| t.0);
+        for (j, task) in tasks {
+            if j < first || j >= o.nodes.len() {
+                continue;
+            }
+            self.stages.push_back(Stage::Follow { first, end: j });
+            self.stages.push_back(Stage::Dock {
+                station: o.nodes[j],
+                lift: task == crate::orders::Task::Pick,
+            });
+            // Backing out of the station drives pass j (the station's corridor, the other way).
+            first = j + 1;
+        }
+        self.stages.push_back(Stage::Follow {
+            first,
+            end: o.edges.len(),
+        });
+        eprintln!(
+            "route: grant {}: {}",
+            o.grant,
+            o.nodes
+                .iter()
+                .map(|&n| self.label(n))
+                .collect::<Vec<_>>()
+                .join(" → ")
+        );
+        self.advance();
+    }
+
     /// Docked and the forks done: back out to the node before the station.
     fn undock(&mut self, station: usize) {
         let Some(edge) = self.last_edge else {
@@ -510,6 +805,9 @@ impl RouteOp {
         line.extend(e.line.iter().rev().copied());
         line.dedup_by(|a, b| a.dist(*b) < 1e-6);
         let mission = self.straight(&line, width, msgs::Direction::Reverse);
+        if let Some(f) = &mut self.fleet {
+            f.cut = None;
+        }
         self.phase = Phase::Undocking {
             mission: Box::new(mission),
             to,
@@ -622,6 +920,10 @@ impl Operator for RouteOp {
                 self.now_ns = self.now_ns.max(o.header.stamp_ns);
                 self.position = o.pose.position();
                 self.speed_mps = o.twist.v;
+                self.yaw = o.pose.yaw;
+                if self.link.is_some() {
+                    self.exchange();
+                }
                 if matches!(self.phase, Phase::Forking { .. }) {
                     // The fork command goes out (again) once the forklift stands still.
                     self.send(out, true);
@@ -643,7 +945,10 @@ impl Operator for RouteOp {
                     self.stop_since_ns = None;
                     0
                 };
+                let cut = self.fleet.as_ref().is_some_and(|f| f.cut.is_some());
                 match (&self.phase, s.state) {
+                    // At the end of what the fleet manager has granted so far: wait there.
+                    (Phase::Driving, NavState::Arrived) if cut => {}
                     (Phase::Driving, NavState::Arrived) => {
                         if self.current + 1 < self.legs.len() {
                             self.current += 1;
@@ -663,13 +968,16 @@ impl Operator for RouteOp {
                         };
                         self.send(out, true);
                     }
+                    (Phase::Undocking { .. }, NavState::Arrived) if cut => {}
                     (Phase::Undocking { to, .. }, NavState::Arrived) => {
                         self.at = *to;
                         self.last_edge = None;
                         self.advance();
                         self.send(out, true);
                     }
-                    (Phase::Driving, NavState::Stop) if stopped_s >= self.blocked_after_ns => {
+                    (Phase::Driving, NavState::Stop)
+                        if stopped_s >= self.blocked_after_ns && self.link.is_none() =>
+                    {
                         self.stop_since_ns = None;
                         let edge = self.edge_here();
                         self.back_out(edge);
@@ -702,6 +1010,9 @@ impl Operator for RouteOp {
                 if (f.lifted == 1) == lift && (f.loaded == 1) == lift {
                     eprintln!("route: bin {what} at {}", self.label(station));
                     self.loaded = lift;
+                    if let Some(f) = &mut self.fleet {
+                        f.tasks_done += 1;
+                    }
                     self.undock(station);
                     self.send(out, true);
                 } else if self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S {

@@ -48,9 +48,9 @@ fn refuse(text: &str) -> config::Diagnostic {
 #[test]
 fn the_factory_map_has_its_store_presses_doors_and_both_kinds_of_corridor() {
     let m = factory();
-    assert_eq!(m.nodes.len(), 13);
-    // 12 two-way corridors and one one-way service lane.
-    assert_eq!(m.edges.len(), 25);
+    assert_eq!(m.nodes.len(), 15);
+    // 14 two-way corridors (two of them parking spurs) and one one-way service lane.
+    assert_eq!(m.edges.len(), 29);
     let picks: Vec<_> = m
         .nodes
         .iter()

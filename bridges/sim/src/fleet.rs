@@ -1,0 +1,463 @@
+//! Several forklifts in one simulated world, each driven by its own whole stack, sharing the
+//! corridors of a road map under one fleet manager: what `forkflow sim --map … --fleet N` runs.
+//!
+//! Each forklift is its own in-process graph (the dataflow's nodes; its `sim_bridge` on a world
+//! of the whole map, its `route` node driven by the fleet manager), all stepped in lockstep, tick
+//! by tick. Every bridge posts its footprint on a shared board after its step and sees the
+//! others' before the next: each forklift's lidar sees the others, and touching one is a
+//! collision. The fleet manager ([`fleet::FleetManager`]) grants each forklift a timetable for
+//! its mission (home → pick station → drop station → home); [`fleet::Exec`] carries the
+//! timetables out in their order, telling each forklift how far it may drive now.
+
+use std::collections::HashSet;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Operator, Registry};
+use route::orders::{Exchange, Link, Task};
+use route::{NodeIx, RoadMap};
+use sim::{Report, Scenario, World};
+
+use crate::{Board, BridgeParams, SimBridge, WorldSlot};
+
+/// A docking, fork and undocking at a station, as the fleet manager plans it, s.
+pub const STATION_DWELL_S: f64 = 20.0;
+/// A forklift holds a node while within this of it, m: the loaded forks behind the control
+/// point (1.10 m), the radius swept by another turning in place on the node (1.19 m), and
+/// 0.3 m between them.
+pub const NODE_RADIUS_M: f64 = 2.6;
+/// No forklift has moved for this long while some had work: the run stops, s of sim time.
+pub const STALL_S: f64 = 120.0;
+
+/// What to simulate.
+#[derive(Debug, Clone)]
+pub struct FleetSim {
+    /// The road map.
+    pub map: std::path::PathBuf,
+    /// How many forklifts (each starts at a parking place of its own).
+    pub forklifts: usize,
+    /// Missions for each forklift: pick a bin at a pick station, set it down at a drop station,
+    /// back home.
+    pub missions: usize,
+    /// Chooses the stations.
+    pub seed: u64,
+    /// Sim time limit, s.
+    pub time_limit_s: f64,
+    /// From this sim time on the fleet manager is gone: no more orders, nobody listening (a
+    /// test of what the forklifts do then: each stops where its last orders let it).
+    pub lose_manager_at_s: Option<f64>,
+}
+
+/// How one forklift of the fleet did.
+#[derive(Debug)]
+pub struct ForkliftRun {
+    /// Its id (`forklift-1`, …).
+    pub robot: String,
+    /// The simulator's judgement of its run (its `success`: every mission done, nothing touched,
+    /// never out of the corridors).
+    pub report: Report,
+    /// Missions given.
+    pub missions: usize,
+    /// Missions done (home again with the bin delivered).
+    pub missions_done: usize,
+    /// Its scenario (for the picture).
+    pub scenario: Scenario,
+    /// Its world at the end.
+    pub world: Option<World>,
+    /// Its last grant's path length, m (0 without a grant).
+    pub path_m: f64,
+    /// How far along that path the fleet manager last let it drive, m.
+    pub granted_m: f64,
+    /// How far along it the forklift says it came, m (its last progress).
+    pub along_m: f64,
+}
+
+/// How the fleet did.
+#[derive(Debug)]
+pub struct FleetRun {
+    /// One per forklift.
+    pub forklifts: Vec<ForkliftRun>,
+    /// Sim time run, s.
+    pub sim_time_s: f64,
+    /// Set when the run was cut short (a node failed, the fleet stalled), in words.
+    pub error: Option<String>,
+}
+
+fn node_of(df: &Dataflow, op: &str) -> Result<NodeIndex, Diagnostics> {
+    let found: Vec<NodeIndex> = df
+        .order()
+        .iter()
+        .copied()
+        .filter(|&i| df.node(i).operator() == Some(op))
+        .collect();
+    match found[..] {
+        [one] => Ok(one),
+        _ => Err(df
+            .source()
+            .error(format!(
+                "a fleet simulation needs exactly one `{op}` node in the graph, it has {}",
+                found.len()
+            ))
+            .into()),
+    }
+}
+
+/// The parking places of `map`: dead ends (a single neighbour) that are holding points or
+/// chargers and no station, in the map's order.
+pub fn parking_places(map: &RoadMap) -> Vec<NodeIx> {
+    (0..map.nodes.len())
+        .filter(|&n| {
+            let node = &map.nodes[n];
+            let neighbours: HashSet<NodeIx> = map
+                .edges
+                .iter()
+                .filter(|e| e.from == n || e.to == n)
+                .map(|e| if e.from == n { e.to } else { e.from })
+                .collect();
+            neighbours.len() == 1 && node.station.is_none() && (node.holding || node.charger)
+        })
+        .collect()
+}
+
+/// A forklift's world: the whole map, the forklift parked at `home`, facing its dead end.
+fn scenario_for(
+    cfg: &FleetSim,
+    map: &RoadMap,
+    home: NodeIx,
+    robot: &str,
+    k: usize,
+) -> Result<Scenario, Diagnostics> {
+    let out = map
+        .edges
+        .iter()
+        .find(|e| e.from == home)
+        .map(|e| map.nodes[e.to].label())
+        .ok_or_else(|| {
+            Diagnostics::from(config::Source::new(robot, "").error(format!(
+                "parking place {} has no way out",
+                map.nodes[home].label()
+            )))
+        })?;
+    let text = format!(
+        "name: {robot}\nmap: {{ file: {:?}, from: {:?}, to: {:?} }}\nspeed: 1.5\ntime_limit_s: {}\n\
+         lidar: {{ seed: {} }}\nlocalization: {{ seed: {} }}\nodometry: {{ seed: {} }}\n",
+        cfg.map.display().to_string(),
+        map.nodes[home].label(),
+        out,
+        cfg.time_limit_s + 60.0,
+        7 + 100 * k,
+        11 + 100 * k,
+        13 + 100 * k,
+    );
+    let mut sc = Scenario::from_source(config::Source::new(robot, &text))?;
+    // Parked as it drove in: facing the dead end (its forks, behind, in the corridor).
+    let (h, o) = (sc.start.position(), sc.corridor.points[1]);
+    sc.start = msgs::Pose2::new(h.x, h.y, (h.y - o.y).atan2(h.x - o.x));
+    Ok(sc)
+}
+
+struct Forklift {
+    id: String,
+    home: NodeIx,
+    ex: InProcess,
+    link: Link,
+    slot: WorldSlot,
+    scenario: Scenario,
+    /// Missions still to give: (pick, drop).
+    todo: Vec<(NodeIx, NodeIx)>,
+    missions: usize,
+    done: usize,
+    /// The grant being driven (0: none), and whether it is a mission.
+    grant: u64,
+    busy: bool,
+    next_request_s: f64,
+    along_m: f64,
+    path_m: f64,
+    granted_m: f64,
+}
+
+/// Runs the fleet: every forklift through the graph `df` (its `sim_bridge` and `route` nodes
+/// taken over, every other node built from `registry`).
+pub fn run_fleet(
+    df: &Dataflow,
+    registry: &Registry,
+    cfg: &FleetSim,
+) -> Result<FleetRun, Diagnostics> {
+    let bridge = node_of(df, "sim_bridge")?;
+    let route_node = node_of(df, "route")?;
+    let bp: BridgeParams = df.params(bridge)?;
+    let rp: route::operator::RouteParams = df.params(route_node)?;
+    let map = RoadMap::load(&cfg.map)?;
+    let homes = parking_places(&map);
+    let whole = |msg: String| -> Diagnostics {
+        config::Source::new(cfg.map.display().to_string(), "")
+            .error(msg)
+            .into()
+    };
+    if cfg.forklifts == 0 || homes.len() < cfg.forklifts {
+        return Err(whole(format!(
+            "{} forklifts asked, the map has {} parking places (dead-end holding points or chargers): {}",
+            cfg.forklifts,
+            homes.len(),
+            homes
+                .iter()
+                .map(|&n| map.nodes[n].label())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let picks: Vec<NodeIx> = (0..map.nodes.len())
+        .filter(|&n| {
+            map.nodes[n]
+                .station
+                .is_some_and(|s| s.kind == route::StationKind::Pick)
+        })
+        .collect();
+    let drops: Vec<NodeIx> = (0..map.nodes.len())
+        .filter(|&n| {
+            map.nodes[n]
+                .station
+                .is_some_and(|s| s.kind == route::StationKind::Drop)
+        })
+        .collect();
+    if cfg.missions > 0 && (picks.is_empty() || drops.is_empty()) {
+        return Err(whole(
+            "missions need a pick and a drop station on the map".into(),
+        ));
+    }
+    let mut rng = route::generate::SplitMix(cfg.seed);
+    let board: Board = Arc::new(Mutex::new(vec![None; cfg.forklifts]));
+    let mut forklifts = Vec::with_capacity(cfg.forklifts);
+    for (k, &home) in homes.iter().take(cfg.forklifts).enumerate() {
+        let id = format!("forklift-{}", k + 1);
+        let scenario = scenario_for(cfg, &map, home, &id, k)?;
+        let link: Link = Arc::new(Mutex::new(Exchange::default()));
+        let slot: WorldSlot = Arc::new(Mutex::new(None));
+        let op = route::operator::for_fleet(map.clone(), home, link.clone(), &rp)
+            .map_err(|e| df.error_at_node(route_node, format!("{id}: {e}")))?;
+        let overrides: Vec<(String, Box<dyn Operator>)> = vec![
+            (
+                df.node(bridge).id().to_string(),
+                Box::new(
+                    SimBridge::new(&scenario, bp.period_ms, bp.watchdog_ms)
+                        .with_slot(slot.clone())
+                        .in_fleet(board.clone(), k),
+                ),
+            ),
+            (df.node(route_node).id().to_string(), op),
+        ];
+        let ex = InProcess::with_overrides(df, registry, overrides)?;
+        let todo = (0..cfg.missions)
+            .map(|_| (picks[rng.below(picks.len())], drops[rng.below(drops.len())]))
+            .rev()
+            .collect();
+        forklifts.push(Forklift {
+            id,
+            home,
+            ex,
+            link,
+            slot,
+            scenario,
+            todo,
+            missions: cfg.missions,
+            done: 0,
+            grant: 0,
+            busy: false,
+            next_request_s: 0.0,
+            along_m: 0.0,
+            path_m: 0.0,
+            granted_m: 0.0,
+        });
+    }
+    // The stack drives each corridor's centre line: the two directions of a two-lane aisle meet.
+    // A forklift waits with its control point NODE_RADIUS_M before a node, its forks towards it,
+    // while another may turn in place on the node.
+    let safety = fleet::Safety {
+        node_radius_m: NODE_RADIUS_M,
+        lanes_apart: false,
+        ..fleet::Safety::default()
+    };
+    let mut manager = fleet::FleetManager::new(&map, safety, &homes[..cfg.forklifts])
+        .map_err(|e| whole(format!("fleet: {e}")))?;
+    let mut exec = fleet::Exec::new(&map, safety, cfg.forklifts);
+    let period_s = bp.period_ms as f64 * 1e-3;
+    let max_ticks = (cfg.time_limit_s / period_s).ceil() as u64;
+    let mut observer = |_: u64, _: &str, _: &str, _: &msgs::Msg| {};
+    let mut error = None;
+    let mut grants = 0u64;
+    let mut last_move_s = 0.0;
+    let mut tick = 0u64;
+    let started = Instant::now();
+    'run: while tick < max_ticks {
+        let now = tick as f64 * period_s;
+        let manager_up = cfg.lose_manager_at_s.is_none_or(|t| now < t);
+        for (r, f) in forklifts.iter_mut().enumerate().filter(|_| manager_up) {
+            // Progress in: what the forklift has passed is let go.
+            let progress = f
+                .link
+                .lock()
+                .map(|x| x.progress.clone())
+                .unwrap_or_default();
+            if f.busy && progress.grant == f.grant {
+                if progress.along_m > f.along_m + 0.01 {
+                    f.along_m = progress.along_m;
+                    last_move_s = now;
+                }
+                exec.progress(r, progress.along_m);
+                if progress.done {
+                    f.busy = false;
+                    f.done += 1;
+                    last_move_s = now;
+                    eprintln!("fleet: {} mission {} done at {now:.1} s", f.id, f.done);
+                }
+            }
+            // A free forklift with work asks for its next mission.
+            if !f.busy
+                && now >= f.next_request_s
+                && let Some(&(pick, drop)) = f.todo.last()
+            {
+                let stops = [
+                    fleet::Stop {
+                        node: pick,
+                        dwell_s: STATION_DWELL_S,
+                    },
+                    fleet::Stop {
+                        node: drop,
+                        dwell_s: STATION_DWELL_S,
+                    },
+                    fleet::Stop {
+                        node: f.home,
+                        dwell_s: 0.0,
+                    },
+                ];
+                match manager.request(r, now, &stops) {
+                    Ok(g) => {
+                        f.todo.pop();
+                        exec.start(&map, &g);
+                        grants += 1;
+                        f.grant = grants;
+                        f.busy = true;
+                        f.along_m = 0.0;
+                        f.path_m = g.passes.iter().map(|p| map.edges[p.edge].length_m).sum();
+                        let ip = g.nodes.iter().position(|&n| n == pick);
+                        let id = ip.and_then(|i| {
+                            g.nodes
+                                .iter()
+                                .skip(i)
+                                .position(|&n| n == drop)
+                                .map(|j| i + j)
+                        });
+                        let tasks = match (ip, id) {
+                            (Some(i), Some(j)) => vec![(i, Task::Pick), (j, Task::Drop)],
+                            _ => Vec::new(),
+                        };
+                        eprintln!(
+                            "fleet: {} granted {} → {} → home at {now:.1} s (timetable {:.1} s, {:.1} s of it waiting)",
+                            f.id,
+                            map.nodes[pick].label(),
+                            map.nodes[drop].label(),
+                            g.finish_s - g.request_s,
+                            g.wait_s()
+                        );
+                        if let Ok(mut x) = f.link.lock() {
+                            x.orders = route::orders::Orders {
+                                grant: f.grant,
+                                nodes: g.nodes.clone(),
+                                edges: g.passes.iter().map(|p| p.edge).collect(),
+                                tasks,
+                                limit_m: 0.0,
+                            };
+                        }
+                    }
+                    Err(_) => f.next_request_s = now + 1.0,
+                }
+            }
+            // Orders out: how far it may drive now.
+            if f.busy
+                && let Some(limit) = exec.limit_m(r)
+                && let Ok(mut x) = f.link.lock()
+            {
+                x.orders.limit_m = limit;
+                f.granted_m = limit;
+            }
+        }
+        for f in &mut forklifts {
+            if let Err(e) = f.ex.tick(&mut observer) {
+                error = Some(format!("{}: {e}", f.id));
+                break 'run;
+            }
+        }
+        tick += 1;
+        let working = forklifts.iter().any(|f| f.busy || !f.todo.is_empty());
+        if !working {
+            break;
+        }
+        if manager_up && now - last_move_s > STALL_S {
+            let waits: Vec<String> = forklifts
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| f.busy)
+                .map(|(r, f)| match exec.waiting_for(r) {
+                    Some(o) => format!("{} waits for {}", f.id, forklifts[o].id),
+                    None => format!("{} is not waiting for anyone", f.id),
+                })
+                .collect();
+            error = Some(format!(
+                "no forklift moved for {STALL_S} s: {}",
+                waits.join("; ")
+            ));
+            break;
+        }
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let sim_time_s = tick as f64 * period_s;
+    if error.is_none() && forklifts.iter().any(|f| f.busy || !f.todo.is_empty()) {
+        error = Some(match cfg.lose_manager_at_s {
+            Some(t) if t < sim_time_s => format!("the fleet manager was lost at {t:.1} s"),
+            _ => format!("the time limit of {} s was reached", cfg.time_limit_s),
+        });
+    }
+    let mut out = Vec::with_capacity(forklifts.len());
+    for mut f in forklifts {
+        f.ex.stop(&mut observer);
+        let world = f.slot.lock().ok().and_then(|mut s| s.take());
+        let along_m = f.link.lock().map_or(0.0, |x| x.progress.along_m);
+        let mut report = match &world {
+            Some(w) => w.report(wall),
+            None => World::new(&f.scenario).report(wall),
+        };
+        let clean = report.collisions == 0 && report.corridor_violations == 0;
+        report.success = clean && f.done == f.missions;
+        report.reason = if report.success {
+            format!(
+                "{} of {} missions done, nothing touched",
+                f.done, f.missions
+            )
+        } else {
+            format!(
+                "{} of {} missions done; {} collision steps, {} corridor violations{}",
+                f.done,
+                f.missions,
+                report.collisions,
+                report.corridor_violations,
+                error.as_ref().map(|e| format!("; {e}")).unwrap_or_default()
+            )
+        };
+        out.push(ForkliftRun {
+            robot: f.id,
+            report,
+            missions: f.missions,
+            missions_done: f.done,
+            scenario: f.scenario,
+            world,
+            path_m: f.path_m,
+            granted_m: f.granted_m,
+            along_m,
+        });
+    }
+    Ok(FleetRun {
+        forklifts: out,
+        sim_time_s,
+        error,
+    })
+}
