@@ -32,6 +32,9 @@ use crate::table::{NO_DIR, corridor_resources};
 /// (stopping from 1.5 m/s at 0.5 m/s² takes 2.25 m): it drives on without stopping there.
 pub const RELEASE_AHEAD_M: f64 = 3.0;
 
+/// Behind a robot in its corridor, the limit moves in steps of this, m.
+pub const FOLLOW_STEP_M: f64 = 1.0;
+
 /// One resource a path needs, in order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Step {
@@ -155,8 +158,17 @@ impl Exec {
         self.grants += 1;
         let id = self.grants;
         for (j, s) in steps.iter().enumerate() {
+            let runs = &self.runs;
             let q = &mut self.queues[s.res];
-            let at = q.partition_point(|x| x.start_s <= s.start_s);
+            let mut at = q.partition_point(|x| x.start_s <= s.start_s);
+            // Never before a hold another robot has already taken: it is on its way there.
+            if let Some(k) = q.iter().rposition(|x| {
+                runs[x.robot]
+                    .as_ref()
+                    .is_some_and(|o| o.grant == x.grant && x.step < o.taken)
+            }) {
+                at = at.max(k + 1);
+            }
             q.insert(
                 at,
                 Queued {
@@ -224,10 +236,23 @@ impl Exec {
     /// order, and stops at the first it cannot. `None` for a robot without a grant.
     pub fn limit_m(&mut self, r: usize) -> Option<f64> {
         let mut run = self.runs.get_mut(r)?.take()?;
-        while run.taken < run.steps.len() && self.may_take(r, &run, run.taken) {
+        let total = run.arcs[run.arcs.len() - 1];
+        // No further than the end of the segment it is in (a waiting point), or the next one's
+        // once it is within RELEASE_AHEAD_M of it: so a robot that hears nothing more stops at a
+        // waiting point (or where a resource was not free), never beyond. Resources are taken
+        // only up to there: a grant made later may still come first further on.
+        let horizon = run
+            .segment_ends
+            .iter()
+            .copied()
+            .find(|&e| e > run.along_m + RELEASE_AHEAD_M)
+            .unwrap_or(total);
+        while run.taken < run.steps.len()
+            && run.steps[run.taken].acquire_m <= horizon
+            && self.may_take(r, &run, run.taken)
+        {
             run.taken += 1;
         }
-        let total = run.arcs[run.arcs.len() - 1];
         let mut limit = match run.steps.get(run.taken) {
             Some(s) => s.acquire_m.max(0.0).min(total),
             None => total,
@@ -247,20 +272,13 @@ impl Exec {
                 };
                 let os = other.steps[q.step];
                 if os.dir == s.dir && q.step < other.taken {
-                    let ahead = other.along_m - os.acquire_m;
-                    limit = limit.min(s.acquire_m + ahead - self.safety.gap_m);
+                    // In whole FOLLOW_STEP_M: the forklift's goal moves in steps, not every tick.
+                    let ahead = other.along_m - os.acquire_m - self.safety.gap_m;
+                    let ahead = (ahead / FOLLOW_STEP_M).floor() * FOLLOW_STEP_M;
+                    limit = limit.min(s.acquire_m + ahead);
                 }
             }
         }
-        // No further than the end of the segment it is in (a waiting point), or the next one's
-        // once it is within RELEASE_AHEAD_M of it: so a robot that hears nothing more stops at a
-        // waiting point (or where a resource was not free), never beyond.
-        let horizon = run
-            .segment_ends
-            .iter()
-            .copied()
-            .find(|&e| e > run.along_m + RELEASE_AHEAD_M)
-            .unwrap_or(total);
         let limit = limit.min(horizon).max(run.along_m.min(total));
         self.runs[r] = Some(run);
         self.progress(r, f64::NEG_INFINITY);
@@ -384,19 +402,24 @@ mod tests {
         let l1 = ex.limit_m(1).expect("grant");
         assert!((l1 - (10.0 - sf.node_radius_m)).abs() < 1e-9, "limit {l1}");
         assert_eq!(ex.waiting_for(1), Some(0));
-        assert_eq!(
-            ex.limit_m(0),
-            Some(60.0),
-            "robot 0 may drive its whole path"
-        );
-        // Robot 0 in the lane (h1 is 50 m along its path), then at h1: robot 1 still waits at its stop line …
-        ex.progress(0, 30.0);
+        // Robot 0 may drive on to its first waiting point (h0, 10 m), the next one (h1, 50 m)
+        // once it is within RELEASE_AHEAD_M of it.
+        assert_eq!(ex.limit_m(0), Some(10.0));
+        let at = |ex: &mut Exec, r: usize, along: f64| {
+            ex.progress(r, along);
+            ex.limit_m(r)
+        };
+        assert_eq!(at(&mut ex, 0, 10.0 - RELEASE_AHEAD_M + 0.1), Some(50.0));
+        // Robot 0 in the lane, then at h1: robot 1 still waits at its stop line …
+        at(&mut ex, 0, 30.0);
         assert_eq!(ex.limit_m(1), Some(10.0 - sf.node_radius_m));
-        ex.progress(0, 50.0 + sf.node_radius_m - 0.1);
+        at(&mut ex, 0, 50.0 + sf.node_radius_m - 0.1);
         assert_eq!(ex.limit_m(1), Some(10.0 - sf.node_radius_m));
-        // … until robot 0 is out of the lane and off h1: then all the way.
-        ex.progress(0, 50.0 + sf.node_radius_m);
-        assert_eq!(ex.limit_m(1), Some(50.0));
+        // … until robot 0 is out of the lane and off h1: then to h1, its first waiting point,
+        // and on through the lane to its goal h0 (50 m) once close to h1.
+        at(&mut ex, 0, 50.0 + sf.node_radius_m);
+        assert_eq!(ex.limit_m(1), Some(10.0));
+        assert_eq!(at(&mut ex, 1, 10.0 - RELEASE_AHEAD_M + 0.1), Some(50.0));
         assert_eq!(ex.waiting_for(1), None);
     }
 
@@ -436,10 +459,22 @@ mod tests {
         // is the gap into it.
         ex.progress(1, sf.node_radius_m);
         assert_eq!(ex.limit_m(0), Some(10.0));
+        let at = |ex: &mut Exec, r: usize, along: f64| {
+            ex.progress(r, along);
+            ex.limit_m(r)
+        };
+        assert_eq!(
+            at(&mut ex, 0, 10.0),
+            Some(10.0),
+            "at h0, waiting for the gap"
+        );
         ex.progress(1, sf.gap_m);
         assert_eq!(ex.limit_m(0), Some(10.0), "in, the gap behind");
         // In the corridor it stays the gap behind the robot ahead …
         ex.progress(1, 15.0);
+        assert_eq!(ex.limit_m(0), Some(10.0 + 15.0 - sf.gap_m));
+        // … in whole steps.
+        ex.progress(1, 15.5);
         assert_eq!(ex.limit_m(0), Some(10.0 + 15.0 - sf.gap_m));
         // … until that one is past m (robot 0's goal): then all the way.
         ex.progress(1, 20.0 + sf.node_radius_m);
