@@ -13,7 +13,8 @@
 //!   and optional `metadata`:
 //!   - `name`: a unique name to route by (`--from store_a`);
 //!   - `station`: `{ "kind": "pick" | "drop", "pose": [x, y, yaw] }`: where the forklift docks to
-//!     pick a bin up or set it down (the pose is required);
+//!     pick a bin up or set it down (the pose is required; the loaded forklift there, with
+//!     [`SIDE_CLEARANCE_M`] all round, must lie inside the station node's corridors);
 //!   - `holding`: `true` for a holding point (a forklift may wait there for a corridor);
 //!   - `charger`: `true` for a charger.
 //! - **Edges** are `LineString` or `MultiLineString` features whose `properties` hold an integer
@@ -54,6 +55,25 @@ pub const DOOR_PENALTY_S: f64 = 8.0;
 pub const SNAP_TOLERANCE_M: f64 = 0.5;
 /// Kept free on each side of the loaded forklift in a corridor, m.
 pub const SIDE_CLEARANCE_M: f64 = 0.20;
+
+/// Whether `p` is inside the corridor of centre line `line` and width `width_m`: within half the
+/// width of a segment, the ends of the corridor half the width past its end points (as the
+/// simulator builds its walls).
+fn in_corridor(line: &[Point2], width_m: f64, p: Point2) -> bool {
+    let h = width_m / 2.0 + 1e-9;
+    line.windows(2).any(|w| {
+        let (a, b) = (w[0], w[1]);
+        let len = a.dist(b);
+        if len <= 0.0 {
+            return false;
+        }
+        let (ux, uy) = ((b.x - a.x) / len, (b.y - a.y) / len);
+        let (dx, dy) = (p.x - a.x, p.y - a.y);
+        let along = dx * ux + dy * uy;
+        let lateral = (dy * ux - dx * uy).abs();
+        lateral <= h && along >= -h && along <= len + h
+    })
+}
 
 /// The narrowest corridor the loaded forklift may be sent through, m: its width plus
 /// [`SIDE_CLEARANCE_M`] on each side (0.90 + 2 × 0.20 = 1.30 m).
@@ -625,6 +645,47 @@ impl Checker<'_> {
                         "node {}: corridors turn here, and the loaded forklift turning in place needs a corridor {:.2} m wide through the node (it sweeps {radius:.2} m); the widest here is {widest:.2} m",
                         node.id,
                         2.0 * radius
+                    ),
+                );
+            }
+        }
+        // A station's pose must hold the loaded forklift inside its corridors, with the side
+        // clearance all round (the corridor ends half its width past its end node).
+        let f = lidar::Footprint::LOADED;
+        let c = SIDE_CLEARANCE_M;
+        for (n, node) in nodes.iter().enumerate() {
+            let Some(st) = node.station else {
+                continue;
+            };
+            if !edges.iter().any(|e| e.from == n || e.to == n) {
+                // No corridor reaches it (an edge that names it was refused): nothing to check.
+                continue;
+            }
+            let (sin, cos) = st.pose.yaw.sin_cos();
+            let hw = f.width_m / 2.0 + c;
+            let corners = [
+                (f.front_m + c, hw),
+                (f.front_m + c, -hw),
+                (-(f.rear_m + c), hw),
+                (-(f.rear_m + c), -hw),
+            ]
+            .map(|(x, y)| {
+                Point2::new(st.pose.x + x * cos - y * sin, st.pose.y + x * sin + y * cos)
+            });
+            let inside = |p: Point2| {
+                edges
+                    .iter()
+                    .filter(|e| e.from == n || e.to == n)
+                    .any(|e| in_corridor(&e.line, e.width_m, p))
+            };
+            if let Some(p) = corners.iter().find(|&&p| !inside(p))
+                && let Some(&at) = node_at.get(&node.id)
+            {
+                self.err(
+                    at,
+                    format!(
+                        "node {}: at the station's pose the loaded forklift, with {c:.2} m all round, leaves its corridors (at ({:.2}, {:.2})): move the pose into the corridor",
+                        node.id, p.x, p.y
                     ),
                 );
             }

@@ -195,6 +195,23 @@ fn every_bad_map_is_refused_where_it_is_wrong() {
     assert!(d.message.contains("a station needs the `pose`"), "{d}");
     assert_eq!(d.line, line_col(&text, "\"station\": {", 0).0);
 
+    // A drop station's pose 0.3 m short of the press's end wall: the loaded forklift's front
+    // with its clearance would leave the spur (it ends 0.8 m past press_1): at the node.
+    let text = good.replacen(
+        "              35.0,\n              3.9,",
+        "              35.0,\n              3.5,",
+        1,
+    );
+    assert_ne!(text, good, "the fixture did not apply");
+    let d = refuse(&text);
+    assert!(
+        d.message.contains(
+            "at the station's pose the loaded forklift, with 0.20 m all round, leaves its corridors"
+        ),
+        "{d}"
+    );
+    assert_eq!(d.line, line_col(&text, "\"id\": 9,", 0).0, "{d}");
+
     // A node id used twice: at the second (and the charger's corridor now names no node).
     let text = good.replacen("\"id\": 12,", "\"id\": 3,", 1);
     let e = RoadMap::from_source(&Source::new("bad.geojson", text.as_str())).unwrap_err();
