@@ -28,6 +28,10 @@ use crate::protocol::{
     ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback,
 };
 
+/// The forks carry a bin this high above their lowest position, m: a bridge lifts them to it,
+/// and the simulated drive's world takes its bin when they get there.
+pub const CARRY_HEIGHT_M: f64 = 0.10;
+
 /// The drive controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveConfig {
@@ -392,6 +396,13 @@ impl SimDrive {
         self.fork_height_m =
             (h0 + dir * speed * h_s).clamp(0.0, self.cfg.fork_max_height_m.max(0.0));
         self.fork_moving = self.fork_height_m != h0;
+        // The world's forks (and its bin): up once at the carrying height, down at the bottom.
+        let (up, _) = self.world.forks();
+        if !up && self.fork_height_m >= CARRY_HEIGHT_M {
+            self.world.set_forks(true);
+        } else if up && self.fork_height_m <= 0.0 {
+            self.world.set_forks(false);
+        }
     }
 
     fn send(&mut self, payload: Payload) {
@@ -442,6 +453,7 @@ impl SimDrive {
             at_bottom: self.fork_height_m <= 0.0,
             at_top: self.fork_height_m >= self.cfg.fork_max_height_m,
             moving: self.fork_moving,
+            loaded: self.world.forks().1,
         };
         self.send(Payload::ForkStatus(fork));
         self.stats.status_sent += 1;

@@ -14,6 +14,10 @@
 //! ([`BridgeStats`]). A received frame with the wrong length, a bad checksum or a counter that
 //! did not advance is dropped and counted, and never used.
 //!
+//! The forks: a `forks` message (lift or lower) makes it send `ForkCommand` frames each tick —
+//! up to [`CARRY_HEIGHT_M`], or down to the bottom, then hold — and each `ForkStatus` it reads
+//! goes out as a `forks` message (up, and loaded by the load sensor).
+//!
 //! On the virtual bus (`bus: virtual`, the rehearsal) the bridge makes the bus and a simulated
 //! drive controller ([`SimDrive`]) on it, which owns the scenario's world; each tick the bridge
 //! steps that drive by one period (the drive runs its own 10 ms substeps), so every command and
@@ -31,20 +35,26 @@ use sim::{Scenario, World};
 
 use crate::bus::{BusError, BusEvent, CanBus, VirtualBus};
 use crate::dbc::Database;
-use crate::drive::{DriveConfig, DriveStats, SimDrive};
+use crate::drive::{CARRY_HEIGHT_M, DriveConfig, DriveStats, SimDrive};
 use crate::kinematics::{DiffDrive, TickOdometry, WheelRates};
 use crate::protocol::{
-    CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkStatus, ForkliftCan, FrameError,
-    MessageKind, Payload, WheelFeedback,
+    CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
+    ForkliftCan, FrameError, MessageKind, Payload, WheelFeedback,
 };
 
 /// Ports of the `can_bridge` operator.
 pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
     name: "can_bridge",
     summary: "the forklift's drive over CAN (virtual bus rehearsal or SocketCAN): wheel setpoints out, odometry in; the clock",
-    inputs: sim_bridge::BRIDGE_INPUTS,
-    outputs: sim_bridge::BRIDGE_OUTPUTS,
+    // The simulator bridge's ports, the forks' among them: a graph swaps one for the other.
+    inputs: sim_bridge::SIM_BRIDGE.inputs,
+    outputs: sim_bridge::SIM_BRIDGE.outputs,
 };
+
+/// The forks move at this speed, m/s.
+pub const FORK_SPEED_MPS: f64 = 0.2;
+/// The forks count as up (carrying) within this of [`CARRY_HEIGHT_M`], m.
+pub const FORK_HEIGHT_TOLERANCE_M: f64 = 0.005;
 
 /// Registers `can_bridge`.
 pub fn register(r: &mut Registry) {
@@ -290,6 +300,9 @@ pub struct CanBridge {
     slot: Option<WorldSlot>,
     odom_seq: u64,
     pose_seq: u64,
+    /// What the `forks` input asked: up (carrying) or down; `None` until asked.
+    forks_target: Option<bool>,
+    fork_tx: CounterGen,
 }
 
 impl CanBridge {
@@ -319,6 +332,8 @@ impl CanBridge {
             slot: None,
             odom_seq: 0,
             pose_seq: 0,
+            forks_target: None,
+            fork_tx: CounterGen::default(),
         }
     }
 
@@ -486,6 +501,38 @@ impl CanBridge {
         }
     }
 
+    /// Drives the forks towards what was asked: up to the carrying height, or down to the
+    /// bottom, then holds; nothing is sent until the forks are first asked for.
+    fn send_forks(&mut self) {
+        let Some(up) = self.forks_target else {
+            return;
+        };
+        let st = self.stats.fork_status.unwrap_or_default();
+        let action = if up && st.height_m < CARRY_HEIGHT_M {
+            ForkAction::Up
+        } else if !up && !st.at_bottom {
+            ForkAction::Down
+        } else {
+            ForkAction::Hold
+        };
+        let cmd = ForkCommand {
+            action,
+            speed_mps: FORK_SPEED_MPS,
+        };
+        let frame = self
+            .can
+            .encode(&Payload::ForkCommand(cmd), self.fork_tx.next_value());
+        match self.bus.send(&frame) {
+            Ok(()) => self.stats.frames_sent += 1,
+            Err(e) => {
+                self.stats.send_failures += 1;
+                if e == BusError::BusOff {
+                    self.bus_off = true;
+                }
+            }
+        }
+    }
+
     /// Reads everything that arrived.
     fn poll(&mut self, now: u64) {
         loop {
@@ -583,6 +630,16 @@ impl CanBridge {
 
     fn publish(&mut self, out: &mut Outputs) {
         let now = self.time_ns();
+        if let Some(st) = self.stats.fork_status {
+            out.send(
+                "forks",
+                msgs::Forks {
+                    header: Header::new(now, self.odom_seq, Frame::Base),
+                    lifted: (st.height_m >= CARRY_HEIGHT_M - FORK_HEIGHT_TOLERANCE_M).into(),
+                    loaded: st.loaded.into(),
+                },
+            );
+        }
         let odom = self.odometry_msg(now, self.odom_seq, Frame::Odom);
         self.odom_seq += 1;
         match &mut self.rehearsal {
@@ -629,6 +686,7 @@ impl Operator for CanBridge {
     ) -> Result<(), OpError> {
         match (input, msg) {
             ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            ("forks", MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
             ("state", MsgRef::FsmState(_)) | ("path", MsgRef::Path(_)) => {
                 if let Some(r) = &mut self.rehearsal {
@@ -648,6 +706,7 @@ impl Operator for CanBridge {
             let now = self.time_ns();
             let cmd = self.command(now);
             self.send_command(cmd);
+            self.send_forks();
             let period = self.period_ns();
             match &mut self.rehearsal {
                 Some(r) => r.drive.step(period),

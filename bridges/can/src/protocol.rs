@@ -218,6 +218,8 @@ pub struct ForkStatus {
     pub at_top: bool,
     /// Moving.
     pub moving: bool,
+    /// The load sensor: a bin is on the forks.
+    pub loaded: bool,
 }
 
 /// Any one of the forklift's frames, decoded.
@@ -350,6 +352,7 @@ struct ForkStatusSignals {
     at_bottom: SignalLayout,
     at_top: SignalLayout,
     moving: SignalLayout,
+    loaded: SignalLayout,
 }
 
 /// The forklift protocol, bound to the layout of one DBC.
@@ -456,7 +459,8 @@ impl ForkliftCan {
         let (fm, fp) = l.protected(MessageKind::ForkCommand);
         let fork_cmd = (l.signal(&fm, "ForkAction"), l.signal(&fm, "ForkSpeed"));
         let (fsm, fsp) = l.protected(MessageKind::ForkStatus);
-        let fork_status = ["ForkHeight", "AtBottom", "AtTop", "Moving"].map(|n| l.signal(&fsm, n));
+        let fork_status =
+            ["ForkHeight", "AtBottom", "AtTop", "Moving", "Loaded"].map(|n| l.signal(&fsm, n));
         if !l.errors.is_empty() {
             return Err(Diagnostics(l.errors));
         }
@@ -490,7 +494,14 @@ impl ForkliftCan {
         else {
             return Err(db.source_error("DriveStatus incomplete").into());
         };
-        let [Some(height), Some(at_bottom), Some(at_top), Some(moving)] = fork_status else {
+        let [
+            Some(height),
+            Some(at_bottom),
+            Some(at_top),
+            Some(moving),
+            Some(loaded),
+        ] = fork_status
+        else {
             return Err(db.source_error("ForkStatus incomplete").into());
         };
         let messages = [cp, lp, rp, sp, fp, fsp];
@@ -541,6 +552,7 @@ impl ForkliftCan {
                 at_bottom,
                 at_top,
                 moving,
+                loaded,
             },
         })
     }
@@ -607,6 +619,7 @@ impl ForkliftCan {
                 s.at_bottom.encode_bool(d, st.at_bottom);
                 s.at_top.encode_bool(d, st.at_top);
                 s.moving.encode_bool(d, st.moving);
+                s.loaded.encode_bool(d, st.loaded);
             }
         }
         p.counter.write_raw(d, i128::from(counter & 0x0F));
@@ -697,6 +710,7 @@ impl ForkliftCan {
                     at_bottom: s.at_bottom.decode_bool(d),
                     at_top: s.at_top.decode_bool(d),
                     moving: s.moving.decode_bool(d),
+                    loaded: s.loaded.decode_bool(d),
                 })
             }
         };

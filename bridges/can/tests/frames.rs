@@ -231,6 +231,7 @@ fn fork_frames_by_hand() {
             at_bottom: false,
             at_top: false,
             moving: true,
+            loaded: false,
         }),
         9,
     );
@@ -245,6 +246,22 @@ fn fork_frames_by_hand() {
         panic!("{p:?}")
     };
     assert!(close(s.height_m, 1.234, 1e-12) && s.moving && !s.at_top && !s.at_bottom);
+    assert!(!s.loaded);
+    // With a bin on the forks: Loaded is bit 19 (0x08 in byte 2) → 0x9C; CRC8(10 02 | 04 D2 9C)
+    // = 0xA7.
+    let f = can.encode(
+        &Payload::ForkStatus(ForkStatus {
+            height_m: 1.234,
+            at_bottom: false,
+            at_top: false,
+            moving: true,
+            loaded: true,
+        }),
+        9,
+    );
+    assert_eq!(f.data(), [0x04, 0xD2, 0x9C, 0xA7]);
+    let (p, _) = can.decode(&f).unwrap();
+    assert!(matches!(p, Payload::ForkStatus(s) if s.loaded), "{p:?}");
 }
 
 #[test]
