@@ -5,13 +5,13 @@ use forkflow_tests::{graph, root};
 use sim_bridge::{FleetSim, run_fleet};
 
 #[test]
-fn three_forklifts_share_the_factory_and_deliver_their_bins_without_touching() {
+fn three_forklifts_share_the_factory_and_deliver_two_bins_each_without_touching() {
     let cfg = FleetSim {
         map: root().join("maps/factory.geojson"),
         forklifts: 3,
-        missions: 1,
+        missions: 2,
         seed: 7,
-        time_limit_s: 900.0,
+        time_limit_s: 1500.0,
         lose_manager_at_s: None,
     };
     let run =
@@ -30,64 +30,20 @@ fn three_forklifts_share_the_factory_and_deliver_their_bins_without_touching() {
             r.deliveries
         );
     }
-    if std::env::var("FLEET_DEBUG").is_ok() {
-        for f in &run.forklifts {
-            let Some(w) = &f.world else { continue };
-            for s in w.trace().samples.iter().filter(|s| s.clearance_m <= 0.05) {
-                let others: Vec<String> = run
-                    .forklifts
-                    .iter()
-                    .filter(|o| o.robot != f.robot)
-                    .filter_map(|o| o.world.as_ref())
-                    .filter_map(|w| {
-                        w.trace()
-                            .samples
-                            .iter()
-                            .find(|x| (x.t_s - s.t_s).abs() < 0.01)
-                    })
-                    .map(|x| {
-                        format!(
-                            "({:.2},{:.2},{:.2} {:?})",
-                            x.pose.x, x.pose.y, x.pose.yaw, x.state
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "{} t {:.2} at ({:.2},{:.2},{:.2}) {:?} clr {:.2} others {}",
-                    f.robot,
-                    s.t_s,
-                    s.pose.x,
-                    s.pose.y,
-                    s.pose.yaw,
-                    s.state,
-                    s.clearance_m,
-                    others.join(" ")
-                );
-            }
-        }
-    }
-    if std::env::var("FLEET_DEBUG").is_ok() {
-        for f in &run.forklifts {
-            let Some(w) = &f.world else { continue };
-            let last = w.trace().samples.last().map(|x| (x.t_s, x.pose, x.state));
-            let st: Vec<String> = f
-                .report
-                .states
-                .iter()
-                .rev()
-                .take(8)
-                .map(|s| format!("{:.1}:{}", s.t, s.state))
-                .collect();
-            eprintln!("{} last {:?} states {:?}", f.robot, last, st);
-        }
-    }
+    eprintln!("closest approach {:.3} m", run.min_gap_m);
     assert_eq!(run.error, None, "sim time {:.1} s", run.sim_time_s);
+    // Ground truth between the forklifts: never closer than the lidar-stopped margin.
+    assert!(
+        run.min_gap_m > 0.3,
+        "closest approach {:.3} m",
+        run.min_gap_m
+    );
     for f in &run.forklifts {
         let r = &f.report;
         assert_eq!(r.collisions, 0, "{}: {}", f.robot, r.reason);
         assert_eq!(r.corridor_violations, 0, "{}: {}", f.robot, r.reason);
-        assert_eq!(f.missions_done, 1, "{}: {}", f.robot, r.reason);
-        assert_eq!((r.pickups, r.deliveries), (1, 1), "{}", f.robot);
+        assert_eq!(f.missions_done, 2, "{}: {}", f.robot, r.reason);
+        assert_eq!((r.pickups, r.deliveries), (2, 2), "{}", f.robot);
         assert!(r.success, "{}: {}", f.robot, r.reason);
     }
 }

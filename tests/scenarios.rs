@@ -269,6 +269,36 @@ fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
     }
 }
 
+/// The mission with a bin on the virtual CAN bus: the forks go up and down by `ForkCommand`
+/// frames, the simulated drive's forks take the bin at the carrying height, and its load sensor
+/// (`ForkStatus.Loaded`) tells the `route` operator the bin is on.
+#[test]
+fn a_bin_is_picked_up_and_set_down_over_the_can_bus() {
+    let df = graph_variant(
+        "dataflows/route.yml",
+        &[
+            (
+                "operator: sim_bridge\n    params: { scenario: ../sim/scenarios/routes/hall_to_press.yml }",
+                "operator: can_bridge\n    params: { bus: virtual, scenario: ../sim/scenarios/routes/pick_and_drop.yml }".into(),
+            ),
+            (
+                "from: j_hall, to: h_press1 }",
+                "from: j_store, to: h_press1, pick: store_a, drop: press_1 }".into(),
+            ),
+        ],
+    );
+    let run = can_bridge::run_rehearsal(
+        &df,
+        &forkflow::registry(),
+        &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(run.error, None);
+    let r = &run.report;
+    assert_safe(r);
+    assert_eq!((r.pickups, r.deliveries), (1, 1), "{}", r.reason);
+}
+
 /// A mission with a bin: to the paper store, dock at store_a, lift (the simulator puts the bin on
 /// the forks only there, at its pose, standing still), back out, carry it with the loaded
 /// footprint to press_1, dock, lower, back out to the spur's holding point.

@@ -324,7 +324,10 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
             })
             .collect();
         print!("{}", table(&runs));
-        println!("fleet: {:.1} s of sim time", run.sim_time_s);
+        println!(
+            "fleet: {:.1} s of sim time; the closest two forklifts came: {:.2} m",
+            run.sim_time_s, run.min_gap_m
+        );
     }
     if run.forklifts.iter().all(|f| f.report.success) {
         EXIT_OK

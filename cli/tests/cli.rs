@@ -284,3 +284,66 @@ fn bench_fleet_quick_reports_a_safe_row_with_the_named_keys() {
     // The peer that ignores collisions does collide: the checker is not blind.
     assert!(r["ignored_conflicts"].as_u64().unwrap() > 0, "{r}");
 }
+
+#[test]
+fn sim_with_a_map_runs_a_fleet_and_prints_a_line_per_forklift() {
+    let (code, out, err) = forkflow(&[
+        "sim",
+        "--map",
+        "maps/factory.geojson",
+        "--fleet",
+        "2",
+        "--missions",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    assert_eq!(rows.len(), 2, "{out}");
+    for (r, robot) in rows.iter().zip(["forklift-1", "forklift-2"]) {
+        for k in [
+            "scenario",
+            "success",
+            "collisions",
+            "corridor_violations",
+            "distance_m",
+            "min_clearance_m",
+            "sim_time_s",
+            "pickups",
+            "deliveries",
+            "robot",
+            "missions",
+            "missions_done",
+        ] {
+            assert!(r.get(k).is_some(), "no `{k}` in {r}");
+        }
+        assert_eq!(r["robot"], robot);
+        assert_eq!(r["missions_done"], 1, "{r}");
+        assert_eq!(r["deliveries"], 1, "{r}");
+        assert_eq!(r["collisions"], 0, "{r}");
+        assert_eq!(r["success"], true, "{r}");
+    }
+    // More forklifts than parking places: refused before anything runs, exit 2.
+    let (code, _, err) = forkflow(&["sim", "--map", "maps/factory.geojson", "--fleet", "4"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("factory.geojson:") && err.contains("3 parking places"),
+        "{err}"
+    );
+    // A bad map: located, exit 2.
+    let dir = std::env::temp_dir().join(format!("forkflow-fleet-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let bad = dir.join("bad.geojson");
+    std::fs::write(
+        &bad,
+        "{ \"type\": \"FeatureCollection\", \"features\": [ 1 ] }\n",
+    )
+    .expect("write");
+    let (code, _, err) = forkflow(&["sim", "--map", &bad.display().to_string()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("bad.geojson:1:"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

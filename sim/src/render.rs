@@ -404,8 +404,10 @@ pub fn render_fleet_svg(fleet: &[(&str, &Scenario, &Trace)]) -> String {
     svg
 }
 
-/// A fleet's picture draws each footprint this often, s.
+/// A fleet's picture draws each footprint this often, s…
 const FLEET_FOOTPRINT_S: f64 = 4.0;
+/// … and a point of each driven path this often, s.
+const FLEET_PATH_S: f64 = 0.5;
 
 fn draw_fleet(
     root: &DrawingArea<SVGBackend<'_>, Shift>,
@@ -457,7 +459,15 @@ fn draw_fleet(
                 next_t = s.t_s + FLEET_FOOTPRINT_S;
             }
         }
-        let pts: Vec<(f64, f64)> = tr.samples.iter().map(|s| (s.pose.x, s.pose.y)).collect();
+        // The driven path, a point every FLEET_PATH_S (long runs stay small files).
+        let mut next_t = 0.0;
+        let mut pts: Vec<(f64, f64)> = Vec::new();
+        for s in &tr.samples {
+            if s.t_s + 1e-9 >= next_t {
+                pts.push((s.pose.x, s.pose.y));
+                next_t = s.t_s + FLEET_PATH_S;
+            }
+        }
         chart
             .draw_series(LineSeries::new(pts, c.stroke_width(2)))
             .map_err(e)?;

@@ -81,6 +81,8 @@ pub struct FleetRun {
     pub sim_time_s: f64,
     /// Set when the run was cut short (a node failed, the fleet stalled), in words.
     pub error: Option<String>,
+    /// The closest any two forklifts' footprints came, m (ground truth, every tick; 0: touched).
+    pub min_gap_m: f64,
 }
 
 fn node_of(df: &Dataflow, op: &str) -> Result<NodeIndex, Diagnostics> {
@@ -286,6 +288,7 @@ pub fn run_fleet(
     let mut error = None;
     let mut grants = 0u64;
     let mut last_move_s = 0.0;
+    let mut min_gap_m = f64::INFINITY;
     let mut tick = 0u64;
     let started = Instant::now();
     'run: while tick < max_ticks {
@@ -388,6 +391,19 @@ pub fn run_fleet(
             }
         }
         tick += 1;
+        if let Ok(b) = board.lock() {
+            let fp: Vec<sim::geom::Rect> = b.iter().flatten().copied().collect();
+            for (i, a) in fp.iter().enumerate() {
+                for c in &fp[i + 1..] {
+                    let d = if a.intersects(c) {
+                        0.0
+                    } else {
+                        a.dist_to_rect(c)
+                    };
+                    min_gap_m = min_gap_m.min(d);
+                }
+            }
+        }
         let working = forklifts.iter().any(|f| f.busy || !f.todo.is_empty());
         if !working {
             break;
@@ -459,5 +475,6 @@ pub fn run_fleet(
         forklifts: out,
         sim_time_s,
         error,
+        min_gap_m,
     })
 }
