@@ -31,6 +31,22 @@ fn three_forklifts_share_the_factory_and_deliver_two_bins_each_without_touching(
         );
     }
     eprintln!("closest approach {:.3} m", run.min_gap_m);
+    for f in &run.forklifts {
+        for w in &f.waits {
+            eprintln!(
+                "{} waited {:.1} s {} for {:?}",
+                f.robot, w.wait_s, w.at, w.for_robot
+            );
+        }
+    }
+    // The manager did keep them apart: someone stood at the end of its grant for another.
+    assert!(
+        run.forklifts.iter().any(|f| f
+            .waits
+            .iter()
+            .any(|w| w.wait_s >= 5.0 && w.for_robot.is_some())),
+        "nobody waited for anybody"
+    );
     assert_eq!(run.error, None, "sim time {:.1} s", run.sim_time_s);
     // Ground truth between the forklifts: never closer than the lidar-stopped margin.
     assert!(

@@ -254,8 +254,8 @@ pub fn reports(runs: &[ScenarioRun]) -> Vec<&Report> {
 }
 
 /// `forkflow sim --map …`: a fleet on a road map, in process; the table (one column a forklift)
-/// or one JSON line per forklift (the keys of a scenario's line, plus `robot`, `missions` and
-/// `missions_done`); an SVG of every forklift's run on request. Exit 0 when every forklift did
+/// or one JSON line per forklift (the keys of a scenario's line, plus `robot`, `missions`,
+/// `missions_done`, `waited_s` and `waits`); an SVG of every forklift's run on request. Exit 0 when every forklift did
 /// all its missions without touching anything, 1 otherwise, 2 for bad input.
 pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Option<&Path>) -> u8 {
     let registry = crate::registry();
@@ -305,6 +305,12 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
                 o.insert("robot".into(), f.robot.clone().into());
                 o.insert("missions".into(), f.missions.into());
                 o.insert("missions_done".into(), f.missions_done.into());
+                let waited: f64 = f.waits.iter().map(|w| w.wait_s).sum();
+                o.insert("waited_s".into(), waited.into());
+                o.insert(
+                    "waits".into(),
+                    serde_json::to_value(&f.waits).unwrap_or_default(),
+                );
             }
             println!("{v}");
         }
@@ -324,6 +330,24 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
             })
             .collect();
         print!("{}", table(&runs));
+        for f in &run.forklifts {
+            let waited: f64 = f.waits.iter().map(|w| w.wait_s).sum();
+            let longest = f.waits.iter().max_by(|a, b| a.wait_s.total_cmp(&b.wait_s));
+            match longest {
+                Some(w) => println!(
+                    "{}: waited {waited:.1} s in {} stops; the longest {:.1} s {}{}",
+                    f.robot,
+                    f.waits.len(),
+                    w.wait_s,
+                    w.at,
+                    w.for_robot
+                        .as_ref()
+                        .map(|o| format!(" for {o}"))
+                        .unwrap_or_default()
+                ),
+                None => println!("{}: never waited", f.robot),
+            }
+        }
         println!(
             "fleet: {:.1} s of sim time; the closest two forklifts came: {:.2} m",
             run.sim_time_s, run.min_gap_m

@@ -317,6 +317,8 @@ fn sim_with_a_map_runs_a_fleet_and_prints_a_line_per_forklift() {
             "robot",
             "missions",
             "missions_done",
+            "waited_s",
+            "waits",
         ] {
             assert!(r.get(k).is_some(), "no `{k}` in {r}");
         }

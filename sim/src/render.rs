@@ -47,6 +47,19 @@ const MOVING_BOX: RGBColor = RGBColor(170, 40, 170);
 /// SVG returned holds what was drawn and an XML comment saying what went wrong.
 pub fn render_svg(scenario: &Scenario, trace: &Trace) -> String {
     let (lo, hi) = bounds(scenario, trace);
+    render_with((lo, hi), "sim::render_svg", |root, ppm| {
+        draw(root, scenario, trace, (lo, hi), ppm)
+    })
+}
+
+/// An SVG of the map area `lo`–`hi` at equal scale on both axes, drawn by `draw` (given the
+/// drawing area and the pixels per metre); a drawing error is kept as an XML comment naming
+/// `what`.
+fn render_with(
+    (lo, hi): (Point2, Point2),
+    what: &str,
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>, f64) -> Result<(), String>,
+) -> String {
     let ppm = PLOT_W_PX / (hi.x - lo.x);
     let plot_h = ((hi.y - lo.y) * ppm).round() as u32;
     let w = PLOT_W_PX as u32 + 2 * MARGIN_PX + Y_LABELS_PX;
@@ -55,16 +68,53 @@ pub fn render_svg(scenario: &Scenario, trace: &Trace) -> String {
     let mut svg = String::new();
     let result = {
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        draw(&root, scenario, trace, (lo, hi), ppm)
-            .and_then(|_| root.present().map_err(|e| e.to_string()))
+        draw(&root, ppm).and_then(|_| root.present().map_err(|e| e.to_string()))
     };
     if let Err(e) = result {
         svg.push_str(&format!(
-            "\n<!-- sim::render_svg: drawing failed: {} -->\n",
+            "\n<!-- {what}: drawing failed: {} -->\n",
             e.replace("--", "- -")
         ));
     }
     svg
+}
+
+/// A drawing area of the SVG.
+type Area<'b> = DrawingArea<SVGBackend<'b>, Shift>;
+
+/// Splits the picture into title, chart and legend; writes `title`; draws the axes of `lo`–`hi`.
+fn frame<'a, 'b>(
+    root: &Area<'b>,
+    title: &str,
+    areas: &'a mut Option<(Area<'b>, Area<'b>)>,
+    (lo, hi): (Point2, Point2),
+) -> Result<(Chart<'a, 'b>, &'a Area<'b>), String> {
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let (top, rest) = root.split_vertically(TITLE_PX);
+    top.draw_text(
+        title,
+        &TextStyle::from(("sans-serif", 18).into_font()).color(&BLACK),
+        (MARGIN_PX as i32 + Y_LABELS_PX as i32, 7),
+    )
+    .map_err(e)?;
+    let (chart_area, legend) =
+        areas.insert(rest.split_vertically(rest.dim_in_pixel().1 - LEGEND_PX));
+    let mut chart = ChartBuilder::on(chart_area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABELS_PX)
+        .y_label_area_size(Y_LABELS_PX)
+        .build_cartesian_2d(lo.x..hi.x, lo.y..hi.y)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(e)?;
+    Ok((chart, legend))
 }
 
 fn bounds(scenario: &Scenario, trace: &Trace) -> (Point2, Point2) {
@@ -135,33 +185,14 @@ fn draw(
     ppm: f64,
 ) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-    root.fill(&WHITE).map_err(e)?;
-    let (title, rest) = root.split_vertically(TITLE_PX);
-    let (chart_area, legend) = rest.split_vertically(rest.dim_in_pixel().1 - LEGEND_PX);
     let t_end = trace.samples.last().map_or(0.0, |s| s.t_s);
-    title
-        .draw_text(
-            &format!("{} — {:.1} s", scenario.name, t_end),
-            &TextStyle::from(("sans-serif", 18).into_font()).color(&BLACK),
-            (MARGIN_PX as i32 + Y_LABELS_PX as i32, 7),
-        )
-        .map_err(e)?;
-
-    let mut chart = ChartBuilder::on(&chart_area)
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_LABELS_PX)
-        .y_label_area_size(Y_LABELS_PX)
-        .build_cartesian_2d(lo.x..hi.x, lo.y..hi.y)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(e)?;
-
+    let mut areas = None;
+    let (mut chart, legend) = frame(
+        root,
+        &format!("{} — {:.1} s", scenario.name, t_end),
+        &mut areas,
+        (lo, hi),
+    )?;
     draw_corridor(&mut chart, scenario)?;
 
     // Boxes.
@@ -268,7 +299,7 @@ fn draw(
         )))
         .map_err(e)?;
 
-    draw_legend(&legend, scenario, trace).map_err(e)?;
+    draw_legend(legend, scenario, trace).map_err(e)?;
     Ok(())
 }
 
@@ -386,22 +417,9 @@ pub fn render_fleet_svg(fleet: &[(&str, &Scenario, &Trace)]) -> String {
         lo = Point2::new(lo.x.min(l.x), lo.y.min(l.y));
         hi = Point2::new(hi.x.max(h.x), hi.y.max(h.y));
     }
-    let ppm = PLOT_W_PX / (hi.x - lo.x);
-    let plot_h = ((hi.y - lo.y) * ppm).round() as u32;
-    let w = PLOT_W_PX as u32 + 2 * MARGIN_PX + Y_LABELS_PX;
-    let h = TITLE_PX + plot_h + 2 * MARGIN_PX + X_LABELS_PX + LEGEND_PX;
-    let mut svg = String::new();
-    let result = {
-        let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
-        draw_fleet(&root, fleet, (lo, hi)).and_then(|_| root.present().map_err(|e| e.to_string()))
-    };
-    if let Err(e) = result {
-        svg.push_str(&format!(
-            "\n<!-- sim::render_fleet_svg: drawing failed: {} -->\n",
-            e.replace("--", "- -")
-        ));
-    }
-    svg
+    render_with((lo, hi), "sim::render_fleet_svg", |root, _| {
+        draw_fleet(root, fleet, (lo, hi))
+    })
 }
 
 /// A fleet's picture draws each footprint this often, s…
@@ -415,34 +433,17 @@ fn draw_fleet(
     (lo, hi): (Point2, Point2),
 ) -> Result<(), String> {
     let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-    root.fill(&WHITE).map_err(e)?;
-    let (title, rest) = root.split_vertically(TITLE_PX);
-    let (chart_area, legend) = rest.split_vertically(rest.dim_in_pixel().1 - LEGEND_PX);
     let t_end = fleet
         .iter()
         .filter_map(|f| f.2.samples.last().map(|s| s.t_s))
         .fold(0.0, f64::max);
-    title
-        .draw_text(
-            &format!("{} forklifts sharing the map — {:.1} s", fleet.len(), t_end),
-            &TextStyle::from(("sans-serif", 18).into_font()).color(&BLACK),
-            (MARGIN_PX as i32 + Y_LABELS_PX as i32, 7),
-        )
-        .map_err(e)?;
-    let mut chart = ChartBuilder::on(&chart_area)
-        .margin(MARGIN_PX)
-        .x_label_area_size(X_LABELS_PX)
-        .y_label_area_size(Y_LABELS_PX)
-        .build_cartesian_2d(lo.x..hi.x, lo.y..hi.y)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .label_style(("sans-serif", 12))
-        .draw()
-        .map_err(e)?;
+    let mut areas = None;
+    let (mut chart, legend) = frame(
+        root,
+        &format!("{} forklifts sharing the map — {:.1} s", fleet.len(), t_end),
+        &mut areas,
+        (lo, hi),
+    )?;
     draw_corridor(&mut chart, fleet[0].1)?;
     for (k, (_, sc, tr)) in fleet.iter().enumerate() {
         let c = fleet_colour(k);

@@ -490,7 +490,12 @@ impl CanBridge {
         let frame = self
             .can
             .encode(&Payload::DriveCommand(cmd), self.tx.next_value());
-        match self.bus.send(&frame) {
+        self.send_frame(&frame);
+    }
+
+    /// Sends a frame, counting it (or the failure; bus off is remembered).
+    fn send_frame(&mut self, frame: &crate::bus::CanFrame) {
+        match self.bus.send(frame) {
             Ok(()) => self.stats.frames_sent += 1,
             Err(e) => {
                 self.stats.send_failures += 1;
@@ -522,15 +527,7 @@ impl CanBridge {
         let frame = self
             .can
             .encode(&Payload::ForkCommand(cmd), self.fork_tx.next_value());
-        match self.bus.send(&frame) {
-            Ok(()) => self.stats.frames_sent += 1,
-            Err(e) => {
-                self.stats.send_failures += 1;
-                if e == BusError::BusOff {
-                    self.bus_off = true;
-                }
-            }
-        }
+        self.send_frame(&frame);
     }
 
     /// Reads everything that arrived.

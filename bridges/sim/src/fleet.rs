@@ -70,6 +70,38 @@ pub struct ForkliftRun {
     pub granted_m: f64,
     /// How far along it the forklift says it came, m (its last progress).
     pub along_m: f64,
+    /// Where and how long it stood at the end of what it was granted (waits of a second or
+    /// more), in order.
+    pub waits: Vec<Wait>,
+}
+
+/// A forklift standing at the end of what it was granted.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Wait {
+    /// Where: `at <node>` (a waiting point), `before <node>` (the stop line of an intersection
+    /// it may not enter yet), or `behind a forklift` (keeping the gap in a corridor).
+    pub at: String,
+    /// The forklift whose hold it waited for, when one.
+    pub for_robot: Option<String>,
+    /// From, s of sim time.
+    pub from_s: f64,
+    /// How long, s.
+    pub wait_s: f64,
+}
+
+/// A forklift counts as waiting once within this of its limit, m.
+const AT_LIMIT_M: f64 = 0.3;
+
+/// Where arc length `s` is on a path (`nodes` at `arcs`), in words.
+fn place(map: &RoadMap, nodes: &[NodeIx], arcs: &[f64], s: f64, radius_m: f64) -> String {
+    let near = |a: f64| (a - s).abs() < 0.05;
+    if let Some(i) = arcs.iter().position(|&a| near(a)) {
+        return format!("at {}", map.nodes[nodes[i]].label());
+    }
+    if let Some(i) = arcs.iter().position(|&a| near(a - radius_m)) {
+        return format!("before {}", map.nodes[nodes[i]].label());
+    }
+    "behind a forklift".into()
 }
 
 /// How the fleet did.
@@ -176,6 +208,8 @@ struct Forklift {
     along_m: f64,
     path_m: f64,
     granted_m: f64,
+    waits: Vec<Wait>,
+    waiting: bool,
 }
 
 /// Runs the fleet: every forklift through the graph `df` (its `sim_bridge` and `route` nodes
@@ -269,6 +303,8 @@ pub fn run_fleet(
             along_m: 0.0,
             path_m: 0.0,
             granted_m: 0.0,
+            waits: Vec::new(),
+            waiting: false,
         });
     }
     // The stack drives each corridor's centre line: the two directions of a two-lane aisle meet.
@@ -291,6 +327,7 @@ pub fn run_fleet(
     let mut min_gap_m = f64::INFINITY;
     let mut tick = 0u64;
     let started = Instant::now();
+    let ids: Vec<String> = forklifts.iter().map(|f| f.id.clone()).collect();
     'run: while tick < max_ticks {
         let now = tick as f64 * period_s;
         let manager_up = cfg.lose_manager_at_s.is_none_or(|t| now < t);
@@ -383,6 +420,40 @@ pub fn run_fleet(
                 x.orders.limit_m = limit;
                 f.granted_m = limit;
             }
+            // Standing at the end of what it was granted: a wait, while it lasts.
+            let waiting =
+                f.busy && f.granted_m < f.path_m - 0.01 && f.along_m >= f.granted_m - AT_LIMIT_M;
+            if waiting && !f.waiting {
+                let at = exec.path(r).map_or_else(String::new, |(nodes, arcs)| {
+                    place(&map, nodes, arcs, f.granted_m, safety.node_radius_m)
+                });
+                f.waits.push(Wait {
+                    at,
+                    for_robot: exec.waiting_for(r).map(|o| ids[o].clone()),
+                    from_s: now,
+                    wait_s: 0.0,
+                });
+            }
+            if let Some(w) = f.waits.last_mut().filter(|_| f.waiting) {
+                w.wait_s = now - w.from_s;
+                if !waiting {
+                    if w.wait_s >= 1.0 {
+                        eprintln!(
+                            "fleet: {} waited {:.1} s {}{}",
+                            f.id,
+                            w.wait_s,
+                            w.at,
+                            w.for_robot
+                                .as_ref()
+                                .map(|o| format!(" for {o}"))
+                                .unwrap_or_default()
+                        );
+                    } else {
+                        f.waits.pop();
+                    }
+                }
+            }
+            f.waiting = waiting;
         }
         for f in &mut forklifts {
             if let Err(e) = f.ex.tick(&mut observer) {
@@ -469,6 +540,7 @@ pub fn run_fleet(
             path_m: f.path_m,
             granted_m: f.granted_m,
             along_m,
+            waits: f.waits,
         });
     }
     Ok(FleetRun {
