@@ -335,15 +335,9 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
             let longest = f.waits.iter().max_by(|a, b| a.wait_s.total_cmp(&b.wait_s));
             match longest {
                 Some(w) => println!(
-                    "{}: waited {waited:.1} s in {} stops; the longest {:.1} s {}{}",
+                    "{}: waited {waited:.1} s in {} stops; the longest {w}",
                     f.robot,
                     f.waits.len(),
-                    w.wait_s,
-                    w.at,
-                    w.for_robot
-                        .as_ref()
-                        .map(|o| format!(" for {o}"))
-                        .unwrap_or_default()
                 ),
                 None => println!("{}: never waited", f.robot),
             }

@@ -225,16 +225,16 @@ fn fork_frames_by_hand() {
     assert_eq!(c.action, ForkAction::Up);
     assert!(close(c.speed_mps, 0.2, 1e-12));
 
-    let f = can.encode(
-        &Payload::ForkStatus(ForkStatus {
+    let status = |loaded: bool| {
+        Payload::ForkStatus(ForkStatus {
             height_m: 1.234,
             at_bottom: false,
             at_top: false,
             moving: true,
-            loaded: false,
-        }),
-        9,
-    );
+            loaded,
+        })
+    };
+    let f = can.encode(&status(false), 9);
     // id 528 (0x210): ForkHeight 7|16@0+ ×0.001: 1.234 → 1234 = 0x04D2 → Motorola 04 D2;
     // byte 2: AtBottom bit 16 = 0, AtTop bit 17 = 0, Moving bit 18 = 1 (0x04), Counter 20|4 = 9
     // (0x90) → 0x94; Checksum CRC8(10 02 | 04 D2 94) = 0x4F
@@ -249,16 +249,7 @@ fn fork_frames_by_hand() {
     assert!(!s.loaded);
     // With a bin on the forks: Loaded is bit 19 (0x08 in byte 2) → 0x9C; CRC8(10 02 | 04 D2 9C)
     // = 0xA7.
-    let f = can.encode(
-        &Payload::ForkStatus(ForkStatus {
-            height_m: 1.234,
-            at_bottom: false,
-            at_top: false,
-            moving: true,
-            loaded: true,
-        }),
-        9,
-    );
+    let f = can.encode(&status(true), 9);
     assert_eq!(f.data(), [0x04, 0xD2, 0x9C, 0xA7]);
     let (p, _) = can.decode(&f).unwrap();
     assert!(matches!(p, Payload::ForkStatus(s) if s.loaded), "{p:?}");

@@ -89,6 +89,17 @@ pub struct Wait {
     pub wait_s: f64,
 }
 
+impl std::fmt::Display for Wait {
+    /// `12.5 s before store_x for forklift-2`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.1} s {}", self.wait_s, self.at)?;
+        if let Some(o) = &self.for_robot {
+            write!(f, " for {o}")?;
+        }
+        Ok(())
+    }
+}
+
 /// A forklift counts as waiting once within this of its limit, m.
 const AT_LIMIT_M: f64 = 0.3;
 
@@ -438,16 +449,7 @@ pub fn run_fleet(
                 w.wait_s = now - w.from_s;
                 if !waiting {
                     if w.wait_s >= 1.0 {
-                        eprintln!(
-                            "fleet: {} waited {:.1} s {}{}",
-                            f.id,
-                            w.wait_s,
-                            w.at,
-                            w.for_robot
-                                .as_ref()
-                                .map(|o| format!(" for {o}"))
-                                .unwrap_or_default()
-                        );
+                        eprintln!("fleet: {} waited {w}", f.id);
                     } else {
                         f.waits.pop();
                     }
