@@ -431,6 +431,10 @@ pub fn run_fleet(
                 x.orders.limit_m = limit;
                 f.granted_m = limit;
             }
+            // What it has begun to use counts from now: no later plan slips in before it.
+            for (robot, res) in exec.taken() {
+                manager.pin(robot, res, now);
+            }
             // Standing at the end of what it was granted: a wait, while it lasts.
             let waiting =
                 f.busy && f.granted_m < f.path_m - 0.01 && f.along_m >= f.granted_m - AT_LIMIT_M;

@@ -84,6 +84,8 @@ pub struct Exec {
     queues: Vec<Vec<Queued>>,
     runs: Vec<Option<Run>>,
     grants: u64,
+    /// (robot, resource) taken since the last [`Exec::taken`].
+    taken_log: Vec<(usize, usize)>,
 }
 
 impl Exec {
@@ -95,6 +97,7 @@ impl Exec {
             queues: vec![Vec::new(); map.nodes.len() + map.edges.len()],
             runs: vec![None; robots],
             grants: 0,
+            taken_log: Vec::new(),
         }
     }
 
@@ -251,6 +254,7 @@ impl Exec {
             && run.steps[run.taken].acquire_m <= horizon
             && self.may_take(r, &run, run.taken)
         {
+            self.taken_log.push((r, run.steps[run.taken].res));
             run.taken += 1;
         }
         let mut limit = match run.steps.get(run.taken) {
@@ -283,6 +287,13 @@ impl Exec {
         self.runs[r] = Some(run);
         self.progress(r, f64::NEG_INFINITY);
         Some(limit)
+    }
+
+    /// The (robot, resource) pairs taken since the last call: hand each to
+    /// [`FleetManager::pin`](crate::FleetManager::pin), so that requests planned from now on
+    /// come after what is already under way.
+    pub fn taken(&mut self) -> Vec<(usize, usize)> {
+        std::mem::take(&mut self.taken_log)
     }
 
     /// Robot `r`'s path: its nodes and the arc length at each, m.

@@ -329,6 +329,13 @@ impl<'m> FleetManager<'m> {
         self.table.tail(n).map(|(r, _)| r as usize)
     }
 
+    /// Robot `robot` has taken resource `res` (a node, or `nodes + edge` for a corridor, as
+    /// [`crate::Exec`] numbers them) at `now`, perhaps before its timetable: from now on its
+    /// hold there counts from `now`, so no later request is planned in before it.
+    pub fn pin(&mut self, robot: usize, res: usize, now: f64) {
+        self.table.pin(res, robot as u32, now);
+    }
+
     /// Finite reservations stored.
     pub fn reservations(&self) -> usize {
         self.table.len()

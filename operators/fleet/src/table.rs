@@ -181,6 +181,31 @@ impl Table {
         slot.holds.insert(i, h);
     }
 
+    /// Robot `robot` has begun to use `res` at `now`, maybe before its timetable said: its first
+    /// hold of it that starts later (or its open-ended one) now starts at `now`, so that no later
+    /// plan slips in before it.
+    pub fn pin(&mut self, res: usize, robot: u32, now: f64) {
+        if res < self.nodes
+            && let Some((r, from)) = self.tails[res]
+            && r == robot
+            && from > now
+        {
+            self.tails[res] = Some((r, now));
+        }
+        let slot = &mut self.slots[res];
+        if let Some(i) = slot
+            .holds
+            .iter()
+            .position(|h| h.robot == robot && h.start > now)
+        {
+            let mut h = slot.holds.remove(i);
+            h.start = now;
+            slot.max_len = slot.max_len.max(h.end - h.start);
+            let j = slot.holds.partition_point(|x| x.start <= h.start);
+            slot.holds.insert(j, h);
+        }
+    }
+
     /// Forgets every hold that ended before `t` (no query will ever look there again).
     pub fn forget_before(&mut self, t: f64) {
         for slot in &mut self.slots {
