@@ -78,10 +78,10 @@ fn run(seed: u64, robots: usize, obey: bool) -> Result<usize, String> {
     for step in 0..30_000 {
         let now = step as f64 * dt;
         let mut moved = false;
-        for r in 0..robots {
-            if bots[r].path.is_none() && now >= bots[r].retry_at {
+        for (r, b) in bots.iter_mut().enumerate() {
+            if b.path.is_none() && now >= b.retry_at {
                 let goal = holding[rng.below(holding.len())];
-                let ok = goal != bots[r].node && fm.parked_on(goal).is_none();
+                let ok = goal != b.node && fm.parked_on(goal).is_none();
                 let grant = ok
                     .then(|| {
                         fm.request(
@@ -103,13 +103,12 @@ fn run(seed: u64, robots: usize, obey: bool) -> Result<usize, String> {
                         for &e in &edges {
                             arcs.push(arcs[arcs.len() - 1] + map.edges[e].length_m);
                         }
-                        bots[r].path = Some((g.nodes.clone(), arcs, edges));
-                        bots[r].along = 0.0;
+                        b.path = Some((g.nodes.clone(), arcs, edges));
+                        b.along = 0.0;
                     }
-                    _ => bots[r].retry_at = now + 1.0,
+                    _ => b.retry_at = now + 1.0,
                 }
             }
-            let b = &mut bots[r];
             let Some((nodes, arcs, _)) = &b.path else {
                 continue;
             };
