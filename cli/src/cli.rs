@@ -178,11 +178,11 @@ pub enum Command {
         #[arg(long)]
         svg: Option<PathBuf>,
         /// Write a trace of the run as CSV (with several scenarios: one file each).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "map")]
         csv: Option<PathBuf>,
         /// Record every message of the run as MCAP (with several scenarios: one file each);
         /// `forkflow replay` plays it back.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "map")]
         record: Option<PathBuf>,
     },
     /// Record every output of a running graph (from its zenoh taps) into an MCAP file, until
