@@ -403,6 +403,48 @@ pub struct Forks {
     pub loaded: u32,
 }
 
+/// Most nodes in a fleet manager's path for one forklift.
+pub const MAX_FLEET_PATH: usize = 96;
+/// No task in [`FleetOrders`].
+pub const NO_TASK: u32 = u32::MAX;
+
+/// A fleet manager's orders to one forklift: the granted path and how far along it the
+/// forklift may drive now (see `route::orders`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct FleetOrders {
+    /// Stamp.
+    pub header: Header,
+    /// Counts the grants: a new value is a new path (0: none yet).
+    pub grant: u64,
+    /// How far along the path the forklift may drive now, m.
+    pub limit_m: f64,
+    /// Path index (into `nodes`) of the pick station to take a bin at, or [`NO_TASK`].
+    pub pick_at: u32,
+    /// Path index of the drop station to set it down at, or [`NO_TASK`].
+    pub drop_at: u32,
+    /// The path's nodes (indices into the road map), from the one the forklift stands on.
+    pub nodes: FixedVec<u32, MAX_FLEET_PATH>,
+    /// `edges[i]` (indices into the road map) goes from `nodes[i]` to `nodes[i + 1]`.
+    pub edges: FixedVec<u32, MAX_FLEET_PATH>,
+}
+
+/// A forklift's progress along its fleet grant.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct FleetProgress {
+    /// Stamp.
+    pub header: Header,
+    /// The grant being driven (0: none).
+    pub grant: u64,
+    /// How far along its path, m.
+    pub along_m: f64,
+    /// The path driven to its end and its tasks done (1) or not (0).
+    pub done: u32,
+    /// Tasks done since the start.
+    pub tasks_done: u32,
+}
+
 /// How a node is doing, published by every node once a second.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, bytemuck::Zeroable)]
@@ -555,6 +597,10 @@ messages! {
     Health(Health) = "health",
     /// [`Forks`].
     Forks(Forks) = "forks",
+    /// [`FleetOrders`].
+    FleetOrders(FleetOrders) = "fleet_orders",
+    /// [`FleetProgress`].
+    FleetProgress(FleetProgress) = "fleet_progress",
 }
 
 impl std::fmt::Display for MsgKind {

@@ -21,7 +21,16 @@ macro_rules! small {
         }
     )*};
 }
-small!(Odometry, Mission, DriveCmd, FsmState, Health, Forks);
+small!(
+    Odometry,
+    Mission,
+    DriveCmd,
+    FsmState,
+    Health,
+    Forks,
+    FleetOrders,
+    FleetProgress
+);
 
 fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(
     dst: &mut FixedVec<T, N>,

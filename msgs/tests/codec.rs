@@ -28,6 +28,32 @@ fn text<const N: usize>() -> impl Strategy<Value = Text<N>> {
 
 fn any_msg() -> impl Strategy<Value = Msg> {
     prop_oneof![
+        (
+            header(),
+            any::<u64>(),
+            f64s(),
+            proptest::collection::vec(0u32..100_000, 0..=msgs::MAX_FLEET_PATH),
+        )
+            .prop_map(|(h, grant, limit, nodes)| {
+                let mut o = msgs::zeroed_box::<msgs::FleetOrders>();
+                o.header = h;
+                o.grant = grant;
+                o.limit_m = limit;
+                o.pick_at = nodes.first().copied().unwrap_or(msgs::NO_TASK);
+                o.drop_at = msgs::NO_TASK;
+                let _ = o.nodes.extend_from_slice(&nodes);
+                let _ = o.edges.extend_from_slice(&nodes[nodes.len().min(1)..]);
+                Msg::from(o)
+            }),
+        (header(), any::<u64>(), f64s(), any::<bool>()).prop_map(|(h, grant, along, done)| {
+            Msg::from(msgs::FleetProgress {
+                header: h,
+                grant,
+                along_m: along,
+                done: done.into(),
+                tasks_done: 2,
+            })
+        }),
         (header(), any::<bool>(), any::<bool>()).prop_map(|(h, up, bin)| Msg::from(msgs::Forks {
             header: h,
             lifted: up.into(),
@@ -175,7 +201,7 @@ fn every_kind_is_covered_by_a_name() {
     for k in MsgKind::ALL {
         assert_eq!(MsgKind::from_name(k.name()), Some(*k));
     }
-    assert_eq!(MsgKind::ALL.len(), 10);
+    assert_eq!(MsgKind::ALL.len(), 12);
 }
 
 #[test]

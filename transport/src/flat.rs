@@ -5,8 +5,8 @@
 use std::mem::{align_of, offset_of, size_of};
 
 use msgs::{
-    CostGrid, DriveCmd, Forks, FsmState, Health, LaserScan, Mission, MsgKind, MsgRef,
-    ObstaclePoints, Odometry, Path,
+    CostGrid, DriveCmd, FleetOrders, FleetProgress, Forks, FsmState, Health, LaserScan, Mission,
+    MsgKind, MsgRef, ObstaclePoints, Odometry, Path,
 };
 use serde::{Serialize, Serializer};
 
@@ -166,6 +166,10 @@ flat! {
             enum_ok(b, off, 1, what)?;
         }
     }
+    FleetOrders => FleetOrders, |_b| {}
+    FleetProgress => FleetProgress, |b| {
+        enum_ok(b, offset_of!(FleetProgress, done), 1, "bad `done` flag")?;
+    }
 }
 
 /// `bytes` as a `&T`, after checking size, alignment and the fields with invalid bit patterns.
@@ -212,6 +216,8 @@ impl Serialize for WireMsg<'_> {
             MsgRef::FsmState(m) => s.serialize_newtype_variant("Msg", 7, "FsmState", m),
             MsgRef::Health(m) => s.serialize_newtype_variant("Msg", 8, "Health", m),
             MsgRef::Forks(m) => s.serialize_newtype_variant("Msg", 9, "Forks", m),
+            MsgRef::FleetOrders(m) => s.serialize_newtype_variant("Msg", 10, "FleetOrders", m),
+            MsgRef::FleetProgress(m) => s.serialize_newtype_variant("Msg", 11, "FleetProgress", m),
         }
     }
 }
@@ -239,6 +245,13 @@ pub(crate) mod tests {
         let mut fsm = zeroed_box::<FsmState>();
         fsm.state = msgs::NavState::Arrived;
         fsm.cause = msgs::Text::new("goal reached");
+        let mut orders = zeroed_box::<msgs::FleetOrders>();
+        orders.grant = 2;
+        orders.limit_m = 17.5;
+        orders.pick_at = 3;
+        orders.drop_at = msgs::NO_TASK;
+        orders.nodes.extend_from_slice(&[4, 5, 6]).unwrap();
+        orders.edges.extend_from_slice(&[9, 10]).unwrap();
         vec![
             Msg::from(zeroed_box::<Odometry>()),
             Msg::from(scan),
@@ -252,6 +265,13 @@ pub(crate) mod tests {
             Msg::from(msgs::Forks {
                 lifted: 1,
                 loaded: 1,
+                ..Default::default()
+            }),
+            Msg::from(orders),
+            Msg::from(msgs::FleetProgress {
+                grant: 3,
+                along_m: 12.5,
+                done: 1,
                 ..Default::default()
             }),
         ]
@@ -285,6 +305,8 @@ pub(crate) mod tests {
             MsgRef::FsmState(x) => (x as *const FsmState).cast(),
             MsgRef::Health(x) => (x as *const Health).cast(),
             MsgRef::Forks(x) => (x as *const Forks).cast(),
+            MsgRef::FleetOrders(x) => (x as *const msgs::FleetOrders).cast(),
+            MsgRef::FleetProgress(x) => (x as *const msgs::FleetProgress).cast(),
         };
         // SAFETY: reads `n` bytes of a live message (padding included, into u64 storage that is
         // only compared, never interpreted as a message with invalid fields).
@@ -332,6 +354,8 @@ pub(crate) mod tests {
                 MsgKind::FsmState => offset_of!(FsmState, header.frame),
                 MsgKind::Health => offset_of!(Health, header.frame),
                 MsgKind::Forks => offset_of!(Forks, header.frame),
+                MsgKind::FleetOrders => offset_of!(msgs::FleetOrders, header.frame),
+                MsgKind::FleetProgress => offset_of!(msgs::FleetProgress, header.frame),
             };
             // SAFETY: `off + 4 <= bytes.len()`; writes a u32 into the u64 storage.
             unsafe {

@@ -631,7 +631,18 @@ impl LocalPublisher {
             };
         }
         copy!(
-            Odometry, Scan, Points, Grid, Path, Mission, DriveCmd, FsmState, Health, Forks
+            Odometry,
+            Scan,
+            Points,
+            Grid,
+            Path,
+            Mission,
+            DriveCmd,
+            FsmState,
+            Health,
+            Forks,
+            FleetOrders,
+            FleetProgress
         )
     }
 

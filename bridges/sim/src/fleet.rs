@@ -14,14 +14,12 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Operator, Registry};
-use route::orders::{Exchange, Link, Task};
+use route::orders::{Exchange, Link};
 use route::{NodeIx, RoadMap};
 use sim::{Report, Scenario, World};
 
 use crate::{Board, BridgeParams, SimBridge, WorldSlot};
 
-/// A docking, fork and undocking at a station, as the fleet manager plans it, s.
-pub const STATION_DWELL_S: f64 = 20.0;
 /// A forklift holds a node while within this of it, m: the loaded forks behind the control
 /// point (1.10 m), the radius swept by another turning in place on the node (1.19 m), and
 /// 0.3 m between them.
@@ -72,47 +70,7 @@ pub struct ForkliftRun {
     pub along_m: f64,
     /// Where and how long it stood at the end of what it was granted (waits of a second or
     /// more), in order.
-    pub waits: Vec<Wait>,
-}
-
-/// A forklift standing at the end of what it was granted.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Wait {
-    /// Where: `at <node>` (a waiting point), `before <node>` (the stop line of an intersection
-    /// it may not enter yet), or `behind a forklift` (keeping the gap in a corridor).
-    pub at: String,
-    /// The forklift whose hold it waited for, when one.
-    pub for_robot: Option<String>,
-    /// From, s of sim time.
-    pub from_s: f64,
-    /// How long, s.
-    pub wait_s: f64,
-}
-
-impl std::fmt::Display for Wait {
-    /// `12.5 s before store_x for forklift-2`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:.1} s {}", self.wait_s, self.at)?;
-        if let Some(o) = &self.for_robot {
-            write!(f, " for {o}")?;
-        }
-        Ok(())
-    }
-}
-
-/// A forklift counts as waiting once within this of its limit, m.
-const AT_LIMIT_M: f64 = 0.3;
-
-/// Where arc length `s` is on a path (`nodes` at `arcs`), in words.
-fn place(map: &RoadMap, nodes: &[NodeIx], arcs: &[f64], s: f64, radius_m: f64) -> String {
-    let near = |a: f64| (a - s).abs() < 0.05;
-    if let Some(i) = arcs.iter().position(|&a| near(a)) {
-        return format!("at {}", map.nodes[nodes[i]].label());
-    }
-    if let Some(i) = arcs.iter().position(|&a| near(a - radius_m)) {
-        return format!("before {}", map.nodes[nodes[i]].label());
-    }
-    "behind a forklift".into()
+    pub waits: Vec<fleet::Wait>,
 }
 
 /// How the fleet did.
@@ -203,24 +161,10 @@ fn scenario_for(
 
 struct Forklift {
     id: String,
-    home: NodeIx,
     ex: InProcess,
     link: Link,
     slot: WorldSlot,
     scenario: Scenario,
-    /// Missions still to give: (pick, drop).
-    todo: Vec<(NodeIx, NodeIx)>,
-    missions: usize,
-    done: usize,
-    /// The grant being driven (0: none), and whether it is a mission.
-    grant: u64,
-    busy: bool,
-    next_request_s: f64,
-    along_m: f64,
-    path_m: f64,
-    granted_m: f64,
-    waits: Vec<Wait>,
-    waiting: bool,
 }
 
 /// Runs the fleet: every forklift through the graph `df` (its `sim_bridge` and `route` nodes
@@ -275,6 +219,7 @@ pub fn run_fleet(
     let mut rng = route::generate::SplitMix(cfg.seed);
     let board: Board = Arc::new(Mutex::new(vec![None; cfg.forklifts]));
     let mut forklifts = Vec::with_capacity(cfg.forklifts);
+    let mut missions: Vec<Vec<(NodeIx, NodeIx)>> = Vec::with_capacity(cfg.forklifts);
     for (k, &home) in homes.iter().take(cfg.forklifts).enumerate() {
         let id = format!("forklift-{}", k + 1);
         let scenario = scenario_for(cfg, &map, home, &id, k)?;
@@ -294,28 +239,17 @@ pub fn run_fleet(
             (df.node(route_node).id().to_string(), op),
         ];
         let ex = InProcess::with_overrides(df, registry, overrides)?;
-        let todo = (0..cfg.missions)
-            .map(|_| (picks[rng.below(picks.len())], drops[rng.below(drops.len())]))
-            .rev()
-            .collect();
+        missions.push(
+            (0..cfg.missions)
+                .map(|_| (picks[rng.below(picks.len())], drops[rng.below(drops.len())]))
+                .collect(),
+        );
         forklifts.push(Forklift {
             id,
-            home,
             ex,
             link,
             slot,
             scenario,
-            todo,
-            missions: cfg.missions,
-            done: 0,
-            grant: 0,
-            busy: false,
-            next_request_s: 0.0,
-            along_m: 0.0,
-            path_m: 0.0,
-            granted_m: 0.0,
-            waits: Vec::new(),
-            waiting: false,
         });
     }
     // The stack drives each corridor's centre line: the two directions of a two-lane aisle meet.
@@ -326,140 +260,33 @@ pub fn run_fleet(
         lanes_apart: false,
         ..fleet::Safety::default()
     };
-    let mut manager = fleet::FleetManager::new(&map, safety, &homes[..cfg.forklifts])
+    let ids: Vec<String> = forklifts.iter().map(|f| f.id.clone()).collect();
+    let mut fleet = fleet::Dispatcher::new(&map, safety, &ids, &homes[..cfg.forklifts], missions)
         .map_err(|e| whole(format!("fleet: {e}")))?;
-    let mut exec = fleet::Exec::new(&map, safety, cfg.forklifts);
     let period_s = bp.period_ms as f64 * 1e-3;
     let max_ticks = (cfg.time_limit_s / period_s).ceil() as u64;
     let mut observer = |_: u64, _: &str, _: &str, _: &msgs::Msg| {};
     let mut error = None;
-    let mut grants = 0u64;
-    let mut last_move_s = 0.0;
     let mut min_gap_m = f64::INFINITY;
     let mut tick = 0u64;
     let started = Instant::now();
-    let ids: Vec<String> = forklifts.iter().map(|f| f.id.clone()).collect();
     'run: while tick < max_ticks {
         let now = tick as f64 * period_s;
         let manager_up = cfg.lose_manager_at_s.is_none_or(|t| now < t);
-        for (r, f) in forklifts.iter_mut().enumerate().filter(|_| manager_up) {
-            // Progress in: what the forklift has passed is let go.
-            let progress = f
-                .link
-                .lock()
-                .map(|x| x.progress.clone())
-                .unwrap_or_default();
-            if f.busy && progress.grant == f.grant {
-                if progress.along_m > f.along_m + 0.01 {
-                    f.along_m = progress.along_m;
-                    last_move_s = now;
-                }
-                exec.progress(r, progress.along_m);
-                if progress.done {
-                    f.busy = false;
-                    f.done += 1;
-                    last_move_s = now;
-                    eprintln!("fleet: {} mission {} done at {now:.1} s", f.id, f.done);
+        if manager_up {
+            // Progress in, orders out, through each forklift's exchange.
+            let progress: Vec<Option<route::orders::Progress>> = forklifts
+                .iter()
+                .map(|f| f.link.lock().ok().map(|x| x.progress.clone()))
+                .collect();
+            for line in fleet.step(now, &progress) {
+                eprintln!("fleet: {line}");
+            }
+            for (f, d) in forklifts.iter().zip(fleet.forklifts()) {
+                if let Ok(mut x) = f.link.lock() {
+                    x.orders = d.orders.clone();
                 }
             }
-            // A free forklift with work asks for its next mission.
-            if !f.busy
-                && now >= f.next_request_s
-                && let Some(&(pick, drop)) = f.todo.last()
-            {
-                let stops = [
-                    fleet::Stop {
-                        node: pick,
-                        dwell_s: STATION_DWELL_S,
-                    },
-                    fleet::Stop {
-                        node: drop,
-                        dwell_s: STATION_DWELL_S,
-                    },
-                    fleet::Stop {
-                        node: f.home,
-                        dwell_s: 0.0,
-                    },
-                ];
-                match manager.request(r, now, &stops) {
-                    Ok(g) => {
-                        f.todo.pop();
-                        exec.start(&map, &g);
-                        grants += 1;
-                        f.grant = grants;
-                        f.busy = true;
-                        f.along_m = 0.0;
-                        f.path_m = g.passes.iter().map(|p| map.edges[p.edge].length_m).sum();
-                        let ip = g.nodes.iter().position(|&n| n == pick);
-                        let id = ip.and_then(|i| {
-                            g.nodes
-                                .iter()
-                                .skip(i)
-                                .position(|&n| n == drop)
-                                .map(|j| i + j)
-                        });
-                        let tasks = match (ip, id) {
-                            (Some(i), Some(j)) => vec![(i, Task::Pick), (j, Task::Drop)],
-                            _ => Vec::new(),
-                        };
-                        eprintln!(
-                            "fleet: {} granted {} → {} → home at {now:.1} s (timetable {:.1} s, {:.1} s of it waiting)",
-                            f.id,
-                            map.nodes[pick].label(),
-                            map.nodes[drop].label(),
-                            g.finish_s - g.request_s,
-                            g.wait_s()
-                        );
-                        if let Ok(mut x) = f.link.lock() {
-                            x.orders = route::orders::Orders {
-                                grant: f.grant,
-                                nodes: g.nodes.clone(),
-                                edges: g.passes.iter().map(|p| p.edge).collect(),
-                                tasks,
-                                limit_m: 0.0,
-                            };
-                        }
-                    }
-                    Err(_) => f.next_request_s = now + 1.0,
-                }
-            }
-            // Orders out: how far it may drive now.
-            if f.busy
-                && let Some(limit) = exec.limit_m(r)
-                && let Ok(mut x) = f.link.lock()
-            {
-                x.orders.limit_m = limit;
-                f.granted_m = limit;
-            }
-            // What it has begun to use counts from now: no later plan slips in before it.
-            for (robot, res) in exec.taken() {
-                manager.pin(robot, res, now);
-            }
-            // Standing at the end of what it was granted: a wait, while it lasts.
-            let waiting =
-                f.busy && f.granted_m < f.path_m - 0.01 && f.along_m >= f.granted_m - AT_LIMIT_M;
-            if waiting && !f.waiting {
-                let at = exec.path(r).map_or_else(String::new, |(nodes, arcs)| {
-                    place(&map, nodes, arcs, f.granted_m, safety.node_radius_m)
-                });
-                f.waits.push(Wait {
-                    at,
-                    for_robot: exec.waiting_for(r).map(|o| ids[o].clone()),
-                    from_s: now,
-                    wait_s: 0.0,
-                });
-            }
-            if let Some(w) = f.waits.last_mut().filter(|_| f.waiting) {
-                w.wait_s = now - w.from_s;
-                if !waiting {
-                    if w.wait_s >= 1.0 {
-                        eprintln!("fleet: {} waited {w}", f.id);
-                    } else {
-                        f.waits.pop();
-                    }
-                }
-            }
-            f.waiting = waiting;
         }
         for f in &mut forklifts {
             if let Err(e) = f.ex.tick(&mut observer) {
@@ -481,37 +308,27 @@ pub fn run_fleet(
                 }
             }
         }
-        let working = forklifts.iter().any(|f| f.busy || !f.todo.is_empty());
-        if !working {
+        if !fleet.working() {
             break;
         }
-        if manager_up && now - last_move_s > STALL_S {
-            let waits: Vec<String> = forklifts
-                .iter()
-                .enumerate()
-                .filter(|(_, f)| f.busy)
-                .map(|(r, f)| match exec.waiting_for(r) {
-                    Some(o) => format!("{} waits for {}", f.id, forklifts[o].id),
-                    None => format!("{} is not waiting for anyone", f.id),
-                })
-                .collect();
+        if manager_up && now - fleet.last_move_s() > STALL_S {
             error = Some(format!(
                 "no forklift moved for {STALL_S} s: {}",
-                waits.join("; ")
+                fleet.waits_now()
             ));
             break;
         }
     }
     let wall = started.elapsed().as_secs_f64();
     let sim_time_s = tick as f64 * period_s;
-    if error.is_none() && forklifts.iter().any(|f| f.busy || !f.todo.is_empty()) {
+    if error.is_none() && fleet.working() {
         error = Some(match cfg.lose_manager_at_s {
             Some(t) if t < sim_time_s => format!("the fleet manager was lost at {t:.1} s"),
             _ => format!("the time limit of {} s was reached", cfg.time_limit_s),
         });
     }
     let mut out = Vec::with_capacity(forklifts.len());
-    for mut f in forklifts {
+    for (mut f, d) in forklifts.into_iter().zip(fleet.forklifts()) {
         f.ex.stop(&mut observer);
         let world = f.slot.lock().ok().and_then(|mut s| s.take());
         let along_m = f.link.lock().map_or(0.0, |x| x.progress.along_m);
@@ -520,17 +337,17 @@ pub fn run_fleet(
             None => World::new(&f.scenario).report(wall),
         };
         let clean = report.collisions == 0 && report.corridor_violations == 0;
-        report.success = clean && f.done == f.missions;
+        report.success = clean && d.done == d.missions;
         report.reason = if report.success {
             format!(
                 "{} of {} missions done, nothing touched",
-                f.done, f.missions
+                d.done, d.missions
             )
         } else {
             format!(
                 "{} of {} missions done; {} collision steps, {} corridor violations{}",
-                f.done,
-                f.missions,
+                d.done,
+                d.missions,
                 report.collisions,
                 report.corridor_violations,
                 error.as_ref().map(|e| format!("; {e}")).unwrap_or_default()
@@ -539,14 +356,14 @@ pub fn run_fleet(
         out.push(ForkliftRun {
             robot: f.id,
             report,
-            missions: f.missions,
-            missions_done: f.done,
+            missions: d.missions,
+            missions_done: d.done,
             scenario: f.scenario,
             world,
-            path_m: f.path_m,
-            granted_m: f.granted_m,
+            path_m: d.path_m,
+            granted_m: d.orders.limit_m,
             along_m,
-            waits: f.waits,
+            waits: d.waits.clone(),
         });
     }
     Ok(FleetRun {

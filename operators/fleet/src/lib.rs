@@ -12,6 +12,8 @@
 //!   held until the robot's next grant.
 //! - [`Exec`] — carries grants out with robots that are late: each resource's holds in the
 //!   timetable's order, a robot driving only as far as the resources it may take.
+//! - [`Dispatcher`] — the manager's side of a fleet at work: missions asked for in turn,
+//!   granted, carried out by [`Exec`], orders kept up to date from progress, waits recorded.
 //! - [`check()`] — replays trajectories and counts head-on meetings, shared nodes and
 //!   too-close followers, knowing nothing of the table.
 //! - [`sim`] — robots serving random pick → drop missions, through the manager or with
@@ -21,6 +23,7 @@
 
 pub mod bench;
 pub mod check;
+pub mod dispatch;
 pub mod exec;
 pub mod manager;
 pub mod sim;
@@ -28,6 +31,7 @@ mod table;
 
 pub use bench::{BenchConfig, BenchRow, bench, bench_case};
 pub use check::{Conflicts, Drive, Trajectory, check};
+pub use dispatch::{Dispatcher, Wait};
 pub use exec::Exec;
 pub use manager::{FleetError, FleetManager, Grant, Pass, Place, Safety, Segment, Stop};
 pub use sim::{Mode, SimConfig, SimOutcome, SimReport};

@@ -28,10 +28,12 @@ pub const SPEC: OperatorSpec = OperatorSpec {
         Port::required("pose", MsgKind::Odometry),
         Port::required("state", MsgKind::FsmState),
         Port::optional("forks", MsgKind::Forks),
+        Port::optional("orders", MsgKind::FleetOrders),
     ],
     outputs: &[
         Port::required("mission", MsgKind::Mission),
         Port::optional("forks", MsgKind::Forks),
+        Port::optional("progress", MsgKind::FleetProgress),
     ],
 };
 
@@ -68,6 +70,10 @@ pub struct RouteParams {
     /// The goal node (name or id).
     #[serde(default)]
     pub to: Option<String>,
+    /// Instead of `from` and `to`: under a fleet manager, the node the forklift starts at; its
+    /// orders come on the `orders` input and its progress goes out on `progress`.
+    #[serde(default)]
+    pub home: Option<String>,
     /// Whether the forks carry a load (the bigger footprint).
     #[serde(default)]
     pub loaded: bool,
@@ -206,9 +212,13 @@ fn extend(c: &mut msgs::FixedVec<Point2, { msgs::MAX_CORRIDOR_POINTS }>) {
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let p: RouteParams = ctx.params()?;
-    let (Some(map), Some(from), Some(to)) = (&p.map, &p.from, &p.to) else {
+    let (Some(map), Some(from), Some(to)) = (
+        &p.map,
+        p.from.as_ref().or(p.home.as_ref()),
+        p.to.as_ref().or(p.home.as_ref()),
+    ) else {
         return Err(ctx.error(format!(
-            "node `{}`: `params: {{ map: <file>, from: <node>, to: <node> }}` is needed",
+            "node `{}`: `params: {{ map: <file>, from: <node>, to: <node> }}` (or `home: <node>` under a fleet manager) is needed",
             ctx.id()
         )));
     };
@@ -311,6 +321,7 @@ fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<Route
         speed_mps: 0.0,
         yaw: 0.0,
         link: None,
+        wire_orders: None,
         fleet: None,
     };
     // The first way must exist: refused at start, not found out on the way.
@@ -437,6 +448,8 @@ struct RouteOp {
     yaw: f64,
     /// Driven by a fleet manager: its orders, and this forklift's progress back.
     link: Option<crate::orders::Link>,
+    /// The last orders that came as a message (`orders` input), checked against the map.
+    wire_orders: Option<crate::orders::Orders>,
     fleet: Option<FleetRun>,
 }
 
@@ -695,12 +708,19 @@ impl RouteOp {
 
     /// Under a fleet manager: reads the orders (a new grant once the last one is done; the limit
     /// always) and writes the progress.
-    fn exchange(&mut self) {
-        let Some(link) = self.link.clone() else {
-            return;
-        };
-        let Ok(mut x) = link.lock() else {
-            return;
+    fn exchange(&mut self, out: &mut Outputs) {
+        let mut local = crate::orders::Exchange::default();
+        let link = self.link.clone();
+        let mut guard = link.as_ref().and_then(|l| l.lock().ok());
+        let x = match guard.as_deref_mut() {
+            Some(x) => x,
+            None => {
+                let Some(o) = self.wire_orders.clone() else {
+                    return;
+                };
+                local.orders = o;
+                &mut local
+            }
         };
         let idle = matches!(self.phase, Phase::Done) && self.stages.is_empty();
         let new = self
@@ -732,6 +752,16 @@ impl RouteOp {
                 tasks_done: f.tasks_done,
                 failed: None,
             };
+            out.send(
+                "progress",
+                msgs::FleetProgress {
+                    header: Header::new(self.now_ns, self.seq, Frame::Map),
+                    grant: f.grant,
+                    along_m: f.along_m,
+                    done: done.into(),
+                    tasks_done: f.tasks_done,
+                },
+            );
             self.fleet = Some(f);
         }
     }
@@ -921,8 +951,8 @@ impl Operator for RouteOp {
                 self.position = o.pose.position();
                 self.speed_mps = o.twist.v;
                 self.yaw = o.pose.yaw;
-                if self.link.is_some() {
-                    self.exchange();
+                if self.link.is_some() || self.wire_orders.is_some() {
+                    self.exchange(out);
                 }
                 if matches!(self.phase, Phase::Forking { .. }) {
                     // The fork command goes out (again) once the forklift stands still.
@@ -976,7 +1006,9 @@ impl Operator for RouteOp {
                         self.send(out, true);
                     }
                     (Phase::Driving, NavState::Stop)
-                        if stopped_s >= self.blocked_after_ns && self.link.is_none() =>
+                        if stopped_s >= self.blocked_after_ns
+                            && self.link.is_none()
+                            && self.wire_orders.is_none() =>
                     {
                         self.stop_since_ns = None;
                         let edge = self.edge_here();
@@ -989,6 +1021,12 @@ impl Operator for RouteOp {
                         self.send(out, true);
                     }
                     _ => {}
+                }
+            }
+            ("orders", MsgRef::FleetOrders(o)) => {
+                match crate::orders::Orders::from_msg(&self.map, o) {
+                    Ok(o) => self.wire_orders = Some(o),
+                    Err(e) => eprintln!("route: orders refused: {e}"),
                 }
             }
             ("forks", MsgRef::Forks(f)) => {
