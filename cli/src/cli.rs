@@ -185,6 +185,30 @@ pub enum Command {
         #[arg(long, conflicts_with = "map")]
         record: Option<PathBuf>,
     },
+    /// The fleet manager for forklifts on a road map: listens for their `fleet_link` nodes,
+    /// gives each its missions (home → pick → drop → home) and its orders, until every mission
+    /// is done (exit 0), Ctrl-C or --for (exit 1).
+    Fleet {
+        /// The road map (GeoJSON).
+        #[arg(long)]
+        map: PathBuf,
+        /// The forklifts' robot ids, comma separated; each starts at the map's parking places in
+        /// order.
+        #[arg(long, value_delimiter = ',', required = true)]
+        robots: Vec<String>,
+        /// Missions per forklift.
+        #[arg(long, default_value_t = 1)]
+        missions: usize,
+        /// Chooses the missions' stations.
+        #[arg(long, default_value_t = 7)]
+        seed: u64,
+        /// Where to listen (loopback unless a deployment says otherwise).
+        #[arg(long, default_value = runtime::fleet_link::DEFAULT_FLEET_ENDPOINT)]
+        listen: String,
+        /// Give up after this long, s.
+        #[arg(long = "for")]
+        for_s: Option<f64>,
+    },
     /// Record every output of a running graph (from its zenoh taps) into an MCAP file, until
     /// Ctrl-C, --for, or the end of the run.
     Record {
@@ -396,6 +420,21 @@ pub fn run(cli: Cli) -> u8 {
             svg,
             csv,
             record,
+        }),
+        Command::Fleet {
+            map,
+            robots,
+            missions,
+            seed,
+            listen,
+            for_s,
+        } => crate::fleet::run(&crate::fleet::FleetArgs {
+            map,
+            robots,
+            missions,
+            seed,
+            listen,
+            for_s,
         }),
         Command::Record {
             out,

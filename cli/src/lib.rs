@@ -7,6 +7,7 @@ pub mod bench_fleet;
 pub mod bench_monitoring;
 pub mod cli;
 pub mod dashboard;
+pub mod fleet;
 pub mod foxglove;
 pub mod record;
 pub mod route;
@@ -28,5 +29,6 @@ pub fn registry() -> Registry {
     ::route::operator::register(&mut r);
     sim_bridge::register(&mut r);
     can_bridge::register(&mut r);
+    runtime::fleet_link::register(&mut r);
     r
 }

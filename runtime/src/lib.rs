@@ -18,6 +18,7 @@
 //!   SIGTERM or at the end, and the shared memory of dead nodes cleaned.
 #![warn(missing_docs)]
 
+pub mod fleet_link;
 pub mod graph;
 pub mod latency;
 pub mod node;

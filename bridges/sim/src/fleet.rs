@@ -9,7 +9,6 @@
 //! its mission (home → pick station → drop station → home); [`fleet::Exec`] carries the
 //! timetables out in their order, telling each forklift how far it may drive now.
 
-use std::collections::HashSet;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -20,10 +19,6 @@ use sim::{Report, Scenario, World};
 
 use crate::{Board, BridgeParams, SimBridge, WorldSlot};
 
-/// A forklift holds a node while within this of it, m: the loaded forks behind the control
-/// point (1.10 m), the radius swept by another turning in place on the node (1.19 m), and
-/// 0.3 m between them.
-pub const NODE_RADIUS_M: f64 = 2.6;
 /// No forklift has moved for this long while some had work: the run stops, s of sim time.
 pub const STALL_S: f64 = 120.0;
 
@@ -105,30 +100,15 @@ fn node_of(df: &Dataflow, op: &str) -> Result<NodeIndex, Diagnostics> {
     }
 }
 
-/// The parking places of `map`: dead ends (a single neighbour) that are holding points or
-/// chargers and no station, in the map's order.
-pub fn parking_places(map: &RoadMap) -> Vec<NodeIx> {
-    (0..map.nodes.len())
-        .filter(|&n| {
-            let node = &map.nodes[n];
-            let neighbours: HashSet<NodeIx> = map
-                .edges
-                .iter()
-                .filter(|e| e.from == n || e.to == n)
-                .map(|e| if e.from == n { e.to } else { e.from })
-                .collect();
-            neighbours.len() == 1 && node.station.is_none() && (node.holding || node.charger)
-        })
-        .collect()
-}
-
-/// A forklift's world: the whole map, the forklift parked at `home`, facing its dead end.
-fn scenario_for(
-    cfg: &FleetSim,
+/// Forklift `k`'s world (`robot`, its own sensor seeds): the whole map of `map_file`, the
+/// forklift parked at `home`, facing its dead end; the time limit a minute past `time_limit_s`.
+pub fn parked_scenario(
+    map_file: &std::path::Path,
     map: &RoadMap,
     home: NodeIx,
     robot: &str,
     k: usize,
+    time_limit_s: f64,
 ) -> Result<Scenario, Diagnostics> {
     let out = map
         .edges
@@ -144,10 +124,10 @@ fn scenario_for(
     let text = format!(
         "name: {robot}\nmap: {{ file: {:?}, from: {:?}, to: {:?} }}\nspeed: 1.5\ntime_limit_s: {}\n\
          lidar: {{ seed: {} }}\nlocalization: {{ seed: {} }}\nodometry: {{ seed: {} }}\n",
-        cfg.map.display().to_string(),
+        map_file.display().to_string(),
         map.nodes[home].label(),
         out,
-        cfg.time_limit_s + 60.0,
+        time_limit_s + 60.0,
         7 + 100 * k,
         11 + 100 * k,
         13 + 100 * k,
@@ -179,7 +159,7 @@ pub fn run_fleet(
     let bp: BridgeParams = df.params(bridge)?;
     let rp: route::operator::RouteParams = df.params(route_node)?;
     let map = RoadMap::load(&cfg.map)?;
-    let homes = parking_places(&map);
+    let homes = map.parking_places();
     let whole = |msg: String| -> Diagnostics {
         config::Source::new(cfg.map.display().to_string(), "")
             .error(msg)
@@ -197,32 +177,13 @@ pub fn run_fleet(
                 .join(", ")
         )));
     }
-    let picks: Vec<NodeIx> = (0..map.nodes.len())
-        .filter(|&n| {
-            map.nodes[n]
-                .station
-                .is_some_and(|s| s.kind == route::StationKind::Pick)
-        })
-        .collect();
-    let drops: Vec<NodeIx> = (0..map.nodes.len())
-        .filter(|&n| {
-            map.nodes[n]
-                .station
-                .is_some_and(|s| s.kind == route::StationKind::Drop)
-        })
-        .collect();
-    if cfg.missions > 0 && (picks.is_empty() || drops.is_empty()) {
-        return Err(whole(
-            "missions need a pick and a drop station on the map".into(),
-        ));
-    }
-    let mut rng = route::generate::SplitMix(cfg.seed);
+    let missions = fleet::dispatch::random_missions(&map, cfg.forklifts, cfg.missions, cfg.seed)
+        .map_err(&whole)?;
     let board: Board = Arc::new(Mutex::new(vec![None; cfg.forklifts]));
     let mut forklifts = Vec::with_capacity(cfg.forklifts);
-    let mut missions: Vec<Vec<(NodeIx, NodeIx)>> = Vec::with_capacity(cfg.forklifts);
     for (k, &home) in homes.iter().take(cfg.forklifts).enumerate() {
         let id = format!("forklift-{}", k + 1);
-        let scenario = scenario_for(cfg, &map, home, &id, k)?;
+        let scenario = parked_scenario(&cfg.map, &map, home, &id, k, cfg.time_limit_s)?;
         let link: Link = Arc::new(Mutex::new(Exchange::default()));
         let slot: WorldSlot = Arc::new(Mutex::new(None));
         let op = route::operator::for_fleet(map.clone(), home, link.clone(), &rp)
@@ -239,11 +200,6 @@ pub fn run_fleet(
             (df.node(route_node).id().to_string(), op),
         ];
         let ex = InProcess::with_overrides(df, registry, overrides)?;
-        missions.push(
-            (0..cfg.missions)
-                .map(|_| (picks[rng.below(picks.len())], drops[rng.below(drops.len())]))
-                .collect(),
-        );
         forklifts.push(Forklift {
             id,
             ex,
@@ -252,14 +208,7 @@ pub fn run_fleet(
             scenario,
         });
     }
-    // The stack drives each corridor's centre line: the two directions of a two-lane aisle meet.
-    // A forklift waits with its control point NODE_RADIUS_M before a node, its forks towards it,
-    // while another may turn in place on the node.
-    let safety = fleet::Safety {
-        node_radius_m: NODE_RADIUS_M,
-        lanes_apart: false,
-        ..fleet::Safety::default()
-    };
+    let safety = fleet::Safety::stack();
     let ids: Vec<String> = forklifts.iter().map(|f| f.id.clone()).collect();
     let mut fleet = fleet::Dispatcher::new(&map, safety, &ids, &homes[..cfg.forklifts], missions)
         .map_err(|e| whole(format!("fleet: {e}")))?;

@@ -52,6 +52,29 @@ fn place(map: &RoadMap, nodes: &[NodeIx], arcs: &[f64], s: f64, radius_m: f64) -
     "behind a forklift".into()
 }
 
+/// `missions` random missions (pick station, drop station) for each of `forklifts`, drawn with
+/// `seed`; refused when the map has no pick or no drop station.
+pub fn random_missions(
+    map: &RoadMap,
+    forklifts: usize,
+    missions: usize,
+    seed: u64,
+) -> Result<Vec<Vec<(NodeIx, NodeIx)>>, String> {
+    let picks = map.stations(route::StationKind::Pick);
+    let drops = map.stations(route::StationKind::Drop);
+    if missions > 0 && (picks.is_empty() || drops.is_empty()) {
+        return Err("missions need a pick and a drop station on the map".into());
+    }
+    let mut rng = route::generate::SplitMix(seed);
+    Ok((0..forklifts)
+        .map(|_| {
+            (0..missions)
+                .map(|_| (picks[rng.below(picks.len())], drops[rng.below(drops.len())]))
+                .collect()
+        })
+        .collect())
+}
+
 /// One forklift, as the dispatcher sees it.
 #[derive(Debug, Clone)]
 pub struct Forklift {

@@ -54,6 +54,24 @@ impl Default for Safety {
     }
 }
 
+impl Safety {
+    /// For forklifts running the whole stack (`forkflow sim --map`, `forkflow fleet`): a node is
+    /// held within [`STACK_NODE_RADIUS_M`] of it, and a two-lane corridor is one resource (the
+    /// stack drives every corridor's centre line, so its two directions meet).
+    pub fn stack() -> Self {
+        Self {
+            node_radius_m: STACK_NODE_RADIUS_M,
+            lanes_apart: false,
+            ..Self::default()
+        }
+    }
+}
+
+/// A forklift of the whole stack holds a node while within this of it, m: the loaded forks
+/// behind the control point (1.10 m), the radius swept by another turning in place on the node
+/// (1.19 m), and 0.3 m between them.
+pub const STACK_NODE_RADIUS_M: f64 = 2.6;
+
 /// Why a request is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FleetError {

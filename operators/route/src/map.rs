@@ -317,6 +317,32 @@ impl RoadMap {
         self.max_speed_mps
     }
 
+    /// The parking places: dead ends (a single neighbour) that are holding points or chargers
+    /// and no station, in the map's order.
+    pub fn parking_places(&self) -> Vec<NodeIx> {
+        (0..self.nodes.len())
+            .filter(|&n| {
+                let node = &self.nodes[n];
+                let mut neighbours: Vec<NodeIx> = self
+                    .edges
+                    .iter()
+                    .filter(|e| e.from == n || e.to == n)
+                    .map(|e| if e.from == n { e.to } else { e.from })
+                    .collect();
+                neighbours.sort_unstable();
+                neighbours.dedup();
+                neighbours.len() == 1 && node.station.is_none() && (node.holding || node.charger)
+            })
+            .collect()
+    }
+
+    /// The stations of `kind`, in the map's order.
+    pub fn stations(&self, kind: StationKind) -> Vec<NodeIx> {
+        (0..self.nodes.len())
+            .filter(|&n| self.nodes[n].station.is_some_and(|s| s.kind == kind))
+            .collect()
+    }
+
     /// The node with this name, or this id.
     pub fn find(&self, key: &str) -> Result<NodeIx, UnknownNode> {
         if let Some(&i) = self.by_name.get(key) {

@@ -1,0 +1,187 @@
+//! `forkflow fleet`: the fleet manager as a process (the offboard machine's), talking to the
+//! forklifts over zenoh. Each forklift's graph has a `fleet_link` node that connects to it; the
+//! manager listens (loopback unless told otherwise), reads each forklift's progress, runs the
+//! dispatcher ([`fleet::Dispatcher`]: missions asked for in turn, granted, carried out in order)
+//! and puts each forklift's orders, 20 times a second.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use msgs::{Frame, Header, MsgKind, MsgRef};
+use route::RoadMap;
+use runtime::fleet_link::{orders_key, progress_key};
+use transport::remote::{RemoteConfig, RemoteSession};
+
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+
+/// The manager's period.
+pub const PERIOD: Duration = Duration::from_millis(50);
+
+/// What `forkflow fleet` was asked.
+#[derive(Debug, Clone)]
+pub struct FleetArgs {
+    /// The road map.
+    pub map: PathBuf,
+    /// The forklifts' robot ids, each parked at the map's parking places in order.
+    pub robots: Vec<String>,
+    /// Missions for each.
+    pub missions: usize,
+    /// Chooses the stations.
+    pub seed: u64,
+    /// Where to listen.
+    pub listen: String,
+    /// Give up after this long, s.
+    pub for_s: Option<f64>,
+}
+
+/// How a manager's run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Served {
+    /// Every mission done.
+    pub done: bool,
+    /// Each forklift's missions done.
+    pub missions_done: Vec<usize>,
+    /// Each forklift's last orders' limit, m.
+    pub granted_m: Vec<f64>,
+}
+
+/// Runs the manager on `map` for `robots` (missions each as drawn by [`fleet::dispatch::
+/// random_missions`]), listening on `listen`, until every mission is done, `stop` is set, or
+/// `for_s` has passed; every step's log line goes to `log`. `ready` is told the port it listens
+/// on, once it does.
+pub fn serve(
+    map: &RoadMap,
+    args: &FleetArgs,
+    stop: &AtomicBool,
+    ready: &mut dyn FnMut(Option<u16>),
+    log: &mut dyn FnMut(&str),
+) -> Result<Served, String> {
+    let homes = map.parking_places();
+    if args.robots.is_empty() || args.robots.len() > homes.len() {
+        return Err(format!(
+            "{} forklifts, the map has {} parking places",
+            args.robots.len(),
+            homes.len()
+        ));
+    }
+    let missions =
+        fleet::dispatch::random_missions(map, args.robots.len(), args.missions, args.seed)?;
+    let session = RemoteSession::open(&RemoteConfig {
+        listen: vec![args.listen.clone()],
+        ..RemoteConfig::default()
+    })
+    .map_err(|e| e.to_string())?;
+    let mut subs = Vec::new();
+    let mut pubs = Vec::new();
+    for r in &args.robots {
+        subs.push(
+            session
+                .subscriber(&progress_key(r)?, MsgKind::FleetProgress, 8)
+                .map_err(|e| e.to_string())?,
+        );
+        pubs.push(
+            session
+                .publisher(&orders_key(r)?, MsgKind::FleetOrders)
+                .map_err(|e| e.to_string())?,
+        );
+    }
+    let mut d = fleet::Dispatcher::new(
+        map,
+        fleet::Safety::stack(),
+        &args.robots,
+        &homes[..args.robots.len()],
+        missions,
+    )
+    .map_err(|e| e.to_string())?;
+    ready(session.listen_port());
+    let t0 = Instant::now();
+    let mut latest: Vec<Option<route::orders::Progress>> = vec![None; args.robots.len()];
+    let mut seq = 0u64;
+    let done = loop {
+        let now = t0.elapsed().as_secs_f64();
+        if stop.load(Ordering::Relaxed) || args.for_s.is_some_and(|t| now > t) {
+            break false;
+        }
+        for (l, s) in latest.iter_mut().zip(&subs) {
+            while let Some(m) = s.try_recv() {
+                if let MsgRef::FleetProgress(p) = m.as_ref() {
+                    *l = Some(route::orders::Progress {
+                        grant: p.grant,
+                        along_m: p.along_m,
+                        done: p.done == 1,
+                        tasks_done: p.tasks_done,
+                        failed: None,
+                    });
+                }
+            }
+        }
+        for line in d.step(now, &latest) {
+            log(&line);
+        }
+        let stamp = (now * 1e9) as u64;
+        for (f, p) in d.forklifts().iter().zip(&pubs) {
+            if f.orders.grant == 0 {
+                continue;
+            }
+            if let Some(m) = f.orders.to_msg(Header::new(stamp, seq, Frame::Map)) {
+                let _ = p.publish(MsgRef::FleetOrders(&m));
+            }
+        }
+        seq += 1;
+        if !d.working() {
+            break true;
+        }
+        std::thread::sleep(PERIOD);
+    };
+    Ok(Served {
+        done,
+        missions_done: d.forklifts().iter().map(|f| f.done).collect(),
+        granted_m: d.forklifts().iter().map(|f| f.orders.limit_m).collect(),
+    })
+}
+
+/// Runs the command (until done, Ctrl-C or `--for`); returns the exit code: 0 every mission
+/// done, 1 not, 2 bad input.
+pub fn run(args: &FleetArgs) -> u8 {
+    let map = match RoadMap::load(&args.map) {
+        Ok(m) => m,
+        Err(e) => return crate::cli::report(&e),
+    };
+    if let Err(e) = transport::remote::check_endpoint(&args.listen, false, true) {
+        eprintln!("error: --listen {}: {e}", args.listen);
+        return EXIT_BAD_INPUT;
+    }
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, stop.clone());
+    }
+    let mut ready = |port: Option<u16>| {
+        eprintln!(
+            "fleet: listening on {} for {}",
+            port.map_or(args.listen.clone(), |p| format!("tcp/127.0.0.1:{p}")),
+            args.robots.join(", ")
+        );
+    };
+    let served = serve(&map, args, &stop, &mut ready, &mut |l| {
+        eprintln!("fleet: {l}")
+    });
+    match served {
+        Ok(s) if s.done => EXIT_OK,
+        Ok(s) => {
+            eprintln!(
+                "fleet: stopped with missions left (done: {:?})",
+                s.missions_done
+            );
+            EXIT_FAILED
+        }
+        Err(e) => {
+            eprintln!("error: {}: {e}", display(&args.map));
+            EXIT_BAD_INPUT
+        }
+    }
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}

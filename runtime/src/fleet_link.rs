@@ -1,0 +1,134 @@
+//! The `fleet_link` operator: a forklift's link to the fleet manager over zenoh. It hands the
+//! manager's latest orders to the `route` node (`orders` output) and puts the `route` node's
+//! progress on the network (`progress` input), on the keys of [`orders_key`] and
+//! [`progress_key`]. Like a bridge it does I/O; like every zenoh session here it scouts nothing
+//! and connects only where it is told (loopback unless the dataflow says otherwise).
+//!
+//! It decides nothing: a forklift that stops hearing the manager keeps the last orders it had,
+//! and so stops at the end of what it was last granted.
+
+use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use msgs::{MsgKind, MsgRef};
+use serde::Deserialize;
+use transport::LinkName;
+use transport::remote::{RemoteConfig, RemotePublisher, RemoteSession, RemoteSubscriber};
+
+/// Ports of the `fleet_link` operator.
+pub const SPEC: OperatorSpec = OperatorSpec {
+    name: "fleet_link",
+    summary: "the forklift's link to the fleet manager over zenoh: orders in from it, progress out to it",
+    inputs: &[Port::required("progress", MsgKind::FleetProgress)],
+    outputs: &[Port::required("orders", MsgKind::FleetOrders)],
+};
+
+/// Registers `fleet_link`.
+pub fn register(r: &mut Registry) {
+    r.register(SPEC, build);
+}
+
+/// The key the fleet manager puts `robot`'s orders on.
+pub fn orders_key(robot: &str) -> Result<LinkName, String> {
+    LinkName::new(robot, "fleet-manager", "orders").map_err(|e| e.to_string())
+}
+
+/// The key `robot`'s progress goes out on.
+pub fn progress_key(robot: &str) -> Result<LinkName, String> {
+    LinkName::new(robot, "fleet-link", "progress").map_err(|e| e.to_string())
+}
+
+/// The node's parameters.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetLinkParams {
+    /// The fleet manager's zenoh endpoint. Default `tcp/127.0.0.1:7460` (`forkflow fleet`'s).
+    #[serde(default = "default_connect")]
+    pub connect: String,
+}
+
+fn default_connect() -> String {
+    DEFAULT_FLEET_ENDPOINT.into()
+}
+
+/// Where `forkflow fleet` listens unless told otherwise.
+pub const DEFAULT_FLEET_ENDPOINT: &str = "tcp/127.0.0.1:7460";
+
+/// The link.
+pub struct FleetLink {
+    _session: RemoteSession,
+    orders: RemoteSubscriber,
+    progress: RemotePublisher,
+    /// The grant and limit last handed on (only news goes out).
+    last: Option<(u64, u64)>,
+}
+
+impl FleetLink {
+    /// A link for `robot` to the fleet manager at `connect`.
+    pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
+        let session = RemoteSession::open(&RemoteConfig {
+            connect: vec![connect.to_string()],
+            ..RemoteConfig::default()
+        })
+        .map_err(|e| e.to_string())?;
+        let orders = session
+            .subscriber(&orders_key(robot)?, MsgKind::FleetOrders, 4)
+            .map_err(|e| e.to_string())?;
+        let progress = session
+            .publisher(&progress_key(robot)?, MsgKind::FleetProgress)
+            .map_err(|e| e.to_string())?;
+        Ok(Self {
+            _session: session,
+            orders,
+            progress,
+            last: None,
+        })
+    }
+}
+
+fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let p: FleetLinkParams = ctx.params()?;
+    let robot = ctx.dataflow.robot();
+    FleetLink::open(robot, &p.connect)
+        .map(|l| Box::new(l) as Box<dyn Operator>)
+        .map_err(|e| {
+            ctx.error(format!(
+                "node `{}`: fleet manager at {}: {e}",
+                ctx.id(),
+                p.connect
+            ))
+        })
+}
+
+impl Operator for FleetLink {
+    fn on_input(
+        &mut self,
+        input: &str,
+        msg: MsgRef<'_>,
+        _out: &mut Outputs,
+    ) -> Result<(), OpError> {
+        match (input, msg) {
+            ("progress", m @ MsgRef::FleetProgress(_)) => {
+                // Nobody listening (the manager is gone) is not the forklift's failure.
+                let _ = self.progress.publish(m);
+            }
+            (_, m) => return Err(OpError::unexpected(input, m)),
+        }
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        let mut latest = None;
+        while let Some(m) = self.orders.try_recv() {
+            latest = Some(m);
+        }
+        if let Some(m) = latest
+            && let MsgRef::FleetOrders(o) = m.as_ref()
+        {
+            let key = (o.grant, o.limit_m.to_bits());
+            if self.last != Some(key) {
+                self.last = Some(key);
+                out.send("orders", m);
+            }
+        }
+        Ok(())
+    }
+}
