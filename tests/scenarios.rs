@@ -204,8 +204,7 @@ fn a_route_scenario_is_refused_where_it_is_wrong() {
     ))
     .unwrap_err();
     assert!(
-        e.to_string()
-            .contains("leave `corridor`, `start` and `goal` out"),
+        e.to_string().contains("leave `corridor` and `goal` out"),
         "{e}"
     );
     // Neither: says what is missing.

@@ -57,9 +57,14 @@ pub struct FleetLink {
     _session: RemoteSession,
     orders: RemoteSubscriber,
     progress: RemotePublisher,
-    /// The grant and limit last handed on (only news goes out).
-    last: Option<(u64, u64)>,
+    /// The latest orders, their grant and limit, and ticks since they last went out: news goes
+    /// out at once, the same orders again every [`RESEND_TICKS`] (for a reader that joined late).
+    last: Option<(msgs::Msg, (u64, u64))>,
+    since: u32,
 }
+
+/// The same orders go out again this many ticks after they last did (1 s at 20 Hz).
+pub const RESEND_TICKS: u32 = 20;
 
 impl FleetLink {
     /// A link for `robot` to the fleet manager at `connect`.
@@ -80,6 +85,7 @@ impl FleetLink {
             orders,
             progress,
             last: None,
+            since: 0,
         })
     }
 }
@@ -116,18 +122,20 @@ impl Operator for FleetLink {
     }
 
     fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
-        let mut latest = None;
+        let mut news = false;
         while let Some(m) = self.orders.try_recv() {
-            latest = Some(m);
-        }
-        if let Some(m) = latest
-            && let MsgRef::FleetOrders(o) = m.as_ref()
-        {
-            let key = (o.grant, o.limit_m.to_bits());
-            if self.last != Some(key) {
-                self.last = Some(key);
-                out.send("orders", m);
+            if let MsgRef::FleetOrders(o) = m.as_ref() {
+                let key = (o.grant, o.limit_m.to_bits());
+                news |= self.last.as_ref().is_none_or(|(_, k)| *k != key);
+                self.last = Some((m, key));
             }
+        }
+        self.since += 1;
+        if let Some((m, _)) = &self.last
+            && (news || self.since >= RESEND_TICKS)
+        {
+            self.since = 0;
+            out.send("orders", m.clone());
         }
         Ok(())
     }

@@ -7,7 +7,7 @@
 //! corridor: { points: [[0, 0], [20, 0]], width: 3.0 }
 //! # or, instead of corridor, start and goal: a route on a road map (relative to this file);
 //! # the world is every corridor of the map (walls where no corridor continues), the start the
-//! # first node facing the first leg, the goal the last node:
+//! # first node facing the first leg (or `start`, if given), the goal the last node:
 //! # map: { file: ../../maps/factory.geojson, from: j_store, to: h_press1 }
 //! walls: true                   # optional: real walls along both edges
 //! start: [0.5, 0.0, 0.0]        # x, y, yaw (rad) of the control point
@@ -612,10 +612,33 @@ impl Checker<'_> {
                 }
                 None => (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0)),
             },
+            // A start of its own on the route's map (a forklift parked facing a dead end).
+            (Some(m), None, Some(rs), None) => match self.route(m) {
+                Some((c, _, g, st)) => {
+                    stations = st;
+                    let v = rs.value;
+                    self.finite_all(&v, rs.referenced, "start");
+                    let start = Pose2::new(v[0], v[1], v[2]);
+                    if start.x.is_finite()
+                        && start.y.is_finite()
+                        && !c.geometry().contains(start.position())
+                    {
+                        self.err(
+                            rs.referenced,
+                            format!(
+                                "start ({}, {}) is outside the map's corridors",
+                                start.x, start.y
+                            ),
+                        );
+                    }
+                    (Some(c), start, g)
+                }
+                None => (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0)),
+            },
             (Some(m), ..) => {
                 self.err(
                     m.referenced,
-                    "with `map`, the corridor, start and goal come from the route: leave `corridor`, `start` and `goal` out",
+                    "with `map`, the corridor and goal come from the route: leave `corridor` and `goal` out (a `start` may be given)",
                 );
                 (None, Pose2::new(0.0, 0.0, 0.0), Point2::new(0.0, 0.0))
             }

@@ -84,6 +84,10 @@ pub struct BridgeParams {
     /// No fresh command within this long → zero velocity, ms. Default 200.
     #[serde(default = "default_watchdog_ms")]
     pub watchdog_ms: u64,
+    /// Under a fleet manager: the run ends at the scenario's time limit, not at its goal (the
+    /// forklift's missions come from the manager). Default false.
+    #[serde(default)]
+    pub fleet: bool,
 }
 
 fn default_period_ms() -> u64 {
@@ -139,11 +143,9 @@ fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagno
         )));
     };
     let scenario = load_scenario(ctx, path)?;
-    Ok(Box::new(SimBridge::new(
-        &scenario,
-        p.period_ms,
-        p.watchdog_ms,
-    )))
+    let mut bridge = SimBridge::new(&scenario, p.period_ms, p.watchdog_ms);
+    bridge.ends_at_goal = !p.fleet;
+    Ok(Box::new(bridge))
 }
 
 fn build_mission(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
@@ -180,7 +182,16 @@ pub fn finish_run(
     slot: Option<&WorldSlot>,
     out: &mut Outputs,
 ) -> Result<(), OpError> {
-    let report = world.report(0.0);
+    finish_with(world.report(0.0), world, slot, out)
+}
+
+/// Ends the run with `report` (the world's, judged by the caller), leaving the world in `slot`.
+fn finish_with(
+    report: sim::Report,
+    world: &World,
+    slot: Option<&WorldSlot>,
+    out: &mut Outputs,
+) -> Result<(), OpError> {
     let value = serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
     hand_over(world, slot);
     out.finish(Finish {
@@ -218,6 +229,8 @@ pub struct SimBridge {
     scan: Box<LaserScan>,
     slot: Option<WorldSlot>,
     seat: Option<Seat>,
+    /// The run ends once the world reaches the scenario's goal (else at its time limit).
+    ends_at_goal: bool,
     /// Ticks on which the watchdog zeroed the command.
     pub watchdog_trips: u64,
 }
@@ -245,16 +258,19 @@ impl SimBridge {
             scan: zeroed_box(),
             slot: None,
             seat: None,
+            ends_at_goal: true,
             watchdog_trips: 0,
         }
     }
 
     /// One forklift of a fleet in a shared world: before each step it sees the others'
     /// footprints on `board` (obstacles to its lidar and to its footprint), after it posts its
-    /// own at `index`. The run is the fleet's: reaching the scenario's goal does not end it.
+    /// own at `index`. The run is the fleet's: reaching the scenario's goal does not end it (its time
+    /// limit does).
     pub fn in_fleet(mut self, board: Board, index: usize) -> Self {
         self.post(&board, index);
         self.seat = Some(Seat { board, index });
+        self.ends_at_goal = false;
         self
     }
 
@@ -358,9 +374,26 @@ impl Operator for SimBridge {
         }
         self.started = true;
         self.publish(out);
-        if self.seat.is_none() && self.world.finished().is_some() {
+        let over = if self.ends_at_goal {
+            self.world.finished().is_some()
+        } else {
+            self.world.time_s() >= self.world.scenario().time_limit_s
+        };
+        if over {
             self.done = true;
-            finish_run(&self.world, self.slot.as_ref(), out)?;
+            if self.ends_at_goal {
+                finish_run(&self.world, self.slot.as_ref(), out)?;
+            } else {
+                // Under a fleet manager the goal is not the forklift's to reach: the run is judged
+                // by what it touched, and says what it carried.
+                let mut r = self.world.report(0.0);
+                r.success = r.collisions == 0 && r.corridor_violations == 0;
+                r.reason = format!(
+                    "under a fleet manager: {} bin(s) picked up, {} delivered; {} collision steps, {} corridor violations",
+                    r.pickups, r.deliveries, r.collisions, r.corridor_violations
+                );
+                finish_with(r, &self.world, self.slot.as_ref(), out)?;
+            }
         }
         Ok(())
     }
