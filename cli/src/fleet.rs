@@ -4,7 +4,7 @@
 //! dispatcher ([`fleet::Dispatcher`]: missions asked for in turn, granted, carried out in order)
 //! and puts each forklift's orders, 20 times a second.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -106,13 +106,7 @@ pub fn serve(
         for (l, s) in latest.iter_mut().zip(&subs) {
             while let Some(m) = s.try_recv() {
                 if let MsgRef::FleetProgress(p) = m.as_ref() {
-                    *l = Some(route::orders::Progress {
-                        grant: p.grant,
-                        along_m: p.along_m,
-                        done: p.done == 1,
-                        tasks_done: p.tasks_done,
-                        failed: None,
-                    });
+                    *l = Some(route::orders::Progress::from_msg(p));
                 }
             }
         }
@@ -176,12 +170,8 @@ pub fn run(args: &FleetArgs) -> u8 {
             EXIT_FAILED
         }
         Err(e) => {
-            eprintln!("error: {}: {e}", display(&args.map));
+            eprintln!("error: {}: {e}", args.map.display());
             EXIT_BAD_INPUT
         }
     }
-}
-
-fn display(p: &Path) -> String {
-    p.display().to_string()
 }

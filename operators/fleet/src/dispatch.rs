@@ -299,29 +299,25 @@ impl<'m> Dispatcher<'m> {
 
     /// Standing at the end of what it was granted: a wait, while it lasts.
     fn watch_wait(&mut self, r: usize, now: f64, log: &mut Vec<String>) {
-        let map = self.map;
-        let radius = self.safety.node_radius_m;
-        let waited_for = self
-            .exec
-            .waiting_for(r)
-            .map(|o| self.forklifts[o].id.clone());
-        let at = self
-            .exec
-            .path(r)
-            .map(|(nodes, arcs)| (nodes.to_vec(), arcs.to_vec()));
-        let f = &mut self.forklifts[r];
+        let f = &self.forklifts[r];
         let limit = f.orders.limit_m;
         let waiting = f.busy && limit < f.path_m - 0.01 && f.along_m >= limit - AT_LIMIT_M;
         if waiting && !f.waiting {
-            f.waits.push(Wait {
-                at: at.map_or_else(String::new, |(nodes, arcs)| {
-                    place(map, &nodes, &arcs, limit, radius)
-                }),
-                for_robot: waited_for,
+            let at = self.exec.path(r).map_or_else(String::new, |(nodes, arcs)| {
+                place(self.map, nodes, arcs, limit, self.safety.node_radius_m)
+            });
+            let for_robot = self
+                .exec
+                .waiting_for(r)
+                .map(|o| self.forklifts[o].id.clone());
+            self.forklifts[r].waits.push(Wait {
+                at,
+                for_robot,
                 from_s: now,
                 wait_s: 0.0,
             });
         }
+        let f = &mut self.forklifts[r];
         if let Some(w) = f.waits.last_mut().filter(|_| f.waiting) {
             w.wait_s = now - w.from_s;
             if !waiting {

@@ -321,7 +321,6 @@ fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<Route
         speed_mps: 0.0,
         yaw: 0.0,
         link: None,
-        wire_orders: None,
         fleet: None,
     };
     // The first way must exist: refused at start, not found out on the way.
@@ -446,10 +445,9 @@ struct RouteOp {
     speed_mps: f64,
     /// The last pose's heading, rad.
     yaw: f64,
-    /// Driven by a fleet manager: its orders, and this forklift's progress back.
+    /// Driven by a fleet manager: its orders, and this forklift's progress back (shared with an
+    /// in-process manager, or filled from the `orders` input).
     link: Option<crate::orders::Link>,
-    /// The last orders that came as a message (`orders` input), checked against the map.
-    wire_orders: Option<crate::orders::Orders>,
     fleet: Option<FleetRun>,
 }
 
@@ -709,18 +707,11 @@ impl RouteOp {
     /// Under a fleet manager: reads the orders (a new grant once the last one is done; the limit
     /// always) and writes the progress.
     fn exchange(&mut self, out: &mut Outputs) {
-        let mut local = crate::orders::Exchange::default();
-        let link = self.link.clone();
-        let mut guard = link.as_ref().and_then(|l| l.lock().ok());
-        let x = match guard.as_deref_mut() {
-            Some(x) => x,
-            None => {
-                let Some(o) = self.wire_orders.clone() else {
-                    return;
-                };
-                local.orders = o;
-                &mut local
-            }
+        let Some(link) = self.link.clone() else {
+            return;
+        };
+        let Ok(mut x) = link.lock() else {
+            return;
         };
         let idle = matches!(self.phase, Phase::Done) && self.stages.is_empty();
         let new = self
@@ -754,13 +745,8 @@ impl RouteOp {
             };
             out.send(
                 "progress",
-                msgs::FleetProgress {
-                    header: Header::new(self.now_ns, self.seq, Frame::Map),
-                    grant: f.grant,
-                    along_m: f.along_m,
-                    done: done.into(),
-                    tasks_done: f.tasks_done,
-                },
+                x.progress
+                    .to_msg(Header::new(self.now_ns, self.seq, Frame::Map)),
             );
             self.fleet = Some(f);
         }
@@ -951,7 +937,7 @@ impl Operator for RouteOp {
                 self.position = o.pose.position();
                 self.speed_mps = o.twist.v;
                 self.yaw = o.pose.yaw;
-                if self.link.is_some() || self.wire_orders.is_some() {
+                if self.link.is_some() {
                     self.exchange(out);
                 }
                 if matches!(self.phase, Phase::Forking { .. }) {
@@ -1006,9 +992,7 @@ impl Operator for RouteOp {
                         self.send(out, true);
                     }
                     (Phase::Driving, NavState::Stop)
-                        if stopped_s >= self.blocked_after_ns
-                            && self.link.is_none()
-                            && self.wire_orders.is_none() =>
+                        if stopped_s >= self.blocked_after_ns && self.link.is_none() =>
                     {
                         self.stop_since_ns = None;
                         let edge = self.edge_here();
@@ -1025,7 +1009,12 @@ impl Operator for RouteOp {
             }
             ("orders", MsgRef::FleetOrders(o)) => {
                 match crate::orders::Orders::from_msg(&self.map, o) {
-                    Ok(o) => self.wire_orders = Some(o),
+                    // Orders by message go into the same exchange an in-process manager shares.
+                    Ok(o) => {
+                        if let Ok(mut x) = self.link.get_or_insert_with(Default::default).lock() {
+                            x.orders = o;
+                        }
+                    }
                     Err(e) => eprintln!("route: orders refused: {e}"),
                 }
             }

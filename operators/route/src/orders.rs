@@ -127,6 +127,30 @@ pub struct Progress {
     pub failed: Option<String>,
 }
 
+impl Progress {
+    /// This progress as a message, stamped `header`.
+    pub fn to_msg(&self, header: msgs::Header) -> msgs::FleetProgress {
+        msgs::FleetProgress {
+            header,
+            grant: self.grant,
+            along_m: self.along_m,
+            done: self.done.into(),
+            tasks_done: self.tasks_done,
+        }
+    }
+
+    /// The progress a message carries.
+    pub fn from_msg(m: &msgs::FleetProgress) -> Progress {
+        Progress {
+            grant: m.grant,
+            along_m: m.along_m,
+            done: m.done == 1,
+            tasks_done: m.tasks_done,
+            failed: None,
+        }
+    }
+}
+
 /// Both directions of one forklift's link to the fleet manager.
 #[derive(Debug, Clone, Default)]
 pub struct Exchange {
