@@ -136,6 +136,7 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, forkflow::fl
         seed: 7,
         listen: "tcp/127.0.0.1:0".into(),
         for_s: Some(for_s),
+        speed: 1.0,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let (tx, rx) = std::sync::mpsc::channel();

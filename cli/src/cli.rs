@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use flow::{Dataflow, Diagnostics};
 
 /// The navigation stack of an autonomous forklift, as a dataflow.
@@ -12,6 +12,43 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+}
+
+/// One graph file run as one of several forklifts: its robot id, node parameters and router
+/// endpoint changed for this run (`forkflow run` hands them to every node it starts).
+#[derive(Debug, Clone, Default, Args)]
+pub struct OverrideArgs {
+    /// The robot id in place of the file's (the namespace of every zenoh key).
+    #[arg(long)]
+    pub robot: Option<String>,
+    /// A node parameter, NODE.KEY=VALUE (VALUE read as JSON when it is, else as a string);
+    /// repeatable.
+    #[arg(long = "set", value_name = "NODE.KEY=VALUE")]
+    pub set: Vec<String>,
+    /// The machine's zenoh listen endpoint in place of the file's (a graph of one machine);
+    /// repeatable.
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// An endpoint the machine's router connects to as well (a graph of one machine);
+    /// repeatable.
+    #[arg(long)]
+    pub connect: Vec<String>,
+}
+
+impl OverrideArgs {
+    /// The overrides, or the error for a malformed `--set`.
+    pub fn overrides(&self) -> Result<flow::Overrides, String> {
+        Ok(flow::Overrides {
+            robot: self.robot.clone(),
+            sets: self
+                .set
+                .iter()
+                .map(|s| flow::Overrides::parse_set(s))
+                .collect::<Result<_, _>>()?,
+            listen: self.listen.clone(),
+            connect: self.connect.clone(),
+        })
+    }
 }
 
 /// The commands.
@@ -53,6 +90,9 @@ pub enum Command {
         /// Print the result as one JSON line (the same as `forkflow sim --json`).
         #[arg(long)]
         json: bool,
+        /// The file's robot id, node parameters and endpoint changed for this run.
+        #[command(flatten)]
+        overrides: OverrideArgs,
     },
     /// Measure: `transport` — one-way latency and throughput of the local link (iceoryx2) beside
     /// zenoh over TCP, zenoh's shared memory and the bare wake-up floor, 64 B to 4 MB, publisher
@@ -144,6 +184,9 @@ pub enum Command {
         /// The graph's tick in ms.
         #[arg(long, default_value_t = 50)]
         tick_ms: u64,
+        /// The file's robot id, node parameters and endpoint changed for this run.
+        #[command(flatten)]
+        overrides: OverrideArgs,
     },
     /// Run scenarios through the whole graph in process, in lockstep with the simulator, and
     /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
@@ -205,9 +248,13 @@ pub enum Command {
         /// Where to listen (loopback unless a deployment says otherwise).
         #[arg(long, default_value = runtime::fleet_link::DEFAULT_FLEET_ENDPOINT)]
         listen: String,
-        /// Give up after this long, s.
+        /// Give up after this long, s of the fleet's time.
         #[arg(long = "for")]
         for_s: Option<f64>,
+        /// The forklifts' graphs run this many times faster than real time (their `forkflow run
+        /// --speed`); the manager's clock keeps pace with them.
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
     },
     /// Record every output of a running graph (from its zenoh taps) into an MCAP file, until
     /// Ctrl-C, --for, or the end of the run.
@@ -327,7 +374,15 @@ pub fn run(cli: Cli) -> u8 {
             speed,
             tick_ms,
             json,
-        } => crate::run::run(&dataflow, machine.as_deref(), speed, tick_ms, json),
+            overrides,
+        } => crate::run::run(
+            &dataflow,
+            machine.as_deref(),
+            speed,
+            tick_ms,
+            json,
+            &overrides,
+        ),
         Command::Bench {
             what: BenchWhat::Transport,
             json,
@@ -351,7 +406,8 @@ pub fn run(cli: Cli) -> u8 {
             dataflow,
             speed,
             tick_ms,
-        } => crate::run::node(&id, &dataflow, speed, tick_ms),
+            overrides,
+        } => crate::run::node(&id, &dataflow, speed, tick_ms, &overrides),
         Command::Monitor {
             connect,
             robot,
@@ -428,6 +484,7 @@ pub fn run(cli: Cli) -> u8 {
             seed,
             listen,
             for_s,
+            speed,
         } => crate::fleet::run(&crate::fleet::FleetArgs {
             map,
             robots,
@@ -435,6 +492,7 @@ pub fn run(cli: Cli) -> u8 {
             seed,
             listen,
             for_s,
+            speed,
         }),
         Command::Record {
             out,
@@ -464,6 +522,16 @@ pub fn load(path: &Path) -> Result<Dataflow, u8> {
     Dataflow::load(path, &crate::registry()).map_err(|e| report(&e))
 }
 
+/// [`load`], then the command line's overrides applied (exit 2 when they do not fit).
+pub fn load_with(path: &Path, o: &flow::Overrides) -> Result<Dataflow, u8> {
+    let mut df = load(path)?;
+    if let Err(e) = df.apply(o) {
+        eprintln!("error: {}: {e}", path.display());
+        return Err(EXIT_BAD_INPUT);
+    }
+    Ok(df)
+}
+
 /// Prints every diagnostic and the closing line; returns the bad-input exit code.
 pub fn report(e: &Diagnostics) -> u8 {
     eprintln!("{e}");
@@ -476,6 +544,9 @@ pub fn report(e: &Diagnostics) -> u8 {
 }
 
 fn check(path: &Path, json: bool) -> u8 {
+    if crate::fleet_file::is_fleet_file(path) {
+        return crate::fleet_file::check(path);
+    }
     let df = match load(path) {
         Ok(df) => df,
         Err(code) => return code,

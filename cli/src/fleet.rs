@@ -31,8 +31,10 @@ pub struct FleetArgs {
     pub seed: u64,
     /// Where to listen.
     pub listen: String,
-    /// Give up after this long, s.
+    /// Give up after this long, s of the fleet's time.
     pub for_s: Option<f64>,
+    /// The forklifts' pace: the fleet's time is wall time × `speed`.
+    pub speed: f64,
 }
 
 /// How a manager's run ended.
@@ -67,8 +69,11 @@ pub fn serve(
     }
     let missions =
         fleet::dispatch::random_missions(map, args.robots.len(), args.missions, args.seed)?;
+    // A router: it carries the forklifts' links to it, and between the forklifts whatever they
+    // share through it (their simulated world, `sim_bridge`'s `shared_world`).
     let session = RemoteSession::open(&RemoteConfig {
         listen: vec![args.listen.clone()],
+        mode: transport::Mode::Router,
         ..RemoteConfig::default()
     })
     .map_err(|e| e.to_string())?;
@@ -99,7 +104,7 @@ pub fn serve(
     let mut latest: Vec<Option<route::orders::Progress>> = vec![None; args.robots.len()];
     let mut seq = 0u64;
     let done = loop {
-        let now = t0.elapsed().as_secs_f64();
+        let now = t0.elapsed().as_secs_f64() * args.speed;
         if stop.load(Ordering::Relaxed) || args.for_s.is_some_and(|t| now > t) {
             break false;
         }
@@ -126,7 +131,7 @@ pub fn serve(
         if !d.working() {
             break true;
         }
-        std::thread::sleep(PERIOD);
+        std::thread::sleep(PERIOD.div_f64(args.speed.max(1.0)));
     };
     Ok(Served {
         done,
@@ -142,6 +147,10 @@ pub fn run(args: &FleetArgs) -> u8 {
         Ok(m) => m,
         Err(e) => return crate::cli::report(&e),
     };
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        eprintln!("error: --speed must be a positive number");
+        return EXIT_BAD_INPUT;
+    }
     if let Err(e) = transport::remote::check_endpoint(&args.listen, false, true) {
         eprintln!("error: --listen {}: {e}", args.listen);
         return EXIT_BAD_INPUT;

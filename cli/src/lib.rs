@@ -8,6 +8,7 @@ pub mod bench_monitoring;
 pub mod cli;
 pub mod dashboard;
 pub mod fleet;
+pub mod fleet_file;
 pub mod foxglove;
 pub mod record;
 pub mod route;

@@ -6,7 +6,7 @@ use std::time::Duration;
 use runtime::graph::{RunEnd, RunOptions, default_work_dir, run_graph};
 use runtime::node::{NodeExit, NodeOptions, run_node, stop_flag};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, OverrideArgs};
 
 fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
     if !(speed.is_finite() && speed > 0.0) || tick_ms == 0 {
@@ -17,11 +17,49 @@ fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
 }
 
 /// `forkflow run`: returns the exit code.
-pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: bool) -> u8 {
+pub fn run(
+    dataflow: &Path,
+    machine: Option<&str>,
+    speed: f64,
+    tick_ms: u64,
+    json: bool,
+    args: &OverrideArgs,
+) -> u8 {
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
     }
-    let df = match crate::cli::load(dataflow) {
+    if crate::fleet_file::is_fleet_file(dataflow) {
+        if !args.overrides().is_ok_and(|o| o.is_empty()) {
+            eprintln!(
+                "error: {}: a fleet file takes no --robot, --set, --listen or --connect",
+                dataflow.display()
+            );
+            return EXIT_BAD_INPUT;
+        }
+        return crate::fleet_file::run(dataflow, machine, speed, tick_ms, json);
+    }
+    match args.overrides() {
+        Ok(o) => run_graph_file(dataflow, machine, speed, tick_ms, json, &o),
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_BAD_INPUT
+        }
+    }
+}
+
+/// `forkflow run` of a dataflow file with `overrides`: returns the exit code.
+pub fn run_graph_file(
+    dataflow: &Path,
+    machine: Option<&str>,
+    speed: f64,
+    tick_ms: u64,
+    json: bool,
+    overrides: &flow::Overrides,
+) -> u8 {
+    if let Err(code) = check_speed(speed, tick_ms) {
+        return code;
+    }
+    let df = match crate::cli::load_with(dataflow, overrides) {
         Ok(df) => df,
         Err(code) => return code,
     };
@@ -49,6 +87,14 @@ pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, jso
             return EXIT_BAD_INPUT;
         }
     };
+    // One run of a robot's machine per computer; refused before anything starts.
+    let _claim = match runtime::graph::claim(&df, m) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
     let program = match std::env::current_exe() {
         Ok(p) => p,
         Err(e) => {
@@ -63,6 +109,7 @@ pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, jso
         tick_ms,
         program,
         work_dir: default_work_dir(dataflow, df.robot()),
+        overrides: overrides.clone(),
     };
     let end = run_graph(&df, &opts);
     let _ = std::fs::remove_dir_all(&opts.work_dir);
@@ -109,11 +156,18 @@ pub fn run(dataflow: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, jso
 }
 
 /// `forkflow node`: returns the exit code.
-pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64) -> u8 {
+pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &OverrideArgs) -> u8 {
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
     }
-    let df = match crate::cli::load(dataflow) {
+    let overrides = match args.overrides() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_BAD_INPUT;
+        }
+    };
+    let df = match crate::cli::load_with(dataflow, &overrides) {
         Ok(df) => df,
         Err(code) => return code,
     };

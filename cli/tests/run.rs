@@ -139,3 +139,55 @@ fn a_simulated_run_recorded_as_mcap_replays_bit_for_bit_and_bad_files_are_refuse
     let _ = std::fs::remove_file(&rec);
     let _ = std::fs::remove_file(&cut);
 }
+
+#[test]
+fn a_second_run_of_the_same_robot_here_is_refused_before_anything_starts() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let robot = format!("dup-{}", std::process::id());
+    let args = [
+        "run",
+        "dataflow.yml",
+        "--speed",
+        "0.2",
+        "--robot",
+        &robot,
+        "--listen",
+        "tcp/127.0.0.1:0",
+    ];
+    let mut first = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(args)
+        .current_dir(common::root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("forkflow run");
+    let mut lines = BufReader::new(first.stderr.take().expect("stderr")).lines();
+    let started = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .any(|l| l.contains("starting"));
+    assert!(started, "the first run never started");
+    let (code, out, err) = forkflow(&args);
+    let _ = Command::new("kill").arg(first.id().to_string()).status();
+    let _ = first.wait();
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        err.contains(&format!(
+            "robot `{robot}` machine `robot` is already running"
+        )),
+        "{err}"
+    );
+    assert!(err.contains(&first.id().to_string()), "{err}");
+    assert!(!err.contains("starting"), "something was started:\n{err}");
+    // Bad overrides are refused as bad input too.
+    let (code, _, err) = forkflow(&["run", "dataflow.yml", "--robot", "a/b"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--robot `a/b`"), "{err}");
+    let (code, _, err) = forkflow(&["run", "dataflow.yml", "--set", "lidar=3"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("expected NODE.KEY=VALUE"), "{err}");
+    let (code, _, err) = forkflow(&["run", "dataflow.yml", "--set", "nobody.x=3"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no node `nobody`"), "{err}");
+}

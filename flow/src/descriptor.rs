@@ -302,6 +302,8 @@ pub struct Node {
     raw_index: usize,
     loc: Location,
     params_loc: Option<Location>,
+    /// Some parameters were set from the command line ([`Overrides`]): `params` holds them all.
+    overridden: bool,
 }
 
 impl Node {
@@ -321,6 +323,73 @@ impl Node {
     /// The index of the output called `name`.
     pub fn output_index(&self, name: &str) -> Option<usize> {
         self.outputs.iter().position(|o| o.name == name)
+    }
+}
+
+/// Changes to a dataflow given on the command line (`forkflow run FILE --robot ID --set
+/// NODE.KEY=VALUE --listen EP --connect EP`): one graph file serves several forklifts, each run
+/// with its own id, parameters and router endpoint. `forkflow run` hands the same to every node
+/// it starts ([`Overrides::to_args`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// The robot id in place of the file's.
+    pub robot: Option<String>,
+    /// Node parameters set: (node id, key, value).
+    pub sets: Vec<(String, String, serde_json::Value)>,
+    /// The machine's listen endpoints in place of the file's.
+    pub listen: Vec<String>,
+    /// Endpoints the machine connects to as well as the file's.
+    pub connect: Vec<String>,
+}
+
+impl Overrides {
+    /// Parses `NODE.KEY=VALUE`; VALUE is read as JSON when it is JSON (a number, `true`, a
+    /// list…), else taken as a string.
+    pub fn parse_set(s: &str) -> Result<(String, String, serde_json::Value), String> {
+        let Some((path, value)) = s.split_once('=') else {
+            return Err(format!("--set `{s}`: expected NODE.KEY=VALUE"));
+        };
+        let Some((node, key)) = path.split_once('.') else {
+            return Err(format!("--set `{s}`: expected NODE.KEY=VALUE"));
+        };
+        if !is_key_safe(node) || key.is_empty() {
+            return Err(format!("--set `{s}`: expected NODE.KEY=VALUE"));
+        }
+        let value = serde_json::from_str(value)
+            .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        Ok((node.to_string(), key.to_string(), value))
+    }
+
+    /// Nothing to change.
+    pub fn is_empty(&self) -> bool {
+        self == &Self::default()
+    }
+
+    /// The same overrides as command-line arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = Vec::new();
+        if let Some(r) = &self.robot {
+            a.extend(["--robot".to_string(), r.clone()]);
+        }
+        for (n, k, v) in &self.sets {
+            // A string goes bare unless it would read back as something else (`"7"`, `"true"`).
+            let v = match v {
+                serde_json::Value::String(s)
+                    if serde_json::from_str::<serde_json::Value>(s).is_err() =>
+                {
+                    s.clone()
+                }
+                v => v.to_string(),
+            };
+            a.extend(["--set".to_string(), format!("{n}.{k}={v}")]);
+        }
+        for e in &self.listen {
+            a.extend(["--listen".to_string(), e.clone()]);
+        }
+        for e in &self.connect {
+            a.extend(["--connect".to_string(), e.clone()]);
+        }
+        a
     }
 }
 
@@ -427,6 +496,60 @@ impl Dataflow {
             .map(MachineIndex)
     }
 
+    /// Applies changes given on the command line: the robot id, node parameters, and the
+    /// endpoints of the graph's only machine. Refused (nothing changed) when an id is not
+    /// key-safe, a node does not exist, a node is an external program, or an endpoint is
+    /// malformed.
+    pub fn apply(&mut self, o: &Overrides) -> Result<(), String> {
+        let mut next = self.clone();
+        if let Some(r) = &o.robot {
+            if !is_key_safe(r) {
+                return Err(format!(
+                    "--robot `{r}`: use letters, digits, `_` and `-` only (it is part of zenoh keys)"
+                ));
+            }
+            next.robot = r.clone();
+        }
+        for (id, key, value) in &o.sets {
+            let Some(i) = next.find(id) else {
+                let known: Vec<&str> = next.nodes.iter().map(|n| n.id.as_str()).collect();
+                return Err(format!(
+                    "--set {id}.{key}: no node `{id}` (nodes: {})",
+                    known.join(", ")
+                ));
+            };
+            let node = &mut next.nodes[i.0];
+            let params = node
+                .params
+                .get_or_insert_with(|| serde_json::Value::Object(Default::default()));
+            let Some(map) = params.as_object_mut() else {
+                return Err(format!(
+                    "--set {id}.{key}: node `{id}`'s params are not a map"
+                ));
+            };
+            map.insert(key.clone(), value.clone());
+            node.overridden = true;
+        }
+        if !o.listen.is_empty() || !o.connect.is_empty() {
+            if next.machines.len() != 1 {
+                return Err(format!(
+                    "--listen / --connect: the graph has {} machines; they apply to a graph of one",
+                    next.machines.len()
+                ));
+            }
+            for e in o.listen.iter().chain(&o.connect) {
+                check_endpoint(e)?;
+            }
+            let m = &mut next.machines[0];
+            if !o.listen.is_empty() {
+                m.listen = o.listen.clone();
+            }
+            m.connect.extend(o.connect.iter().cloned());
+        }
+        *self = next;
+        Ok(())
+    }
+
     /// Nodes in dependency order (delayed links ignored); ties keep declaration order.
     pub fn order(&self) -> &[NodeIndex] {
         &self.order
@@ -448,6 +571,12 @@ impl Dataflow {
     /// The parameters of node `i` parsed as `P`; errors point into the dataflow file.
     pub fn params<P: DeserializeOwned>(&self, i: NodeIndex) -> Result<P, Diagnostic> {
         let node = &self.nodes[i.0];
+        if node.overridden {
+            let value = node.params.clone().unwrap_or_else(|| serde_json::json!({}));
+            return serde_json::from_value(value).map_err(|e| {
+                self.error_at_node(i, format!("node `{}`: params (with --set): {e}", node.id))
+            });
+        }
         let path = [
             Seg::Key("nodes"),
             Seg::Index(node.raw_index),
@@ -695,6 +824,7 @@ impl Validator<'_> {
                 raw_index: i,
                 loc: n.id.referenced,
                 params_loc: n.params.as_ref().map(|p| p.referenced),
+                overridden: false,
             });
         }
 

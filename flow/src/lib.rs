@@ -17,7 +17,7 @@ pub mod registry;
 pub mod supervisor;
 
 pub use descriptor::{
-    Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Restart,
+    Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Overrides, Restart,
 };
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Finish, OpError, Operator, Outputs};

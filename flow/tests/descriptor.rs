@@ -294,3 +294,98 @@ fn bad_params_are_located_inside_the_params() {
     assert_eq!((d.line, d.column), (10, 7), "{d}");
     assert!(d.message.contains("unknown field `gian`"), "{d}");
 }
+
+#[test]
+fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_nothing() {
+    use flow::Overrides;
+    // NODE.KEY=VALUE: JSON when it is JSON, else a string; anything else refused.
+    assert_eq!(
+        Overrides::parse_set("double.gain=3.5").unwrap(),
+        ("double".into(), "gain".into(), serde_json::json!(3.5))
+    );
+    assert_eq!(
+        Overrides::parse_set("bridge.home=park_1").unwrap().2,
+        serde_json::json!("park_1")
+    );
+    for bad in ["double.gain", "gain=3", "bad id.gain=1", "double.=1"] {
+        assert!(Overrides::parse_set(bad).is_err(), "{bad}");
+    }
+    let o = Overrides {
+        robot: Some("forklift-2".into()),
+        sets: vec![
+            ("double".into(), "gain".into(), serde_json::json!(3.5)),
+            ("src".into(), "label".into(), serde_json::json!("7")),
+            ("src".into(), "name".into(), serde_json::json!("park_1")),
+        ],
+        listen: vec!["tcp/127.0.0.1:0".into()],
+        connect: vec!["tcp/127.0.0.1:7460".into()],
+    };
+    // What `forkflow run` hands its nodes reads back the same (a string "7" stays a string).
+    let args = o.to_args();
+    let back: Vec<_> = args
+        .chunks(2)
+        .filter(|p| p[0] == "--set")
+        .map(|p| Overrides::parse_set(&p[1]).unwrap())
+        .collect();
+    assert_eq!(back, o.sets);
+    assert_eq!(&args[..2], ["--robot", "forklift-2"]);
+
+    let mut df = load(common::GOOD).unwrap();
+    let o = Overrides {
+        sets: vec![("double".into(), "gain".into(), serde_json::json!(3.5))],
+        ..o
+    };
+    df.apply(&o).unwrap();
+    assert_eq!(df.robot(), "forklift-2");
+    assert_eq!(df.machines()[0].listen, ["tcp/127.0.0.1:0"]);
+    assert_eq!(df.machines()[0].connect, ["tcp/127.0.0.1:7460"]);
+    let p: serde_json::Value = df.params(df.find("double").unwrap()).unwrap();
+    assert_eq!(p, serde_json::json!({ "gain": 3.5 }));
+    // Other nodes keep their params as written.
+    let p: serde_json::Value = df.params(df.find("src").unwrap()).unwrap();
+    assert_eq!(p, serde_json::json!({ "ticks": 5, "step_ns": 50000000 }));
+
+    // Refusals leave the graph as it was.
+    let before = load(common::GOOD).unwrap();
+    for (bad, says) in [
+        (
+            Overrides {
+                robot: Some("a/b".into()),
+                ..Overrides::default()
+            },
+            "--robot `a/b`",
+        ),
+        (
+            Overrides {
+                robot: Some("x".into()),
+                sets: vec![("nope".into(), "k".into(), serde_json::json!(1))],
+                ..Overrides::default()
+            },
+            "no node `nope`",
+        ),
+        (
+            Overrides {
+                listen: vec!["tcp/localhost".into()],
+                ..Overrides::default()
+            },
+            "endpoint `tcp/localhost`",
+        ),
+    ] {
+        let mut df = load(common::GOOD).unwrap();
+        let e = df.apply(&bad).expect_err("refused");
+        assert!(e.contains(says), "{e}");
+        assert_eq!(df.robot(), before.robot());
+        assert_eq!(df.machines(), before.machines());
+    }
+    let mut two = load(
+        "machines:\n  - name: a\n  - name: b\nnodes:\n  - id: src\n    operator: source\n    machine: a\n",
+    )
+    .unwrap();
+    let e = two
+        .apply(&Overrides {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            ..Overrides::default()
+        })
+        .expect_err("two machines");
+    assert!(e.contains("2 machines"), "{e}");
+}

@@ -26,6 +26,8 @@ pub struct RunOptions {
     pub program: PathBuf,
     /// Where the children's reports go.
     pub work_dir: PathBuf,
+    /// The command line's changes to the file, handed to every node started.
+    pub overrides: flow::Overrides,
 }
 
 /// How a run ended.
@@ -52,7 +54,8 @@ fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions, router: &str
             c.arg("--speed")
                 .arg(opts.speed.to_string())
                 .arg("--tick-ms")
-                .arg(opts.tick_ms.to_string());
+                .arg(opts.tick_ms.to_string())
+                .args(opts.overrides.to_args());
             c
         }
         NodeKind::Executable { path, args } => {
@@ -463,6 +466,47 @@ fn clean_shared_memory(df: &Dataflow, machine: &str) {
     if let Ok(cfg) = transport::LocalConfig::new(&crate::namespace(df.robot(), machine)) {
         drop(transport::Local::open(&cfg, "forkflow-supervisor"));
         let _ = transport::Local::purge_namespace(&cfg);
+    }
+}
+
+/// A machine of a robot running on this computer: while it is held, another `forkflow run` of
+/// the same robot and machine here is refused (the two would share one shared-memory namespace,
+/// and each would clean up after the other). Held by an exclusive lock on a file in the temporary
+/// directory, which the system lets go when the process ends, however it ends.
+#[derive(Debug)]
+pub struct Claim {
+    _file: std::fs::File,
+}
+
+/// Claims machine `m` of `df`'s robot on this computer, or says who holds it.
+pub fn claim(df: &Dataflow, m: MachineIndex) -> Result<Claim, String> {
+    use std::io::{Read, Seek, Write};
+    let machine = &df.machines()[m.0].name;
+    let path = std::env::temp_dir().join(format!("{}.lock", crate::namespace(df.robot(), machine)));
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .read(true)
+        .write(true)
+        .open(&path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => {
+            let _ = file.set_len(0);
+            let _ = write!(file, "{}", std::process::id());
+            Ok(Claim { _file: file })
+        }
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut pid = String::new();
+            let _ = file.rewind();
+            let _ = file.read_to_string(&mut pid);
+            Err(format!(
+                "robot `{}` machine `{machine}` is already running on this computer (process {}); give this run another robot id (`--robot`)",
+                df.robot(),
+                if pid.is_empty() { "?" } else { pid.trim() }
+            ))
+        }
+        Err(std::fs::TryLockError::Error(e)) => Err(format!("{}: {e}", path.display())),
     }
 }
 

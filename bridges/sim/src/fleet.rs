@@ -101,7 +101,7 @@ fn node_of(df: &Dataflow, op: &str) -> Result<NodeIndex, Diagnostics> {
 }
 
 /// Forklift `k`'s world (`robot`, its own sensor seeds): the whole map of `map_file`, the
-/// forklift parked at `home`, facing its dead end; the time limit a minute past `time_limit_s`.
+/// forklift parked at `home`, facing its dead end; the time limit `time_limit_s`.
 pub fn parked_scenario(
     map_file: &std::path::Path,
     map: &RoadMap,
@@ -127,7 +127,7 @@ pub fn parked_scenario(
         map_file.display().to_string(),
         map.nodes[home].label(),
         out,
-        time_limit_s + 60.0,
+        time_limit_s,
         7 + 100 * k,
         11 + 100 * k,
         13 + 100 * k,
@@ -183,7 +183,7 @@ pub fn run_fleet(
     let mut forklifts = Vec::with_capacity(cfg.forklifts);
     for (k, &home) in homes.iter().take(cfg.forklifts).enumerate() {
         let id = format!("forklift-{}", k + 1);
-        let scenario = parked_scenario(&cfg.map, &map, home, &id, k, cfg.time_limit_s)?;
+        let scenario = parked_scenario(&cfg.map, &map, home, &id, k, cfg.time_limit_s + 60.0)?;
         let link: Link = Arc::new(Mutex::new(Exchange::default()));
         let slot: WorldSlot = Arc::new(Mutex::new(None));
         let op = route::operator::for_fleet(map.clone(), home, link.clone(), &rp)

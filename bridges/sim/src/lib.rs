@@ -14,6 +14,7 @@ use std::sync::{Arc, Mutex};
 
 pub mod fleet;
 mod run;
+pub mod shared;
 pub use fleet::{FleetRun, FleetSim, ForkliftRun, run_fleet};
 pub use run::{ScenarioRun, run_scenario};
 
@@ -88,6 +89,19 @@ pub struct BridgeParams {
     /// forklift's missions come from the manager). Default false.
     #[serde(default)]
     pub fleet: bool,
+    /// Under a fleet: start parked at this parking place of the scenario's map (a dead-end
+    /// holding point or charger), facing its dead end as it drove in, instead of the scenario's
+    /// start; the sensors are seeded by the place's number, as in `forkflow sim --fleet`.
+    #[serde(default)]
+    pub home: Option<String>,
+    /// The scenario's time limit in place of the file's, s.
+    #[serde(default)]
+    pub time_limit_s: Option<f64>,
+    /// Share the simulated world with the other simulated forklifts through the zenoh router at
+    /// this endpoint (the fleet manager's, `forkflow fleet`'s `--listen`): each one's lidar sees
+    /// the others, and touching one is a collision. Simulation only (see [`shared`]).
+    #[serde(default)]
+    pub shared_world: Option<String>,
 }
 
 fn default_period_ms() -> u64 {
@@ -142,10 +156,75 @@ fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagno
             ctx.id()
         )));
     };
-    let scenario = load_scenario(ctx, path)?;
+    let mut scenario = load_scenario(ctx, path)?;
+    if let Some(t) = p.time_limit_s {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(ctx.error(format!(
+                "node `{}`: time_limit_s must be positive",
+                ctx.id()
+            )));
+        }
+        scenario.time_limit_s = t;
+    }
+    if let Some(home) = &p.home {
+        scenario = parked_at(ctx, &scenario, home)?;
+    }
     let mut bridge = SimBridge::new(&scenario, p.period_ms, p.watchdog_ms);
     bridge.ends_at_goal = !p.fleet;
+    if let Some(endpoint) = &p.shared_world {
+        let world = shared::SharedWorld::open(ctx.dataflow.robot(), endpoint).map_err(|e| {
+            ctx.error(format!(
+                "node `{}`: shared world at {endpoint}: {e}",
+                ctx.id()
+            ))
+        })?;
+        bridge.seat = Some(Seat::Shared(world));
+        bridge.post();
+        bridge.ends_at_goal = false;
+    }
     Ok(Box::new(bridge))
+}
+
+/// `scenario`'s world with the forklift parked at parking place `home` of its map.
+fn parked_at(
+    ctx: &NodeContext<'_>,
+    scenario: &Scenario,
+    home: &str,
+) -> Result<Scenario, flow::Diagnostic> {
+    let first = |e: flow::Diagnostics, what: &str| match e.0.into_iter().next() {
+        Some(d) => d,
+        None => ctx.error(format!("node `{}`: {what}", ctx.id())),
+    };
+    let Some(r) = &scenario.route else {
+        return Err(ctx.error(format!(
+            "node `{}`: `home` needs a scenario on a road map (`map:`)",
+            ctx.id()
+        )));
+    };
+    let map = route::RoadMap::load(&r.map).map_err(|e| first(e, "the map could not be read"))?;
+    let places = map.parking_places();
+    let at = map
+        .find(home)
+        .ok()
+        .and_then(|n| places.iter().position(|&p| p == n));
+    let Some(k) = at else {
+        let names: Vec<String> = places.iter().map(|&n| map.nodes[n].label()).collect();
+        return Err(ctx.error(format!(
+            "node `{}`: home `{home}` is not a parking place of {} (parking places: {})",
+            ctx.id(),
+            r.map.display(),
+            names.join(", ")
+        )));
+    };
+    fleet::parked_scenario(
+        &r.map,
+        &map,
+        places[k],
+        ctx.dataflow.robot(),
+        k,
+        scenario.time_limit_s,
+    )
+    .map_err(|e| first(e, "the parked scenario could not be made"))
 }
 
 fn build_mission(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
@@ -192,7 +271,22 @@ fn finish_with(
     slot: Option<&WorldSlot>,
     out: &mut Outputs,
 ) -> Result<(), OpError> {
-    let value = serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
+    finish_with_extra(report, serde_json::Map::new(), world, slot, out)
+}
+
+/// [`finish_with`], with `extra` keys added to the report.
+fn finish_with_extra(
+    report: sim::Report,
+    extra: serde_json::Map<String, serde_json::Value>,
+    world: &World,
+    slot: Option<&WorldSlot>,
+    out: &mut Outputs,
+) -> Result<(), OpError> {
+    let mut value =
+        serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
+    if let Some(m) = value.as_object_mut() {
+        m.extend(extra);
+    }
     hand_over(world, slot);
     out.finish(Finish {
         success: report.success,
@@ -233,16 +327,20 @@ pub struct SimBridge {
     ends_at_goal: bool,
     /// Ticks on which the watchdog zeroed the command.
     pub watchdog_trips: u64,
+    /// In a shared world: the closest another forklift's footprint came to this one's, m
+    /// (ground truth, every tick; 0: touched); infinite while none was seen.
+    pub closest_forklift_m: f64,
 }
 
 /// Where the forklifts of a fleet sharing one world post their footprints, one place each.
 pub type Board = Arc<Mutex<Vec<Option<sim::geom::Rect>>>>;
 
-/// A bridge's place on a [`Board`].
-#[derive(Debug, Clone)]
-struct Seat {
-    board: Board,
-    index: usize,
+/// A bridge's place in a world shared with other forklifts.
+enum Seat {
+    /// On a [`Board`] in memory (the in-process fleet), at this index.
+    Board(Board, usize),
+    /// Over zenoh (a fleet as processes).
+    Shared(shared::SharedWorld),
 }
 
 impl SimBridge {
@@ -260,6 +358,7 @@ impl SimBridge {
             seat: None,
             ends_at_goal: true,
             watchdog_trips: 0,
+            closest_forklift_m: f64::INFINITY,
         }
     }
 
@@ -268,18 +367,40 @@ impl SimBridge {
     /// own at `index`. The run is the fleet's: reaching the scenario's goal does not end it (its time
     /// limit does).
     pub fn in_fleet(mut self, board: Board, index: usize) -> Self {
-        self.post(&board, index);
-        self.seat = Some(Seat { board, index });
+        self.seat = Some(Seat::Board(board, index));
+        self.post();
         self.ends_at_goal = false;
         self
     }
 
-    fn post(&self, board: &Board, index: usize) {
-        if let Ok(mut b) = board.lock() {
-            if b.len() <= index {
-                b.resize(index + 1, None);
+    /// Puts this forklift's footprint where the others see it.
+    fn post(&self) {
+        match &self.seat {
+            Some(Seat::Board(board, index)) => {
+                if let Ok(mut b) = board.lock() {
+                    if b.len() <= *index {
+                        b.resize(index + 1, None);
+                    }
+                    b[*index] = Some(self.world.footprint());
+                }
             }
-            b[index] = Some(self.world.footprint());
+            Some(Seat::Shared(w)) => w.post(&self.world.footprint()),
+            None => {}
+        }
+    }
+
+    /// The other forklifts' footprints, as last posted.
+    fn others(&self) -> Option<Vec<sim::geom::Rect>> {
+        match &self.seat {
+            Some(Seat::Board(board, index)) => board.lock().ok().map(|b| {
+                b.iter()
+                    .enumerate()
+                    .filter(|(i, _)| i != index)
+                    .filter_map(|(_, r)| *r)
+                    .collect()
+            }),
+            Some(Seat::Shared(w)) => Some(w.others()),
+            None => None,
         }
     }
 
@@ -354,23 +475,19 @@ impl Operator for SimBridge {
         if self.done {
             return Ok(());
         }
-        if let Some(seat) = &self.seat
-            && let Ok(b) = seat.board.lock()
-        {
-            let others: Vec<sim::geom::Rect> = b
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != seat.index)
-                .filter_map(|(_, r)| *r)
-                .collect();
+        if let Some(others) = self.others() {
             self.world.set_others(&others);
         }
         if self.started {
             let cmd = self.command();
             self.world.step(self.period_s, cmd);
         }
-        if let Some(seat) = &self.seat {
-            self.post(&seat.board, seat.index);
+        self.post();
+        if let Some(others) = self.others() {
+            let me = self.world.footprint();
+            for o in &others {
+                self.closest_forklift_m = self.closest_forklift_m.min(me.dist_to_rect(o));
+            }
         }
         self.started = true;
         self.publish(out);
@@ -392,7 +509,23 @@ impl Operator for SimBridge {
                     "under a fleet manager: {} bin(s) picked up, {} delivered; {} collision steps, {} corridor violations",
                     r.pickups, r.deliveries, r.collisions, r.corridor_violations
                 );
-                finish_with(r, &self.world, self.slot.as_ref(), out)?;
+                let mut extra = serde_json::Map::new();
+                if let Some(Seat::Shared(w)) = &self.seat {
+                    extra.insert("forklifts_seen".into(), w.seen().into());
+                    extra.insert("world_messages_refused".into(), w.refused().into());
+                }
+                if self.seat.is_some() {
+                    let c = self.closest_forklift_m;
+                    extra.insert(
+                        "closest_forklift_m".into(),
+                        if c.is_finite() {
+                            c.into()
+                        } else {
+                            serde_json::Value::Null
+                        },
+                    );
+                }
+                finish_with_extra(r, extra, &self.world, self.slot.as_ref(), out)?;
             }
         }
         Ok(())

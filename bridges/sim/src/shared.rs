@@ -1,0 +1,210 @@
+//! One simulated world shared by simulated forklifts that run as separate graphs (`forkflow run`
+//! of `dataflows/fleet.yml`): each bridge puts its forklift's footprint on zenoh after every step
+//! and reads the others' before the next, so its lidar sees them and touching one counts as a
+//! collision. This is the simulator's ground truth, not something a real forklift is told: it
+//! travels on its own verbatim key space (`forkflow/@world/<robot>`), which no dataflow link,
+//! tap or `forkflow topics` ever matches.
+//!
+//! The in-process fleet ([`crate::run_fleet`]) shares a [`crate::Board`] in memory instead.
+//! Here each forklift runs at its own pace, so a footprint seen is up to a tick or two old; a
+//! forklift whose process is gone leaves its last footprint standing where it stopped.
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use msgs::Point2;
+use sim::geom::Rect;
+use transport::remote::{RemoteConfig, RemoteSession};
+use zenoh::Wait;
+
+/// The key a forklift's footprint goes out on.
+pub fn footprint_key(robot: &str) -> String {
+    format!("forkflow/@world/{robot}")
+}
+
+/// A footprint on the wire: centre x, centre y, half sizes x and y, yaw; f64 little-endian.
+const WIRE_LEN: usize = 40;
+
+fn encode(r: &Rect) -> [u8; WIRE_LEN] {
+    let mut b = [0u8; WIRE_LEN];
+    for (i, v) in [r.centre.x, r.centre.y, r.half_x, r.half_y, r.yaw]
+        .into_iter()
+        .enumerate()
+    {
+        b[8 * i..8 * i + 8].copy_from_slice(&v.to_le_bytes());
+    }
+    b
+}
+
+/// A footprint off the wire, if it is one: 40 bytes, finite, with half sizes in (0, 10] m.
+fn decode(bytes: &[u8]) -> Option<Rect> {
+    if bytes.len() != WIRE_LEN {
+        return None;
+    }
+    let mut v = [0.0f64; 5];
+    for (i, x) in v.iter_mut().enumerate() {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&bytes[8 * i..8 * i + 8]);
+        *x = f64::from_le_bytes(a);
+    }
+    let half = |h: f64| h > 0.0 && h <= 10.0;
+    let ok = v.iter().all(|x| x.is_finite()) && half(v[2]) && half(v[3]);
+    ok.then(|| Rect {
+        centre: Point2::new(v[0], v[1]),
+        half_x: v[2],
+        half_y: v[3],
+        yaw: v[4],
+    })
+}
+
+/// A bridge's seat in a world shared over zenoh.
+pub struct SharedWorld {
+    _session: RemoteSession,
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    others: Arc<Mutex<BTreeMap<String, Rect>>>,
+    refused: Arc<AtomicU64>,
+}
+
+impl SharedWorld {
+    /// Joins the world shared through the zenoh router at `connect` as `robot`.
+    pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
+        // A client of the router: it carries the footprints between the forklifts.
+        let session = RemoteSession::open(&RemoteConfig {
+            connect: vec![connect.to_string()],
+            mode: transport::Mode::Client,
+            ..RemoteConfig::default()
+        })
+        .map_err(|e| e.to_string())?;
+        let z = session.zenoh();
+        let publisher = z
+            .declare_publisher(footprint_key(robot))
+            .congestion_control(zenoh::qos::CongestionControl::Drop)
+            .wait()
+            .map_err(|e| format!("{}: {e}", footprint_key(robot)))?;
+        let others: Arc<Mutex<BTreeMap<String, Rect>>> = Arc::default();
+        let refused = Arc::new(AtomicU64::new(0));
+        let (seen, bad, me) = (others.clone(), refused.clone(), footprint_key(robot));
+        let subscriber = z
+            .declare_subscriber(footprint_key("*"))
+            .callback(move |s: zenoh::sample::Sample| {
+                let key = s.key_expr().as_str();
+                if key == me {
+                    return;
+                }
+                match decode(&s.payload().to_bytes()) {
+                    Some(r) => {
+                        if let Ok(mut m) = seen.lock() {
+                            m.insert(key.to_string(), r);
+                        }
+                    }
+                    None => {
+                        bad.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            })
+            .wait()
+            .map_err(|e| format!("{}: {e}", footprint_key("*")))?;
+        Ok(Self {
+            _session: session,
+            publisher,
+            _subscriber: subscriber,
+            others,
+            refused,
+        })
+    }
+
+    /// Puts this forklift's footprint.
+    pub fn post(&self, r: &Rect) {
+        // Nobody listening (no other forklift yet) is not a failure.
+        let _ = self.publisher.put(encode(r).to_vec()).wait();
+    }
+
+    /// The other forklifts' latest footprints, in the order of their ids.
+    pub fn others(&self) -> Vec<Rect> {
+        self.others
+            .lock()
+            .map(|m| m.values().copied().collect())
+            .unwrap_or_default()
+    }
+
+    /// The ids of the other forklifts seen so far.
+    pub fn seen(&self) -> Vec<String> {
+        self.others
+            .lock()
+            .map(|m| {
+                m.keys()
+                    .map(|k| k.rsplit('/').next().unwrap_or(k).to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// Messages on the world's keys that were not a footprint (ignored).
+    pub fn refused(&self) -> u64 {
+        self.refused.load(Ordering::Relaxed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn forklifts_see_each_other_through_a_router_and_not_themselves() {
+        let router = RemoteSession::open(&RemoteConfig {
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            mode: transport::Mode::Router,
+            ..RemoteConfig::default()
+        })
+        .expect("router");
+        let at = format!("tcp/127.0.0.1:{}", router.listen_port().expect("port"));
+        let a = SharedWorld::open("forklift-a", &at).expect("a");
+        let b = SharedWorld::open("forklift-b", &at).expect("b");
+        let ra = Rect::new(Point2::new(1.0, 2.0), 2.2, 1.1, 0.5);
+        let rb = Rect::new(Point2::new(5.0, 2.0), 2.2, 1.1, -0.5);
+        let t0 = std::time::Instant::now();
+        while (a.others().is_empty() || b.others().is_empty())
+            && t0.elapsed() < std::time::Duration::from_secs(10)
+        {
+            a.post(&ra);
+            b.post(&rb);
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        assert_eq!(a.others(), vec![rb]);
+        assert_eq!(b.others(), vec![ra]);
+        assert_eq!(a.seen(), vec!["forklift-b".to_string()]);
+        // Something that is not a footprint on the world's keys is counted and ignored.
+        router
+            .zenoh()
+            .put(footprint_key("intruder"), vec![1u8, 2, 3])
+            .wait()
+            .expect("put");
+        let t0 = std::time::Instant::now();
+        while a.refused() == 0 && t0.elapsed() < std::time::Duration::from_secs(5) {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        assert_eq!(a.refused(), 1);
+        assert_eq!(a.others(), vec![rb]);
+    }
+
+    #[test]
+    fn a_footprint_goes_over_the_wire_and_anything_else_is_refused() {
+        let r = Rect {
+            centre: Point2::new(12.5, -3.25),
+            half_x: 1.1,
+            half_y: 0.55,
+            yaw: -1.5,
+        };
+        assert_eq!(decode(&encode(&r)), Some(r));
+        assert_eq!(decode(&encode(&r)[..39]), None);
+        let mut nan = encode(&r);
+        nan[0..8].copy_from_slice(&f64::NAN.to_le_bytes());
+        assert_eq!(decode(&nan), None);
+        let huge = Rect { half_x: 11.0, ..r };
+        assert_eq!(decode(&encode(&huge)), None);
+        let flat = Rect { half_y: 0.0, ..r };
+        assert_eq!(decode(&encode(&flat)), None);
+    }
+}
