@@ -51,7 +51,7 @@ nodes:
       pose: bridge/pose
       mission: mission/mission
 
-  # Section 4.2.3: Rotate / Move / Avoid / Stop.
+  # Section 4.2.3: Rotate / Move / Avoid / Stop, and Forks while the mission works the forks.
   - id: fsm
     operator: fsm
     inputs:
@@ -60,6 +60,7 @@ nodes:
       grid: costmap/grid
       path: { from: planner/path, delay: 1 }
       cmd: { from: clmpc/cmd, delay: 1 }
+      forks: mission/forks   # while the forks work, the Forks state holds the truck still
 
   # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
   - id: planner

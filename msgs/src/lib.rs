@@ -353,6 +353,9 @@ pub enum NavState {
     Stop = 4,
     /// At the goal.
     Arrived = 5,
+    /// Standing still while the forks lift or lower (a mission step at a station): nothing
+    /// drives until the fork work is done.
+    Forks = 6,
 }
 
 // SAFETY: discriminant 0 is a valid value.
@@ -368,6 +371,7 @@ impl NavState {
             NavState::Avoid => "avoid",
             NavState::Stop => "stop",
             NavState::Arrived => "arrived",
+            NavState::Forks => "forks",
         }
     }
 }

@@ -35,6 +35,7 @@ fn state_colour(s: NavState) -> RGBColor {
         NavState::Avoid => RGBColor(255, 127, 14),
         NavState::Stop => RGBColor(214, 39, 40),
         NavState::Arrived => RGBColor(44, 160, 44),
+        NavState::Forks => RGBColor(140, 86, 75),
     }
 }
 

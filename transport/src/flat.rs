@@ -53,7 +53,7 @@ mod max {
     pub const PLAN_STATUS: u32 = PlanStatus::StartBlocked as u32;
     pub const DIRECTION: u32 = Direction::Reverse as u32;
     pub const DRIVE_STATUS: u32 = DriveStatus::Stopped as u32;
-    pub const NAV_STATE: u32 = NavState::Arrived as u32;
+    pub const NAV_STATE: u32 = NavState::Forks as u32;
 
     /// Stops the build when `msgs` adds a variant, so that the maxima above are looked at again
     /// (a missed one would drop valid messages as malformed).
@@ -85,7 +85,8 @@ mod max {
             | NavState::Move
             | NavState::Avoid
             | NavState::Stop
-            | NavState::Arrived => {}
+            | NavState::Arrived
+            | NavState::Forks => {}
         }
     }
 }

@@ -257,7 +257,7 @@ impl ClmpcOp {
         }
         match state.state {
             NavState::Idle | NavState::Arrived => return (0.0, 0.0, DriveStatus::Idle),
-            NavState::Stop => return (0.0, 0.0, DriveStatus::Stopped),
+            NavState::Stop | NavState::Forks => return (0.0, 0.0, DriveStatus::Stopped),
             NavState::Rotate => return (0.0, state.rotate_rps, DriveStatus::Rotating),
             NavState::Move | NavState::Avoid => {}
         }

@@ -89,6 +89,17 @@ pub enum Cause {
         /// Its distance to the goal, m.
         distance_m: f64,
     },
+    /// The mission source is working the forks (a fork command is fresh): the truck holds
+    /// still.
+    ForksWorking {
+        /// Lifting (`true`) or lowering.
+        lift: bool,
+    },
+    /// The fork commands have stopped: the fork work is done.
+    ForksDone {
+        /// They were lifted (`true`) or lowered.
+        lift: bool,
+    },
     /// The machine waited in Stop longer than allowed; the mission failed.
     GaveUp {
         /// How long it waited, s.
@@ -141,6 +152,12 @@ impl fmt::Display for Cause {
             Cause::ClearFor { held_s } => write!(f, "way clear for {held_s:.1} s"),
             Cause::ClearOver { held_m } => write!(f, "way clear over {held_m:.1} m"),
             Cause::GoalReached { distance_m } => write!(f, "goal reached within {distance_m:.2} m"),
+            Cause::ForksWorking { lift } => {
+                write!(f, "{} the forks", if lift { "lifting" } else { "lowering" })
+            }
+            Cause::ForksDone { lift } => {
+                write!(f, "forks {}", if lift { "lifted" } else { "lowered" })
+            }
             Cause::GaveUp { waited_s } => write!(f, "gave up after {waited_s:.1} s stopped"),
         }
     }

@@ -100,6 +100,10 @@ pub struct FsmInput<'a> {
     /// The tracker's latest status (from [`msgs::DriveCmd::status`]) with that message's
     /// stamp. Only a status stamped after the current state was entered counts.
     pub drive: Option<Stamped<DriveStatus>>,
+    /// The mission source's latest fork command (`true`: lift, `false`: lower) with that
+    /// message's stamp. While one is fresh ([`crate::FsmParams::forks_hold_s`]) the machine is
+    /// in Forks and holds the truck still.
+    pub forks: Option<Stamped<bool>>,
 }
 
 impl<'a> FsmInput<'a> {
@@ -113,6 +117,7 @@ impl<'a> FsmInput<'a> {
             ahead: PathAhead::UNKNOWN,
             plan: None,
             drive: None,
+            forks: None,
         }
     }
 }

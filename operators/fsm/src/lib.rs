@@ -1,5 +1,5 @@
 //! The navigation finite-state machine of section 4.2.3 of the paper: Idle, Rotate, Move,
-//! Avoid, Stop, Arrived ([`msgs::NavState`]).
+//! Avoid, Stop, Arrived ([`msgs::NavState`]), and Forks for the mission steps at a station.
 //!
 //! [`Fsm::step`] takes one [`FsmInput`] — plain values from the latest messages: the stamp, the
 //! pose in the map frame, the mission, the blocked/clear measure along the corridor centre

@@ -139,7 +139,12 @@ fn secs(from_ns: u64, to_ns: u64) -> f64 {
 ///   above), → Avoid once the planner has reported a path for [`FsmParams::resume_hold_s`]
 ///   (Figure 15); optionally gives up after [`FsmParams::give_up_after_s`].
 /// - **Arrived**: the control point within [`FsmParams::goal_tolerance_m`] of the goal, from
-///   any moving state. Terminal: only a new mission leaves it.
+///   any moving state. Terminal: only a new mission (or fork work) leaves it.
+/// - **Forks**: from any state, while the mission source's fork command is fresh
+///   ([`FsmParams::forks_hold_s`]): the truck holds still while the forks lift or lower (the
+///   mission steps at a station: dock, forks, back out). When the commands stop, back to Arrived
+///   at the goal (else Rotate or Move, as for a new mission); a new mission ends it at once (the
+///   mission source sends one only once the forks are done).
 ///
 /// A mission with a new id pre-empts whatever runs; a withdrawn mission returns to Idle.
 /// Planner and tracker statuses count only if stamped after the current state was entered, so
@@ -156,6 +161,9 @@ pub struct Fsm {
     last: Option<(u64, Point2)>,
     clear: Option<Streak>,
     found_since_ns: Option<u64>,
+    /// Stamp of the step that took the current mission: fork commands from before it (the last
+    /// of the previous leg's) do not count.
+    mission_since_ns: u64,
 }
 
 impl Fsm {
@@ -173,6 +181,7 @@ impl Fsm {
             last: None,
             clear: None,
             found_since_ns: None,
+            mission_since_ns: 0,
         })
     }
 
@@ -345,6 +354,33 @@ impl Fsm {
 
     /// The transition this input calls for, if any.
     fn decide(&mut self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let working = input
+            .forks
+            .filter(|f| {
+                secs(f.stamp_ns, input.stamp_ns) <= self.params.forks_hold_s
+                    && (f.stamp_ns > self.mission_since_ns || self.mission_id.is_none())
+            })
+            .map(|f| f.value);
+        let new_mission = input.mission.is_some_and(|m| self.mission_id != Some(m.id));
+        if self.state == NavState::Forks {
+            if working.is_some() && !new_mission {
+                return None;
+            }
+            let lift = match self.cause {
+                Cause::ForksWorking { lift } => lift,
+                _ => false,
+            };
+            return Some(match input.mission {
+                Some(m) if new_mission => self.start(m, input),
+                Some(m) => self.resume(m, input, Cause::ForksDone { lift }),
+                None => (NavState::Idle, Cause::ForksDone { lift }),
+            });
+        }
+        if let Some(lift) = working
+            && !new_mission
+        {
+            return Some((NavState::Forks, Cause::ForksWorking { lift }));
+        }
         let Some(mission) = input.mission else {
             let id = self.mission_id?;
             if matches!(self.state, NavState::Idle | NavState::Arrived) {
@@ -357,7 +393,7 @@ impl Fsm {
             return Some(self.start(mission, input));
         }
         let active = match self.state {
-            NavState::Idle | NavState::Arrived => false,
+            NavState::Idle | NavState::Arrived | NavState::Forks => false,
             NavState::Stop => !self.gave_up,
             NavState::Rotate | NavState::Move | NavState::Avoid => true,
         };
@@ -372,13 +408,14 @@ impl Fsm {
             NavState::Move => self.moving(input),
             NavState::Avoid => self.avoiding(input),
             NavState::Stop => self.stopped(input),
-            NavState::Idle | NavState::Arrived => None,
+            NavState::Idle | NavState::Arrived | NavState::Forks => None,
         }
     }
 
     fn start(&mut self, mission: &Mission, input: &FsmInput) -> (NavState, Cause) {
         let id = mission.id;
         self.mission_id = Some(id);
+        self.mission_since_ns = input.stamp_ns;
         if let Err(reason) = corridor::validate(mission) {
             return (NavState::Idle, Cause::MissionRejected { id, reason });
         }
@@ -398,6 +435,20 @@ impl Fsm {
                 heading_error_rad: e,
             },
         )
+    }
+
+    /// After the forks: Arrived at the goal, else Rotate or Move as the heading calls for.
+    fn resume(&self, mission: &Mission, input: &FsmInput, cause: Cause) -> (NavState, Cause) {
+        if self.at_goal(mission, input).is_some() {
+            return (NavState::Arrived, cause);
+        }
+        let (_, e) = Self::heading_error(mission, input.pose);
+        let to = if e.abs() > self.params.rotate_above_rad {
+            NavState::Rotate
+        } else {
+            NavState::Move
+        };
+        (to, cause)
     }
 
     fn rotating(&self, mission: &Mission, input: &FsmInput) -> Option<(NavState, Cause)> {

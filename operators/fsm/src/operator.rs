@@ -9,13 +9,14 @@ use crate::{Fsm, FsmInput, FsmParams, Stamped, path_ahead};
 /// Ports of the `fsm` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
     name: "fsm",
-    summary: "Rotate / Move / Avoid / Stop / Arrived (section 4.2.3), one state per grid",
+    summary: "Rotate / Move / Avoid / Stop / Arrived (section 4.2.3), and Forks, one state per grid",
     inputs: &[
         Port::required("pose", MsgKind::Odometry),
         Port::required("mission", MsgKind::Mission),
         Port::required("grid", MsgKind::Grid),
         Port::optional("path", MsgKind::Path),
         Port::optional("cmd", MsgKind::DriveCmd),
+        Port::optional("forks", MsgKind::Forks),
     ],
     outputs: &[Port::required("state", MsgKind::FsmState)],
 };
@@ -34,6 +35,7 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
         mission: None,
         plan: None,
         drive: None,
+        forks: None,
         seq: 0,
     }))
 }
@@ -44,6 +46,7 @@ struct FsmOp {
     mission: Option<Mission>,
     plan: Option<Stamped<PlanStatus>>,
     drive: Option<Stamped<DriveStatus>>,
+    forks: Option<Stamped<bool>>,
     seq: u64,
 }
 
@@ -60,6 +63,9 @@ impl Operator for FsmOp {
             ("cmd", MsgRef::DriveCmd(c)) => {
                 self.drive = Some(Stamped::new(c.status, c.header.stamp_ns))
             }
+            ("forks", MsgRef::Forks(f)) => {
+                self.forks = Some(Stamped::new(f.lifted == 1, f.header.stamp_ns))
+            }
             ("grid", MsgRef::Grid(grid)) => {
                 let Some(pose) = self.pose else { return Ok(()) };
                 let ahead = match &self.mission {
@@ -74,6 +80,7 @@ impl Operator for FsmOp {
                     ahead,
                     plan: self.plan,
                     drive: self.drive,
+                    forks: self.forks,
                 };
                 let o = self.fsm.step(&input);
                 let mut state = o.to_msg(self.seq);

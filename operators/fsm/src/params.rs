@@ -60,6 +60,10 @@ pub struct FsmParams {
     /// unknown cells ([`cost::UNKNOWN`]) never do. Default [`cost::INSCRIBED`] (253): the
     /// control point there would put the inscribed footprint on an obstacle.
     pub blocking_cost: u8,
+    /// A fork command (from the mission source's `forks`) keeps the machine in Forks for this
+    /// long after its stamp, s: the mission source repeats it every tick while the forks work.
+    /// Default 0.25 s (5 ticks at 20 Hz).
+    pub forks_hold_s: f64,
 }
 
 impl Default for FsmParams {
@@ -81,6 +85,7 @@ impl Default for FsmParams {
             plan_timeout_s: 2.0,
             give_up_after_s: None,
             blocking_cost: cost::INSCRIBED,
+            forks_hold_s: 0.25,
         }
     }
 }
@@ -111,6 +116,7 @@ impl FsmParams {
             ("clear_hold_m", self.clear_hold_m),
             ("resume_hold_s", self.resume_hold_s),
             ("plan_timeout_s", self.plan_timeout_s),
+            ("forks_hold_s", self.forks_hold_s),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -43,6 +43,10 @@ struct World {
     ahead: PathAhead,
     plan: Option<Stamped<PlanStatus>>,
     drive: Option<Stamped<DriveStatus>>,
+    /// The mission source's fork command, repeated every tick while set.
+    forks: Option<bool>,
+    /// The latest fork command sent, as the operator keeps it.
+    forks_sent: Option<Stamped<bool>>,
     /// What the simulated planner answers, every tick, while the FSM asks it to run.
     answer: Option<PlanStatus>,
     asked: bool,
@@ -64,6 +68,8 @@ impl World {
             ahead: PathAhead::CLEAR,
             plan: None,
             drive: None,
+            forks: None,
+            forks_sent: None,
             answer: None,
             asked: false,
             log: Vec::new(),
@@ -76,6 +82,9 @@ impl World {
         if let (true, Some(a)) = (self.asked, self.answer) {
             self.plan = Some(Stamped::new(a, self.now_ns));
         }
+        if let Some(f) = self.forks {
+            self.forks_sent = Some(Stamped::new(f, self.now_ns));
+        }
         let d = self.speed_mps * TICK_NS as f64 * 1e-9;
         self.pose.x += d * self.pose.yaw.cos();
         self.pose.y += d * self.pose.yaw.sin();
@@ -87,6 +96,7 @@ impl World {
             ahead: self.ahead,
             plan: self.plan,
             drive: self.drive,
+            forks: self.forks_sent,
         };
         let out = self.fsm.step(&input);
         self.asked = out.run_planner;
@@ -796,6 +806,7 @@ struct Event {
     ahead: u8,
     plan: Option<u8>,
     drive: Option<u8>,
+    forks: Option<bool>,
     x: f64,
     yaw: f64,
 }
@@ -807,18 +818,22 @@ fn event() -> impl Strategy<Value = Event> {
         0u8..5,
         proptest::option::of(0u8..5),
         proptest::option::of(0u8..5),
+        prop_oneof![6 => Just(None), 1 => Just(Some(true)), 1 => Just(Some(false))],
         0.0f64..20.0,
         -4.0f64..4.0,
     )
-        .prop_map(|(dt_ticks, mission, ahead, plan, drive, x, yaw)| Event {
-            dt_ticks,
-            mission,
-            ahead,
-            plan,
-            drive,
-            x,
-            yaw,
-        })
+        .prop_map(
+            |(dt_ticks, mission, ahead, plan, drive, forks, x, yaw)| Event {
+                dt_ticks,
+                mission,
+                ahead,
+                plan,
+                drive,
+                forks,
+                x,
+                yaw,
+            },
+        )
 }
 
 proptest! {
@@ -843,6 +858,7 @@ proptest! {
                 ahead,
                 plan: e.plan.map(|p| Stamped::new(plans[p as usize], now)),
                 drive: e.drive.map(|d| Stamped::new(drives[d as usize], now)),
+                forks: e.forks.map(|f| Stamped::new(f, now)),
             };
             let out = fsm.step(&input);
             match out.transition {
@@ -852,10 +868,18 @@ proptest! {
                     prop_assert_eq!(t.cause, out.cause);
                     prop_assert_eq!(t.at_ns, now);
                     prop_assert!(t.cause.to_string().len() <= 96);
-                    if prev == NavState::Arrived {
+                    if prev == NavState::Arrived && t.to != NavState::Forks {
                         let new_mission = matches!(t.cause, Cause::MissionReceived { .. } | Cause::GoalReached { .. });
                         prop_assert!(new_mission, "left Arrived: {}", t);
                         prop_assert_ne!(out.mission_id, prev_id);
+                    }
+                    // Forks comes only with a fresh fork command, and leaves only without one
+                    // (or for a new mission).
+                    if t.to == NavState::Forks {
+                        prop_assert!(e.forks.is_some(), "{}", t);
+                    }
+                    if prev == NavState::Forks && out.mission_id == prev_id {
+                        prop_assert!(e.forks.is_none(), "{}", t);
                     }
                 }
                 None => prop_assert_eq!(out.state, prev),
@@ -867,9 +891,111 @@ proptest! {
             };
             prop_assert_eq!(out.reference(), expected);
             prop_assert_eq!(matches!(out.command, Command::Rotate(_)), out.state == NavState::Rotate);
+            if out.state == NavState::Forks {
+                prop_assert_eq!(out.command, Command::Hold);
+            }
             prop_assert_eq!(out.run_planner, out.state == NavState::Avoid || (out.state == NavState::Stop && !out.gave_up));
             prev = out.state;
             prev_id = out.mission_id;
         }
     }
+}
+
+#[test]
+fn the_forks_hold_the_truck_still_and_then_the_mission_goes_on() {
+    // Docked at the goal: Arrived, then the mission source lifts the forks.
+    let mut w = World::new(Pose2::new(19.0, 0.0, 0.0));
+    w.mission = Some(straight(3));
+    let out = w.tick();
+    assert_eq!(out.state, NavState::Arrived);
+    w.forks = Some(true);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Arrived,
+            NavState::Forks,
+            "lifting the forks".into()
+        )
+    );
+    assert_eq!(out.command, Command::Hold);
+    assert!(!out.run_planner);
+    // As long as the commands come, it stays: nothing drives.
+    let out = w.quiet(20);
+    assert_eq!((out.state, out.command), (NavState::Forks, Command::Hold));
+    // The commands stop: once the last is more than forks_hold_s (0.25 s = 5 ticks) old, the
+    // machine is back at its goal.
+    w.forks = None;
+    let out = w.quiet(5);
+    assert_eq!(out.state, NavState::Forks);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (NavState::Forks, NavState::Arrived, "forks lifted".into())
+    );
+    // The next leg (back out of the station) starts at once.
+    w.mission = Some(mission(
+        4,
+        &[Point2::new(19.0, 0.0), Point2::new(10.0, 0.0)],
+        Point2::new(12.0, 0.0),
+    ));
+    let out = w.tick();
+    assert_eq!(out.previous, NavState::Arrived);
+    assert!(
+        matches!(out.cause, Cause::MissionReceived { id: 4, .. }),
+        "{:?}",
+        out.cause
+    );
+}
+
+#[test]
+fn a_fork_command_while_driving_stops_the_truck_until_the_forks_are_done() {
+    let mut w = World::moving();
+    w.quiet(3);
+    w.forks = Some(false);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (NavState::Move, NavState::Forks, "lowering the forks".into())
+    );
+    assert_eq!(out.command, Command::Hold);
+    w.speed_mps = 0.0;
+    w.quiet(10);
+    w.forks = None;
+    // Not at the goal: on along the corridor, as for a new mission (aligned: Move).
+    let out = w.until_transition(10);
+    assert_eq!(
+        transition_of(&out),
+        (NavState::Forks, NavState::Move, "forks lowered".into())
+    );
+    assert_eq!(out.mission_id, Some(1));
+    assert_eq!(out.reference(), Some(Reference::CorridorCentre));
+}
+
+#[test]
+fn a_new_mission_ends_the_fork_work_at_once() {
+    let mut w = World::new(Pose2::new(19.0, 0.0, 0.0));
+    w.mission = Some(straight(3));
+    w.tick();
+    w.forks = Some(true);
+    assert_eq!(w.tick().state, NavState::Forks);
+    // The source sends the next leg in the tick its forks are done; its last command is still
+    // fresh, but the new mission wins.
+    w.mission = Some(mission(
+        5,
+        &[Point2::new(19.0, 0.0), Point2::new(30.0, 0.0)],
+        Point2::new(29.0, 0.0),
+    ));
+    let out = w.tick();
+    assert_eq!(out.previous, NavState::Forks);
+    assert!(
+        matches!(out.cause, Cause::MissionReceived { id: 5, .. }),
+        "{:?}",
+        out.cause
+    );
+    assert_eq!(out.state, NavState::Move);
+    // The old leg's last command, still fresh for a few ticks, does not bring Forks back.
+    w.forks = None;
+    let out = w.quiet(8);
+    assert_eq!(out.state, NavState::Move);
 }
