@@ -84,6 +84,109 @@ impl NodeError {
     }
 }
 
+/// An output's zenoh side.
+enum Tap {
+    /// It feeds a node on another machine: put from the node's loop, at once.
+    Link(RemotePublisher),
+    /// Only watched: handed to the watchers' thread.
+    Watched(WatchedTap),
+}
+
+/// A node's thread for its watched taps: it encodes and puts what the loop hands it, at a lower
+/// CPU priority than the loop (niceness 10 for the thread), so watching a graph (`monitor`,
+/// `record`, Foxglove) takes from the control loop only the copy of each message watched. When
+/// it falls behind, messages are dropped (never queued without bound) and counted.
+struct Watchers {
+    tx: std::sync::mpsc::SyncSender<(usize, msgs::Msg)>,
+    taps: Arc<std::sync::Mutex<Vec<Arc<RemotePublisher>>>>,
+    dropped: Arc<std::sync::atomic::AtomicU64>,
+    reported: std::sync::atomic::AtomicU64,
+    error: Arc<std::sync::Mutex<Option<String>>>,
+}
+
+/// Messages a node's watchers' thread holds before it drops new ones.
+const WATCHED_DEPTH: usize = 64;
+
+impl Watchers {
+    fn start() -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, msgs::Msg)>(WATCHED_DEPTH);
+        let taps: Arc<std::sync::Mutex<Vec<Arc<RemotePublisher>>>> = Arc::default();
+        let error: Arc<std::sync::Mutex<Option<String>>> = Arc::default();
+        let (t, e) = (taps.clone(), error.clone());
+        let _ = std::thread::Builder::new()
+            .name("watched-taps".into())
+            .spawn(move || {
+                // SAFETY: gettid and setpriority have no memory effects; this lowers the
+                // scheduling priority of this thread only (Linux: niceness is per thread).
+                unsafe {
+                    let tid = libc::gettid() as libc::id_t;
+                    let _ = libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+                }
+                while let Ok((i, msg)) = rx.recv() {
+                    let tap = t.lock().ok().and_then(|v| v.get(i).cloned());
+                    if let Some(tap) = tap
+                        && let Err(err) = tap.publish(msg.as_ref())
+                        && let Ok(mut slot) = e.lock()
+                    {
+                        *slot = Some(format!("{}: {err}", tap.key()));
+                    }
+                }
+            });
+        Self {
+            tx,
+            taps,
+            dropped: Arc::default(),
+            reported: Default::default(),
+            error,
+        }
+    }
+
+    fn add(&self, r: RemotePublisher) -> WatchedTap {
+        let mut v = self.taps.lock().unwrap_or_else(|p| p.into_inner());
+        v.push(Arc::new(r));
+        WatchedTap {
+            index: v.len() - 1,
+            publisher: v[v.len() - 1].clone(),
+            tx: self.tx.clone(),
+            dropped: self.dropped.clone(),
+        }
+    }
+
+    /// The last error a put met, once; or how many watched messages were dropped, when more
+    /// were since last asked.
+    fn last_error(&self) -> Option<String> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let dropped = self.dropped.load(Relaxed);
+        if dropped > self.reported.swap(dropped, Relaxed) {
+            return Some(format!(
+                "{dropped} watched message(s) dropped so far: the node's thread for its taps fell behind"
+            ));
+        }
+        self.error.lock().ok().and_then(|mut e| e.take())
+    }
+}
+
+/// One watched output: its publisher (to ask whether anyone watches) and the way to its thread.
+struct WatchedTap {
+    index: usize,
+    publisher: Arc<RemotePublisher>,
+    tx: std::sync::mpsc::SyncSender<(usize, msgs::Msg)>,
+    dropped: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl WatchedTap {
+    /// Hands `msg` to the watchers' thread if anyone watches (else nothing, not even a copy).
+    fn hand(&self, msg: msgs::Msg) {
+        if !self.publisher.has_subscribers() {
+            return;
+        }
+        if self.tx.try_send((self.index, msg)).is_err() {
+            self.dropped
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
 /// One input of a node: a local link, or one from another machine over zenoh.
 enum InputPort {
     Local(Box<LocalSubscriber>),
@@ -164,18 +267,30 @@ pub fn run_node(
         }
     };
     let qos = LocalQos::default();
-    let mut publishers: Vec<(String, LocalPublisher, Option<RemotePublisher>)> = Vec::new();
-    for o in &node.outputs {
+    let mut publishers: Vec<(String, LocalPublisher, Option<Tap>)> = Vec::new();
+    let mut watchers = None;
+    for (k, o) in node.outputs.iter().enumerate() {
         let name = LinkName::new(df.robot(), id, &o.name).map_err(|e| link_err(e.to_string()))?;
         let p = local
             .publisher(&name, o.kind, &qos)
             .map_err(|e| link_err(e.to_string()))?;
         // The tap: the same output on zenoh, encoded only while a remote subscriber matches.
         let tap = match &zenoh {
-            Some(z) => Some(
-                z.publisher(&name, o.kind)
-                    .map_err(|e| link_err(e.to_string()))?,
-            ),
+            Some(z) => {
+                let r = z
+                    .publisher(&name, o.kind)
+                    .map_err(|e| link_err(e.to_string()))?;
+                // An output another machine's node reads is a link: put at once. One only
+                // watched (monitor, record, Foxglove) goes to the watchers' thread.
+                let feeds_remote = df.links().any(|(to, inp)| {
+                    inp.from == ni && inp.output == k && df.node(to).machine != node.machine
+                });
+                Some(if feeds_remote {
+                    Tap::Link(r)
+                } else {
+                    Tap::Watched(watchers.get_or_insert_with(Watchers::start).add(r))
+                })
+            }
             None => None,
         };
         publishers.push((o.name.clone(), p, tap));
@@ -229,19 +344,34 @@ pub fn run_node(
             return Err(fail(e));
         }
         let now = Instant::now();
-        for (name, msg) in out.drain() {
-            if let Some((_, p, tap)) = publishers.iter().find(|(n, _, _)| n == name) {
+        let sent: Vec<_> = out.drain().collect();
+        // Every local reader first: the control loop never waits for a tap's encoding.
+        for (name, msg) in &sent {
+            if let Some((_, p, _)) = publishers.iter().find(|(n, _, _)| n == name) {
                 // One copy into a loaned shared-memory block; readers use it in place.
                 p.send_copy(msg.as_ref())
                     .map_err(|e| link_err(e.to_string()))?;
                 stats.sent(msg.header().stamp_ns, now);
-                if let Some(tap) = tap
-                    && let Err(e) = tap.publish(msg.as_ref())
-                {
-                    // Monitoring and remote readers never stop the local loop.
-                    stats.error(format!("{}: {e}", tap.key()));
-                }
             }
+        }
+        for (name, msg) in sent {
+            let Some((_, _, Some(tap))) = publishers.iter().find(|(n, _, _)| n == name) else {
+                continue;
+            };
+            // Monitoring and remote readers never stop the local loop.
+            match tap {
+                Tap::Link(r) => {
+                    if let Err(e) = r.publish(msg.as_ref()) {
+                        stats.error(format!("{}: {e}", r.key()));
+                    }
+                }
+                Tap::Watched(w) => w.hand(msg),
+            }
+        }
+        if let Some(w) = &watchers
+            && let Some(e) = w.last_error()
+        {
+            stats.error(e);
         }
         Ok(())
     };
