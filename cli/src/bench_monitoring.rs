@@ -19,8 +19,10 @@ pub struct Row {
     pub p50_us: f64,
     /// 99th percentile, µs.
     pub p99_us: f64,
-    /// Loops measured.
+    /// Loops measured, all rounds.
     pub loops: u64,
+    /// Runs of this mode (the figures are the medians over them).
+    pub rounds: usize,
 }
 
 /// Reads `loop latency → cmd  p50 X µs, p99 Y µs, max Z µs (N loops)` from `forkflow run`'s output.
@@ -59,9 +61,9 @@ fn attach(program: &Path, args: &[String], until: Instant) -> Option<Child> {
 }
 
 /// `forkflow bench monitoring`.
-pub fn run(dataflow: &Path, speed: f64, json: bool) -> u8 {
-    if !(speed.is_finite() && speed > 0.0) {
-        eprintln!("error: --speed must be a positive number");
+pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
+    if !(speed.is_finite() && speed > 0.0) || rounds == 0 {
+        eprintln!("error: --speed must be a positive number and --rounds at least 1");
         return EXIT_BAD_INPUT;
     }
     let df = match crate::cli::load(dataflow) {
@@ -105,10 +107,12 @@ pub fn run(dataflow: &Path, speed: f64, json: bool) -> u8 {
             ],
         ),
     ];
-    let mut rows = Vec::new();
-    for (mode, args) in modes {
+    let mut runs: Vec<(&'static str, f64, f64, u64)> = Vec::new();
+    // Rounds of the three modes in turn, so a drift of the machine's load hits all three.
+    for (round, (mode, args)) in (0..rounds).flat_map(|r| modes.iter().map(move |m| (r, m))) {
         eprintln!(
-            "bench monitoring: running {} with {mode} attached …",
+            "bench monitoring: round {}/{rounds}: running {} with {mode} attached …",
+            round + 1,
             dataflow.display()
         );
         let started = Instant::now();
@@ -130,7 +134,7 @@ pub fn run(dataflow: &Path, speed: f64, json: bool) -> u8 {
         let mut watcher = if args.is_empty() {
             None
         } else {
-            let w = attach(&program, &args, started + Duration::from_secs(20));
+            let w = attach(&program, args, started + Duration::from_secs(20));
             if w.is_none() {
                 eprintln!(
                     "error: `forkflow {}` could not attach to {endpoint}",
@@ -156,20 +160,34 @@ pub fn run(dataflow: &Path, speed: f64, json: bool) -> u8 {
             eprintln!("error: the run with {mode} attached reported no loop latency:\n{out}");
             return EXIT_FAILED;
         };
-        rows.push(Row {
-            mode,
-            p50_us: p50,
-            p99_us: p99,
-            loops,
-        });
+        runs.push((mode, p50, p99, loops));
     }
+    let median = |mut xs: Vec<f64>| -> f64 {
+        xs.sort_by(f64::total_cmp);
+        xs[xs.len() / 2]
+    };
+    let rows: Vec<Row> = modes
+        .iter()
+        .map(|(mode, _)| {
+            let of: Vec<_> = runs.iter().filter(|r| r.0 == *mode).collect();
+            Row {
+                mode,
+                p50_us: median(of.iter().map(|r| r.1).collect()),
+                p99_us: median(of.iter().map(|r| r.2).collect()),
+                loops: of.iter().map(|r| r.3).sum(),
+                rounds,
+            }
+        })
+        .collect();
     let base = rows[0].p99_us.max(1.0);
     if json {
         for r in &rows {
             println!("{}", serde_json::to_string(r).unwrap_or_default());
         }
     } else {
-        println!("the control loop (scan → command) at --speed {speed}, one run each:");
+        println!(
+            "the control loop (scan → command) at --speed {speed}, median of {rounds} run(s) each:"
+        );
         println!(
             "{:<9} {:>9} {:>9} {:>8} {:>12}",
             "watching", "p50 µs", "p99 µs", "loops", "p99 vs none"

@@ -114,6 +114,9 @@ pub enum Command {
         /// monitoring: the pace of its runs.
         #[arg(long, default_value_t = 5.0)]
         speed: f64,
+        /// monitoring: runs of each mode, in turn (the figures are their medians).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
         /// fleet: one small case (1k nodes, 10 robots, 1 simulated hour) instead of the table.
         #[arg(long)]
         quick: bool,
@@ -393,8 +396,9 @@ pub fn run(cli: Cli) -> u8 {
             json,
             dataflow,
             speed,
+            rounds,
             ..
-        } => crate::bench_monitoring::run(&dataflow, speed, json),
+        } => crate::bench_monitoring::run(&dataflow, speed, rounds, json),
         Command::Bench {
             what: BenchWhat::Fleet,
             json,

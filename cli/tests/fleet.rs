@@ -53,6 +53,11 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(0), "{err}");
     let r = common::json_line(&out);
+    one_bin_delivered_nothing_touched(&r);
+}
+
+/// A forklift's report: one bin picked up and delivered, no collision, no corridor violation.
+fn one_bin_delivered_nothing_touched(r: &serde_json::Value) {
     assert_eq!(
         (r["pickups"].as_u64(), r["deliveries"].as_u64()),
         (Some(1), Some(1)),
@@ -127,13 +132,7 @@ fn three_forklifts_as_processes_share_the_factory_under_the_manager() {
         assert_eq!(r["robot"], me.as_str(), "{r}");
         assert_eq!(r["success"], true, "{r}");
         assert_eq!(r["missions_done"], 1, "{r}");
-        assert_eq!(
-            (r["pickups"].as_u64(), r["deliveries"].as_u64()),
-            (Some(1), Some(1)),
-            "{r}"
-        );
-        assert_eq!(r["collisions"], 0, "{r}");
-        assert_eq!(r["corridor_violations"], 0, "{r}");
+        one_bin_delivered_nothing_touched(r);
         // Each saw the two others in its world, and never came within 0.3 m of one.
         let others: Vec<String> = (1..=3)
             .map(|i| format!("forklift-{i}"))
