@@ -360,6 +360,15 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 pub fn run(cli: Cli) -> u8 {
     match cli.command {
         Command::Check { dataflow, json } => check(&dataflow, json),
+        Command::Graph { dataflow } if crate::fleet_file::is_fleet_file(&dataflow) => {
+            match crate::fleet_file::mermaid(&dataflow) {
+                Ok(m) => {
+                    print!("{m}");
+                    EXIT_OK
+                }
+                Err(e) => report(&e),
+            }
+        }
         Command::Graph { dataflow } => match load(&dataflow) {
             Ok(df) => {
                 print!("{}", df.to_mermaid());

@@ -293,6 +293,39 @@ pub fn check(path: &Path) -> u8 {
     }
 }
 
+/// `forkflow graph` of a fleet file: a Mermaid flowchart of the manager (offboard) and each
+/// forklift's graph, its `fleet_link` to the manager over zenoh (dotted), and its simulated
+/// bridge in the world they share through the manager's router.
+pub fn mermaid(path: &Path) -> Result<String, Diagnostics> {
+    let file = load(path)?;
+    let mut s = String::from("flowchart LR\n");
+    s += &format!(
+        "  subgraph m_offboard[\"machine: {OFFBOARD}\"]\n    manager[\"fleet manager<br/><small>{}</small>\"]\n  end\n",
+        file.manager.listen
+    );
+    for (id, o) in &file.forklifts {
+        let mut df = Dataflow::load(&file.graph, &crate::registry())?;
+        df.apply(o)
+            .map_err(|e| Diagnostics::from(Source::new(path.display().to_string(), "").error(e)))?;
+        let prefix = format!("{id}__");
+        s += &df.mermaid_body(&prefix);
+        for n in df.nodes() {
+            let node = Dataflow::mermaid_node(&prefix, n.id());
+            match n.operator() {
+                Some("fleet_link") => {
+                    s += &format!("  manager -.->|\"orders (zenoh)\"| {node}\n");
+                    s += &format!("  {node} -.->|\"progress (zenoh)\"| manager\n");
+                }
+                Some("sim_bridge") => {
+                    s += &format!("  {node} -.-|\"shared world\"| manager\n");
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(s)
+}
+
 /// Prints `line` under `who`'s name.
 fn say(out: &Mutex<()>, who: &str, line: &str) {
     let _g = out.lock();

@@ -188,3 +188,35 @@ fn a_bad_fleet_file_is_refused_located_with_nothing_started() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_fleet_file_checks_and_draws_the_manager_and_every_forklift() {
+    let (code, out, err) = forkflow(&["check", "dataflows/fleet.yml"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("forklifts forklift-1, forklift-2, forklift-3"),
+        "{out}"
+    );
+    let (code, out, err) = forkflow(&["graph", "dataflows/fleet.yml"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("flowchart LR\n"), "{out}");
+    for k in 1..=3 {
+        assert!(
+            out.contains(&format!("[\"forklift-{k}: machine robot\"]")),
+            "{out}"
+        );
+        assert!(
+            out.contains(&format!(
+                "manager -.->|\"orders (zenoh)\"| forklift_{k}__link"
+            )),
+            "{out}"
+        );
+        // Each forklift's own links stay inside its graph.
+        assert!(
+            out.contains(&format!(
+                "forklift_{k}__mission -->|\"forks: forks\"| forklift_{k}__fsm"
+            )),
+            "{out}"
+        );
+    }
+}

@@ -616,12 +616,28 @@ impl Dataflow {
 
     /// The graph as a Mermaid flowchart (one subgraph per machine; delayed links dotted).
     pub fn to_mermaid(&self) -> String {
-        let mut s = String::from("flowchart LR\n");
+        String::from("flowchart LR\n") + &self.mermaid_body("")
+    }
+
+    /// The Mermaid id of node `id` in a chart drawn with [`Dataflow::mermaid_body`] and `prefix`.
+    pub fn mermaid_node(prefix: &str, id: &str) -> String {
+        mermaid_id(&format!("{prefix}{id}"))
+    }
+
+    /// The machines, nodes and links of [`Dataflow::to_mermaid`] without the chart's first line,
+    /// every id prefixed by `prefix` (several graphs in one chart: a fleet's forklifts); with a
+    /// prefix, each machine's title names the robot.
+    pub fn mermaid_body(&self, prefix: &str) -> String {
+        let mut s = String::new();
         for (mi, m) in self.machines.iter().enumerate() {
+            let title = if prefix.is_empty() {
+                format!("machine: {}", m.name)
+            } else {
+                format!("{}: machine {}", self.robot, m.name)
+            };
             s += &format!(
-                "  subgraph {}[\"machine: {}\"]\n",
-                mermaid_id(&format!("m_{}", m.name)),
-                m.name
+                "  subgraph {}[\"{title}\"]\n",
+                mermaid_id(&format!("{prefix}m_{}", m.name)),
             );
             for n in self.nodes.iter().filter(|n| n.machine.0 == mi) {
                 let what = match &n.kind {
@@ -630,7 +646,7 @@ impl Dataflow {
                 };
                 s += &format!(
                     "    {}[\"{}<br/><small>{}</small>\"]\n",
-                    mermaid_id(&n.id),
+                    Self::mermaid_node(prefix, &n.id),
                     n.id,
                     what
                 );
@@ -654,8 +670,8 @@ impl Dataflow {
             };
             s += &format!(
                 "  {} {arrow}|\"{label}\"| {}\n",
-                mermaid_id(&from.id),
-                mermaid_id(&to.id)
+                Self::mermaid_node(prefix, &from.id),
+                Self::mermaid_node(prefix, &to.id)
             );
         }
         s
