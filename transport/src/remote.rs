@@ -112,6 +112,9 @@ pub struct RemoteConfig {
     pub allow_off_host: bool,
     /// The session's role. Default: [`Mode::Peer`].
     pub mode: Mode,
+    /// A client whose `connect` endpoints are not up yet waits for them in [`RemoteSession::open`]
+    /// (retrying) instead of failing at once. Default: off.
+    pub wait_to_connect: bool,
 }
 
 /// The role of a zenoh session.
@@ -211,6 +214,9 @@ pub fn zenoh_config(cfg: &RemoteConfig) -> Result<zenoh::Config, RemoteError> {
     set("listen/endpoints", &listen)?;
     set("connect/endpoints", &connect)?;
     set("adminspace/enabled", "false")?;
+    if cfg.wait_to_connect {
+        set("connect/timeout_ms", "-1")?;
+    }
     set(
         "transport/shared_memory/enabled",
         if cfg.shared_memory { "true" } else { "false" },
@@ -674,12 +680,15 @@ mod tests {
                 shared_memory: true,
                 allow_off_host: false,
                 mode: Mode::Peer,
+                wait_to_connect: true,
             },
         ];
         for cfg in &configs {
             let c = zenoh_config(cfg).unwrap();
             assert_loopback_only(&c);
             assert_eq!(c.get_json("mode").unwrap(), "\"peer\"");
+            let timeout = c.get_json("connect/timeout_ms").unwrap();
+            assert_eq!(timeout == "-1", cfg.wait_to_connect, "{timeout}");
         }
         // The runtime's roles: multicast off in every one of them too.
         for (mode, name) in [(Mode::Router, "\"router\""), (Mode::Client, "\"client\"")] {

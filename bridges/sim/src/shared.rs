@@ -70,13 +70,27 @@ pub struct SharedWorld {
 impl SharedWorld {
     /// Joins the world shared through the zenoh router at `connect` as `robot`.
     pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
-        // A client of the router: it carries the footprints between the forklifts.
-        let session = RemoteSession::open(&RemoteConfig {
+        // A client of the router: it carries the footprints between the forklifts. Started
+        // before the router, it says so and waits for it.
+        let cfg = RemoteConfig {
             connect: vec![connect.to_string()],
             mode: transport::Mode::Client,
             ..RemoteConfig::default()
-        })
-        .map_err(|e| e.to_string())?;
+        };
+        let session = match RemoteSession::open(&cfg) {
+            Ok(s) => s,
+            Err(transport::RemoteError::Config(e)) => return Err(e),
+            Err(_) => {
+                eprintln!(
+                    "sim: no shared world at {connect} yet (the fleet manager's router): waiting for it"
+                );
+                RemoteSession::open(&RemoteConfig {
+                    wait_to_connect: true,
+                    ..cfg
+                })
+                .map_err(|e| e.to_string())?
+            }
+        };
         let z = session.zenoh();
         let publisher = z
             .declare_publisher(footprint_key(robot))
@@ -187,6 +201,43 @@ mod tests {
         }
         assert_eq!(a.refused(), 1);
         assert_eq!(a.others(), vec![rb]);
+    }
+
+    #[test]
+    fn a_forklift_started_before_the_router_waits_for_it() {
+        let port = {
+            let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
+            l.local_addr().expect("addr").port()
+        };
+        let at = format!("tcp/127.0.0.1:{port}");
+        let waiting = {
+            let at = at.clone();
+            std::thread::spawn(move || SharedWorld::open("forklift-a", &at))
+        };
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        assert!(
+            !waiting.is_finished(),
+            "opened with no router to connect to"
+        );
+        let router = RemoteSession::open(&RemoteConfig {
+            listen: vec![at.clone()],
+            mode: transport::Mode::Router,
+            ..RemoteConfig::default()
+        })
+        .expect("router");
+        let a = waiting
+            .join()
+            .expect("no panic")
+            .expect("opened once the router is up");
+        let b = SharedWorld::open("forklift-b", &at).expect("b");
+        let rb = Rect::new(Point2::new(5.0, 2.0), 2.2, 1.1, -0.5);
+        let t0 = std::time::Instant::now();
+        while a.others().is_empty() && t0.elapsed() < std::time::Duration::from_secs(20) {
+            b.post(&rb);
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+        assert_eq!(a.others(), vec![rb]);
+        drop(router);
     }
 
     #[test]
