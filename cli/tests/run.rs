@@ -191,3 +191,35 @@ fn a_second_run_of_the_same_robot_here_is_refused_before_anything_starts() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("no node `nobody`"), "{err}");
 }
+
+#[test]
+fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
+    let robot = format!("nobridge-{}", std::process::id());
+    let t0 = std::time::Instant::now();
+    // The simulated forklift cannot start: its home is no parking place of the map.
+    let (code, out, err) = forkflow(&[
+        "run",
+        "dataflows/fleet_robot.yml",
+        "--speed",
+        "5",
+        "--robot",
+        &robot,
+        "--listen",
+        "tcp/127.0.0.1:0",
+        "--set",
+        "bridge.home=nowhere",
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        err.contains("home `nowhere` is not a parking place"),
+        "{err}"
+    );
+    assert!(
+        out.contains("FAILED: the bridge `bridge` failed (exit status 2) and is not restarted"),
+        "{out}"
+    );
+    assert!(
+        t0.elapsed() < std::time::Duration::from_secs(30),
+        "the run went on without its bridge"
+    );
+}

@@ -331,6 +331,24 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                             sup.restart_delay().as_secs_f64()
                         ),
                     ),
+                    None if is_bridge(df, &id) => {
+                        // Nothing drives the forklift any more (and a simulated world is gone):
+                        // the run ends here, failed, saying why.
+                        let reason = format!(
+                            "the bridge `{id}` failed ({status}) and is not restarted: nothing drives the forklift"
+                        );
+                        say(&err, &reason);
+                        let v = serde_json::json!({
+                            "success": false,
+                            "reason": reason,
+                            "report": serde_json::Value::Null,
+                        });
+                        let _ = session
+                            .zenoh()
+                            .put(crate::report_key(df.robot()), v.to_string())
+                            .wait();
+                        finished = Some(v);
+                    }
                     None => say(
                         &err,
                         &format!(
@@ -383,6 +401,13 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     }
     drop(session);
     Ok(end)
+}
+
+/// Whether node `id` is the graph's bridge to the drive (the simulated forklift or the CAN bus).
+fn is_bridge(df: &Dataflow, id: &str) -> bool {
+    df.find(id)
+        .and_then(|i| df.node(i).operator())
+        .is_some_and(|op| matches!(op, "sim_bridge" | "can_bridge"))
 }
 
 /// Resident memory of the machine's processes (the nodes and this supervisor), sampled while
