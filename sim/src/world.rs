@@ -88,6 +88,12 @@ struct Forks {
 
 /// Docked: the control point within this of a station's pose, m…
 pub const DOCK_TOLERANCE_M: f64 = 0.10;
+/// The forks carry a bin this high above their lowest position, m: lifted to it, they take the
+/// bin; lowered to the bottom, they set it down.
+pub const FORK_CARRY_HEIGHT_M: f64 = 0.10;
+/// The forks travel at this speed, up or down, m/s (the drive controller's, and the
+/// simulated forklift's).
+pub const FORK_SPEED_MPS: f64 = 0.2;
 /// … its heading within this, rad, and the forklift standing still.
 pub const DOCK_TOLERANCE_RAD: f64 = 0.15;
 

@@ -52,7 +52,7 @@ pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
 };
 
 /// The forks move at this speed, m/s.
-pub const FORK_SPEED_MPS: f64 = 0.2;
+pub const FORK_SPEED_MPS: f64 = sim::world::FORK_SPEED_MPS;
 /// The forks count as up (carrying) within this of [`CARRY_HEIGHT_M`], m.
 pub const FORK_HEIGHT_TOLERANCE_M: f64 = 0.005;
 

@@ -330,6 +330,11 @@ pub struct SimBridge {
     /// In a shared world: the closest another forklift's footprint came to this one's, m
     /// (ground truth, every tick; 0: touched); infinite while none was seen.
     pub closest_forklift_m: f64,
+    /// The forks' height, m, and whether they are told up: they travel at
+    /// [`sim::world::FORK_SPEED_MPS`]; the world takes its bin at the carrying height and sets
+    /// it down at the bottom.
+    fork_height_m: f64,
+    forks_up: bool,
 }
 
 /// Where the forklifts of a fleet sharing one world post their footprints, one place each.
@@ -346,8 +351,16 @@ enum Seat {
 impl SimBridge {
     /// A bridge on a fresh world of `scenario`.
     pub fn new(scenario: &Scenario, period_ms: u64, watchdog_ms: u64) -> Self {
+        let world = World::new(scenario);
+        let (lifted, _) = world.forks();
         Self {
-            world: World::new(scenario),
+            fork_height_m: if lifted {
+                sim::world::FORK_CARRY_HEIGHT_M
+            } else {
+                0.0
+            },
+            forks_up: lifted,
+            world,
             period_s: period_ms as f64 * 1e-3,
             watchdog_ns: watchdog_ms * 1_000_000,
             cmd: None,
@@ -434,6 +447,30 @@ impl SimBridge {
         }
     }
 
+    /// One period of the forks' travel toward where they are told; the world's forks (and its
+    /// bin) go up at the carrying height and down at the bottom.
+    fn move_forks(&mut self) {
+        use sim::world::{FORK_CARRY_HEIGHT_M, FORK_SPEED_MPS};
+        let target = if self.forks_up {
+            FORK_CARRY_HEIGHT_M
+        } else {
+            0.0
+        };
+        let step = FORK_SPEED_MPS * self.period_s;
+        let gap = target - self.fork_height_m;
+        self.fork_height_m = if gap.abs() <= step {
+            target
+        } else {
+            self.fork_height_m + step.copysign(gap)
+        };
+        let (lifted, _) = self.world.forks();
+        if !lifted && self.fork_height_m >= FORK_CARRY_HEIGHT_M {
+            self.world.set_forks(true);
+        } else if lifted && self.fork_height_m <= 0.0 {
+            self.world.set_forks(false);
+        }
+    }
+
     /// The command to apply now: the latest, if fresh; else zero (the watchdog).
     fn command(&mut self) -> Twist2 {
         let now = self.world.time_ns();
@@ -464,7 +501,7 @@ impl Operator for SimBridge {
     ) -> Result<(), OpError> {
         match (input, msg) {
             ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            ("forks", MsgRef::Forks(f)) => self.world.set_forks(f.lifted == 1),
+            ("forks", MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
             (_, m) if observe(&mut self.world, input, m) => {}
             (_, m) => return Err(OpError::unexpected(input, m)),
         }
@@ -481,6 +518,7 @@ impl Operator for SimBridge {
         if self.started {
             let cmd = self.command();
             self.world.step(self.period_s, cmd);
+            self.move_forks();
         }
         self.post();
         if let Some(others) = self.others() {
