@@ -97,8 +97,7 @@ enum Tap {
 /// `record`, Foxglove) takes from the control loop only the copy of each message watched. When
 /// it falls behind, messages are dropped (never queued without bound) and counted.
 struct Watchers {
-    tx: std::sync::mpsc::SyncSender<(usize, msgs::Msg)>,
-    taps: Arc<std::sync::Mutex<Vec<Arc<RemotePublisher>>>>,
+    tx: std::sync::mpsc::SyncSender<(Arc<RemotePublisher>, msgs::Msg)>,
     dropped: Arc<std::sync::atomic::AtomicU64>,
     reported: std::sync::atomic::AtomicU64,
     error: Arc<std::sync::Mutex<Option<String>>>,
@@ -109,10 +108,10 @@ const WATCHED_DEPTH: usize = 64;
 
 impl Watchers {
     fn start() -> Self {
-        let (tx, rx) = std::sync::mpsc::sync_channel::<(usize, msgs::Msg)>(WATCHED_DEPTH);
-        let taps: Arc<std::sync::Mutex<Vec<Arc<RemotePublisher>>>> = Arc::default();
+        let (tx, rx) =
+            std::sync::mpsc::sync_channel::<(Arc<RemotePublisher>, msgs::Msg)>(WATCHED_DEPTH);
         let error: Arc<std::sync::Mutex<Option<String>>> = Arc::default();
-        let (t, e) = (taps.clone(), error.clone());
+        let e = error.clone();
         let _ = std::thread::Builder::new()
             .name("watched-taps".into())
             .spawn(move || {
@@ -122,10 +121,8 @@ impl Watchers {
                     let tid = libc::gettid() as libc::id_t;
                     let _ = libc::setpriority(libc::PRIO_PROCESS, tid, 10);
                 }
-                while let Ok((i, msg)) = rx.recv() {
-                    let tap = t.lock().ok().and_then(|v| v.get(i).cloned());
-                    if let Some(tap) = tap
-                        && let Err(err) = tap.publish(msg.as_ref())
+                while let Ok((tap, msg)) = rx.recv() {
+                    if let Err(err) = tap.publish(msg.as_ref())
                         && let Ok(mut slot) = e.lock()
                     {
                         *slot = Some(format!("{}: {err}", tap.key()));
@@ -134,7 +131,6 @@ impl Watchers {
             });
         Self {
             tx,
-            taps,
             dropped: Arc::default(),
             reported: Default::default(),
             error,
@@ -142,11 +138,8 @@ impl Watchers {
     }
 
     fn add(&self, r: RemotePublisher) -> WatchedTap {
-        let mut v = self.taps.lock().unwrap_or_else(|p| p.into_inner());
-        v.push(Arc::new(r));
         WatchedTap {
-            index: v.len() - 1,
-            publisher: v[v.len() - 1].clone(),
+            publisher: Arc::new(r),
             tx: self.tx.clone(),
             dropped: self.dropped.clone(),
         }
@@ -168,9 +161,8 @@ impl Watchers {
 
 /// One watched output: its publisher (to ask whether anyone watches) and the way to its thread.
 struct WatchedTap {
-    index: usize,
     publisher: Arc<RemotePublisher>,
-    tx: std::sync::mpsc::SyncSender<(usize, msgs::Msg)>,
+    tx: std::sync::mpsc::SyncSender<(Arc<RemotePublisher>, msgs::Msg)>,
     dropped: Arc<std::sync::atomic::AtomicU64>,
 }
 
@@ -180,7 +172,7 @@ impl WatchedTap {
         if !self.publisher.has_subscribers() {
             return;
         }
-        if self.tx.try_send((self.index, msg)).is_err() {
+        if self.tx.try_send((self.publisher.clone(), msg)).is_err() {
             self.dropped
                 .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
