@@ -129,13 +129,7 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
     let robots = &raw.forklifts.robots;
     let mut ids: Vec<String> = Vec::new();
     for r in &robots.value {
-        if r.value.is_empty()
-            || !r
-                .value
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-            || r.value == OFFBOARD
-        {
+        if !flow::is_key_safe(&r.value) || r.value == OFFBOARD {
             errors.push(src.error_at(
                 r.referenced,
                 format!(
@@ -335,9 +329,8 @@ fn say(out: &Mutex<()>, who: &str, line: &str) {
 /// `forkflow run FLEET [--machine M]`: returns the exit code (0 every mission done and nothing
 /// touched, 1 otherwise, 2 bad input).
 pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: bool) -> u8 {
-    if !(speed.is_finite() && speed > 0.0) || tick_ms == 0 {
-        eprintln!("error: --speed must be a positive number and --tick-ms at least 1");
-        return EXIT_BAD_INPUT;
+    if let Err(code) = crate::run::check_speed(speed, tick_ms) {
+        return code;
     }
     let mut file = match load(path) {
         Ok(f) => f,

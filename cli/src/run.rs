@@ -8,7 +8,8 @@ use runtime::node::{NodeExit, NodeOptions, run_node, stop_flag};
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, OverrideArgs};
 
-fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
+/// `--speed` positive and `--tick-ms` at least 1, else the bad-input exit code (said why).
+pub(crate) fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
     if !(speed.is_finite() && speed > 0.0) || tick_ms == 0 {
         eprintln!("error: --speed must be a positive number and --tick-ms at least 1");
         return Err(EXIT_BAD_INPUT);

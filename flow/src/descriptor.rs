@@ -404,7 +404,8 @@ pub struct Dataflow {
     order: Vec<NodeIndex>,
 }
 
-fn is_key_safe(s: &str) -> bool {
+/// Whether `s` may be a robot or node id: letters, digits, `_` and `-` (it is part of zenoh keys).
+pub fn is_key_safe(s: &str) -> bool {
     !s.is_empty()
         && s.chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
