@@ -33,8 +33,9 @@ pub fn record(
         return EXIT_BAD_INPUT;
     }
     // The recorder gives way to the graph it records: when both want the CPU, the control
-    // loop's processes go first (the recording is buffered, never the loop).
-    lower_priority();
+    // loop's processes go first (the recording is buffered, never the loop). Set before zenoh
+    // starts its threads, which inherit it.
+    runtime::background_thread();
     let w = match crate::watch::connect(endpoint) {
         Ok(w) => w,
         Err(code) => return code,
@@ -428,10 +429,4 @@ pub fn replay(
             code
         }
     }
-}
-
-/// Niceness 10 for this process (best effort: an error leaves it as it was).
-fn lower_priority() {
-    // SAFETY: setpriority has no memory effects; it changes this process's scheduling only.
-    let _ = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
 }

@@ -57,3 +57,19 @@ pub fn machine_key(robot: &str, machine: &str) -> String {
 pub fn report_key(robot: &str) -> String {
     format!("forkflow/{robot}/@report")
 }
+
+/// Makes the calling thread a background one: it runs only when no thread of normal priority
+/// wants the CPU and gives way to one at once when it wakes (`SCHED_IDLE`; niceness 10 where that
+/// is refused). The threads that watch, trace or record a graph run so; its control loop never
+/// waits for them to be scheduled.
+pub fn background_thread() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler and setpriority have no memory effects; pid 0 / the thread id
+    // change the scheduling of the calling thread only.
+    unsafe {
+        if libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) != 0 {
+            let tid = libc::gettid() as libc::id_t;
+            let _ = libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        }
+    }
+}

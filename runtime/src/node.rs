@@ -92,8 +92,8 @@ enum Tap {
     Watched(WatchedTap),
 }
 
-/// A node's thread for its watched taps: it encodes and puts what the loop hands it, at a lower
-/// CPU priority than the loop (niceness 10 for the thread), so watching a graph (`monitor`,
+/// A node's thread for its watched taps: it encodes and puts what the loop hands it, as a
+/// background thread ([`crate::background_thread`]), so watching a graph (`monitor`,
 /// `record`, Foxglove) takes from the control loop only the copy of each message watched. When
 /// it falls behind, messages are dropped (never queued without bound) and counted.
 struct Watchers {
@@ -115,12 +115,7 @@ impl Watchers {
         let _ = std::thread::Builder::new()
             .name("watched-taps".into())
             .spawn(move || {
-                // SAFETY: gettid and setpriority have no memory effects; this lowers the
-                // scheduling priority of this thread only (Linux: niceness is per thread).
-                unsafe {
-                    let tid = libc::gettid() as libc::id_t;
-                    let _ = libc::setpriority(libc::PRIO_PROCESS, tid, 10);
-                }
+                crate::background_thread();
                 while let Ok((tap, msg)) = rx.recv() {
                     if let Err(err) = tap.publish(msg.as_ref())
                         && let Ok(mut slot) = e.lock()
