@@ -1,8 +1,10 @@
-//! `forkflow bench monitoring`: what watching costs the control loop. The same graph runs three
+//! `forkflow bench monitoring`: what watching costs the control loop. The same graph runs four
 //! times, one after the other in one invocation: with nobody watching, with `forkflow monitor`
-//! attached over zenoh, and with `forkflow record` attached (every output encoded, sent and
-//! written); each run's bridge measures its loop (scan → command) and the three are printed side
-//! by side, with the p99 of each against the unwatched one.
+//! attached over zenoh, with `forkflow record` attached (every output encoded, sent and
+//! written), and as `forkflow run --record` (every output and every node's trace, nothing
+//! dropped: the recording that replays exactly); each run's bridge measures its loop (scan →
+//! command) and the four are printed side by side, with the p99 of each against the unwatched
+//! one.
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -13,7 +15,7 @@ use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 /// One run's loop latency.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Row {
-    /// `none`, `monitor` or `record`.
+    /// `none`, `monitor`, `record` or `traced` (`forkflow run --record`).
     pub mode: &'static str,
     /// Median, µs.
     pub p50_us: f64,
@@ -91,11 +93,13 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         }
     };
     let rec = std::env::temp_dir().join(format!("forkflow-bench-{}.mcap", std::process::id()));
-    let modes: [(&'static str, Vec<String>); 3] = [
-        ("none", vec![]),
+    // (mode, the watcher to attach, what `forkflow run` is given besides).
+    let modes: [(&'static str, Vec<String>, Vec<String>); 4] = [
+        ("none", vec![], vec![]),
         (
             "monitor",
             vec!["monitor".into(), "--connect".into(), endpoint.clone()],
+            vec![],
         ),
         (
             "record",
@@ -105,13 +109,25 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
                 "--connect".into(),
                 endpoint.clone(),
             ],
+            vec![],
+        ),
+        (
+            "traced",
+            vec![],
+            vec!["--record".into(), rec.to_string_lossy().into_owned()],
         ),
     ];
     let mut runs: Vec<(&'static str, f64, f64, u64)> = Vec::new();
-    // Rounds of the three modes in turn, so a drift of the machine's load hits all three.
-    for (round, (mode, args)) in (0..rounds).flat_map(|r| modes.iter().map(move |m| (r, m))) {
+    // Rounds of the modes in turn, so a drift of the machine's load hits them all.
+    for (round, (mode, args, run_args)) in
+        (0..rounds).flat_map(|r| modes.iter().map(move |m| (r, m)))
+    {
+        let how = match *mode {
+            "traced" => "recorded for replay (`run --record`)".to_string(),
+            m => format!("with {m} attached"),
+        };
         eprintln!(
-            "bench monitoring: round {}/{rounds}: running {} with {mode} attached …",
+            "bench monitoring: round {}/{rounds}: running {} {how} …",
             round + 1,
             dataflow.display()
         );
@@ -120,6 +136,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             .arg("run")
             .arg(dataflow)
             .args(["--speed", &speed.to_string()])
+            .args(run_args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -168,7 +185,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
     };
     let rows: Vec<Row> = modes
         .iter()
-        .map(|(mode, _)| {
+        .map(|(mode, _, _)| {
             let of: Vec<_> = runs.iter().filter(|r| r.0 == *mode).collect();
             Row {
                 mode,

@@ -36,6 +36,20 @@ pub struct OverrideArgs {
 }
 
 impl OverrideArgs {
+    /// [`flow::Overrides::to_args`] read back (a recorded run's overrides).
+    pub fn from_args(args: &[String]) -> Result<flow::Overrides, String> {
+        /// The overrides alone, as a command line.
+        #[derive(Parser)]
+        struct Only {
+            #[command(flatten)]
+            o: OverrideArgs,
+        }
+        Only::try_parse_from(std::iter::once("forkflow").chain(args.iter().map(String::as_str)))
+            .map_err(|e| e.kind().to_string())?
+            .o
+            .overrides()
+    }
+
     /// The overrides, or the error for a malformed `--set`.
     pub fn overrides(&self) -> Result<flow::Overrides, String> {
         Ok(flow::Overrides {
@@ -90,6 +104,11 @@ pub enum Command {
         /// Print the result as one JSON line (the same as `forkflow sim --json`).
         #[arg(long)]
         json: bool,
+        /// Record the run into this MCAP file from its first message: every output and every
+        /// node's trace, so `forkflow replay FILE` reproduces it exactly. The nodes wait for the
+        /// recorder before they start, and drop no watched message.
+        #[arg(long, value_name = "FILE")]
+        record: Option<PathBuf>,
         /// The file's robot id, node parameters and endpoint changed for this run.
         #[command(flatten)]
         overrides: OverrideArgs,
@@ -97,7 +116,8 @@ pub enum Command {
     /// Measure: `transport` — one-way latency and throughput of the local link (iceoryx2) beside
     /// zenoh over TCP, zenoh's shared memory and the bare wake-up floor, 64 B to 4 MB, publisher
     /// and subscriber in separate processes; `monitoring` — the control loop's latency with
-    /// nobody watching, with `monitor` and with `record` attached; `fleet` — the fleet manager
+    /// nobody watching, with `monitor` and with `record` attached, and recorded for replay
+    /// (`run --record`); `fleet` — the fleet manager
     /// at fleet scale (exit 1 if any row has a conflict or a deadlock).
     Bench {
         /// What to measure.
@@ -320,9 +340,10 @@ pub enum Command {
     Replay {
         /// The MCAP recording.
         recording: PathBuf,
-        /// The graph to replay into.
-        #[arg(long, default_value = "dataflow.yml")]
-        dataflow: PathBuf,
+        /// The graph to replay into (default: the one a `forkflow run --record` recording was
+        /// made with, as it was then; else `dataflow.yml`).
+        #[arg(long)]
+        dataflow: Option<PathBuf>,
         /// The node the recording stands in for.
         #[arg(long, default_value = "bridge")]
         bridge: String,
@@ -386,6 +407,7 @@ pub fn run(cli: Cli) -> u8 {
             speed,
             tick_ms,
             json,
+            record,
             overrides,
         } => crate::run::run(
             &dataflow,
@@ -393,6 +415,7 @@ pub fn run(cli: Cli) -> u8 {
             speed,
             tick_ms,
             json,
+            record.as_deref(),
             &overrides,
         ),
         Command::Bench {
@@ -526,7 +549,13 @@ pub fn run(cli: Cli) -> u8 {
             bridge,
             robot,
             json,
-        } => crate::record::replay(&recording, &dataflow, &bridge, robot.as_deref(), json),
+        } => crate::record::replay(
+            &recording,
+            dataflow.as_deref(),
+            &bridge,
+            robot.as_deref(),
+            json,
+        ),
     }
 }
 
@@ -626,4 +655,30 @@ pub fn operators() -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_read_back_from_their_arguments() {
+        let o = flow::Overrides {
+            robot: Some("forklift-2".into()),
+            sets: vec![
+                ("bridge".into(), "home".into(), serde_json::json!("p2")),
+                (
+                    "planner".into(),
+                    "smoothing_window_m".into(),
+                    serde_json::json!(2.5),
+                ),
+            ],
+            listen: vec!["tcp/127.0.0.1:0".into()],
+            connect: vec!["tcp/127.0.0.1:7460".into()],
+        };
+        assert_eq!(OverrideArgs::from_args(&o.to_args()), Ok(o));
+        assert_eq!(OverrideArgs::from_args(&[]), Ok(flow::Overrides::default()));
+        assert!(OverrideArgs::from_args(&["--speed".into(), "5".into()]).is_err());
+        assert!(OverrideArgs::from_args(&["--set".into(), "no-equals".into()]).is_err());
+    }
 }

@@ -350,7 +350,7 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
                 );
                 return EXIT_BAD_INPUT;
             };
-            return crate::run::run_graph_file(&file.graph, None, speed, tick_ms, json, o);
+            return crate::run::run_graph_file(&file.graph, None, speed, tick_ms, json, None, o);
         }
         None => {}
     }

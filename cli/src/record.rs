@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 
 use flow::{Finish, InProcess, OpError, Operator, Outcome, Outputs};
 use msgs::{Msg, MsgRef};
-use runtime::recording::{Recorded, RecordingWriter, read};
+use runtime::recording::{RUN_METADATA, Recorded, RecordingWriter, read_recording};
 use runtime::watch::split_key;
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
@@ -227,7 +227,11 @@ impl Operator for ReplayBridge {
 pub struct ReplayResult {
     /// The robot.
     pub robot: String,
-    /// Ticks replayed (distinct stamps of the bridge's outputs).
+    /// `traced`: a `forkflow run --record` recording, each operator driven by its own trace;
+    /// `lockstep`: the bridge's recorded outputs fed to the in-process executor, tick by tick.
+    pub mode: &'static str,
+    /// Ticks replayed (traced: the command node's ticks; lockstep: distinct stamps of the
+    /// bridge's outputs).
     pub ticks: usize,
     /// Commands in the recording.
     pub recorded: usize,
@@ -235,23 +239,68 @@ pub struct ReplayResult {
     pub replayed: usize,
     /// Recorded commands the replay reproduced bit for bit (same stamp, same encoding).
     pub identical: usize,
-    /// The first recorded command that was not reproduced: its stamp (s), recorded and replayed.
+    /// The first recorded command that was not reproduced: its stamp (s), recorded and replayed
+    /// (traced: the first output of any node that was not).
     pub first_difference: Option<serde_json::Value>,
+    /// Traced: every replayed node's figures.
+    pub nodes: Vec<NodeReplay>,
 }
 
-/// Replays `recording` through the graph `dataflow`, its node `bridge` replaced by the recording.
+/// One node of a traced replay.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct NodeReplay {
+    /// The node.
+    pub node: String,
+    /// Trace events it was driven with.
+    pub events: usize,
+    /// Times its operator was built (1, plus its restarts).
+    pub starts: usize,
+    /// Its outputs in the recording.
+    pub recorded: usize,
+    /// Its outputs in the replay.
+    pub replayed: usize,
+    /// Recorded outputs reproduced bit for bit, in order on each output.
+    pub identical: usize,
+    /// Errors its operator returned (each ended that operator, as it ended the live process).
+    pub errors: usize,
+}
+
+impl NodeReplay {
+    fn exact(&self) -> bool {
+        self.identical == self.recorded && self.replayed == self.recorded
+    }
+}
+
+/// Replays `recording` through the graph `dataflow` (default: the one the recording names, else
+/// `dataflow.yml`), its node `bridge` replaced by the recording.
 pub fn replay_file(
     recording: &Path,
-    dataflow: &Path,
+    dataflow: Option<&Path>,
     bridge: &str,
     robot: Option<&str>,
 ) -> Result<ReplayResult, (u8, String)> {
     let bad = |e: String| (EXIT_BAD_INPUT, e);
-    let all = read(recording).map_err(bad)?;
-    let df = crate::cli::load(dataflow).map_err(|code| (code, String::new()))?;
+    let rec = read_recording(recording).map_err(bad)?;
+    let (df, dataflow) = match (dataflow, rec.metadata.get(RUN_METADATA)) {
+        (Some(p), _) => (
+            crate::cli::load(p).map_err(|code| (code, String::new()))?,
+            p.display().to_string(),
+        ),
+        (None, Some(m)) => recorded_dataflow(recording, m)?,
+        (None, None) => {
+            let p = Path::new("dataflow.yml");
+            (
+                crate::cli::load(p).map_err(|code| (code, String::new()))?,
+                p.display().to_string(),
+            )
+        }
+    };
+    let all = &rec.messages;
     let robots: std::collections::BTreeSet<&str> = all
         .iter()
-        .filter_map(|r| split_key(&r.key).map(|k| k.0))
+        .map(|r| r.key.as_str())
+        .chain(rec.traces.iter().map(|(k, _)| k.as_str()))
+        .filter_map(|k| split_key(k).map(|k| k.0))
         .collect();
     let robot = match robot {
         Some(r) if robots.contains(r) => r.to_string(),
@@ -280,8 +329,7 @@ pub fn replay_file(
     };
     let Some(b) = df.find(bridge) else {
         return Err(bad(format!(
-            "{}: no node `{bridge}` to replace with the recording (--bridge)",
-            dataflow.display()
+            "{dataflow}: no node `{bridge}` to replace with the recording (--bridge)"
         )));
     };
     let node = df.node(b);
@@ -298,11 +346,18 @@ pub fn replay_file(
             )
         })
         .ok_or_else(|| bad(format!("node `{bridge}` has no `cmd` input to compare")))?;
+    if rec
+        .traces
+        .iter()
+        .any(|(k, _)| split_key(k).is_some_and(|(r, n, _)| r == robot && n == "@trace"))
+    {
+        return replay_traced(&rec, &df, &dataflow, bridge, &robot, &cmd_key);
+    }
     // The bridge's recorded outputs, by stamp, in the dataflow's output order within a stamp.
     let mut by_stamp: std::collections::BTreeMap<u64, Vec<(usize, String, Msg)>> =
         std::collections::BTreeMap::new();
     let mut recorded_cmds: Vec<&Recorded> = Vec::new();
-    for r in &all {
+    for r in all {
         let Some((rb, n, o)) = split_key(&r.key) else {
             continue;
         };
@@ -390,25 +445,207 @@ pub fn replay_file(
     }
     Ok(ReplayResult {
         robot,
+        mode: "lockstep",
         ticks: n_ticks,
         recorded: recorded_cmds.len(),
         replayed: replayed.len(),
         identical,
         first_difference,
+        nodes: Vec::new(),
+    })
+}
+
+/// The graph a `forkflow run --record` recording was made with: the file's text as it was then
+/// (relative paths resolve beside the file), with the run's overrides.
+fn recorded_dataflow(
+    recording: &Path,
+    m: &std::collections::BTreeMap<String, String>,
+) -> Result<(flow::Dataflow, String), (u8, String)> {
+    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let (Some(file), Some(text)) = (m.get("dataflow"), m.get("dataflow_yaml")) else {
+        return Err(bad(format!(
+            "{}: its `{RUN_METADATA}` record names no dataflow; say which with --dataflow",
+            recording.display()
+        )));
+    };
+    let path = Path::new(file);
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let mut df = flow::Dataflow::from_source(
+        config::Source::new(format!("{file} (as recorded)"), text.clone()),
+        base,
+        &crate::registry(),
+    )
+    .map_err(|e| (crate::cli::report(&e), String::new()))?;
+    let args: Vec<String> = m
+        .get("overrides")
+        .and_then(|o| serde_json::from_str(o).ok())
+        .unwrap_or_default();
+    let overrides = crate::cli::OverrideArgs::from_args(&args).map_err(|e| {
+        bad(format!(
+            "{}: the recorded overrides: {e}",
+            recording.display()
+        ))
+    })?;
+    df.apply(&overrides)
+        .map_err(|e| bad(format!("{file} (as recorded): {e}")))?;
+    Ok((df, format!("{file} (as recorded)")))
+}
+
+/// A `forkflow run --record` recording: every operator but the bridge (the recording stands in
+/// for it) is rebuilt from the graph and driven with its own trace — the same inputs, ticks and
+/// stop, in the same order — and its outputs are compared with the recorded ones, in order on
+/// each output, by their encoding.
+fn replay_traced(
+    rec: &runtime::recording::Recording,
+    df: &flow::Dataflow,
+    dataflow: &str,
+    bridge: &str,
+    robot: &str,
+    cmd_key: &str,
+) -> Result<ReplayResult, (u8, String)> {
+    use runtime::recording::TraceEvent;
+    use std::collections::{BTreeMap, HashMap};
+    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let mut traces: BTreeMap<&str, Vec<&TraceEvent>> = BTreeMap::new();
+    for (key, event) in &rec.traces {
+        if let Some((r, "@trace", node)) = split_key(key)
+            && r == robot
+        {
+            traces.entry(node).or_default().push(event);
+        }
+    }
+    let mut recorded: HashMap<&str, Vec<&Msg>> = HashMap::new();
+    for r in &rec.messages {
+        recorded.entry(r.key.as_str()).or_default().push(&r.msg);
+    }
+    let encode = |m: &Msg| msgs::codec::encode(m).unwrap_or_default();
+    let registry = crate::registry();
+    let mut nodes = Vec::new();
+    let mut first_difference = None;
+    let mut commands = (0, 0, 0); // recorded, replayed, identical
+    let mut ticks = 0;
+    for (id, events) in traces {
+        if id == bridge {
+            continue;
+        }
+        let Some(ni) = df.find(id) else {
+            return Err(bad(format!(
+                "the recording traces node `{id}`, which {dataflow} does not have"
+            )));
+        };
+        let node = df.node(ni);
+        let Some(factory) = node.operator().and_then(|o| registry.factory(o)) else {
+            return Err(bad(format!(
+                "{dataflow}: node `{id}` is not a built-in operator: it cannot be replayed"
+            )));
+        };
+        let build = || {
+            factory(&flow::NodeContext {
+                dataflow: df,
+                node: ni,
+            })
+            .map_err(|d| (EXIT_BAD_INPUT, d.to_string()))
+        };
+        let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
+        let mut out = Outputs::new(names.clone());
+        let mut produced: HashMap<String, Vec<Msg>> = HashMap::new();
+        let mut op: Option<Box<dyn Operator>> = None;
+        let (mut starts, mut errors) = (0, 0);
+        let key_of = |o: &str| format!("forkflow/{robot}/{id}/{o}");
+        let is_cmd = names.iter().any(|o| key_of(o) == cmd_key);
+        for event in &events {
+            if matches!(event, TraceEvent::Start) {
+                op = Some(build()?);
+                starts += 1;
+                continue;
+            }
+            let Some(o) = op.as_mut() else { continue };
+            let r = match event {
+                TraceEvent::Input { input, msg } => o.on_input(input, msg.as_ref(), &mut out),
+                TraceEvent::Tick => {
+                    if is_cmd {
+                        ticks += 1;
+                    }
+                    o.on_tick(&mut out)
+                }
+                TraceEvent::Stop => {
+                    o.on_stop(&mut out);
+                    Ok(())
+                }
+                TraceEvent::Start => Ok(()),
+            };
+            if r.is_err() || out.take_error().is_some() {
+                // The live process failed here too: its operator is gone until the restart.
+                errors += 1;
+                op = None;
+            }
+            for (name, m) in out.drain() {
+                produced.entry(name.to_string()).or_default().push(m);
+            }
+        }
+        let mut n = NodeReplay {
+            node: id.to_string(),
+            events: events.len(),
+            starts,
+            recorded: 0,
+            replayed: 0,
+            identical: 0,
+            errors,
+        };
+        for o in &names {
+            let key = key_of(o);
+            let want = recorded.get(key.as_str()).map_or(&[][..], |v| &v[..]);
+            let got = produced.get(o).map_or(&[][..], |v| &v[..]);
+            let same = want
+                .iter()
+                .zip(got)
+                .take_while(|(w, g)| encode(w) == encode(g))
+                .count();
+            n.recorded += want.len();
+            n.replayed += got.len();
+            n.identical += same;
+            if key == cmd_key {
+                commands = (want.len(), got.len(), same);
+            }
+            if (same < want.len() || got.len() != want.len()) && first_difference.is_none() {
+                let at = |v: &[_], i: usize| v.get(i).map(|m: &&Msg| serde_json::json!(m));
+                first_difference = Some(serde_json::json!({
+                    "node": id,
+                    "output": o,
+                    "index": same,
+                    "t_s": want.get(same).map(|m| m.header().stamp_ns as f64 * 1e-9),
+                    "recorded": at(want, same),
+                    "replayed": got.get(same).map(|m| serde_json::json!(m)),
+                }));
+            }
+        }
+        nodes.push(n);
+    }
+    Ok(ReplayResult {
+        robot: robot.to_string(),
+        mode: "traced",
+        ticks,
+        recorded: commands.0,
+        replayed: commands.1,
+        identical: commands.2,
+        first_difference,
+        nodes,
     })
 }
 
 /// `forkflow replay`.
 pub fn replay(
     recording: &Path,
-    dataflow: &Path,
+    dataflow: Option<&Path>,
     bridge: &str,
     robot: Option<&str>,
     json: bool,
 ) -> u8 {
     match replay_file(recording, dataflow, bridge, robot) {
         Ok(r) => {
-            let all = r.identical == r.recorded && r.recorded > 0;
+            let all = r.identical == r.recorded
+                && r.recorded > 0
+                && r.nodes.iter().all(NodeReplay::exact);
             if json {
                 println!("{}", serde_json::to_string(&r).unwrap_or_default());
             } else {
@@ -416,6 +653,26 @@ pub fn replay(
                     "replayed {} ticks of robot `{}`: {} of {} recorded commands reproduced bit for bit ({} produced)",
                     r.ticks, r.robot, r.identical, r.recorded, r.replayed
                 );
+                for n in &r.nodes {
+                    println!(
+                        "  {:<10} {:>6} trace events: {} of {} outputs reproduced ({} produced){}{}",
+                        n.node,
+                        n.events,
+                        n.identical,
+                        n.recorded,
+                        n.replayed,
+                        if n.starts > 1 {
+                            format!(", {} starts", n.starts)
+                        } else {
+                            String::new()
+                        },
+                        if n.errors > 0 {
+                            format!(", {} operator errors", n.errors)
+                        } else {
+                            String::new()
+                        }
+                    );
+                }
                 if let Some(d) = &r.first_difference {
                     println!("first difference: {d}");
                 }

@@ -24,12 +24,20 @@ pub fn run(
     speed: f64,
     tick_ms: u64,
     json: bool,
+    record: Option<&Path>,
     args: &OverrideArgs,
 ) -> u8 {
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
     }
     if crate::fleet_file::is_fleet_file(dataflow) {
+        if record.is_some() {
+            eprintln!(
+                "error: {}: --record records the graph of one robot, not a fleet file",
+                dataflow.display()
+            );
+            return EXIT_BAD_INPUT;
+        }
         if !args.overrides().is_ok_and(|o| o.is_empty()) {
             eprintln!(
                 "error: {}: a fleet file takes no --robot, --set, --listen or --connect",
@@ -40,7 +48,7 @@ pub fn run(
         return crate::fleet_file::run(dataflow, machine, speed, tick_ms, json);
     }
     match args.overrides() {
-        Ok(o) => run_graph_file(dataflow, machine, speed, tick_ms, json, &o),
+        Ok(o) => run_graph_file(dataflow, machine, speed, tick_ms, json, record, &o),
         Err(e) => {
             eprintln!("error: {e}");
             EXIT_BAD_INPUT
@@ -55,10 +63,21 @@ pub fn run_graph_file(
     speed: f64,
     tick_ms: u64,
     json: bool,
+    record: Option<&Path>,
     overrides: &flow::Overrides,
 ) -> u8 {
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
+    }
+    if let Some(r) = record {
+        let dir = r.parent().filter(|d| !d.as_os_str().is_empty());
+        if dir.is_some_and(|d| !d.is_dir()) || r.is_dir() {
+            eprintln!(
+                "error: --record {}: no such folder to write the recording in",
+                r.display()
+            );
+            return EXIT_BAD_INPUT;
+        }
     }
     let df = match crate::cli::load_with(dataflow, overrides) {
         Ok(df) => df,
@@ -111,6 +130,7 @@ pub fn run_graph_file(
         program,
         work_dir: default_work_dir(dataflow, df.robot()),
         overrides: overrides.clone(),
+        record: record.map(Path::to_path_buf),
     };
     let end = run_graph(&df, &opts);
     let _ = std::fs::remove_dir_all(&opts.work_dir);
@@ -181,6 +201,7 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
             .ok()
             .and_then(|r| r.parse().ok())
             .unwrap_or(0),
+        trace: std::env::var_os("FORKFLOW_TRACE").map(Into::into),
     };
     match run_node(&df, &crate::registry(), id, &opts, stop_flag()) {
         Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => EXIT_OK,

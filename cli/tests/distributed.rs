@@ -615,6 +615,79 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
 }
 
 #[test]
+fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("trace-{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
+    let rec_s = rec.to_string_lossy().into_owned();
+    let df_s = dataflow.to_string_lossy().into_owned();
+    let (code, out, err) = forkflow(&["run", &df_s, "--speed", "5", "--json", "--record", &rec_s]);
+    assert_clean_success("run", code, &out, &err);
+    assert!(
+        err.contains(&format!("recorded {rec_s}: ")) && err.contains("the traces of 7 node(s)"),
+        "{err}"
+    );
+    assert!(!err.contains("does not reach its stop"), "{err}");
+    // The graph is rebuilt from the recording itself (no --dataflow); every operator but the
+    // bridge is driven by its own trace, and every output it sent comes out again, exactly.
+    let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let r = json_line(&out);
+    assert_eq!(r["mode"], "traced", "{r}");
+    let cmds = r["recorded"].as_u64().unwrap();
+    assert!(cmds > 400, "{r}");
+    assert_eq!(r["identical"].as_u64(), Some(cmds), "{r}");
+    assert_eq!(r["replayed"].as_u64(), Some(cmds), "{r}");
+    assert!(r["ticks"].as_u64().unwrap() > 400, "{r}");
+    let nodes = r["nodes"].as_array().unwrap();
+    let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["clmpc", "costmap", "fsm", "lidar", "mission", "planner"],
+        "{r}"
+    );
+    for n in nodes {
+        let recorded = n["recorded"].as_u64().unwrap();
+        assert!(recorded > 0, "{n}");
+        assert_eq!(n["identical"].as_u64(), Some(recorded), "{n}");
+        assert_eq!(n["replayed"].as_u64(), Some(recorded), "{n}");
+        assert_eq!(
+            (n["starts"].as_u64(), n["errors"].as_u64()),
+            (Some(1), Some(0)),
+            "{n}"
+        );
+    }
+    // The same recording against a planner smoothing differently: the replay finds where its
+    // paths part from the recorded ones, and fails.
+    let changed = variant(
+        "dataflow.yml",
+        &robot,
+        &[
+            ("tcp/127.0.0.1:7447", endpoint.clone()),
+            ("smoothing_window_m: 2.0", "smoothing_window_m: 3.0".into()),
+        ],
+    );
+    let (code, out, err) = forkflow(&[
+        "replay",
+        &rec_s,
+        "--dataflow",
+        &changed.to_string_lossy(),
+        "--json",
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    let r = json_line(&out);
+    assert_eq!(r["first_difference"]["node"], "planner", "{r}");
+    assert_eq!(r["first_difference"]["output"], "path", "{r}");
+    let _ = std::fs::remove_file(&rec);
+}
+
+#[test]
 fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     use tungstenite::Message;
     use tungstenite::client::IntoClientRequest;

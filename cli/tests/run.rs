@@ -100,6 +100,21 @@ fn an_unknown_machine_is_refused() {
 }
 
 #[test]
+fn a_recording_nowhere_to_be_written_or_of_a_fleet_file_is_refused_before_anything_starts() {
+    let (code, out, err) = forkflow(&["run", "dataflow.yml", "--record", "no/such/dir/run.mcap"]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        err.contains("--record no/such/dir/run.mcap: no such folder"),
+        "{err}"
+    );
+    assert!(!err.contains("starting"), "{err}");
+    let (code, out, err) = forkflow(&["run", "dataflows/fleet.yml", "--record", "fleet.mcap"]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(err.contains("not a fleet file"), "{err}");
+    assert!(!common::root().join("fleet.mcap").exists());
+}
+
+#[test]
 fn a_simulated_run_recorded_as_mcap_replays_bit_for_bit_and_bad_files_are_refused() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
     let rec = dir.join(format!("sim-{}.mcap", std::process::id()));

@@ -28,6 +28,9 @@ pub struct RunOptions {
     pub work_dir: PathBuf,
     /// The command line's changes to the file, handed to every node started.
     pub overrides: flow::Overrides,
+    /// Record the run here for an exact replay (`--record`): every output of this machine's
+    /// nodes and every node's trace ([`crate::recording::write_run_recording`]).
+    pub record: Option<PathBuf>,
 }
 
 /// How a run ended.
@@ -113,6 +116,9 @@ fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions, router: &str
                 .unwrap_or_else(|| "{}".into()),
         )
         .env("FORKFLOW_REPORT", &report);
+    if opts.record.is_some() && node.operator().is_some() {
+        command.env("FORKFLOW_TRACE", trace_file(opts, node.id()));
+    }
     ChildSpec {
         id: node.id().to_string(),
         command,
@@ -271,6 +277,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;
     for id in &ids {
         let _ = std::fs::remove_file(opts.work_dir.join(format!("{id}.report.json")));
+        let _ = std::fs::remove_file(trace_file(opts, id));
     }
     say(
         &err,
@@ -394,6 +401,9 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
         std::thread::sleep(Duration::from_millis(10));
     };
     sup.stop(Duration::from_secs(2));
+    if let Some(out) = &opts.record {
+        record_run(df, opts, &machine, out, &err);
+    }
     clean_shared_memory(df, &machine);
     if !others.is_empty() {
         // Give the report a moment to leave before the router closes.
@@ -401,6 +411,79 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     }
     drop(session);
     Ok(end)
+}
+
+/// Where node `id` keeps its trace while the run is recorded for replay.
+fn trace_file(opts: &RunOptions, id: &str) -> PathBuf {
+    opts.work_dir.join(format!("{id}.trace"))
+}
+
+/// The recording of a run recorded for replay, made from its nodes' trace files; said how it went.
+fn record_run(df: &Dataflow, opts: &RunOptions, machine: &str, out: &Path, err: &Sink) {
+    let traced: Vec<(String, PathBuf)> = df
+        .nodes_on(opts.machine)
+        .filter(|&i| df.node(i).operator().is_some())
+        .map(|i| {
+            let id = df.node(i).id().to_string();
+            let file = trace_file(opts, &id);
+            (id, file)
+        })
+        .collect();
+    let started = Instant::now();
+    let metadata = run_metadata(df, opts, machine);
+    match crate::recording::write_run_recording(out, df.robot(), &traced, metadata) {
+        Ok(r) => {
+            say(
+                err,
+                &format!(
+                    "recorded {}: {} messages on {} topics, {} of them the traces of {} node(s) ({:.1} s to write)",
+                    r.path.display(),
+                    r.messages,
+                    r.channels,
+                    r.trace_events,
+                    traced.len(),
+                    started.elapsed().as_secs_f64()
+                ),
+            );
+            if !r.unfinished.is_empty() {
+                say(
+                    err,
+                    &format!(
+                        "warning: the trace of {} does not reach its stop (killed?): a replay of its last moments is incomplete",
+                        r.unfinished.join(", ")
+                    ),
+                );
+            }
+        }
+        Err(e) => say(err, &format!("error: the recording failed: {e}")),
+    }
+    for (_, f) in &traced {
+        let _ = std::fs::remove_file(f);
+    }
+}
+
+/// The `forkflow.run` metadata of a recorded run: what `forkflow replay` rebuilds the graph from.
+fn run_metadata(
+    df: &Dataflow,
+    opts: &RunOptions,
+    machine: &str,
+) -> std::collections::BTreeMap<String, String> {
+    let file = std::fs::canonicalize(&opts.dataflow).unwrap_or_else(|_| opts.dataflow.clone());
+    [
+        ("dataflow", file.display().to_string()),
+        ("dataflow_yaml", df.source().text().to_string()),
+        (
+            "overrides",
+            serde_json::to_string(&opts.overrides.to_args()).unwrap_or_default(),
+        ),
+        ("robot", df.robot().to_string()),
+        ("machine", machine.to_string()),
+        ("speed", opts.speed.to_string()),
+        ("tick_ms", opts.tick_ms.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// Whether node `id` is the graph's bridge to the drive (the simulated forklift or the CAN bus).

@@ -27,6 +27,10 @@ pub struct NodeOptions {
     pub router: Option<String>,
     /// How many times the supervisor restarted this node before (reported in its health).
     pub restarts: u32,
+    /// The run is recorded for an exact replay (`forkflow run --record`): the node appends
+    /// every call its operator gets and every message it sends to this file
+    /// ([`crate::recording::Tracer`]); the supervisor makes the recording of them at the end.
+    pub trace: Option<PathBuf>,
 }
 
 impl Default for NodeOptions {
@@ -37,6 +41,7 @@ impl Default for NodeOptions {
             report: None,
             router: None,
             restarts: 0,
+            trace: None,
         }
     }
 }
@@ -309,6 +314,16 @@ pub fn run_node(
         }
         .map_err(|e| link_err(e.to_string()))?;
     }
+    let mut tracer = match &opts.trace {
+        Some(path) => Some(crate::recording::Tracer::open(path).map_err(link_err)?),
+        None => None,
+    };
+    let trace = |event: crate::recording::TraceEvent| {
+        if let Some(t) = &tracer {
+            t.event(event);
+        }
+    };
+    trace(crate::recording::TraceEvent::Start);
     let health = match &zenoh {
         Some(z) => Some(Health::declare(z, df.robot(), id).map_err(link_err)?),
         None => None,
@@ -332,6 +347,11 @@ pub fn run_node(
         }
         let now = Instant::now();
         let sent: Vec<_> = out.drain().collect();
+        if let Some(t) = &tracer {
+            for (name, msg) in &sent {
+                t.output(name, msg.clone());
+            }
+        }
         // Every local reader first: the control loop never waits for a tap's encoding.
         for (name, msg) in &sent {
             if let Some((_, p, _)) = publishers.iter().find(|(n, _, _)| n == name) {
@@ -380,6 +400,12 @@ pub fn run_node(
                 InputPort::Local(sub) => {
                     while let Ok(Some(sample)) = sub.receive() {
                         stats.received(name, sample.msg().header().stamp_ns);
+                        if tracer.is_some() {
+                            trace(crate::recording::TraceEvent::Input {
+                                input: name.clone(),
+                                msg: sample.msg().to_owned(),
+                            });
+                        }
                         op.on_input(name, sample.msg(), &mut out).map_err(fail)?;
                         flush(&mut out, &mut stats)?;
                     }
@@ -387,6 +413,12 @@ pub fn run_node(
                 InputPort::Remote(sub) => {
                     while let Some(msg) = sub.try_recv() {
                         stats.received(name, msg.header().stamp_ns);
+                        if tracer.is_some() {
+                            trace(crate::recording::TraceEvent::Input {
+                                input: name.clone(),
+                                msg: msg.clone(),
+                            });
+                        }
                         op.on_input(name, msg.as_ref(), &mut out).map_err(fail)?;
                         flush(&mut out, &mut stats)?;
                     }
@@ -395,6 +427,7 @@ pub fn run_node(
         }
         let now = Instant::now();
         if now >= next_tick {
+            trace(crate::recording::TraceEvent::Tick);
             op.on_tick(&mut out).map_err(fail)?;
             flush(&mut out, &mut stats)?;
             next_tick += period;
@@ -410,13 +443,21 @@ pub fn run_node(
         }
         if let Some(f) = out.take_finish() {
             write_report(opts, &f, &stats);
+            trace(crate::recording::TraceEvent::Stop);
             op.on_stop(&mut out);
             flush(&mut out, &mut stats)?;
+            if let Some(t) = tracer.take() {
+                t.close().map_err(link_err)?;
+            }
             return Ok(NodeExit::Finished(f));
         }
     }
+    trace(crate::recording::TraceEvent::Stop);
     op.on_stop(&mut out);
     flush(&mut out, &mut stats)?;
+    if let Some(t) = tracer.take() {
+        t.close().map_err(link_err)?;
+    }
     Ok(NodeExit::Stopped)
 }
 

@@ -11,25 +11,81 @@
 //! beside its final name and renamed when complete: an interrupted recording never leaves a
 //! truncated file under the name asked for. A scan's beams without a return (`inf`) are `null` in
 //! JSON and read back as `inf`.
+//!
+//! A recording made by `forkflow run --record` also holds each node's *trace*: on the channel
+//! `forkflow/<robot>/@trace/<node>` (schema `forkflow.Trace`), every call the node's operator got,
+//! in the order it got them — each input message whole, each tick, the stop — as
+//! [`TraceEvent`]s; and a `forkflow.run` metadata record with the dataflow file's text, the
+//! command line's overrides, the machine, the speed and the tick. The operators are deterministic
+//! functions of that sequence (no clock, no randomness), so `forkflow replay` rebuilds each
+//! operator and drives it with its trace: its outputs must be the recorded ones, bit for bit.
+//! While such a run goes, each node appends its calls and its outputs to a file of its own
+//! ([`Tracer`]: a copy in the loop, the encoding and writing on a low-priority thread, nothing on
+//! the network, nothing dropped); the supervisor merges the files into the recording at the end
+//! ([`write_run_recording`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
 
 use msgs::{Msg, MsgKind};
+use serde::{Deserialize, Serialize};
 
 /// The MCAP profile of a forkflow recording.
 pub const PROFILE: &str = "forkflow";
 
+/// The schema name of a trace channel.
+pub const TRACE_SCHEMA: &str = "forkflow.Trace";
+
+/// The name of the metadata record of a `forkflow run --record` recording.
+pub const RUN_METADATA: &str = "forkflow.run";
+
+/// One call a node's operator got (`forkflow run --record`): what a replay does again, in order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TraceEvent {
+    /// The node's process built its operator (the first event, and again after a restart): a
+    /// replay builds a fresh one.
+    Start,
+    /// `on_input(input, msg)`, with the message as the operator read it.
+    Input {
+        /// The input's name.
+        input: String,
+        /// The message.
+        msg: Msg,
+    },
+    /// `on_tick`.
+    Tick,
+    /// `on_stop` (the process is ending).
+    Stop,
+}
+
+/// The key a node puts its trace on while it is recorded.
+pub fn trace_key(robot: &str, node: &str) -> String {
+    format!("forkflow/{robot}/@trace/{node}")
+}
+
 /// Writes a recording.
 pub struct RecordingWriter {
     writer: mcap::Writer<BufWriter<File>>,
-    schemas: HashMap<MsgKind, u16>,
+    schemas: HashMap<String, u16>,
     channels: HashMap<String, (u16, u32)>,
     part: PathBuf,
     path: PathBuf,
     messages: u64,
+    traced: u64,
+}
+
+/// The JSON Schema of a trace channel.
+fn trace_schema() -> String {
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "forkflow trace event",
+        "description": "One call a node's operator got: \"Start\", \"Tick\", \"Stop\", or {\"Input\": {\"input\": name, \"msg\": message}}.",
+    })
+    .to_string()
 }
 
 /// The JSON Schema of a message type's channel (recordings and the Foxglove bridge).
@@ -65,25 +121,67 @@ impl RecordingWriter {
             part,
             path: path.to_path_buf(),
             messages: 0,
+            traced: 0,
         })
     }
 
     /// Adds one message seen on `key`.
     pub fn write(&mut self, key: &str, msg: &Msg) -> Result<(), String> {
         let kind = msg.kind();
+        let data = serde_json::to_vec(msg).map_err(|e| format!("{key}: {e}"))?;
+        self.write_json(
+            key,
+            &format!("forkflow.{kind}"),
+            || schema_of(kind),
+            msg.header().stamp_ns,
+            &data,
+        )
+    }
+
+    /// Adds one event of a node's trace, put on `key` ([`trace_key`]), logged at `stamp_ns`.
+    pub fn write_trace(
+        &mut self,
+        key: &str,
+        event: &TraceEvent,
+        stamp_ns: u64,
+    ) -> Result<(), String> {
+        let data = serde_json::to_vec(event).map_err(|e| format!("{key}: {e}"))?;
+        self.write_json(key, TRACE_SCHEMA, trace_schema, stamp_ns, &data)?;
+        self.traced += 1;
+        Ok(())
+    }
+
+    /// Adds a metadata record (`name`, then string pairs).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        pairs: BTreeMap<String, String>,
+    ) -> Result<(), String> {
+        self.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.to_string(),
+                metadata: pairs,
+            })
+            .map_err(|e| format!("{}: {e}", self.part.display()))
+    }
+
+    fn write_json(
+        &mut self,
+        key: &str,
+        schema_name: &str,
+        schema: impl FnOnce() -> String,
+        stamp: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
         let err = |e: mcap::McapError| format!("{}: {e}", self.part.display());
-        let schema = match self.schemas.get(&kind) {
+        let schema = match self.schemas.get(schema_name) {
             Some(&id) => id,
             None => {
                 let id = self
                     .writer
-                    .add_schema(
-                        &format!("forkflow.{kind}"),
-                        "jsonschema",
-                        schema_of(kind).as_bytes(),
-                    )
+                    .add_schema(schema_name, "jsonschema", schema().as_bytes())
                     .map_err(err)?;
-                self.schemas.insert(kind, id);
+                self.schemas.insert(schema_name.to_string(), id);
                 id
             }
         };
@@ -97,8 +195,6 @@ impl RecordingWriter {
                 (id, 0)
             }
         };
-        let data = serde_json::to_vec(msg).map_err(|e| format!("{key}: {e}"))?;
-        let stamp = msg.header().stamp_ns;
         self.writer
             .write_to_known_channel(
                 &mcap::records::MessageHeader {
@@ -107,13 +203,18 @@ impl RecordingWriter {
                     log_time: stamp,
                     publish_time: stamp,
                 },
-                &data,
+                data,
             )
             .map_err(|e| format!("{}: {e}", self.part.display()))?;
         self.channels
             .insert(key.to_string(), (channel, seq.wrapping_add(1)));
         self.messages += 1;
         Ok(())
+    }
+
+    /// Trace events written so far (counted in [`messages`](Self::messages) too).
+    pub fn trace_events(&self) -> u64 {
+        self.traced
     }
 
     /// Messages written so far.
@@ -138,6 +239,207 @@ impl RecordingWriter {
     }
 }
 
+/// What a node recorded for replay appends to its trace file: a call its operator got, or a
+/// message it sent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+enum Traced {
+    /// A call.
+    Event(TraceEvent),
+    /// A message sent on `output`.
+    Output {
+        /// The output's name.
+        output: String,
+        /// The message.
+        msg: Msg,
+    },
+}
+
+/// A node's trace file while its run is recorded for replay (`forkflow run --record`): the
+/// calls its operator gets and the messages it sends, in order, each as a length-prefixed
+/// [`msgs::codec`] frame. The control loop only copies each message and hands it over; a
+/// background thread of the node's own ([`crate::background_thread`]) encodes and writes. Nothing is dropped: when the thread is
+/// 256 messages behind, the loop waits. The file is appended to, so a restarted node's calls
+/// follow its predecessor's (after a new [`TraceEvent::Start`]).
+pub struct Tracer {
+    tx: mpsc::SyncSender<Traced>,
+    thread: std::thread::JoinHandle<Result<(), String>>,
+}
+
+/// Messages a tracer holds before the loop waits for its thread.
+const TRACER_DEPTH: usize = 256;
+
+impl Tracer {
+    /// Opens (appending) the trace file at `path`.
+    pub fn open(path: &Path) -> Result<Tracer, String> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("the trace file {}: {e}", path.display()))?;
+        let (tx, rx) = mpsc::sync_channel::<Traced>(TRACER_DEPTH);
+        let where_ = path.display().to_string();
+        let thread = std::thread::Builder::new()
+            .name("tracer".into())
+            .spawn(move || {
+                crate::background_thread();
+                let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+                let mut flushed = Instant::now();
+                let err = |e: std::io::Error| format!("the trace file {where_}: {e}");
+                loop {
+                    match rx.recv_timeout(Duration::from_millis(200)) {
+                        Ok(t) => {
+                            let bytes = msgs::codec::encode(&t).map_err(|e| e.to_string())?;
+                            w.write_all(&(bytes.len() as u32).to_le_bytes())
+                                .and_then(|()| w.write_all(&bytes))
+                                .map_err(err)?;
+                        }
+                        Err(mpsc::RecvTimeoutError::Timeout) => {}
+                        Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                    }
+                    // At most a second lost if the process is killed.
+                    if flushed.elapsed() >= Duration::from_secs(1) {
+                        w.flush().map_err(err)?;
+                        flushed = Instant::now();
+                    }
+                }
+                w.flush().map_err(err)
+            })
+            .map_err(|e| format!("the trace file {}: {e}", path.display()))?;
+        Ok(Tracer { tx, thread })
+    }
+
+    /// A call of the operator (before it is made).
+    pub fn event(&self, event: TraceEvent) {
+        let _ = self.tx.send(Traced::Event(event));
+    }
+
+    /// A message the node sends on `output`.
+    pub fn output(&self, output: &str, msg: Msg) {
+        let _ = self.tx.send(Traced::Output {
+            output: output.to_string(),
+            msg,
+        });
+    }
+
+    /// Writes what is still queued and closes the file.
+    pub fn close(self) -> Result<(), String> {
+        drop(self.tx);
+        self.thread
+            .join()
+            .map_err(|_| "the tracer's thread panicked".to_string())?
+    }
+}
+
+/// What [`write_run_recording`] wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecording {
+    /// The file.
+    pub path: PathBuf,
+    /// Messages (outputs and trace events).
+    pub messages: u64,
+    /// Channels.
+    pub channels: usize,
+    /// Trace events.
+    pub trace_events: u64,
+    /// Nodes whose trace does not end with their stop (killed, or cut short): a replay of their
+    /// last moments is incomplete. Empty normally.
+    pub unfinished: Vec<String>,
+}
+
+/// One node's trace file, read frame by frame.
+struct TraceReader {
+    node: String,
+    r: std::io::BufReader<File>,
+    /// The stamp of the last message in it (what a tick or a stop is logged at).
+    stamp: u64,
+    /// The last call read.
+    last: Option<TraceEvent>,
+}
+
+impl TraceReader {
+    /// The next frame, with the stamp to log it at; `None` at the end (or a frame cut short).
+    fn next(&mut self) -> Option<(u64, Traced)> {
+        use std::io::Read;
+        let mut len = [0u8; 4];
+        self.r.read_exact(&mut len).ok()?;
+        let mut buf = vec![0u8; u32::from_le_bytes(len) as usize];
+        self.r.read_exact(&mut buf).ok()?;
+        let t: Traced = msgs::codec::decode(&buf).ok()?;
+        match &t {
+            Traced::Output { msg, .. } | Traced::Event(TraceEvent::Input { msg, .. }) => {
+                self.stamp = msg.header().stamp_ns;
+            }
+            Traced::Event(_) => {}
+        }
+        if let Traced::Event(e) = &t {
+            self.last = Some(e.clone());
+        }
+        Some((self.stamp, t))
+    }
+}
+
+/// Makes the recording of a run recorded for replay, from its nodes' trace files
+/// (`(node, file)`): every output on `forkflow/<robot>/<node>/<output>`, every call on
+/// [`trace_key`], merged in stamp order (each node's own order kept), after a `forkflow.run`
+/// metadata record `metadata`.
+pub fn write_run_recording(
+    out: &Path,
+    robot: &str,
+    traces: &[(String, PathBuf)],
+    metadata: BTreeMap<String, String>,
+) -> Result<RunRecording, String> {
+    let mut w = RecordingWriter::create(out)?;
+    w.write_metadata(RUN_METADATA, metadata)?;
+    let mut readers = Vec::new();
+    for (node, path) in traces {
+        // A node that never started has no file.
+        let Ok(f) = File::open(path) else { continue };
+        readers.push(TraceReader {
+            node: node.clone(),
+            r: std::io::BufReader::with_capacity(1 << 20, f),
+            stamp: 0,
+            last: None,
+        });
+    }
+    let mut heads: Vec<Option<(u64, Traced)>> = readers.iter_mut().map(TraceReader::next).collect();
+    // The k-way merge: always the head with the smallest stamp (ties: the first node).
+    while let Some(i) = (0..heads.len())
+        .filter(|&i| heads[i].is_some())
+        .min_by_key(|&i| heads[i].as_ref().map(|h| h.0))
+    {
+        let Some((stamp, t)) = heads[i].take() else {
+            break;
+        };
+        let node = &readers[i].node;
+        match &t {
+            Traced::Output { output, msg } => {
+                w.write(&format!("forkflow/{robot}/{node}/{output}"), msg)?;
+            }
+            Traced::Event(e) => w.write_trace(&trace_key(robot, node), e, stamp)?,
+        }
+        heads[i] = readers[i].next();
+    }
+    let unfinished = readers
+        .iter()
+        .filter(|r| r.last != Some(TraceEvent::Stop))
+        .map(|r| r.node.clone())
+        .chain(
+            traces
+                .iter()
+                .filter(|(_, p)| !p.exists())
+                .map(|(n, _)| n.clone()),
+        )
+        .collect();
+    let (messages, channels, trace_events) = (w.messages(), w.channels(), w.trace_events());
+    Ok(RunRecording {
+        path: w.finish()?,
+        messages,
+        channels,
+        trace_events,
+        unfinished,
+    })
+}
+
 /// One message of a recording.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recorded {
@@ -149,9 +451,25 @@ pub struct Recorded {
     pub msg: Msg,
 }
 
-/// Reads a whole recording, in file order. A file that is not MCAP, is cut short, or is MCAP
-/// but not a forkflow recording is refused with a message that says which.
+/// A whole recording.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The messages, in file order.
+    pub messages: Vec<Recorded>,
+    /// The trace events, in file order: (key, event).
+    pub traces: Vec<(String, TraceEvent)>,
+    /// The metadata records: name → pairs.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+}
+
+/// Reads a whole recording's messages, in file order (see [`read_recording`]).
 pub fn read(path: &Path) -> Result<Vec<Recorded>, String> {
+    read_recording(path).map(|r| r.messages)
+}
+
+/// Reads a whole recording. A file that is not MCAP, is cut short, or is MCAP but not a
+/// forkflow recording is refused with a message that says which.
+pub fn read_recording(path: &Path) -> Result<Recording, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let where_ = path.display();
     let mut records = mcap::read::LinearReader::new(&bytes)
@@ -167,9 +485,20 @@ pub fn read(path: &Path) -> Result<Vec<Recorded>, String> {
         Some(Err(e)) => return Err(format!("{where_}: not an MCAP file ({e})")),
         _ => return Err(format!("{where_}: an MCAP file without a header")),
     }
+    let mut out = Recording::default();
+    // Metadata records sit between the chunks; a damaged file is reported by the message
+    // stream below, with how far it got.
+    for r in records.by_ref() {
+        match r {
+            Ok(mcap::records::Record::Metadata(m)) => {
+                out.metadata.insert(m.name, m.metadata);
+            }
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
     let stream = mcap::MessageStream::new(&bytes)
         .map_err(|e| format!("{where_}: not an MCAP file ({e})"))?;
-    let mut out = Vec::new();
     for (i, m) in stream.enumerate() {
         let m = m.map_err(|e| {
             format!("{where_}: cut short or damaged after {i} messages ({e}); nothing was replayed")
@@ -186,13 +515,19 @@ pub fn read(path: &Path) -> Result<Vec<Recorded>, String> {
                 m.channel.topic, m.channel.message_encoding
             ));
         }
-        let msg: Msg = serde_json::from_slice(&m.data).map_err(|e| {
+        let undecodable = |e: serde_json::Error| {
             format!(
                 "{where_}: message {} on `{}` does not decode as `{schema}`: {e}",
                 m.sequence, m.channel.topic
             )
-        })?;
-        out.push(Recorded {
+        };
+        if schema == TRACE_SCHEMA {
+            let event: TraceEvent = serde_json::from_slice(&m.data).map_err(undecodable)?;
+            out.traces.push((m.channel.topic.clone(), event));
+            continue;
+        }
+        let msg: Msg = serde_json::from_slice(&m.data).map_err(undecodable)?;
+        out.messages.push(Recorded {
             key: m.channel.topic.clone(),
             log_time: m.log_time,
             msg,
@@ -261,6 +596,95 @@ mod tests {
             other => panic!("{other:?}"),
         }
         let _ = std::fs::remove_file(&path);
+    }
+
+    #[test]
+    fn trace_files_merge_into_a_recording_in_stamp_order() {
+        let dir = tmp("traces");
+        std::fs::create_dir_all(&dir).unwrap();
+        let (a, b, c) = (
+            dir.join("a.trace"),
+            dir.join("b.trace"),
+            dir.join("c.trace"),
+        );
+        let pose = |ns: u64| {
+            Msg::from(Odometry {
+                header: Header::new(ns, ns, Frame::Map),
+                pose: Pose2::new(ns as f64 * 1e-3, 0.1 + 0.2, -0.0),
+                twist: Twist2::default(),
+            })
+        };
+        let cmd = Msg::from(DriveCmd {
+            header: Header::new(100, 7, Frame::Base),
+            v_mps: 1.0 / 3.0,
+            omega_rps: -1e-300,
+            status: DriveStatus::Tracking,
+        });
+        let t = Tracer::open(&a).unwrap();
+        t.event(TraceEvent::Start);
+        t.event(TraceEvent::Input {
+            input: "pose".into(),
+            msg: pose(100),
+        });
+        t.output("cmd", cmd.clone());
+        t.event(TraceEvent::Tick);
+        t.event(TraceEvent::Stop);
+        t.close().unwrap();
+        let t = Tracer::open(&b).unwrap();
+        t.event(TraceEvent::Start);
+        t.output("pose", pose(50));
+        t.output("pose", pose(150));
+        t.close().unwrap();
+        // b was killed while writing: its last frame is cut short (and ignored), and it never
+        // reached its stop; c never started.
+        let mut f = std::fs::OpenOptions::new().append(true).open(&b).unwrap();
+        f.write_all(&[200, 0, 0, 0, 1, 2]).unwrap();
+        drop(f);
+        let out = dir.join("run.mcap");
+        let meta = BTreeMap::from([("dataflow".to_string(), "x.yml".to_string())]);
+        let r = write_run_recording(
+            &out,
+            "r",
+            &[("a".into(), a), ("b".into(), b), ("c".into(), c)],
+            meta.clone(),
+        )
+        .unwrap();
+        assert_eq!(r.unfinished, ["b", "c"]);
+        assert_eq!((r.messages, r.trace_events, r.channels), (8, 5, 4));
+        let rec = read_recording(&out).unwrap();
+        assert_eq!(rec.metadata[RUN_METADATA], meta);
+        let got: Vec<(&str, &Msg)> = rec
+            .messages
+            .iter()
+            .map(|m| (m.key.as_str(), &m.msg))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("forkflow/r/b/pose", &pose(50)),
+                ("forkflow/r/a/cmd", &cmd),
+                ("forkflow/r/b/pose", &pose(150)),
+            ]
+        );
+        let events: Vec<(&str, &TraceEvent)> =
+            rec.traces.iter().map(|(k, e)| (k.as_str(), e)).collect();
+        assert_eq!(
+            events,
+            [
+                ("forkflow/r/@trace/a", &TraceEvent::Start),
+                ("forkflow/r/@trace/b", &TraceEvent::Start),
+                (
+                    "forkflow/r/@trace/a",
+                    &TraceEvent::Input {
+                        input: "pose".into(),
+                        msg: pose(100)
+                    }
+                ),
+                ("forkflow/r/@trace/a", &TraceEvent::Tick),
+                ("forkflow/r/@trace/a", &TraceEvent::Stop),
+            ]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
