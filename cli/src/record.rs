@@ -263,6 +263,9 @@ pub struct NodeReplay {
     pub identical: usize,
     /// Errors its operator returned (each ended that operator, as it ended the live process).
     pub errors: usize,
+    /// Outputs the replay sent in a life that was killed, after the last one its trace holds
+    /// (not compared: the live process died before writing them).
+    pub lost: usize,
 }
 
 impl NodeReplay {
@@ -299,7 +302,7 @@ pub fn replay_file(
     let robots: std::collections::BTreeSet<&str> = all
         .iter()
         .map(|r| r.key.as_str())
-        .chain(rec.traces.iter().map(|(k, _)| k.as_str()))
+        .chain(rec.traces.iter().map(|t| t.key.as_str()))
         .filter_map(|k| split_key(k).map(|k| k.0))
         .collect();
     let robot = match robot {
@@ -349,7 +352,7 @@ pub fn replay_file(
     if rec
         .traces
         .iter()
-        .any(|(k, _)| split_key(k).is_some_and(|(r, n, _)| r == robot && n == "@trace"))
+        .any(|t| split_key(&t.key).is_some_and(|(r, n, _)| r == robot && n == "@trace"))
     {
         return replay_traced(&rec, &df, &dataflow, bridge, &robot, &cmd_key);
     }
@@ -494,7 +497,9 @@ fn recorded_dataflow(
 /// A `forkflow run --record` recording: every operator but the bridge (the recording stands in
 /// for it) is rebuilt from the graph and driven with its own trace — the same inputs, ticks and
 /// stop, in the same order — and its outputs are compared with the recorded ones, in order on
-/// each output, by their encoding.
+/// each output, by their encoding. Each life of a node (from one Start to the next) is compared
+/// on its own; a life that ended without its stop (the process was killed) is compared up to
+/// its last recorded output, since what it sent after its trace's last flush died with it.
 fn replay_traced(
     rec: &runtime::recording::Recording,
     df: &flow::Dataflow,
@@ -506,17 +511,20 @@ fn replay_traced(
     use runtime::recording::TraceEvent;
     use std::collections::{BTreeMap, HashMap};
     let bad = |e: String| (EXIT_BAD_INPUT, e);
-    let mut traces: BTreeMap<&str, Vec<&TraceEvent>> = BTreeMap::new();
-    for (key, event) in &rec.traces {
-        if let Some((r, "@trace", node)) = split_key(key)
+    let mut traces: BTreeMap<&str, Vec<(usize, &TraceEvent)>> = BTreeMap::new();
+    for t in &rec.traces {
+        if let Some((r, "@trace", node)) = split_key(&t.key)
             && r == robot
         {
-            traces.entry(node).or_default().push(event);
+            traces.entry(node).or_default().push((t.index, &t.event));
         }
     }
-    let mut recorded: HashMap<&str, Vec<&Msg>> = HashMap::new();
+    let mut recorded: HashMap<&str, Vec<(usize, &Msg)>> = HashMap::new();
     for r in &rec.messages {
-        recorded.entry(r.key.as_str()).or_default().push(&r.msg);
+        recorded
+            .entry(r.key.as_str())
+            .or_default()
+            .push((r.index, &r.msg));
     }
     let encode = |m: &Msg| msgs::codec::encode(m).unwrap_or_default();
     let registry = crate::registry();
@@ -546,20 +554,37 @@ fn replay_traced(
             })
             .map_err(|d| (EXIT_BAD_INPUT, d.to_string()))
         };
+        // The node's lives: where each starts in the file, and whether it reached its stop.
+        let starts: Vec<usize> = events
+            .iter()
+            .filter(|(_, e)| matches!(e, TraceEvent::Start))
+            .map(|(i, _)| *i)
+            .collect();
+        let life_of = |index: usize| starts.partition_point(|&s| s <= index).saturating_sub(1);
+        let mut stopped = vec![false; starts.len()];
+        for (i, e) in &events {
+            if let Some(s) = stopped.get_mut(life_of(*i)) {
+                *s = matches!(e, TraceEvent::Stop);
+            }
+        }
         let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
         let mut out = Outputs::new(names.clone());
-        let mut produced: HashMap<String, Vec<Msg>> = HashMap::new();
+        // (life, output) → what the replay sent.
+        let mut produced: HashMap<(usize, String), Vec<Msg>> = HashMap::new();
         let mut op: Option<Box<dyn Operator>> = None;
-        let (mut starts, mut errors) = (0, 0);
+        let mut life = None;
+        let mut errors = 0;
         let key_of = |o: &str| format!("forkflow/{robot}/{id}/{o}");
         let is_cmd = names.iter().any(|o| key_of(o) == cmd_key);
-        for event in &events {
+        for (_, event) in &events {
             if matches!(event, TraceEvent::Start) {
                 op = Some(build()?);
-                starts += 1;
+                life = Some(life.map_or(0, |l| l + 1));
                 continue;
             }
-            let Some(o) = op.as_mut() else { continue };
+            let (Some(o), Some(l)) = (op.as_mut(), life) else {
+                continue;
+            };
             let r = match event {
                 TraceEvent::Input { input, msg } => o.on_input(input, msg.as_ref(), &mut out),
                 TraceEvent::Tick => {
@@ -580,43 +605,60 @@ fn replay_traced(
                 op = None;
             }
             for (name, m) in out.drain() {
-                produced.entry(name.to_string()).or_default().push(m);
+                produced.entry((l, name.to_string())).or_default().push(m);
             }
         }
         let mut n = NodeReplay {
             node: id.to_string(),
             events: events.len(),
-            starts,
+            starts: starts.len(),
             recorded: 0,
             replayed: 0,
             identical: 0,
             errors,
+            lost: 0,
         };
         for o in &names {
             let key = key_of(o);
-            let want = recorded.get(key.as_str()).map_or(&[][..], |v| &v[..]);
-            let got = produced.get(o).map_or(&[][..], |v| &v[..]);
-            let same = want
-                .iter()
-                .zip(got)
-                .take_while(|(w, g)| encode(w) == encode(g))
-                .count();
-            n.recorded += want.len();
-            n.replayed += got.len();
-            n.identical += same;
-            if key == cmd_key {
-                commands = (want.len(), got.len(), same);
+            let all = recorded.get(key.as_str()).map_or(&[][..], |v| &v[..]);
+            let mut totals = (0, 0, 0);
+            for (l, &reached_stop) in stopped.iter().enumerate() {
+                let want: Vec<&Msg> = all
+                    .iter()
+                    .filter(|(i, _)| life_of(*i) == l)
+                    .map(|(_, m)| *m)
+                    .collect();
+                let mut got: &[Msg] = produced.get(&(l, o.clone())).map_or(&[][..], |v| &v[..]);
+                if !reached_stop && got.len() > want.len() {
+                    // Sent live after the trace's last flush: lost with the process.
+                    n.lost += got.len() - want.len();
+                    got = &got[..want.len()];
+                }
+                let same = want
+                    .iter()
+                    .zip(got)
+                    .take_while(|(w, g)| encode(w) == encode(g))
+                    .count();
+                totals.0 += want.len();
+                totals.1 += got.len();
+                totals.2 += same;
+                if (same < want.len() || got.len() != want.len()) && first_difference.is_none() {
+                    first_difference = Some(serde_json::json!({
+                        "node": id,
+                        "output": o,
+                        "life": l,
+                        "index": same,
+                        "t_s": want.get(same).map(|m| m.header().stamp_ns as f64 * 1e-9),
+                        "recorded": want.get(same).map(|m| serde_json::json!(m)),
+                        "replayed": got.get(same).map(|m| serde_json::json!(m)),
+                    }));
+                }
             }
-            if (same < want.len() || got.len() != want.len()) && first_difference.is_none() {
-                let at = |v: &[_], i: usize| v.get(i).map(|m: &&Msg| serde_json::json!(m));
-                first_difference = Some(serde_json::json!({
-                    "node": id,
-                    "output": o,
-                    "index": same,
-                    "t_s": want.get(same).map(|m| m.header().stamp_ns as f64 * 1e-9),
-                    "recorded": at(want, same),
-                    "replayed": got.get(same).map(|m| serde_json::json!(m)),
-                }));
+            n.recorded += totals.0;
+            n.replayed += totals.1;
+            n.identical += totals.2;
+            if key == cmd_key {
+                commands = totals;
             }
         }
         nodes.push(n);
@@ -655,7 +697,7 @@ pub fn replay(
                 );
                 for n in &r.nodes {
                     println!(
-                        "  {:<10} {:>6} trace events: {} of {} outputs reproduced ({} produced){}{}",
+                        "  {:<10} {:>6} trace events: {} of {} outputs reproduced ({} produced){}{}{}",
                         n.node,
                         n.events,
                         n.identical,
@@ -668,6 +710,14 @@ pub fn replay(
                         },
                         if n.errors > 0 {
                             format!(", {} operator errors", n.errors)
+                        } else {
+                            String::new()
+                        },
+                        if n.lost > 0 {
+                            format!(
+                                ", {} sent after a killed life's last flush (not compared)",
+                                n.lost
+                            )
                         } else {
                             String::new()
                         }

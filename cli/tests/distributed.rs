@@ -80,6 +80,17 @@ impl Run {
     /// `forkflow run <dataflow> --machine <machine> --speed <speed> --json`, inside network
     /// namespace `netns` if given.
     fn start(dataflow: &Path, machine: &str, speed: f64, netns: Option<&str>) -> Run {
+        Self::start_with(dataflow, machine, speed, netns, &[])
+    }
+
+    /// [`Run::start`] with `more` arguments.
+    fn start_with(
+        dataflow: &Path,
+        machine: &str,
+        speed: f64,
+        netns: Option<&str>,
+        more: &[&str],
+    ) -> Run {
         let bin = env!("CARGO_BIN_EXE_forkflow");
         let mut c = match netns {
             Some(ns) => {
@@ -98,6 +109,7 @@ impl Run {
                 &speed.to_string(),
                 "--json",
             ])
+            .args(more)
             .current_dir(root())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -403,7 +415,8 @@ fn pids_running(words: &[&str]) -> Vec<u32> {
 }
 
 #[test]
-fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes() {
+fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_the_recording_replays()
+ {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let robot = format!("kill-{}", std::process::id());
     let dataflow = variant(
@@ -421,7 +434,9 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         ],
     );
     let path = dataflow.to_string_lossy().into_owned();
-    let run = Run::start(&dataflow, "robot", 2.0, None);
+    let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
+    let rec_s = rec.to_string_lossy().into_owned();
+    let run = Run::start_with(&dataflow, "robot", 2.0, None, &["--record", &rec_s]);
     let deadline = Instant::now() + Duration::from_secs(30);
     let planner = loop {
         if let Some(&pid) = pids_running(&["node", "planner", "--dataflow", &path]).first() {
@@ -484,6 +499,26 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_and_the_mission_resumes(
         "did not brake: {w}"
     );
     // And after the restart the mission went on to the goal (success above).
+
+    // The run was recorded: the planner's two lives replay, each from its own start; the
+    // killed one up to the last output its trace holds.
+    assert!(
+        err.contains("the trace of planner was cut 1 time(s) (killed and restarted)"),
+        "{err}"
+    );
+    let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let r = json_line(&out);
+    assert!(r["recorded"].as_u64().unwrap() > 400, "{r}");
+    assert_eq!(r["identical"], r["recorded"], "{r}");
+    for n in r["nodes"].as_array().unwrap() {
+        let starts = if n["node"] == "planner" { 2 } else { 1 };
+        assert_eq!(n["starts"], starts, "{n}");
+        assert!(n["recorded"].as_u64().unwrap() > 0, "{n}");
+        assert_eq!(n["identical"], n["recorded"], "{n}");
+        assert_eq!(n["replayed"], n["recorded"], "{n}");
+    }
+    let _ = std::fs::remove_file(&rec);
 }
 
 #[test]
@@ -565,10 +600,10 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     drop(run);
 }
 
-#[test]
-fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let robot = format!("rec-{}", std::process::id());
+/// A copy of `dataflow.yml` as robot `<prefix>-<pid>` on a free loopback port, and where its
+/// recording goes: (robot, endpoint, dataflow file, recording).
+fn default_to_record(prefix: &str) -> (String, String, PathBuf, PathBuf) {
+    let robot = format!("{prefix}-{}", std::process::id());
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let dataflow = variant(
         "dataflow.yml",
@@ -576,6 +611,13 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
         &[("tcp/127.0.0.1:7447", endpoint.clone())],
     );
     let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
+    (robot, endpoint, dataflow, rec)
+}
+
+#[test]
+fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let (robot, endpoint, dataflow, rec) = default_to_record("rec");
     let rec_s = rec.to_string_lossy().into_owned();
     let run = Run::start(&dataflow, "robot", 5.0, None);
     // The recorder waits for the router, then records until the run ends.
@@ -617,14 +659,7 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
 #[test]
 fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let robot = format!("trace-{}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let dataflow = variant(
-        "dataflow.yml",
-        &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
-    );
-    let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
+    let (robot, endpoint, dataflow, rec) = default_to_record("trace");
     let rec_s = rec.to_string_lossy().into_owned();
     let df_s = dataflow.to_string_lossy().into_owned();
     let (code, out, err) = forkflow(&["run", &df_s, "--speed", "5", "--json", "--record", &rec_s]);

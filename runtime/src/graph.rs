@@ -277,7 +277,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;
     for id in &ids {
         let _ = std::fs::remove_file(opts.work_dir.join(format!("{id}.report.json")));
-        let _ = std::fs::remove_file(trace_file(opts, id));
+        remove_traces(opts, id);
     }
     say(
         &err,
@@ -445,6 +445,14 @@ fn record_run(df: &Dataflow, opts: &RunOptions, machine: &str, out: &Path, err: 
                     started.elapsed().as_secs_f64()
                 ),
             );
+            for (node, n) in &r.cut {
+                say(
+                    err,
+                    &format!(
+                        "the trace of {node} was cut {n} time(s) (killed and restarted): what it sent after its last write is not in the recording, and the replay compares up to there"
+                    ),
+                );
+            }
             if !r.unfinished.is_empty() {
                 say(
                     err,
@@ -457,8 +465,18 @@ fn record_run(df: &Dataflow, opts: &RunOptions, machine: &str, out: &Path, err: 
         }
         Err(e) => say(err, &format!("error: the recording failed: {e}")),
     }
-    for (_, f) in &traced {
-        let _ = std::fs::remove_file(f);
+    for (id, _) in &traced {
+        remove_traces(opts, id);
+    }
+}
+
+/// Removes the trace files of node `id`'s lives.
+fn remove_traces(opts: &RunOptions, id: &str) {
+    let first = trace_file(opts, id);
+    for life in 0.. {
+        if std::fs::remove_file(crate::recording::life_file(&first, life)).is_err() {
+            break;
+        }
     }
 }
 

@@ -27,9 +27,10 @@ pub struct NodeOptions {
     pub router: Option<String>,
     /// How many times the supervisor restarted this node before (reported in its health).
     pub restarts: u32,
-    /// The run is recorded for an exact replay (`forkflow run --record`): the node appends
-    /// every call its operator gets and every message it sends to this file
-    /// ([`crate::recording::Tracer`]); the supervisor makes the recording of them at the end.
+    /// The run is recorded for an exact replay (`forkflow run --record`): the node writes every
+    /// call its operator gets and every message it sends to this file (a restarted node to
+    /// [`crate::recording::life_file`]; [`crate::recording::Tracer`]); the supervisor makes the
+    /// recording of them at the end.
     pub trace: Option<PathBuf>,
 }
 
@@ -315,7 +316,10 @@ pub fn run_node(
         .map_err(|e| link_err(e.to_string()))?;
     }
     let mut tracer = match &opts.trace {
-        Some(path) => Some(crate::recording::Tracer::open(path).map_err(link_err)?),
+        Some(path) => Some(
+            crate::recording::Tracer::open(&crate::recording::life_file(path, opts.restarts))
+                .map_err(link_err)?,
+        ),
         None => None,
     };
     let trace = |event: crate::recording::TraceEvent| {

@@ -258,24 +258,33 @@ enum Traced {
 /// calls its operator gets and the messages it sends, in order, each as a length-prefixed
 /// [`msgs::codec`] frame. The control loop only copies each message and hands it over; a
 /// background thread of the node's own ([`crate::background_thread`]) encodes and writes. Nothing is dropped: when the thread is
-/// 256 messages behind, the loop waits. The file is appended to, so a restarted node's calls
-/// follow its predecessor's (after a new [`TraceEvent::Start`]).
+/// 256 messages behind, the loop waits. A restarted node writes a file of its own
+/// ([`life_file`]), which the recording takes after its predecessor's.
 pub struct Tracer {
     tx: mpsc::SyncSender<Traced>,
     thread: std::thread::JoinHandle<Result<(), String>>,
+}
+
+/// The trace file of a node's life after `restarts` restarts: `path` for its first, then
+/// `path.1`, `path.2`, … (a process killed mid-write leaves a frame cut short; its successor
+/// starts a file of its own).
+pub fn life_file(path: &Path, restarts: u32) -> PathBuf {
+    if restarts == 0 {
+        return path.to_path_buf();
+    }
+    let mut p = path.as_os_str().to_owned();
+    p.push(format!(".{restarts}"));
+    PathBuf::from(p)
 }
 
 /// Messages a tracer holds before the loop waits for its thread.
 const TRACER_DEPTH: usize = 256;
 
 impl Tracer {
-    /// Opens (appending) the trace file at `path`.
+    /// Creates the trace file at `path` ([`life_file`]).
     pub fn open(path: &Path) -> Result<Tracer, String> {
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| format!("the trace file {}: {e}", path.display()))?;
+        let file =
+            File::create(path).map_err(|e| format!("the trace file {}: {e}", path.display()))?;
         let (tx, rx) = mpsc::sync_channel::<Traced>(TRACER_DEPTH);
         let where_ = path.display().to_string();
         let thread = std::thread::Builder::new()
@@ -344,38 +353,65 @@ pub struct RunRecording {
     /// Nodes whose trace does not end with their stop (killed, or cut short): a replay of their
     /// last moments is incomplete. Empty normally.
     pub unfinished: Vec<String>,
+    /// Nodes with a life before their last that ended without its stop (killed and restarted),
+    /// and how many: what they sent after their last flush is not in the recording.
+    pub cut: Vec<(String, usize)>,
 }
 
-/// One node's trace file, read frame by frame.
+/// One node's trace files (one per life), read frame by frame.
 struct TraceReader {
     node: String,
-    r: std::io::BufReader<File>,
+    /// The files of its lives still to read.
+    files: std::vec::IntoIter<PathBuf>,
+    r: Option<std::io::BufReader<File>>,
     /// The stamp of the last message in it (what a tick or a stop is logged at).
     stamp: u64,
     /// The last call read.
     last: Option<TraceEvent>,
+    /// Lives that ended without their stop, before the last one.
+    cut: usize,
 }
 
 impl TraceReader {
-    /// The next frame, with the stamp to log it at; `None` at the end (or a frame cut short).
+    /// The next frame, with the stamp to log it at; `None` at the end. A frame cut short ends
+    /// its life's file.
     fn next(&mut self) -> Option<(u64, Traced)> {
-        use std::io::Read;
-        let mut len = [0u8; 4];
-        self.r.read_exact(&mut len).ok()?;
-        let mut buf = vec![0u8; u32::from_le_bytes(len) as usize];
-        self.r.read_exact(&mut buf).ok()?;
-        let t: Traced = msgs::codec::decode(&buf).ok()?;
-        match &t {
-            Traced::Output { msg, .. } | Traced::Event(TraceEvent::Input { msg, .. }) => {
-                self.stamp = msg.header().stamp_ns;
+        loop {
+            let r = match &mut self.r {
+                Some(r) => r,
+                None => {
+                    let f = File::open(self.files.next()?).ok()?;
+                    if self.last.is_some() && self.last != Some(TraceEvent::Stop) {
+                        self.cut += 1;
+                    }
+                    self.r.insert(std::io::BufReader::with_capacity(1 << 20, f))
+                }
+            };
+            let Some(t) = read_frame(r) else {
+                self.r = None;
+                continue;
+            };
+            match &t {
+                Traced::Output { msg, .. } | Traced::Event(TraceEvent::Input { msg, .. }) => {
+                    self.stamp = msg.header().stamp_ns;
+                }
+                Traced::Event(_) => {}
             }
-            Traced::Event(_) => {}
+            if let Traced::Event(e) = &t {
+                self.last = Some(e.clone());
+            }
+            return Some((self.stamp, t));
         }
-        if let Traced::Event(e) = &t {
-            self.last = Some(e.clone());
-        }
-        Some((self.stamp, t))
     }
+}
+
+/// One length-prefixed frame; `None` at the end or for a frame cut short.
+fn read_frame(r: &mut impl std::io::Read) -> Option<Traced> {
+    let mut len = [0u8; 4];
+    r.read_exact(&mut len).ok()?;
+    let mut buf = vec![0u8; u32::from_le_bytes(len) as usize];
+    r.read_exact(&mut buf).ok()?;
+    msgs::codec::decode(&buf).ok()
 }
 
 /// Makes the recording of a run recorded for replay, from its nodes' trace files
@@ -392,13 +428,21 @@ pub fn write_run_recording(
     w.write_metadata(RUN_METADATA, metadata)?;
     let mut readers = Vec::new();
     for (node, path) in traces {
+        let lives: Vec<PathBuf> = (0..)
+            .map(|n| life_file(path, n))
+            .take_while(|p| p.exists())
+            .collect();
         // A node that never started has no file.
-        let Ok(f) = File::open(path) else { continue };
+        if lives.is_empty() {
+            continue;
+        }
         readers.push(TraceReader {
             node: node.clone(),
-            r: std::io::BufReader::with_capacity(1 << 20, f),
+            files: lives.into_iter(),
+            r: None,
             stamp: 0,
             last: None,
+            cut: 0,
         });
     }
     let mut heads: Vec<Option<(u64, Traced)>> = readers.iter_mut().map(TraceReader::next).collect();
@@ -430,6 +474,11 @@ pub fn write_run_recording(
                 .map(|(n, _)| n.clone()),
         )
         .collect();
+    let cut = readers
+        .iter()
+        .filter(|r| r.cut > 0)
+        .map(|r| (r.node.clone(), r.cut))
+        .collect();
     let (messages, channels, trace_events) = (w.messages(), w.channels(), w.trace_events());
     Ok(RunRecording {
         path: w.finish()?,
@@ -437,6 +486,7 @@ pub fn write_run_recording(
         channels,
         trace_events,
         unfinished,
+        cut,
     })
 }
 
@@ -449,6 +499,19 @@ pub struct Recorded {
     pub log_time: u64,
     /// The message.
     pub msg: Msg,
+    /// Its place among all the file's messages and trace events (0, 1, …).
+    pub index: usize,
+}
+
+/// One event of a node's trace in a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceEntry {
+    /// Its place among all the file's messages and trace events (0, 1, …).
+    pub index: usize,
+    /// Its key ([`trace_key`]).
+    pub key: String,
+    /// The event.
+    pub event: TraceEvent,
 }
 
 /// A whole recording.
@@ -456,8 +519,8 @@ pub struct Recorded {
 pub struct Recording {
     /// The messages, in file order.
     pub messages: Vec<Recorded>,
-    /// The trace events, in file order: (key, event).
-    pub traces: Vec<(String, TraceEvent)>,
+    /// The trace events, in file order.
+    pub traces: Vec<TraceEntry>,
     /// The metadata records: name → pairs.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
@@ -523,7 +586,11 @@ pub fn read_recording(path: &Path) -> Result<Recording, String> {
         };
         if schema == TRACE_SCHEMA {
             let event: TraceEvent = serde_json::from_slice(&m.data).map_err(undecodable)?;
-            out.traces.push((m.channel.topic.clone(), event));
+            out.traces.push(TraceEntry {
+                index: i,
+                key: m.channel.topic.clone(),
+                event,
+            });
             continue;
         }
         let msg: Msg = serde_json::from_slice(&m.data).map_err(undecodable)?;
@@ -531,6 +598,7 @@ pub fn read_recording(path: &Path) -> Result<Recording, String> {
             key: m.channel.topic.clone(),
             log_time: m.log_time,
             msg,
+            index: i,
         });
     }
     Ok(out)
@@ -635,11 +703,16 @@ mod tests {
         t.output("pose", pose(50));
         t.output("pose", pose(150));
         t.close().unwrap();
-        // b was killed while writing: its last frame is cut short (and ignored), and it never
-        // reached its stop; c never started.
+        // b was killed while writing: its last frame is cut short (and ignored); its second
+        // life has a file of its own and reaches its stop. c never started.
         let mut f = std::fs::OpenOptions::new().append(true).open(&b).unwrap();
         f.write_all(&[200, 0, 0, 0, 1, 2]).unwrap();
         drop(f);
+        let t = Tracer::open(&life_file(&b, 1)).unwrap();
+        t.event(TraceEvent::Start);
+        t.output("pose", pose(200));
+        t.event(TraceEvent::Stop);
+        t.close().unwrap();
         let out = dir.join("run.mcap");
         let meta = BTreeMap::from([("dataflow".to_string(), "x.yml".to_string())]);
         let r = write_run_recording(
@@ -649,8 +722,9 @@ mod tests {
             meta.clone(),
         )
         .unwrap();
-        assert_eq!(r.unfinished, ["b", "c"]);
-        assert_eq!((r.messages, r.trace_events, r.channels), (8, 5, 4));
+        assert_eq!(r.unfinished, ["c"]);
+        assert_eq!(r.cut, [("b".to_string(), 1)]);
+        assert_eq!((r.messages, r.trace_events, r.channels), (11, 7, 4));
         let rec = read_recording(&out).unwrap();
         assert_eq!(rec.metadata[RUN_METADATA], meta);
         let got: Vec<(&str, &Msg)> = rec
@@ -664,10 +738,21 @@ mod tests {
                 ("forkflow/r/b/pose", &pose(50)),
                 ("forkflow/r/a/cmd", &cmd),
                 ("forkflow/r/b/pose", &pose(150)),
+                ("forkflow/r/b/pose", &pose(200)),
             ]
         );
-        let events: Vec<(&str, &TraceEvent)> =
-            rec.traces.iter().map(|(k, e)| (k.as_str(), e)).collect();
+        // Every entry knows its place in the file.
+        let places: Vec<usize> = rec.messages.iter().map(|m| m.index).collect();
+        assert_eq!(places, [2, 4, 7, 9]);
+        let events: Vec<(&str, &TraceEvent)> = rec
+            .traces
+            .iter()
+            .map(|t| (t.key.as_str(), &t.event))
+            .collect();
+        assert_eq!(
+            rec.traces[5].index, 8,
+            "b's second life starts after its first's outputs"
+        );
         assert_eq!(
             events,
             [
@@ -682,6 +767,8 @@ mod tests {
                 ),
                 ("forkflow/r/@trace/a", &TraceEvent::Tick),
                 ("forkflow/r/@trace/a", &TraceEvent::Stop),
+                ("forkflow/r/@trace/b", &TraceEvent::Start),
+                ("forkflow/r/@trace/b", &TraceEvent::Stop),
             ]
         );
         let _ = std::fs::remove_dir_all(&dir);
