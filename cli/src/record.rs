@@ -244,6 +244,10 @@ pub struct ReplayResult {
     pub first_difference: Option<serde_json::Value>,
     /// Traced: every replayed node's figures.
     pub nodes: Vec<NodeReplay>,
+    /// Traced: inputs fed what the replayed stack sent (the recording held them by reference).
+    pub fed_replayed: usize,
+    /// Traced: inputs fed as recorded (the bridge's outputs, inputs from another machine).
+    pub fed_recorded: usize,
 }
 
 /// One node of a traced replay.
@@ -455,6 +459,8 @@ pub fn replay_file(
         identical,
         first_difference,
         nodes: Vec::new(),
+        fed_replayed: 0,
+        fed_recorded: 0,
     })
 }
 
@@ -494,12 +500,44 @@ fn recorded_dataflow(
     Ok((df, format!("{file} (as recorded)")))
 }
 
-/// A `forkflow run --record` recording: every operator but the bridge (the recording stands in
-/// for it) is rebuilt from the graph and driven with its own trace — the same inputs, ticks and
-/// stop, in the same order — and its outputs are compared with the recorded ones, in order on
-/// each output, by their encoding. Each life of a node (from one Start to the next) is compared
-/// on its own; a life that ended without its stop (the process was killed) is compared up to
-/// its last recorded output, since what it sent after its trace's last flush died with it.
+/// One node of a traced replay while it runs.
+struct Replaying<'a> {
+    id: &'a str,
+    ni: flow::NodeIndex,
+    names: Vec<String>,
+    op: Option<Box<dyn Operator>>,
+    out: Outputs,
+    /// Where each of its lives starts in the file.
+    starts: Vec<usize>,
+    /// Whether each life reached its stop.
+    stopped: Vec<bool>,
+    /// The life being replayed.
+    life: Option<usize>,
+    /// (life, output) → what the replay sent.
+    produced: std::collections::HashMap<(usize, String), Vec<Msg>>,
+    events: usize,
+    errors: usize,
+    is_cmd: bool,
+}
+
+impl Replaying<'_> {
+    fn life_of(&self, index: usize) -> usize {
+        self.starts
+            .partition_point(|&s| s <= index)
+            .saturating_sub(1)
+    }
+}
+
+/// A `forkflow run --record` recording, replayed as a stack in place of its bridge: every
+/// operator but the bridge is rebuilt from the graph and driven with its own trace — the same
+/// calls in the same order, all nodes' interleaved as the file has them. An input the trace
+/// holds by reference ([`runtime::recording::TraceEvent::InputFrom`]) is fed what the replayed
+/// sender sent (the bridge's: what the recording holds); one held whole (from another machine,
+/// or not found among the sender's latest) is fed as recorded. Each node's outputs are compared
+/// with the recorded ones, in order on each output, by their encoding, and each life of a node
+/// (from one Start to the next) on its own; a life that ended without its stop (the process was
+/// killed) up to its last recorded output, since what it sent after its trace's last flush died
+/// with it.
 fn replay_traced(
     rec: &runtime::recording::Recording,
     df: &flow::Dataflow,
@@ -509,16 +547,14 @@ fn replay_traced(
     cmd_key: &str,
 ) -> Result<ReplayResult, (u8, String)> {
     use runtime::recording::TraceEvent;
-    use std::collections::{BTreeMap, HashMap};
+    use std::collections::HashMap;
     let bad = |e: String| (EXIT_BAD_INPUT, e);
-    let mut traces: BTreeMap<&str, Vec<(usize, &TraceEvent)>> = BTreeMap::new();
-    for t in &rec.traces {
-        if let Some((r, "@trace", node)) = split_key(&t.key)
-            && r == robot
-        {
-            traces.entry(node).or_default().push((t.index, &t.event));
+    let traced = |key: &str| -> Option<String> {
+        match split_key(key) {
+            Some((r, "@trace", node)) if r == robot => Some(node.to_string()),
+            _ => None,
         }
-    }
+    };
     let mut recorded: HashMap<&str, Vec<(usize, &Msg)>> = HashMap::new();
     for r in &rec.messages {
         recorded
@@ -526,142 +562,227 @@ fn replay_traced(
             .or_default()
             .push((r.index, &r.msg));
     }
-    let encode = |m: &Msg| msgs::codec::encode(m).unwrap_or_default();
     let registry = crate::registry();
-    let mut nodes = Vec::new();
-    let mut first_difference = None;
-    let mut commands = (0, 0, 0); // recorded, replayed, identical
-    let mut ticks = 0;
-    for (id, events) in traces {
+    let mut nodes: Vec<Replaying> = Vec::new();
+    let mut slot: HashMap<String, usize> = HashMap::new();
+    for t in &rec.traces {
+        let Some(id) = traced(&t.key) else { continue };
         if id == bridge {
             continue;
         }
-        let Some(ni) = df.find(id) else {
-            return Err(bad(format!(
-                "the recording traces node `{id}`, which {dataflow} does not have"
-            )));
-        };
-        let node = df.node(ni);
-        let Some(factory) = node.operator().and_then(|o| registry.factory(o)) else {
-            return Err(bad(format!(
-                "{dataflow}: node `{id}` is not a built-in operator: it cannot be replayed"
-            )));
-        };
-        let build = || {
-            factory(&flow::NodeContext {
-                dataflow: df,
-                node: ni,
-            })
-            .map_err(|d| (EXIT_BAD_INPUT, d.to_string()))
-        };
-        // The node's lives: where each starts in the file, and whether it reached its stop.
-        let starts: Vec<usize> = events
-            .iter()
-            .filter(|(_, e)| matches!(e, TraceEvent::Start))
-            .map(|(i, _)| *i)
-            .collect();
-        let life_of = |index: usize| starts.partition_point(|&s| s <= index).saturating_sub(1);
-        let mut stopped = vec![false; starts.len()];
-        for (i, e) in &events {
-            if let Some(s) = stopped.get_mut(life_of(*i)) {
-                *s = matches!(e, TraceEvent::Stop);
+        let k = match slot.get(&id) {
+            Some(&k) => k,
+            None => {
+                let Some(ni) = df.find(&id) else {
+                    return Err(bad(format!(
+                        "the recording traces node `{id}`, which {dataflow} does not have"
+                    )));
+                };
+                let node = df.node(ni);
+                if node.operator().and_then(|o| registry.factory(o)).is_none() {
+                    return Err(bad(format!(
+                        "{dataflow}: node `{id}` is not a built-in operator: it cannot be replayed"
+                    )));
+                }
+                let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
+                let key_of = |o: &String| format!("forkflow/{robot}/{}/{o}", node.id());
+                nodes.push(Replaying {
+                    id: node.id(),
+                    ni,
+                    is_cmd: names.iter().any(|o| key_of(o) == cmd_key),
+                    out: Outputs::new(names.clone()),
+                    names,
+                    op: None,
+                    starts: Vec::new(),
+                    stopped: Vec::new(),
+                    life: None,
+                    produced: HashMap::new(),
+                    events: 0,
+                    errors: 0,
+                });
+                slot.insert(id, nodes.len() - 1);
+                nodes.len() - 1
             }
+        };
+        let n = &mut nodes[k];
+        n.events += 1;
+        if t.event == TraceEvent::Start {
+            n.starts.push(t.index);
+            n.stopped.push(false);
         }
-        let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
-        let mut out = Outputs::new(names.clone());
-        // (life, output) → what the replay sent.
-        let mut produced: HashMap<(usize, String), Vec<Msg>> = HashMap::new();
-        let mut op: Option<Box<dyn Operator>> = None;
-        let mut life = None;
-        let mut errors = 0;
-        let key_of = |o: &str| format!("forkflow/{robot}/{id}/{o}");
-        let is_cmd = names.iter().any(|o| key_of(o) == cmd_key);
-        for (_, event) in &events {
-            if matches!(event, TraceEvent::Start) {
-                op = Some(build()?);
-                life = Some(life.map_or(0, |l| l + 1));
-                continue;
-            }
-            let (Some(o), Some(l)) = (op.as_mut(), life) else {
-                continue;
-            };
-            let r = match event {
-                TraceEvent::Input { input, msg } => o.on_input(input, msg.as_ref(), &mut out),
-                TraceEvent::Tick => {
-                    if is_cmd {
-                        ticks += 1;
+        if let Some(s) = n.stopped.last_mut() {
+            *s = t.event == TraceEvent::Stop;
+        }
+    }
+    // Per output key: the ordinal of the first message of each life of its node.
+    let firsts = |n: &Replaying, key: &str| -> Vec<usize> {
+        let all = recorded.get(key).map_or(&[][..], |v| &v[..]);
+        (0..n.starts.len())
+            .map(|l| all.partition_point(|(i, _)| n.life_of(*i) < l))
+            .collect()
+    };
+    let mut firsts_of: HashMap<String, Vec<usize>> = HashMap::new();
+    for n in &nodes {
+        for o in &n.names {
+            let key = format!("forkflow/{robot}/{}/{o}", n.id);
+            let f = firsts(n, &key);
+            firsts_of.insert(key, f);
+        }
+    }
+    let (mut fed_replayed, mut fed_recorded) = (0usize, 0usize);
+    let mut ticks = 0;
+    for t in &rec.traces {
+        let Some(id) = traced(&t.key) else { continue };
+        let Some(&k) = slot.get(&id) else { continue };
+        // An input by reference: what the replayed sender sent there, else the recording's.
+        let referenced = match &t.event {
+            TraceEvent::InputFrom { key, index, .. } => {
+                let index = *index as usize;
+                let replayed = split_key(key).and_then(|(_, src, output)| {
+                    let s = &nodes[*slot.get(src)?];
+                    let firsts = firsts_of.get(key.as_str())?;
+                    let life = firsts.partition_point(|&f| f <= index).checked_sub(1)?;
+                    s.produced
+                        .get(&(life, output.to_string()))?
+                        .get(index - firsts[life])
+                        .cloned()
+                });
+                match replayed {
+                    Some(m) => {
+                        fed_replayed += 1;
+                        Some(m)
                     }
-                    o.on_tick(&mut out)
+                    None => {
+                        fed_recorded += 1;
+                        let m = recorded
+                            .get(key.as_str())
+                            .and_then(|v| v.get(index))
+                            .map(|(_, m)| (*m).clone())
+                            .ok_or_else(|| {
+                                bad(format!(
+                                    "the trace of `{id}` refers to message {index} of {key}, which the recording does not hold"
+                                ))
+                            })?;
+                        Some(m)
+                    }
                 }
-                TraceEvent::Stop => {
-                    o.on_stop(&mut out);
-                    Ok(())
-                }
-                TraceEvent::Start => Ok(()),
-            };
-            if r.is_err() || out.take_error().is_some() {
-                // The live process failed here too: its operator is gone until the restart.
-                errors += 1;
-                op = None;
             }
-            for (name, m) in out.drain() {
-                produced.entry((l, name.to_string())).or_default().push(m);
-            }
+            _ => None,
+        };
+        let n = &mut nodes[k];
+        if t.event == TraceEvent::Start {
+            let factory = df
+                .node(n.ni)
+                .operator()
+                .and_then(|o| registry.factory(o))
+                .ok_or_else(|| bad(format!("node `{id}` has no operator")))?;
+            n.op = Some(
+                factory(&flow::NodeContext {
+                    dataflow: df,
+                    node: n.ni,
+                })
+                .map_err(|d| (EXIT_BAD_INPUT, d.to_string()))?,
+            );
+            n.life = Some(n.life.map_or(0, |l| l + 1));
+            continue;
         }
-        let mut n = NodeReplay {
-            node: id.to_string(),
-            events: events.len(),
-            starts: starts.len(),
+        let (Some(o), Some(l)) = (n.op.as_mut(), n.life) else {
+            continue;
+        };
+        let r = match &t.event {
+            TraceEvent::Input { input, msg } => {
+                fed_recorded += 1;
+                o.on_input(input, msg.as_ref(), &mut n.out)
+            }
+            TraceEvent::InputFrom { input, .. } => match &referenced {
+                Some(m) => o.on_input(input, m.as_ref(), &mut n.out),
+                None => Ok(()),
+            },
+            TraceEvent::Tick => {
+                if n.is_cmd {
+                    ticks += 1;
+                }
+                o.on_tick(&mut n.out)
+            }
+            TraceEvent::Stop => {
+                o.on_stop(&mut n.out);
+                Ok(())
+            }
+            TraceEvent::Start => Ok(()),
+        };
+        if r.is_err() || n.out.take_error().is_some() {
+            // The live process failed here too: its operator is gone until the restart.
+            n.errors += 1;
+            n.op = None;
+        }
+        for (name, m) in n.out.drain() {
+            n.produced.entry((l, name.to_string())).or_default().push(m);
+        }
+    }
+    let encode = |m: &Msg| msgs::codec::encode(m).unwrap_or_default();
+    let mut results = Vec::new();
+    // The difference earliest in the file.
+    let mut first: Option<(usize, serde_json::Value)> = None;
+    let mut commands = (0, 0, 0); // recorded, replayed, identical
+    nodes.sort_by(|a, b| a.id.cmp(b.id));
+    for n in &nodes {
+        let mut r = NodeReplay {
+            node: n.id.to_string(),
+            events: n.events,
+            starts: n.starts.len(),
             recorded: 0,
             replayed: 0,
             identical: 0,
-            errors,
+            errors: n.errors,
             lost: 0,
         };
-        for o in &names {
-            let key = key_of(o);
+        for o in &n.names {
+            let key = format!("forkflow/{robot}/{}/{o}", n.id);
             let all = recorded.get(key.as_str()).map_or(&[][..], |v| &v[..]);
             let mut totals = (0, 0, 0);
-            for (l, &reached_stop) in stopped.iter().enumerate() {
-                let want: Vec<&Msg> = all
-                    .iter()
-                    .filter(|(i, _)| life_of(*i) == l)
-                    .map(|(_, m)| *m)
-                    .collect();
-                let mut got: &[Msg] = produced.get(&(l, o.clone())).map_or(&[][..], |v| &v[..]);
+            for (l, &reached_stop) in n.stopped.iter().enumerate() {
+                let want: Vec<&(usize, &Msg)> =
+                    all.iter().filter(|(i, _)| n.life_of(*i) == l).collect();
+                let mut got: &[Msg] = n.produced.get(&(l, o.clone())).map_or(&[][..], |v| &v[..]);
                 if !reached_stop && got.len() > want.len() {
                     // Sent live after the trace's last flush: lost with the process.
-                    n.lost += got.len() - want.len();
+                    r.lost += got.len() - want.len();
                     got = &got[..want.len()];
                 }
                 let same = want
                     .iter()
                     .zip(got)
-                    .take_while(|(w, g)| encode(w) == encode(g))
+                    .take_while(|((_, w), g)| encode(w) == encode(g))
                     .count();
                 totals.0 += want.len();
                 totals.1 += got.len();
                 totals.2 += same;
-                if (same < want.len() || got.len() != want.len()) && first_difference.is_none() {
-                    first_difference = Some(serde_json::json!({
-                        "node": id,
-                        "output": o,
-                        "life": l,
-                        "index": same,
-                        "t_s": want.get(same).map(|m| m.header().stamp_ns as f64 * 1e-9),
-                        "recorded": want.get(same).map(|m| serde_json::json!(m)),
-                        "replayed": got.get(same).map(|m| serde_json::json!(m)),
-                    }));
+                if same < want.len() || got.len() != want.len() {
+                    let at = want.get(same).map_or(usize::MAX, |(i, _)| *i);
+                    if first.as_ref().is_none_or(|(f, _)| at < *f) {
+                        first = Some((
+                            at,
+                            serde_json::json!({
+                                "node": n.id,
+                                "output": o,
+                                "life": l,
+                                "index": same,
+                                "t_s": want.get(same).map(|(_, m)| m.header().stamp_ns as f64 * 1e-9),
+                                "recorded": want.get(same).map(|(_, m)| serde_json::json!(m)),
+                                "replayed": got.get(same).map(|m| serde_json::json!(m)),
+                            }),
+                        ));
+                    }
                 }
             }
-            n.recorded += totals.0;
-            n.replayed += totals.1;
-            n.identical += totals.2;
+            r.recorded += totals.0;
+            r.replayed += totals.1;
+            r.identical += totals.2;
             if key == cmd_key {
                 commands = totals;
             }
         }
-        nodes.push(n);
+        results.push(r);
     }
     Ok(ReplayResult {
         robot: robot.to_string(),
@@ -670,8 +791,10 @@ fn replay_traced(
         recorded: commands.0,
         replayed: commands.1,
         identical: commands.2,
-        first_difference,
-        nodes,
+        first_difference: first.map(|(_, v)| v),
+        nodes: results,
+        fed_replayed,
+        fed_recorded,
     })
 }
 
@@ -695,6 +818,12 @@ pub fn replay(
                     "replayed {} ticks of robot `{}`: {} of {} recorded commands reproduced bit for bit ({} produced)",
                     r.ticks, r.robot, r.identical, r.recorded, r.replayed
                 );
+                if r.mode == "traced" {
+                    println!(
+                        "  as a stack in place of the bridge: {} inputs fed what the replayed nodes sent, {} as recorded (the bridge's, or whole in a trace)",
+                        r.fed_replayed, r.fed_recorded
+                    );
+                }
                 for n in &r.nodes {
                     println!(
                         "  {:<10} {:>6} trace events: {} of {} outputs reproduced ({} produced){}{}{}",

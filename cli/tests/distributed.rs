@@ -657,7 +657,7 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
 }
 
 #[test]
-fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
+fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_bridge() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let (robot, endpoint, dataflow, rec) = default_to_record("trace");
     let rec_s = rec.to_string_lossy().into_owned();
@@ -670,7 +670,8 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
     );
     assert!(!err.contains("does not reach its stop"), "{err}");
     // The graph is rebuilt from the recording itself (no --dataflow); every operator but the
-    // bridge is driven by its own trace, and every output it sent comes out again, exactly.
+    // bridge is driven by its own trace, fed what the replayed nodes send (the bridge's
+    // outputs as recorded), and every output it sent comes out again, exactly.
     let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
     assert_eq!(code, 0, "{out}{err}");
     let r = json_line(&out);
@@ -680,6 +681,12 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
     assert_eq!(r["identical"].as_u64(), Some(cmds), "{r}");
     assert_eq!(r["replayed"].as_u64(), Some(cmds), "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 400, "{r}");
+    // Most inputs came from the replayed stack itself; the rest are the bridge's outputs.
+    let (from_stack, as_recorded) = (
+        r["fed_replayed"].as_u64().unwrap(),
+        r["fed_recorded"].as_u64().unwrap(),
+    );
+    assert!(from_stack > 3000 && from_stack > as_recorded, "{r}");
     let nodes = r["nodes"].as_array().unwrap();
     let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
     assert_eq!(
@@ -699,7 +706,7 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
         );
     }
     // The same recording against a planner smoothing differently: the replay finds where its
-    // paths part from the recorded ones, and fails.
+    // paths part from the recorded ones first, the tracker's commands follow them, and it fails.
     let changed = variant(
         "dataflow.yml",
         &robot,
@@ -719,6 +726,7 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_node_by_node() {
     let r = json_line(&out);
     assert_eq!(r["first_difference"]["node"], "planner", "{r}");
     assert_eq!(r["first_difference"]["output"], "path", "{r}");
+    assert!(r["identical"].as_u64() < r["recorded"].as_u64(), "{r}");
     let _ = std::fs::remove_file(&rec);
 }
 

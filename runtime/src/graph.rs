@@ -431,17 +431,35 @@ fn record_run(df: &Dataflow, opts: &RunOptions, machine: &str, out: &Path, err: 
         .collect();
     let started = Instant::now();
     let metadata = run_metadata(df, opts, machine);
-    match crate::recording::write_run_recording(out, df.robot(), &traced, metadata) {
+    // Which output feeds each input of this machine's nodes (inputs from another machine are
+    // kept whole: their sender is not recorded here).
+    let mut sources = std::collections::HashMap::new();
+    for (to, inp) in df.links() {
+        let (dst, src) = (df.node(to), df.node(inp.from));
+        if dst.machine == opts.machine && src.machine == opts.machine {
+            sources.insert(
+                (dst.id().to_string(), inp.name.clone()),
+                format!(
+                    "forkflow/{}/{}/{}",
+                    df.robot(),
+                    src.id(),
+                    src.outputs[inp.output].name
+                ),
+            );
+        }
+    }
+    match crate::recording::write_run_recording(out, df.robot(), &traced, &sources, metadata) {
         Ok(r) => {
             say(
                 err,
                 &format!(
-                    "recorded {}: {} messages on {} topics, {} of them the traces of {} node(s) ({:.1} s to write)",
+                    "recorded {}: {} messages on {} topics, {} of them the traces of {} node(s) ({} inputs by reference to the output that sent them; {:.1} s to write)",
                     r.path.display(),
                     r.messages,
                     r.channels,
                     r.trace_events,
                     traced.len(),
+                    r.by_reference,
                     started.elapsed().as_secs_f64()
                 ),
             );

@@ -60,6 +60,16 @@ pub enum TraceEvent {
     Tick,
     /// `on_stop` (the process is ending).
     Stop,
+    /// (In a recording only.) `on_input(input, msg)` where `msg` is the `index`-th message
+    /// (from 0) recorded on `key`, the output that sent it: the recording holds it once.
+    InputFrom {
+        /// The input's name.
+        input: String,
+        /// The output's key (`forkflow/<robot>/<node>/<output>`).
+        key: String,
+        /// Its place among the messages recorded on `key`.
+        index: u64,
+    },
 }
 
 /// The key a node puts its trace on while it is recorded.
@@ -356,6 +366,8 @@ pub struct RunRecording {
     /// Nodes with a life before their last that ended without its stop (killed and restarted),
     /// and how many: what they sent after their last flush is not in the recording.
     pub cut: Vec<(String, usize)>,
+    /// Inputs written as a reference to the output that sent them ([`TraceEvent::InputFrom`]).
+    pub by_reference: u64,
 }
 
 /// One node's trace files (one per life), read frame by frame.
@@ -414,14 +426,24 @@ fn read_frame(r: &mut impl std::io::Read) -> Option<Traced> {
     msgs::codec::decode(&buf).ok()
 }
 
+/// How many of an output's latest messages the recording remembers, to find an input's message
+/// among them.
+const REMEMBERED: usize = 256;
+
+/// An output's latest messages: (index on its key, encoding).
+type Latest = std::collections::VecDeque<(u64, Vec<u8>)>;
+
 /// Makes the recording of a run recorded for replay, from its nodes' trace files
 /// (`(node, file)`): every output on `forkflow/<robot>/<node>/<output>`, every call on
 /// [`trace_key`], merged in stamp order (each node's own order kept), after a `forkflow.run`
-/// metadata record `metadata`.
+/// metadata record `metadata`. `sources` names the output key that feeds each `(node, input)`
+/// of this machine: an input whose message is one of the latest that output sent is written as
+/// [`TraceEvent::InputFrom`] (the message is in the recording once), any other whole.
 pub fn write_run_recording(
     out: &Path,
     robot: &str,
     traces: &[(String, PathBuf)],
+    sources: &HashMap<(String, String), String>,
     metadata: BTreeMap<String, String>,
 ) -> Result<RunRecording, String> {
     let mut w = RecordingWriter::create(out)?;
@@ -446,18 +468,115 @@ pub fn write_run_recording(
         });
     }
     let mut heads: Vec<Option<(u64, Traced)>> = readers.iter_mut().map(TraceReader::next).collect();
-    // The k-way merge: always the head with the smallest stamp (ties: the first node).
-    while let Some(i) = (0..heads.len())
-        .filter(|&i| heads[i].is_some())
-        .min_by_key(|&i| heads[i].as_ref().map(|h| h.0))
-    {
+    let fed: std::collections::HashSet<&String> = sources.values().collect();
+    // Per output key: messages recorded so far, and the latest ones' encodings.
+    let mut sent: HashMap<String, (u64, Latest)> = HashMap::new();
+    let encoded = |m: &Msg| msgs::codec::encode(m).map_err(|e| e.to_string());
+    let mut by_reference = 0u64;
+    // The reader of the node that sends on each key.
+    let sender: HashMap<String, usize> = sources
+        .values()
+        .filter_map(|key| {
+            let node = key
+                .strip_prefix(&format!("forkflow/{robot}/"))?
+                .split('/')
+                .next()?;
+            Some((key.clone(), readers.iter().position(|r| r.node == node)?))
+        })
+        .collect();
+    // Each head input's message, encoded (to look for it among its sender's latest).
+    let mut head_bytes: Vec<Option<Vec<u8>>> = vec![None; heads.len()];
+    // The k-way merge: the head with the smallest stamp; of equal stamps, an output before a
+    // call, then the first node. An input whose message its sender has not written yet, while
+    // the sender is not past its stamp, waits for it (a cycle's input, fed one tick later, has
+    // the stamp of the pipeline's start); when every head waits, the first goes anyway.
+    loop {
+        let mut order: Vec<usize> = (0..heads.len()).filter(|&i| heads[i].is_some()).collect();
+        if order.is_empty() {
+            break;
+        }
+        order.sort_by_key(|&i| {
+            heads[i]
+                .as_ref()
+                .map(|h| (h.0, matches!(h.1, Traced::Event(_))))
+        });
+        for &i in &order {
+            if let (None, Some((_, Traced::Event(TraceEvent::Input { msg, .. })))) =
+                (&head_bytes[i], &heads[i])
+            {
+                head_bytes[i] = Some(encoded(msg)?);
+            }
+        }
+        let waits = |i: usize| -> bool {
+            let Some((stamp, Traced::Event(TraceEvent::Input { input, .. }))) = &heads[i] else {
+                return false;
+            };
+            let Some(key) = sources.get(&(readers[i].node.clone(), input.clone())) else {
+                return false;
+            };
+            let Some(&s) = sender.get(key) else {
+                return false;
+            };
+            let sender_behind = s != i && heads[s].as_ref().is_some_and(|h| h.0 <= *stamp);
+            let written = sent.get(key).is_some_and(|(_, latest)| {
+                latest
+                    .iter()
+                    .any(|(_, b)| Some(b) == head_bytes[i].as_ref())
+            });
+            sender_behind && !written
+        };
+        let i = order
+            .iter()
+            .copied()
+            .find(|&i| !waits(i))
+            .unwrap_or(order[0]);
+        head_bytes[i] = None;
         let Some((stamp, t)) = heads[i].take() else {
             break;
         };
         let node = &readers[i].node;
         match &t {
             Traced::Output { output, msg } => {
-                w.write(&format!("forkflow/{robot}/{node}/{output}"), msg)?;
+                let key = format!("forkflow/{robot}/{node}/{output}");
+                w.write(&key, msg)?;
+                let (n, latest) = sent.entry(key.clone()).or_default();
+                if fed.contains(&key) {
+                    if latest.len() == REMEMBERED {
+                        latest.pop_front();
+                    }
+                    latest.push_back((*n, encoded(msg)?));
+                }
+                *n += 1;
+            }
+            Traced::Event(TraceEvent::Input { input, msg }) => {
+                let found = sources
+                    .get(&(node.clone(), input.clone()))
+                    .and_then(|key| Some((key, sent.get(key)?)))
+                    .map(|(key, (_, latest))| -> Result<_, String> {
+                        let bytes = encoded(msg)?;
+                        Ok(latest
+                            .iter()
+                            .rev()
+                            .find(|(_, b)| *b == bytes)
+                            .map(|(index, _)| (key.clone(), *index)))
+                    })
+                    .transpose()?
+                    .flatten();
+                let e = match found {
+                    Some((key, index)) => {
+                        by_reference += 1;
+                        TraceEvent::InputFrom {
+                            input: input.clone(),
+                            key,
+                            index,
+                        }
+                    }
+                    None => TraceEvent::Input {
+                        input: input.clone(),
+                        msg: msg.clone(),
+                    },
+                };
+                w.write_trace(&trace_key(robot, node), &e, stamp)?;
             }
             Traced::Event(e) => w.write_trace(&trace_key(robot, node), e, stamp)?,
         }
@@ -487,6 +606,7 @@ pub fn write_run_recording(
         trace_events,
         unfinished,
         cut,
+        by_reference,
     })
 }
 
@@ -690,9 +810,14 @@ mod tests {
         });
         let t = Tracer::open(&a).unwrap();
         t.event(TraceEvent::Start);
+        // The first pose b sent (written as a reference to it), then one b never sent.
         t.event(TraceEvent::Input {
             input: "pose".into(),
-            msg: pose(100),
+            msg: pose(50),
+        });
+        t.event(TraceEvent::Input {
+            input: "pose".into(),
+            msg: pose(60),
         });
         t.output("cmd", cmd.clone());
         t.event(TraceEvent::Tick);
@@ -715,16 +840,22 @@ mod tests {
         t.close().unwrap();
         let out = dir.join("run.mcap");
         let meta = BTreeMap::from([("dataflow".to_string(), "x.yml".to_string())]);
+        let sources = HashMap::from([(
+            ("a".to_string(), "pose".to_string()),
+            "forkflow/r/b/pose".to_string(),
+        )]);
         let r = write_run_recording(
             &out,
             "r",
             &[("a".into(), a), ("b".into(), b), ("c".into(), c)],
+            &sources,
             meta.clone(),
         )
         .unwrap();
         assert_eq!(r.unfinished, ["c"]);
         assert_eq!(r.cut, [("b".to_string(), 1)]);
-        assert_eq!((r.messages, r.trace_events, r.channels), (11, 7, 4));
+        assert_eq!((r.messages, r.trace_events, r.channels), (12, 8, 4));
+        assert_eq!(r.by_reference, 1);
         let rec = read_recording(&out).unwrap();
         assert_eq!(rec.metadata[RUN_METADATA], meta);
         let got: Vec<(&str, &Msg)> = rec
@@ -743,14 +874,14 @@ mod tests {
         );
         // Every entry knows its place in the file.
         let places: Vec<usize> = rec.messages.iter().map(|m| m.index).collect();
-        assert_eq!(places, [2, 4, 7, 9]);
+        assert_eq!(places, [2, 5, 8, 10]);
         let events: Vec<(&str, &TraceEvent)> = rec
             .traces
             .iter()
             .map(|t| (t.key.as_str(), &t.event))
             .collect();
         assert_eq!(
-            rec.traces[5].index, 8,
+            rec.traces[6].index, 9,
             "b's second life starts after its first's outputs"
         );
         assert_eq!(
@@ -760,9 +891,17 @@ mod tests {
                 ("forkflow/r/@trace/b", &TraceEvent::Start),
                 (
                     "forkflow/r/@trace/a",
+                    &TraceEvent::InputFrom {
+                        input: "pose".into(),
+                        key: "forkflow/r/b/pose".into(),
+                        index: 0
+                    }
+                ),
+                (
+                    "forkflow/r/@trace/a",
                     &TraceEvent::Input {
                         input: "pose".into(),
-                        msg: pose(100)
+                        msg: pose(60)
                     }
                 ),
                 ("forkflow/r/@trace/a", &TraceEvent::Tick),
