@@ -351,11 +351,6 @@ pub fn run_node(
         }
         let now = Instant::now();
         let sent: Vec<_> = out.drain().collect();
-        if let Some(t) = &tracer {
-            for (name, msg) in &sent {
-                t.output(name, msg.clone());
-            }
-        }
         // Every local reader first: the control loop never waits for a tap's encoding.
         for (name, msg) in &sent {
             if let Some((_, p, _)) = publishers.iter().find(|(n, _, _)| n == name) {
@@ -363,6 +358,12 @@ pub fn run_node(
                 p.send_copy(msg.as_ref())
                     .map_err(|e| link_err(e.to_string()))?;
                 stats.sent(msg.header().stamp_ns, now);
+            }
+        }
+        // Then the trace's copy (a run recorded for replay), then the taps.
+        if let Some(t) = &tracer {
+            for (name, msg) in &sent {
+                t.output(name, msg.clone());
             }
         }
         for (name, msg) in sent {
