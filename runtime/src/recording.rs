@@ -378,8 +378,8 @@ struct TraceReader {
     r: Option<std::io::BufReader<File>>,
     /// The stamp of the last message in it (what a tick or a stop is logged at).
     stamp: u64,
-    /// The last call read.
-    last: Option<TraceEvent>,
+    /// Whether the last call read was a stop (`None`: no call read yet).
+    stopped: Option<bool>,
     /// Lives that ended without their stop, before the last one.
     cut: usize,
 }
@@ -393,7 +393,7 @@ impl TraceReader {
                 Some(r) => r,
                 None => {
                     let f = File::open(self.files.next()?).ok()?;
-                    if self.last.is_some() && self.last != Some(TraceEvent::Stop) {
+                    if self.stopped == Some(false) {
                         self.cut += 1;
                     }
                     self.r.insert(std::io::BufReader::with_capacity(1 << 20, f))
@@ -410,7 +410,7 @@ impl TraceReader {
                 Traced::Event(_) => {}
             }
             if let Traced::Event(e) = &t {
-                self.last = Some(e.clone());
+                self.stopped = Some(matches!(e, TraceEvent::Stop));
             }
             return Some((self.stamp, t));
         }
@@ -463,7 +463,7 @@ pub fn write_run_recording(
             files: lives.into_iter(),
             r: None,
             stamp: 0,
-            last: None,
+            stopped: None,
             cut: 0,
         });
     }
@@ -584,7 +584,7 @@ pub fn write_run_recording(
     }
     let unfinished = readers
         .iter()
-        .filter(|r| r.last != Some(TraceEvent::Stop))
+        .filter(|r| r.stopped != Some(true))
         .map(|r| r.node.clone())
         .chain(
             traces
