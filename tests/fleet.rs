@@ -18,7 +18,7 @@ fn three_forklifts_share_the_factory_and_deliver_two_bins_each_without_touching(
         lose_manager_at_s: None,
     };
     let run =
-        run_fleet(&graph("route"), &forkflow::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
+        run_fleet(&graph("route"), &stack::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
     for f in &run.forklifts {
         let r = &f.report;
         eprintln!(
@@ -80,7 +80,7 @@ fn forklifts_that_lose_the_fleet_manager_stop_within_what_they_were_granted() {
         lose_manager_at_s: Some(60.0),
     };
     let run =
-        run_fleet(&graph("route"), &forkflow::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
+        run_fleet(&graph("route"), &stack::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
     assert!(
         run.error.as_deref().is_some_and(|e| e.contains("lost")),
         "{:?}",
@@ -126,10 +126,10 @@ fn forklifts_that_lose_the_fleet_manager_stop_within_what_they_were_granted() {
 /// fleet manager of `forkflow fleet` (a thread here), which gives up after `for_s` of wall time.
 /// Ticks the forklift for at most `sim_s` of sim time (about 25× real time), or until the
 /// manager is done and then `after_s` more. Its world at the end, and what the manager said.
-fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, forkflow::fleet::Served) {
+fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet_manager::Served) {
     let map_path = root().join("maps/factory.geojson");
-    let map = route::RoadMap::load(&map_path).unwrap_or_else(|e| panic!("{e}"));
-    let args = forkflow::fleet::FleetArgs {
+    let map = roadmap::RoadMap::load(&map_path).unwrap_or_else(|e| panic!("{e}"));
+    let args = stack::fleet_manager::FleetArgs {
         map: map_path.clone(),
         robots: vec!["forklift-1".into()],
         missions: 1,
@@ -143,7 +143,7 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, forkflow::fl
     let manager = {
         let (map, stop) = (map.clone(), stop.clone());
         std::thread::spawn(move || {
-            forkflow::fleet::serve(
+            stack::fleet_manager::serve(
                 &map,
                 &args,
                 &stop,
@@ -188,7 +188,7 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, forkflow::fl
         .in_fleet(Arc::new(Mutex::new(vec![None])), 0);
     let mut ex = flow::InProcess::with_overrides(
         &df,
-        &forkflow::registry(),
+        &stack::registry(),
         vec![("bridge".into(), Box::new(bridge) as Box<dyn flow::Operator>)],
     )
     .unwrap_or_else(|e| panic!("{e}"));

@@ -14,7 +14,7 @@ pub fn root() -> PathBuf {
 
 /// The default graph, validated.
 pub fn default_graph() -> Dataflow {
-    Dataflow::load(&root().join("dataflow.yml"), &forkflow::registry())
+    Dataflow::load(&root().join("dataflow.yml"), &stack::registry())
         .unwrap_or_else(|e| panic!("{e}"))
 }
 
@@ -36,7 +36,7 @@ pub fn graph_variant(file: &str, replace: &[(&str, String)]) -> Dataflow {
     Dataflow::from_source(
         config::Source::new(format!("{file} (a variant)"), text),
         path.parent().map(Path::to_path_buf).unwrap_or_else(root),
-        &forkflow::registry(),
+        &stack::registry(),
     )
     .unwrap_or_else(|e| panic!("{e}"))
 }
@@ -62,7 +62,7 @@ pub fn run(name: &str) -> ScenarioRun {
 pub fn run_on(df: &Dataflow, name: &str) -> ScenarioRun {
     run_scenario(
         df,
-        &forkflow::registry(),
+        &stack::registry(),
         &scenario(name),
         &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
     )
@@ -90,7 +90,7 @@ pub fn shipped() -> Vec<String> {
 pub fn graph(name: &str) -> Dataflow {
     Dataflow::load(
         &root().join("dataflows").join(format!("{name}.yml")),
-        &forkflow::registry(),
+        &stack::registry(),
     )
     .unwrap_or_else(|e| panic!("{e}"))
 }

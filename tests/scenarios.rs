@@ -253,7 +253,7 @@ fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
         );
         let run = can_bridge::run_rehearsal(
             &df,
-            &forkflow::registry(),
+            &stack::registry(),
             &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
         )
         .unwrap_or_else(|e| panic!("{e}"));
@@ -288,7 +288,7 @@ fn a_bin_is_picked_up_and_set_down_over_the_can_bus() {
     );
     let run = can_bridge::run_rehearsal(
         &df,
-        &forkflow::registry(),
+        &stack::registry(),
         &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
     )
     .unwrap_or_else(|e| panic!("{e}"));

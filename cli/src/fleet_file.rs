@@ -26,9 +26,9 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use ::route::RoadMap;
 use config::{Diagnostics, Source, Spanned};
 use flow::{Dataflow, Overrides};
+use roadmap::RoadMap;
 use serde::Deserialize;
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, report};

@@ -235,9 +235,9 @@ impl Views {
             }
             MsgRef::FsmState(st) => {
                 let fp = if self.loaded.get(robot).copied().unwrap_or(false) {
-                    lidar::Footprint::LOADED
+                    forklift::Footprint::LOADED
                 } else {
-                    lidar::Footprint::UNLOADED
+                    forklift::Footprint::UNLOADED
                 };
                 let (r, g, b) = match st.state {
                     msgs::NavState::Stop => (0.9, 0.1, 0.1),

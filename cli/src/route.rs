@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use route::{RoadMap, Router};
+use roadmap::{RoadMap, Router};
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 

@@ -12,7 +12,7 @@
 //!     zenoh: { listen: [tcp/127.0.0.1:7447] }
 //! nodes:
 //!   - id: lidar
-//!     operator: lidar                # a built-in operator (see `forkflow check --list`)
+//!     operator: lidar                # a built-in operator (see `forkflow operators`)
 //!     machine: robot                 # optional when there is one machine
 //!     params: { clear_range_m: 10 }  # the operator's own parameters
 //!     inputs:
@@ -21,7 +21,7 @@
 //!     outputs: [points]              # optional for built-ins: default all of its outputs
 //!     restart: on-failure            # never (default) | on-failure | { on-failure: N }
 //!   - id: logger
-//!     executable: ./my_logger        # an external program (see the README's node API)
+//!     executable: ./my_logger        # an external program (docs/operators.md)
 //!     args: [--verbose]
 //!     inputs: { points: lidar/points }
 //!     outputs: { }                   # an external node's outputs need types: { name: kind }

@@ -2,42 +2,12 @@
 
 use std::collections::BTreeMap;
 
-use msgs::MsgKind;
+pub use msgs::Port;
 use serde::de::DeserializeOwned;
 
 use crate::descriptor::{Dataflow, NodeIndex};
 use crate::operator::Operator;
 use config::Diagnostic;
-
-/// One input or output of an operator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Port {
-    /// The port's name.
-    pub name: &'static str,
-    /// The message type it carries.
-    pub kind: MsgKind,
-    /// Whether a node of this operator must link it (inputs) or declare it (outputs).
-    pub required: bool,
-}
-
-impl Port {
-    /// A required port.
-    pub const fn required(name: &'static str, kind: MsgKind) -> Self {
-        Self {
-            name,
-            kind,
-            required: true,
-        }
-    }
-    /// An optional port.
-    pub const fn optional(name: &'static str, kind: MsgKind) -> Self {
-        Self {
-            name,
-            kind,
-            required: false,
-        }
-    }
-}
 
 /// What a built-in operator looks like from the outside.
 #[derive(Debug, Clone)]

@@ -15,13 +15,16 @@
 #![warn(missing_docs)]
 
 pub mod codec;
+pub mod cost;
 mod fixed;
 mod geometry;
 pub mod polyline;
+mod port;
 mod wire;
 
 pub use fixed::{CapacityError, FixedVec, Text};
 pub use geometry::{Point2, Pose2, Twist2, wrap_angle};
+pub use port::Port;
 
 use serde::{Deserialize, Serialize};
 
@@ -142,18 +145,6 @@ pub struct ObstaclePoints {
 // SAFETY: all fields are zeroable.
 unsafe impl bytemuck::Zeroable for ObstaclePoints {}
 
-/// Cost values, following Nav2's costmap_2d conventions.
-pub mod cost {
-    /// Free space.
-    pub const FREE: u8 = 0;
-    /// The control point here would put the footprint's inscribed circle on an obstacle.
-    pub const INSCRIBED: u8 = 253;
-    /// An obstacle, real (lidar) or virtual (corridor wall).
-    pub const LETHAL: u8 = 254;
-    /// Not observed.
-    pub const UNKNOWN: u8 = 255;
-}
-
 /// A 2D grid of costs (row-major, row 0 at the lowest y).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -168,6 +159,9 @@ pub struct CostGrid {
     pub width: u32,
     /// Cells along y.
     pub height: u32,
+    /// The parameters of eq. (1) the costs were inflated with (the radius of the load state the
+    /// grid was made for); readers take them from here, never from a setting of their own.
+    pub inflation: cost::Inflation,
     /// `width × height` costs, row-major; see [`cost`].
     pub cells: FixedVec<u8, MAX_GRID_CELLS>,
 }

@@ -106,6 +106,7 @@ pub(crate) struct CostGridRepr {
     resolution_m: f64,
     width: u32,
     height: u32,
+    inflation: crate::cost::Inflation,
     cells: Vec<u8>,
 }
 
@@ -126,6 +127,7 @@ impl Wire for CostGrid {
         m.resolution_m = r.resolution_m;
         m.width = r.width;
         m.height = r.height;
+        m.inflation = r.inflation;
         fill(&mut m.cells, &r.cells, "grid cells")?;
         Ok(m)
     }

@@ -33,7 +33,7 @@
 //! `[0.40, 0, 0]`) and `range_min` (default 0.05).
 //!
 //! With `loaded: true` the footprint grows to take the load on the forks: `rear` defaults to
-//! [`LOADED_REAR_M`] and `width` to [`LOADED_WIDTH_M`] (explicit values win). The load's mass is
+//! [`Footprint::LOADED`]'s (explicit values win). The load's mass is
 //! not added: set `mass` and `inertia` for it.
 //!
 //! A moving box's position is given by its `moves` alone (the centre in `box` is not used); before
@@ -48,16 +48,12 @@
 use std::path::Path;
 
 use config::{Diagnostic, Diagnostics, Location, Source, Spanned};
+use forklift::Footprint;
 use msgs::{Header, Point2, Pose2};
 use serde::Deserialize;
 
 use crate::corridor::CorridorGeometry;
 use crate::geom::Rect;
-
-/// Rear overhang used when `loaded: true` and `rear` is not given, m (the load on the forks).
-pub const LOADED_REAR_M: f64 = 1.10;
-/// Width used when `loaded: true` and `width` is not given, m (a pallet wider than the chassis).
-pub const LOADED_WIDTH_M: f64 = 0.90;
 
 /// The forklift: footprint, inertia, actuator limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,9 +87,9 @@ pub struct RobotParams {
 impl Default for RobotParams {
     fn default() -> Self {
         Self {
-            front_m: 0.45,
-            rear_m: 0.92,
-            width_m: 0.80,
+            front_m: Footprint::UNLOADED.front_m,
+            rear_m: Footprint::UNLOADED.rear_m,
+            width_m: Footprint::UNLOADED.width_m,
             mass_kg: 120.0,
             inertia_kgm2: 25.0,
             max_speed_mps: 1.0,
@@ -385,7 +381,7 @@ pub struct Scenario {
     pub route: Option<ScenarioRoute>,
     /// The map's stations (for a route scenario; none otherwise): where the forks can take and
     /// set down bins.
-    pub stations: Vec<route::Station>,
+    pub stations: Vec<roadmap::Station>,
     /// Bins to deliver for success (1 when the route has a `pick` and a `drop`).
     pub deliveries: u32,
 }
@@ -736,7 +732,7 @@ impl Checker<'_> {
         let d = RobotParams::default();
         let loaded = r.loaded.unwrap_or(false);
         let (rear_default, width_default) = if loaded {
-            (LOADED_REAR_M, LOADED_WIDTH_M)
+            (Footprint::LOADED.rear_m, Footprint::LOADED.width_m)
         } else {
             (d.rear_m, d.width_m)
         };
@@ -773,14 +769,14 @@ impl Checker<'_> {
     fn route(
         &mut self,
         m: &Spanned<RawMapRoute>,
-    ) -> Option<(CorridorSpec, Pose2, Point2, Vec<route::Station>)> {
+    ) -> Option<(CorridorSpec, Pose2, Point2, Vec<roadmap::Station>)> {
         let r = &m.value;
         let base = Path::new(self.src.name())
             .parent()
             .map(Path::to_path_buf)
             .unwrap_or_default();
         let file = base.join(&r.file);
-        let map = match route::RoadMap::load(&file) {
+        let map = match roadmap::RoadMap::load(&file) {
             Ok(map) => map,
             Err(e) => {
                 self.errors.extend(e.0);
@@ -788,23 +784,23 @@ impl Checker<'_> {
             }
         };
         // A bin to carry: `pick` a pick station, `drop` a drop station, both or neither.
-        let station = |key: &Option<String>, kind: route::StationKind| match key {
+        let station = |key: &Option<String>, kind: roadmap::StationKind| match key {
             None => Ok(()),
             Some(k) => match map.find(k) {
                 Ok(n) if map.nodes[n].station.is_some_and(|s| s.kind == kind) => Ok(()),
                 Ok(_) => Err(format!(
                     "node `{k}` is not a {} station",
                     match kind {
-                        route::StationKind::Pick => "pick",
-                        route::StationKind::Drop => "drop",
+                        roadmap::StationKind::Pick => "pick",
+                        roadmap::StationKind::Drop => "drop",
                     }
                 )),
                 Err(e) => Err(e.to_string()),
             },
         };
         let checks = [
-            station(&r.pick, route::StationKind::Pick),
-            station(&r.drop, route::StationKind::Drop),
+            station(&r.pick, roadmap::StationKind::Pick),
+            station(&r.drop, roadmap::StationKind::Drop),
             if r.pick.is_some() == r.drop.is_some() {
                 Ok(())
             } else {
@@ -819,8 +815,8 @@ impl Checker<'_> {
         if bad {
             return None;
         }
-        let stations: Vec<route::Station> = map.nodes.iter().filter_map(|n| n.station).collect();
-        let (line, width_m) = match route::operator::route_line(&map, &r.from, &r.to) {
+        let stations: Vec<roadmap::Station> = map.nodes.iter().filter_map(|n| n.station).collect();
+        let (line, width_m) = match roadmap::route_line(&map, &r.from, &r.to) {
             Ok(x) => x,
             Err(e) => {
                 self.err(m.referenced, format!("map {}: {e}", file.display()));

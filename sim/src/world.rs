@@ -88,12 +88,6 @@ struct Forks {
 
 /// Docked: the control point within this of a station's pose, m…
 pub const DOCK_TOLERANCE_M: f64 = 0.10;
-/// The forks carry a bin this high above their lowest position, m: lifted to it, they take the
-/// bin; lowered to the bottom, they set it down.
-pub const FORK_CARRY_HEIGHT_M: f64 = 0.10;
-/// The forks travel at this speed, up or down, m/s (the drive controller's, and the
-/// simulated forklift's).
-pub const FORK_SPEED_MPS: f64 = 0.2;
 /// … its heading within this, rad, and the forklift standing still.
 pub const DOCK_TOLERANCE_RAD: f64 = 0.15;
 
@@ -377,8 +371,8 @@ impl World {
             return Rect::footprint(
                 self.pose,
                 r.front_m,
-                r.rear_m.max(crate::scenario::LOADED_REAR_M),
-                r.width_m.max(crate::scenario::LOADED_WIDTH_M),
+                r.rear_m.max(forklift::Footprint::LOADED.rear_m),
+                r.width_m.max(forklift::Footprint::LOADED.width_m),
             );
         }
         r.footprint(self.pose)
@@ -395,9 +389,9 @@ impl World {
         }
         self.forks.lifted = lift;
         let kind = if lift {
-            route::StationKind::Pick
+            roadmap::StationKind::Pick
         } else {
-            route::StationKind::Drop
+            roadmap::StationKind::Drop
         };
         let docked = self.stopped()
             && self.scenario.stations.iter().any(|st| {

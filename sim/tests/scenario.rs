@@ -73,7 +73,10 @@ fn loaded_forklift_is_bigger_unless_told_otherwise() {
     let s = parse(&format!("{BASE}robot: {{ loaded: true }}\n")).unwrap();
     assert_eq!(
         (s.robot.rear_m, s.robot.width_m),
-        (sim::scenario::LOADED_REAR_M, sim::scenario::LOADED_WIDTH_M)
+        (
+            forklift::Footprint::LOADED.rear_m,
+            forklift::Footprint::LOADED.width_m
+        )
     );
     assert!(s.robot.loaded && s.mission(msgs::Header::default()).loaded);
     let s = parse(&format!(

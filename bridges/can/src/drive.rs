@@ -30,7 +30,7 @@ use crate::protocol::{
 
 /// The forks carry a bin this high above their lowest position, m: a bridge lifts them to it,
 /// and the simulated drive's world takes its bin when they get there.
-pub const CARRY_HEIGHT_M: f64 = sim::world::FORK_CARRY_HEIGHT_M;
+pub const CARRY_HEIGHT_M: f64 = forklift::forks::CARRY_HEIGHT_M;
 
 /// The drive controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

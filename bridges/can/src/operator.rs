@@ -47,12 +47,12 @@ pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
     name: "can_bridge",
     summary: "the forklift's drive over CAN (virtual bus rehearsal or SocketCAN): wheel setpoints out, odometry in; the clock",
     // The simulator bridge's ports, the forks' among them: a graph swaps one for the other.
-    inputs: sim_bridge::SIM_BRIDGE.inputs,
-    outputs: sim_bridge::SIM_BRIDGE.outputs,
+    inputs: forklift::bridge::INPUTS,
+    outputs: forklift::bridge::OUTPUTS,
 };
 
 /// The forks move at this speed, m/s.
-pub const FORK_SPEED_MPS: f64 = sim::world::FORK_SPEED_MPS;
+pub const FORK_SPEED_MPS: f64 = forklift::forks::SPEED_MPS;
 /// The forks count as up (carrying) within this of [`CARRY_HEIGHT_M`], m.
 pub const FORK_HEIGHT_TOLERANCE_M: f64 = 0.005;
 

@@ -13,8 +13,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Operator, Registry};
-use route::orders::{Exchange, Link};
-use route::{NodeIx, RoadMap};
+use roadmap::{NodeIx, RoadMap};
+use route::{Exchange, Link};
 use sim::{Report, Scenario, World};
 
 use crate::{Board, BridgeParams, SimBridge, WorldSlot};
@@ -224,7 +224,7 @@ pub fn run_fleet(
         let manager_up = cfg.lose_manager_at_s.is_none_or(|t| now < t);
         if manager_up {
             // Progress in, orders out, through each forklift's exchange.
-            let progress: Vec<Option<route::orders::Progress>> = forklifts
+            let progress: Vec<Option<roadmap::orders::Progress>> = forklifts
                 .iter()
                 .map(|f| f.link.lock().ok().map(|x| x.progress.clone()))
                 .collect();

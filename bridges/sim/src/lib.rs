@@ -23,39 +23,13 @@ use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_b
 use serde::Deserialize;
 use sim::{Scenario, World};
 
-/// The inputs every bridge takes: the drive command (and, for a simulated world's judgement and
-/// picture, the FSM state and the planner's path). Bridges share their ports, so swapping one for
-/// another changes one node of a graph and no link.
-pub const BRIDGE_INPUTS: &[Port] = &[
-    Port::required("cmd", MsgKind::DriveCmd),
-    Port::optional("state", MsgKind::FsmState),
-    Port::optional("path", MsgKind::Path),
-];
-
-/// The outputs every bridge sends: the localized pose, the wheel odometry, the lidar scans.
-pub const BRIDGE_OUTPUTS: &[Port] = &[
-    Port::required("pose", MsgKind::Odometry),
-    Port::required("odom", MsgKind::Odometry),
-    Port::required("scan", MsgKind::Scan),
-];
-
-/// Ports of the `sim_bridge` operator: a bridge's, and the forks (a command in, their state and
-/// load out, once a tick).
+/// Ports of the `sim_bridge` operator: every bridge's ([`forklift::bridge`]), the forks' state
+/// and load out once a tick.
 pub const SIM_BRIDGE: OperatorSpec = OperatorSpec {
     name: "sim_bridge",
     summary: "simulated forklift: localized pose, odometry and scans out, drive commands in; the clock",
-    inputs: &[
-        Port::required("cmd", MsgKind::DriveCmd),
-        Port::optional("state", MsgKind::FsmState),
-        Port::optional("path", MsgKind::Path),
-        Port::optional("forks", MsgKind::Forks),
-    ],
-    outputs: &[
-        Port::required("pose", MsgKind::Odometry),
-        Port::required("odom", MsgKind::Odometry),
-        Port::required("scan", MsgKind::Scan),
-        Port::optional("forks", MsgKind::Forks),
-    ],
+    inputs: forklift::bridge::INPUTS,
+    outputs: forklift::bridge::OUTPUTS,
 };
 
 /// Ports of the `mission_source` operator.
@@ -201,7 +175,7 @@ fn parked_at(
             ctx.id()
         )));
     };
-    let map = route::RoadMap::load(&r.map).map_err(|e| first(e, "the map could not be read"))?;
+    let map = roadmap::RoadMap::load(&r.map).map_err(|e| first(e, "the map could not be read"))?;
     let places = map.parking_places();
     let at = map
         .find(home)
@@ -331,7 +305,7 @@ pub struct SimBridge {
     /// (ground truth, every tick; 0: touched); infinite while none was seen.
     pub closest_forklift_m: f64,
     /// The forks' height, m, and whether they are told up: they travel at
-    /// [`sim::world::FORK_SPEED_MPS`]; the world takes its bin at the carrying height and sets
+    /// [`forklift::forks::SPEED_MPS`]; the world takes its bin at the carrying height and sets
     /// it down at the bottom.
     fork_height_m: f64,
     forks_up: bool,
@@ -355,7 +329,7 @@ impl SimBridge {
         let (lifted, _) = world.forks();
         Self {
             fork_height_m: if lifted {
-                sim::world::FORK_CARRY_HEIGHT_M
+                forklift::forks::CARRY_HEIGHT_M
             } else {
                 0.0
             },
@@ -450,13 +424,9 @@ impl SimBridge {
     /// One period of the forks' travel toward where they are told; the world's forks (and its
     /// bin) go up at the carrying height and down at the bottom.
     fn move_forks(&mut self) {
-        use sim::world::{FORK_CARRY_HEIGHT_M, FORK_SPEED_MPS};
-        let target = if self.forks_up {
-            FORK_CARRY_HEIGHT_M
-        } else {
-            0.0
-        };
-        let step = FORK_SPEED_MPS * self.period_s;
+        use forklift::forks::{CARRY_HEIGHT_M, SPEED_MPS};
+        let target = if self.forks_up { CARRY_HEIGHT_M } else { 0.0 };
+        let step = SPEED_MPS * self.period_s;
         let gap = target - self.fork_height_m;
         self.fork_height_m = if gap.abs() <= step {
             target
@@ -464,7 +434,7 @@ impl SimBridge {
             self.fork_height_m + step.copysign(gap)
         };
         let (lifted, _) = self.world.forks();
-        if !lifted && self.fork_height_m >= FORK_CARRY_HEIGHT_M {
+        if !lifted && self.fork_height_m >= CARRY_HEIGHT_M {
             self.world.set_forks(true);
         } else if lifted && self.fork_height_m <= 0.0 {
             self.world.set_forks(false);

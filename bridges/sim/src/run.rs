@@ -71,7 +71,7 @@ pub fn run_scenario(
             // The scenario's bin, if it carries one.
             rp.pick = r.pick.clone();
             rp.drop = r.drop.clone();
-            let map = route::RoadMap::load(&r.map)?;
+            let map = roadmap::RoadMap::load(&r.map)?;
             let op = route::operator::for_route(map, &r.from, &r.to, &rp).map_err(|e| {
                 df.source()
                     .error(format!("node `{}`: {e}", df.node(n).id()))

@@ -184,7 +184,7 @@ pub(crate) fn tolerances(
 mod tests {
     use super::*;
     use crate::Direction;
-    use crate::footprint::Footprint;
+    use crate::{Footprint, FootprintCorners};
 
     /// A corridor |y| ≤ 1.5 with a box obstacle x ∈ [4, 4.3], y ∈ [0.6, 1.5].
     fn space(from: (f64, f64), dir: (f64, f64), max_m: f64) -> f64 {

@@ -1,17 +1,8 @@
-//! The rectangular footprint and its four corners (paper, Figure 7 and the system before eq. 4).
+//! The footprint's four corners as the tracker sees them (paper, Figure 7 and the system before
+//! eq. 4): the rectangle itself is [`forklift::Footprint`].
 
 use crate::Direction;
-
-/// The forklift's rectangle, measured from the control point (wheelbase centre).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Footprint {
-    /// Control point to front end, metres.
-    pub front_m: f64,
-    /// Control point to rear end (fork tips), metres.
-    pub rear_m: f64,
-    /// Width, metres.
-    pub width_m: f64,
-}
+use forklift::Footprint;
 
 /// Lever arms of the footprint as the controller sees it for one driving direction: `lead_m`
 /// is the end ahead in the direction of travel (D_f of the paper), `trail_m` the end behind
@@ -50,19 +41,25 @@ impl Corners {
     }
 }
 
-impl Footprint {
-    /// A footprint from its three sizes (not checked: see [`crate::ClmpcParams::validate`]).
-    pub fn new(front_m: f64, rear_m: f64, width_m: f64) -> Self {
-        Self {
-            front_m,
-            rear_m,
-            width_m,
-        }
-    }
-
+/// The corner geometry of the tracker's footprint rows (eq. 4–5), for [`forklift::Footprint`].
+pub trait FootprintCorners {
     /// The lever arms for `direction`, enlarged by `enlarge` (0.04 = 4 %). Driving in reverse
     /// swaps the roles of the ends (D_f ↔ D_r): the forks lead.
-    pub fn arms(&self, direction: Direction, enlarge: f64) -> Arms {
+    fn arms(&self, direction: Direction, enlarge: f64) -> Arms;
+
+    /// Exact corner positions `y + ℓ sin θ ± (W/2) cos θ` (the system before eq. 4), with
+    /// `ℓ = lead` or `−trail` (not enlarged) for `direction`.
+    fn exact_corners(&self, direction: Direction, y_m: f64, theta_rad: f64) -> Corners;
+
+    /// The largest `θ_max` (rad, ≤ π/2) for which the linearised, enlarged corners bound the
+    /// exact ones over a drift of `drift_m` (see the implementation for [`Footprint`]).
+    fn conservative_theta_max(&self, enlarge: f64, drift_m: f64) -> f64;
+}
+
+impl FootprintCorners for Footprint {
+    /// The lever arms for `direction`, enlarged by `enlarge` (0.04 = 4 %). Driving in reverse
+    /// swaps the roles of the ends (D_f ↔ D_r): the forks lead.
+    fn arms(&self, direction: Direction, enlarge: f64) -> Arms {
         let k = 1.0 + enlarge;
         let (lead, trail) = match direction {
             Direction::Forward => (self.front_m, self.rear_m),
@@ -77,7 +74,7 @@ impl Footprint {
 
     /// Exact corner positions `y + ℓ sin θ ± (W/2) cos θ` (the system before eq. 4), with
     /// `ℓ = lead` or `−trail` (not enlarged) for `direction`.
-    pub fn exact_corners(&self, direction: Direction, y_m: f64, theta_rad: f64) -> Corners {
+    fn exact_corners(&self, direction: Direction, y_m: f64, theta_rad: f64) -> Corners {
         let a = self.arms(direction, 0.0);
         let (s, c) = theta_rad.sin_cos();
         let hw = a.half_width_m * c;
@@ -108,7 +105,7 @@ impl Footprint {
     ///
     /// so the paper's ≈ 4 % is what covers the model's drift error over a 2 m horizon up to
     /// |θ| = 0.30 rad — about the heading the 1 m lateral-offset manoeuvre needs.
-    pub fn conservative_theta_max(&self, enlarge: f64, drift_m: f64) -> f64 {
+    fn conservative_theta_max(&self, enlarge: f64, drift_m: f64) -> f64 {
         const STEP: f64 = 5e-4;
         let lin = self.arms(Direction::Forward, enlarge);
         let mut last_ok = 0.0;

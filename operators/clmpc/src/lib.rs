@@ -60,7 +60,8 @@ mod speed;
 
 pub use backend::{ClarabelBackend, QpBackend, QpStatus, Strategy};
 pub use corridor::{Corridor, FreeSpace, Tolerances};
-pub use footprint::{Arms, Corners, Footprint};
+pub use footprint::{Arms, Corners, FootprintCorners};
+pub use forklift::Footprint;
 pub use params::{ClmpcError, ClmpcParams, Formulation, MAX_STEPS};
 pub use path::{ReferencePath, wrap_angle};
 

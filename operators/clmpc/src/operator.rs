@@ -9,6 +9,7 @@
 //!   zero too, sent with status `safety_stop` so the FSM goes to Stop.
 
 use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use forklift::Footprint;
 use msgs::{
     CostGrid, Direction as MsgDirection, DriveCmd, DriveStatus, FsmState, Header, Mission, MsgKind,
     MsgRef, NavState, Odometry, PlanStatus, Point2, cost, polyline,
@@ -89,8 +90,8 @@ impl Default for NodeParams {
             front_m: d.front_m,
             rear_m: d.rear_m,
             width_m: d.width_m,
-            loaded_rear_m: 1.10,
-            loaded_width_m: 0.90,
+            loaded_rear_m: Footprint::LOADED.rear_m,
+            loaded_width_m: Footprint::LOADED.width_m,
         }
     }
 }
@@ -154,12 +155,12 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
 }
 
 /// Free space along a ray through a cost grid: exact traversal to the first lethal cell (an
-/// obstacle or a virtual wall), [`costmap::free_distance`]; leaving the grid ends the walk.
+/// obstacle or a virtual wall), [`forklift::free_distance`]; leaving the grid ends the walk.
 pub struct GridFreeSpace<'a>(pub &'a CostGrid);
 
 impl FreeSpace for GridFreeSpace<'_> {
     fn free_distance(&self, from: (f64, f64), dir: (f64, f64), max_m: f64) -> f64 {
-        costmap::free_distance(
+        forklift::free_distance(
             self.0,
             Point2::new(from.0, from.1),
             Point2::new(dir.0, dir.1),

@@ -1,5 +1,8 @@
 //! Tunables of the controller and their checks.
 
+use crate::FootprintCorners;
+use forklift::Footprint;
+
 /// How the QP is laid out for the solver; both give the same optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Formulation {
@@ -45,7 +48,7 @@ pub struct ClmpcParams {
     pub enlarge: f64,
     /// Largest heading error (rad) for which the enlarged linear corners must bound the exact
     /// ones, the model's lateral drift over the whole horizon included
-    /// ([`crate::Footprint::conservative_theta_max`]); [`ClmpcParams::validate`] checks `enlarge`
+    /// ([`crate::FootprintCorners::conservative_theta_max`]); [`ClmpcParams::validate`] checks `enlarge`
     /// against it. Default 0.30 (4 % covers 0.300 rad over 2 m for the default footprint).
     pub theta_max_rad: f64,
     /// Safety margin taken off every corridor tolerance δ_l, δ_r, metres. Default 0.0: the
@@ -92,9 +95,9 @@ impl Default for ClmpcParams {
             k_d: 4.0,
             lambda: 1.0,
             mu: 0.0,
-            front_m: 0.45,
-            rear_m: 0.92,
-            width_m: 0.80,
+            front_m: Footprint::UNLOADED.front_m,
+            rear_m: Footprint::UNLOADED.rear_m,
+            width_m: Footprint::UNLOADED.width_m,
             enlarge: 0.04,
             theta_max_rad: 0.30,
             margin_m: 0.0,
@@ -276,7 +279,7 @@ impl ClmpcParams {
             p.ramp_tracking_s >= 0.0,
             ">= 0",
         )?;
-        let fp = crate::Footprint::new(p.front_m, p.rear_m, p.width_m);
+        let fp = Footprint::new(p.front_m, p.rear_m, p.width_m);
         let up_to = fp.conservative_theta_max(p.enlarge, p.horizon_m);
         if up_to < p.theta_max_rad {
             return Err(ClmpcError::NotConservative {

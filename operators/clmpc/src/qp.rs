@@ -288,7 +288,7 @@ impl Qp {
 mod tests {
     use super::*;
     use crate::Direction;
-    use crate::footprint::Footprint;
+    use crate::{Footprint, FootprintCorners};
     use nalgebra::DMatrix;
 
     fn dense(m: &CscMatrix<f64>) -> DMatrix<f64> {

@@ -179,7 +179,7 @@ mod tests {
     use super::*;
     use crate::Direction;
     use crate::corridor::Tolerances;
-    use crate::footprint::Footprint;
+    use crate::{Footprint, FootprintCorners};
 
     #[test]
     fn equalities_reproduce_the_model_and_rows_match_the_condensed_form() {

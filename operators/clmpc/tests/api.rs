@@ -1,8 +1,8 @@
 //! Behaviour of the public API: parameter checks, statuses, the footprint's linearisation.
 
 use clmpc::{
-    Clmpc, ClmpcError, ClmpcInput, ClmpcParams, Command, Corridor, Direction, Footprint, Pose,
-    ReferencePath, Status, StopReason,
+    Clmpc, ClmpcError, ClmpcInput, ClmpcParams, Command, Corridor, Direction, Footprint,
+    FootprintCorners, Pose, ReferencePath, Status, StopReason,
 };
 
 fn straight() -> ReferencePath {

@@ -7,8 +7,9 @@
 use std::hint::black_box;
 
 use costmap::edt::DistanceTransform;
-use costmap::{Costmap, CostmapParams, UpdateInput, free_distance};
+use costmap::{Costmap, CostmapParams, UpdateInput};
 use criterion::{Criterion, criterion_group, criterion_main};
+use forklift::free_distance;
 use msgs::{Corridor, FixedVec, Header, Point2, Pose2, cost};
 
 const BEAMS: usize = 1081;

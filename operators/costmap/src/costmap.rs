@@ -146,15 +146,7 @@ impl Costmap {
         window.origin_cell = window.origin_cell_centred_on(Point2::new(0.0, 0.0));
         let cells = window.len();
         let max_d2 = 2 * u64::from(n.saturating_sub(1)).pow(2);
-        let table = |loaded| {
-            CostTable::new(
-                params.radius_m(loaded),
-                params.factor,
-                params.cost_max,
-                params.resolution_m,
-                max_d2,
-            )
-        };
+        let table = |loaded| CostTable::new(&params.inflation(loaded), params.resolution_m, max_d2);
         let mut grid = msgs::zeroed_box::<CostGrid>();
         grid.width = n;
         grid.height = n;
@@ -260,6 +252,7 @@ impl Costmap {
     /// obstacle layer's unknown cells.
     fn write_costs(&mut self) {
         let table = &self.tables[usize::from(self.loaded)];
+        self.grid.inflation = self.params.inflation(self.loaded);
         let out = &mut self.grid.cells[..];
         if self.params.track_unknown {
             let obstacles = self.obstacles.cells();
@@ -292,6 +285,7 @@ impl Costmap {
         out.resolution_m = self.grid.resolution_m;
         out.width = self.grid.width;
         out.height = self.grid.height;
+        out.inflation = self.grid.inflation;
         out.cells.clear();
         // Cannot fail: `out.cells` was just emptied and has the capacity `self.grid.cells` has.
         let _ = out.cells.extend_from_slice(&self.grid.cells);
@@ -337,7 +331,7 @@ impl Costmap {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{distance_to_centre_line, edt::squared_edt, inflation_cost_scaled};
+    use crate::{distance_to_centre_line, edt::squared_edt};
     use rand::{RngExt, SeedableRng};
 
     /// What a from-scratch recompute gives for the current layers: the costs, by brute force when
@@ -378,7 +372,7 @@ mod tests {
                 } else {
                     f64::from(d2[i]).sqrt() * p.resolution_m
                 };
-                let c = inflation_cost_scaled(d, map.radius_m(), p.factor, p.cost_max);
+                let c = p.inflation(map.loaded).cost_at(d);
                 if p.track_unknown && obstacles[i] == cost::UNKNOWN && c < cost::INSCRIBED {
                     cost::UNKNOWN
                 } else {

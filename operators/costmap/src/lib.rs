@@ -19,7 +19,7 @@
 //!    [`distance_to_centre_line`]);
 //! 4. **inflation layer** — the exact Euclidean distance `d` from each cell centre to the nearest
 //!    lethal cell centre of either layer ([`edt`]: Felzenszwalb–Huttenlocher, linear time), and
-//!    the cost eq. (1) of it ([`inflation_cost`]) with the radius `r` of the load state. Eq. (1)
+//!    the cost eq. (1) of it ([`msgs::cost::Inflation`], which the grid carries) with the radius `r` of the load state. Eq. (1)
 //!    saturates at `cost_max − 1 = 254` for `d ≤ r`; as in costmap_2d the lethal cell itself is
 //!    [`LETHAL`] (254), `0 < d ≤ r` is [`INSCRIBED`] (253) and the rest is eq. (1) capped at 252.
 //!    Section 2.2 takes `r` between the inscribed and circumscribed radii, covering the robot's
@@ -33,7 +33,7 @@
 //! The result always equals a recompute from scratch.
 //!
 //! [`Costmap::grid`] is the master [`msgs::CostGrid`]; [`Costmap::distance_m`] the distance field.
-//! [`free_distance`] walks a ray through any grid to the first lethal cell (for the tracker).
+//! The ray walks through a grid are [`forklift::raytrace`]'s.
 //!
 //! Everything here is pure computation: no clock, no I/O.
 //!
@@ -49,10 +49,7 @@ mod inflation;
 mod obstacle;
 pub mod operator;
 mod params;
-mod raytrace;
 
 pub use corridor::distance_to_centre_line;
 pub use costmap::{Costmap, InputError, UpdateInput, UpdateStats};
-pub use inflation::{cost_threshold, inflation_cost, inflation_cost_scaled, inflation_reach_m};
 pub use params::{CostmapParams, ParamsError};
-pub use raytrace::{free_distance, free_distance_until};

@@ -10,8 +10,8 @@
 use msgs::{Point2, cost};
 
 use crate::grid::{Bounds, Window};
-use crate::raytrace::for_each_cell_index;
 use crate::{CostmapParams, UpdateInput};
+use forklift::raytrace::for_each_cell_index;
 
 /// Obstacle cells: [`cost::FREE`] (seen free), [`cost::LETHAL`] (hit), [`cost::UNKNOWN`] (never
 /// seen, or rolled in).

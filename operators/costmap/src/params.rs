@@ -1,6 +1,8 @@
 //! The costmap's tunables, in one `Copy` struct.
 
+use forklift::Footprint;
 use msgs::MAX_GRID_CELLS;
+use msgs::cost::Inflation;
 use serde::{Deserialize, Serialize};
 
 /// Tunables of the [`Costmap`](crate::Costmap). Every length is in metres.
@@ -21,10 +23,11 @@ pub struct CostmapParams {
     pub cost_max: u8,
     /// Inflation radius `r` without a load, m: cells this close to a lethal cell are
     /// [`INSCRIBED`](msgs::cost::INSCRIBED). Section 2.2 picks `r` between the inscribed and the
-    /// circumscribed radius, covering the robot's width: half of 0.80 m. Default 0.40.
+    /// circumscribed radius, covering the robot's width: half of [`Footprint::UNLOADED`]'s 0.80 m.
+    /// Default 0.40.
     pub r_unloaded_m: f64,
     /// Inflation radius `r` with a load on the forks (a bigger footprint), m; at least
-    /// `r_unloaded_m`. Default 0.45.
+    /// `r_unloaded_m`. Default 0.45, half of [`Footprint::LOADED`]'s width.
     pub r_loaded_m: f64,
     /// Hits farther than this from the sensor are not marked, m. Default 5.0 (half the window).
     pub mark_range_m: f64,
@@ -45,8 +48,8 @@ impl CostmapParams {
         resolution_m: 0.05,
         factor: 1.0,
         cost_max: 255,
-        r_unloaded_m: 0.40,
-        r_loaded_m: 0.45,
+        r_unloaded_m: Footprint::UNLOADED.half_width_m(),
+        r_loaded_m: Footprint::LOADED.half_width_m(),
         mark_range_m: 5.0,
         clear_range_m: 6.0,
         track_unknown: false,
@@ -68,6 +71,15 @@ impl CostmapParams {
             self.r_loaded_m
         } else {
             self.r_unloaded_m
+        }
+    }
+
+    /// Eq. (1) for a load state: its radius, `factor` and `cost_max` (what the grid carries).
+    pub fn inflation(&self, loaded: bool) -> Inflation {
+        Inflation {
+            radius_m: self.radius_m(loaded),
+            factor: self.factor,
+            cost_max: self.cost_max,
         }
     }
 

@@ -1,10 +1,9 @@
 //! Behaviour of the costmap through its public API: eq. (1) on a real grid, clearing, the corridor
 //! layer, rolling, the load switch, bad input.
 
-use costmap::{
-    Costmap, CostmapParams, InputError, UpdateInput, distance_to_centre_line, free_distance,
-    inflation_cost,
-};
+use costmap::{Costmap, CostmapParams, InputError, UpdateInput, distance_to_centre_line};
+use forklift::free_distance;
+use msgs::cost::Inflation;
 use msgs::{Corridor, FixedVec, Header, Point2, Pose2, cost};
 
 const RES: f64 = 0.05;
@@ -79,7 +78,7 @@ fn one_obstacle_inflates_as_eq1() {
         for ix in 0..200u32 {
             let (dx, dy) = (ix.abs_diff(120), iy.abs_diff(100));
             let d = f64::from(dx * dx + dy * dy).sqrt() * RES;
-            assert_eq!(c(ix, iy), inflation_cost(d, 0.40, 1.0), "({ix}, {iy})");
+            assert_eq!(c(ix, iy), Inflation::paper(0.40).cost_at(d), "({ix}, {iy})");
             let dm = m.distance_m(ix, iy).unwrap();
             assert!(
                 (dm - d).abs() < 1e-9,
@@ -87,6 +86,8 @@ fn one_obstacle_inflates_as_eq1() {
             );
         }
     }
+    // The grid says which law it was inflated by: the unloaded radius, half the 0.80 m width.
+    assert_eq!(m.grid().inflation, Inflation::paper(0.40));
     // Inscribed cells: the lattice points within 8 cells, but the centre (197 − 1).
     assert_eq!(count(&m, cost::INSCRIBED), 196);
     assert_eq!(m.distance_at_m(Point2::new(1.025, 1.025)), Some(1.0));
@@ -371,6 +372,7 @@ fn the_inscribed_band_is_wider_when_loaded() {
         "same lethal cells: only the costs change"
     );
     assert_eq!(m.radius_m(), 0.45);
+    assert_eq!(m.grid().inflation, Inflation::paper(0.45));
     assert_eq!(count(&m, cost::INSCRIBED), 252);
     assert_eq!(cost_at(&m, 1.025 - 0.45, 0.025), cost::INSCRIBED);
     // d − r = 0.5 m is now 0.95 m away: 19 cells.

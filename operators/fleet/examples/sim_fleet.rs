@@ -19,7 +19,7 @@ fn main() -> ExitCode {
     } else {
         Mode::Reserved
     };
-    let map = route::generate::factory_grid(nodes, 7);
+    let map = roadmap::generate::factory_grid(nodes, 7);
     match run(&map, &cfg, mode) {
         Ok(out) => {
             match serde_json::to_string(&out.report) {

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use route::generate::factory_grid;
+use roadmap::generate::factory_grid;
 
 use crate::manager::FleetError;
 use crate::sim::{Mode, SimConfig, run};

@@ -2,7 +2,7 @@
 //! when, and where it stood in between) and counts every unsafe encounter. It knows nothing of
 //! the reservation table: it works from positions over time only.
 
-use route::{EdgeIx, NodeIx, RoadMap};
+use roadmap::{EdgeIx, NodeIx, RoadMap};
 
 use crate::manager::Safety;
 

@@ -3,8 +3,8 @@
 //! its progress, its waits recorded. One step per control period, whatever carries the orders
 //! and the progress (a shared exchange in process, messages over zenoh between machines).
 
-use route::orders::{Orders, Progress, Task};
-use route::{NodeIx, RoadMap};
+use roadmap::orders::{Orders, Progress, Task};
+use roadmap::{NodeIx, RoadMap};
 
 use crate::{Exec, FleetError, FleetManager, Safety, Stop};
 
@@ -60,12 +60,12 @@ pub fn random_missions(
     missions: usize,
     seed: u64,
 ) -> Result<Vec<Vec<(NodeIx, NodeIx)>>, String> {
-    let picks = map.stations(route::StationKind::Pick);
-    let drops = map.stations(route::StationKind::Drop);
+    let picks = map.stations(roadmap::StationKind::Pick);
+    let drops = map.stations(roadmap::StationKind::Drop);
     if missions > 0 && (picks.is_empty() || drops.is_empty()) {
         return Err("missions need a pick and a drop station on the map".into());
     }
-    let mut rng = route::generate::SplitMix(seed);
+    let mut rng = roadmap::generate::SplitMix(seed);
     Ok((0..forklifts)
         .map(|_| {
             (0..missions)

@@ -23,7 +23,7 @@
 //! resource not yet taken is needed, or the gap behind a robot ahead in its corridor. A robot
 //! that hears nothing more stops there.
 
-use route::{NodeIx, RoadMap};
+use roadmap::{NodeIx, RoadMap};
 
 use crate::manager::{Grant, Safety};
 use crate::table::{NO_DIR, corridor_resources};
@@ -319,7 +319,7 @@ mod tests {
     use super::*;
     use crate::manager::{FleetManager, Stop};
     use msgs::Point2;
-    use route::map::{Edge, Node, push_corridor};
+    use roadmap::map::{Edge, Node, push_corridor};
 
     fn node(x: f64, y: f64, holding: bool) -> Node {
         Node {

@@ -20,7 +20,7 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use route::{EdgeIx, NodeIx, RoadMap, RouteError, Router};
+use roadmap::{EdgeIx, NodeIx, RoadMap, RouteError, Router};
 
 use crate::table::{Hold, NO_DIR, Table, Want};
 

@@ -8,8 +8,8 @@ use std::cmp::Reverse;
 use std::collections::{BinaryHeap, VecDeque};
 use std::time::Instant;
 
-use route::generate::SplitMix;
-use route::{NodeIx, RoadMap, Router, StationKind};
+use roadmap::generate::SplitMix;
+use roadmap::{NodeIx, RoadMap, Router, StationKind};
 
 use crate::check::{Conflicts, Drive, Trajectory, check};
 use crate::manager::{FleetError, FleetManager, Safety, Stop};

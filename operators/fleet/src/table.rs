@@ -2,7 +2,7 @@
 //! time intervals robots hold it, sorted by start, plus at most one open-ended hold per node
 //! (a robot parked there until its next grant).
 
-use route::{EdgeIx, NodeIx, RoadMap};
+use roadmap::{EdgeIx, NodeIx, RoadMap};
 
 /// The direction tag of a node reservation (nodes have none).
 pub(crate) const NO_DIR: u32 = u32::MAX;
@@ -66,7 +66,7 @@ pub(crate) fn corridor_resources(map: &RoadMap, lanes_apart: bool) -> Vec<usize>
 
 /// The physical corridor edge `e` is driven in, as the smaller of its two edges when both
 /// directions share it (see [`corridor_resources`]).
-pub(crate) fn corridor_key(e: usize, edge: &route::Edge, lanes_apart: bool) -> usize {
+pub(crate) fn corridor_key(e: usize, edge: &roadmap::Edge, lanes_apart: bool) -> usize {
     match edge.twin {
         Some(t) if edge.lanes <= 1 || !lanes_apart => e.min(t),
         _ => e,

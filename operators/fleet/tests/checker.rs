@@ -7,7 +7,7 @@ use common::{Builder, edge};
 use fleet::{Drive, Safety, Trajectory, check};
 
 /// P ═══ Q ─── R ─── T: P–Q single-lane, the others two-lane, all 10 m at 1 m/s.
-fn layout() -> (route::RoadMap, [usize; 4]) {
+fn layout() -> (roadmap::RoadMap, [usize; 4]) {
     let mut b = Builder::default();
     let p = b.node(0.0, 0.0, false);
     let q = b.node(10.0, 0.0, false);

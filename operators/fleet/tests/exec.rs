@@ -4,8 +4,8 @@
 //! head-on in one corridor, never a follower closer than the gap; and nobody waits for ever.
 
 use fleet::{Exec, FleetManager, Safety, Stop};
-use route::generate::{SplitMix, factory_grid};
-use route::{NodeIx, RoadMap};
+use roadmap::generate::{SplitMix, factory_grid};
+use roadmap::{NodeIx, RoadMap};
 
 struct Bot {
     /// The path (nodes, arc length at each) of the grant being driven.

@@ -8,7 +8,7 @@ use fleet::{FleetManager, Safety, Stop, Trajectory, check};
 
 /// S1 ─ J1 ═══ J2 ─ G1 (═ single lane, 10 m), S2 ─ W2 ─ J2 (W2 a holding point), J1 ─ G2;
 /// every edge 4 m except the corridor, all at 1 m/s.
-fn layout() -> (route::RoadMap, [usize; 7]) {
+fn layout() -> (roadmap::RoadMap, [usize; 7]) {
     let mut b = Builder::default();
     let s1 = b.node(0.0, 0.0, false);
     let j1 = b.node(4.0, 0.0, false);

@@ -6,7 +6,7 @@ mod common;
 
 use common::Builder;
 use fleet::{FleetManager, Place, Safety, Stop};
-use route::generate::factory_grid;
+use roadmap::generate::factory_grid;
 
 #[test]
 fn robot_without_new_segments_stops_at_its_last_granted_node() {

@@ -6,7 +6,7 @@ mod common;
 
 use common::Builder;
 use fleet::sim::{Mode, SimConfig, run};
-use route::generate::factory_grid;
+use roadmap::generate::factory_grid;
 
 #[test]
 fn reserved_fleet_is_conflict_free_and_the_ignored_one_is_not() {
@@ -57,9 +57,12 @@ fn detector_counts_a_stalled_fleet() {
     let h = b.node(0.0, 8.0, true);
     b.corridor(p, h, 2, 1.0, true);
     let mut map_nodes = b.nodes;
-    for (i, kind) in [(p, route::StationKind::Pick), (d, route::StationKind::Drop)] {
+    for (i, kind) in [
+        (p, roadmap::StationKind::Pick),
+        (d, roadmap::StationKind::Drop),
+    ] {
         let pos = map_nodes[i].position;
-        map_nodes[i].station = Some(route::Station {
+        map_nodes[i].station = Some(roadmap::Station {
             kind,
             pose: msgs::Pose2 {
                 x: pos.x,
@@ -68,7 +71,7 @@ fn detector_counts_a_stalled_fleet() {
             },
         });
     }
-    let map = route::RoadMap::from_parts(map_nodes, b.edges);
+    let map = roadmap::RoadMap::from_parts(map_nodes, b.edges);
     let cfg = SimConfig {
         robots: 1,
         hours: 1.0,

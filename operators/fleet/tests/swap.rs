@@ -9,7 +9,7 @@ use fleet::{FleetError, FleetManager, Safety, Stop, Trajectory, check};
 
 /// HP1, HP2 ─ P ═══ Q ─ HQ1, HQ2: the corridor P–Q single-lane, 10 m; the sidings 4 m,
 /// holding points; all 1 m/s.
-fn layout() -> (route::RoadMap, [usize; 6]) {
+fn layout() -> (roadmap::RoadMap, [usize; 6]) {
     let mut b = Builder::default();
     let p = b.node(0.0, 0.0, false);
     let q = b.node(10.0, 0.0, false);

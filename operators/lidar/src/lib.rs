@@ -18,5 +18,5 @@ mod params;
 mod pose;
 
 pub use ingest::{LidarIngest, ScanContext, ScanError, ScanStats, ScanTotals};
-pub use params::{Footprint, LidarParams, Load, ParamsError};
+pub use params::{LidarParams, Load, ParamsError};
 pub use pose::{interpolate_pose, pose_at};

@@ -1,57 +1,7 @@
 //! The tunables of the ingest: the body boxes to filter out, the clearing range, range overrides.
 
-use msgs::Point2;
+use forklift::Footprint;
 use serde::{Deserialize, Serialize};
-
-/// A rectangle around the control point, in the body frame (x forward, y left), m.
-///
-/// This is the footprint of section 2.2 / Figure 6 of the paper and the `D_f`, `D_r`, `W` of
-/// eq. (4): the front end `front_m` ahead of the control point (the wheelbase centre), the rear
-/// end `rear_m` behind it (the forks are at the rear), `width_m` across, centred.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Footprint {
-    /// Distance from the control point to the front end, m (`D_f`).
-    pub front_m: f64,
-    /// Distance from the control point to the rear end (fork tips, or the load), m (`D_r`).
-    pub rear_m: f64,
-    /// Full width, m (`W`).
-    pub width_m: f64,
-}
-
-impl Footprint {
-    /// The unloaded forklift of the paper (section 4.1: 1.37 m × 0.80 m): front 0.45 m, rear
-    /// 0.92 m, width 0.80 m.
-    pub const UNLOADED: Footprint = Footprint {
-        front_m: 0.45,
-        rear_m: 0.92,
-        width_m: 0.80,
-    };
-
-    /// The forklift with a paper bin on its forks: the load reaches further back and is wider
-    /// than the chassis. Front 0.45 m, rear 1.10 m, width 0.90 m.
-    pub const LOADED: Footprint = Footprint {
-        front_m: 0.45,
-        rear_m: 1.10,
-        width_m: 0.90,
-    };
-
-    /// Whether `p` (body frame) lies in this box grown by `padding_m` on every side; points on
-    /// the boundary count as inside.
-    pub fn contains(&self, p: Point2, padding_m: f64) -> bool {
-        p.x <= self.front_m + padding_m
-            && p.x >= -(self.rear_m + padding_m)
-            && p.y.abs() <= 0.5 * self.width_m + padding_m
-    }
-
-    fn is_valid(&self) -> bool {
-        [self.front_m, self.rear_m, self.width_m]
-            .iter()
-            .all(|v| v.is_finite() && *v >= 0.0)
-            && self.front_m + self.rear_m > 0.0
-            && self.width_m > 0.0
-    }
-}
 
 /// Whether the forks carry a load: it picks the body box that is filtered out.
 ///
@@ -175,6 +125,7 @@ impl LidarParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use msgs::Point2;
 
     #[test]
     fn defaults_are_valid_and_match_the_paper_length() {

@@ -53,19 +53,10 @@ fn pf_dijkstra(space: &SearchSpace<'_>, count: &Cell<u32>) -> Option<(Vec<CellIn
 }
 
 fn scenarios() -> Vec<(String, Box<CostGrid>, Point2)> {
-    let params = PlannerParams::default();
     let mut out = Vec::new();
     for (name, obstacles) in layouts() {
-        out.push((
-            format!("corridor/{name}"),
-            corridor(&obstacles, &params),
-            START,
-        ));
-        out.push((
-            format!("window/{name}"),
-            window(&obstacles, &params),
-            WINDOW_START,
-        ));
+        out.push((format!("corridor/{name}"), corridor(&obstacles), START));
+        out.push((format!("window/{name}"), window(&obstacles), WINDOW_START));
     }
     out
 }

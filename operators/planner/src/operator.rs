@@ -94,7 +94,7 @@ impl PlannerOp {
         if proj.lateral_m.abs() > HOLD_DEVIATION_M {
             return false;
         }
-        let rule = self.planner.params().traversability();
+        let rule = self.planner.params().traversability(&grid.inflation);
         let mut s = 0.0;
         let mut left = 0.0;
         for w in held.points.windows(2) {
@@ -128,10 +128,10 @@ impl PlannerOp {
             .unwrap_or_default();
         // Lead in along the heading when the cell there is free, so the path leaves the robot
         // tangent to its heading.
-        let rule = self.planner.params().traversability();
+        let rule = self.planner.params().traversability(&grid.inflation);
         let ahead = pose.pose.transform(Point2::new(LEAD_IN_M, 0.0));
         let lead_in = grid.cost_at(ahead).is_some_and(|c| rule.allows(c))
-            && costmap::free_distance_until(
+            && forklift::free_distance_until(
                 grid,
                 here,
                 Point2::new(ahead.x - here.x, ahead.y - here.y),

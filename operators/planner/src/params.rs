@@ -1,6 +1,6 @@
 //! The planner's tunables, checked once at construction.
 
-use msgs::cost;
+use msgs::cost::{self, Inflation};
 use serde::{Deserialize, Serialize};
 
 /// The heuristic `h` that orders the search.
@@ -27,15 +27,12 @@ pub enum Heuristic {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerParams {
-    /// Inflation radius `r` of eq. (1), m: the radius the costmap inflated obstacles with (a value
-    /// that covers the robot's half width, section 2.2). Default 0.45 m. Must match the costmap's.
-    pub inflation_radius_m: f64,
-    /// Decay `factor` of eq. (1), 1/m. Default 1.0, as in the paper. Must match the costmap's.
-    pub inflation_factor: f64,
-    /// Clearance the control point keeps from the nearest obstacle cell, m. The cost threshold is
-    /// eq. (1) evaluated at this distance (see [`PlannerParams::threshold`]): cells costing more
-    /// are never entered. Default 0.55 m (0.10 m beyond the default `r`, threshold 229).
-    pub safe_distance_m: f64,
+    /// Clearance the control point keeps beyond the inflation radius `r` of the grid it plans on,
+    /// m: the cost threshold is eq. (1) at `r + safe_margin_m`, with the `r`, factor and
+    /// `cost_max` the grid carries ([`msgs::CostGrid::inflation`]; see
+    /// [`PlannerParams::threshold`]). Cells costing more are never entered. Default 0.10 m
+    /// (threshold 229 with the paper's factor 1: 0.50 m from obstacles unloaded, 0.55 m loaded).
+    pub safe_margin_m: f64,
     /// The "region near the goal": the search stops at the first cell whose centre is within this
     /// distance of the goal (the goal's own cell always counts), m. Default 0.25 m.
     pub goal_tolerance_m: f64,
@@ -52,9 +49,10 @@ pub struct PlannerParams {
     /// Length of the box-blur window along the path, m (`2k + 1` cells with
     /// `k = round(window / 2 / resolution)`); 0 turns smoothing off. Default 1.0 m.
     pub smoothing_window_m: f64,
-    /// A sub-target prefers cells at least this far from obstacles (costmap cost at most eq. (1)
-    /// of this distance): the "low-cost cell" of section 2.3. Default 0.8 m.
-    pub subtarget_clearance_m: f64,
+    /// A sub-target prefers cells at least this far beyond the grid's `r` from obstacles
+    /// (costmap cost at most eq. (1) of `r` + this): the "low-cost cell" of section 2.3. Default
+    /// 0.35 m (cost 178: 0.75 m from obstacles unloaded, 0.80 m loaded).
+    pub subtarget_margin_m: f64,
     /// A sub-target must lie at least this far ahead of the start along the direction; if no
     /// reachable cell does, the result is [`msgs::PlanStatus::NoPath`]. Default 0.25 m.
     pub min_progress_m: f64,
@@ -66,15 +64,13 @@ pub struct PlannerParams {
 impl Default for PlannerParams {
     fn default() -> Self {
         Self {
-            inflation_radius_m: 0.45,
-            inflation_factor: 1.0,
-            safe_distance_m: 0.55,
+            safe_margin_m: 0.10,
             goal_tolerance_m: 0.25,
             heuristic: Heuristic::Paper,
             neutral_cost: 50,
             allow_unknown: false,
             smoothing_window_m: 1.0,
-            subtarget_clearance_m: 0.8,
+            subtarget_margin_m: 0.35,
             min_progress_m: 0.25,
             max_expansions: 200_000,
         }
@@ -97,11 +93,10 @@ impl PlannerParams {
     /// Checks every field; the planner refuses parameters that fail.
     pub fn validate(&self) -> Result<(), ParamsError> {
         let non_negative = [
-            ("inflation_radius_m", self.inflation_radius_m),
-            ("safe_distance_m", self.safe_distance_m),
+            ("safe_margin_m", self.safe_margin_m),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("smoothing_window_m", self.smoothing_window_m),
-            ("subtarget_clearance_m", self.subtarget_clearance_m),
+            ("subtarget_margin_m", self.subtarget_margin_m),
             ("min_progress_m", self.min_progress_m),
         ];
         for (name, value) in non_negative {
@@ -112,14 +107,6 @@ impl PlannerParams {
                     expected: "a finite value >= 0",
                 });
             }
-        }
-        let f = self.inflation_factor;
-        if !(f.is_finite() && f > 0.0) {
-            return Err(ParamsError {
-                name: "inflation_factor",
-                value: f,
-                expected: "a finite value > 0",
-            });
         }
         if !(1..=1000).contains(&self.neutral_cost) {
             let value = f64::from(self.neutral_cost);
@@ -139,33 +126,25 @@ impl PlannerParams {
         Ok(())
     }
 
-    /// The highest costmap cost the path may enter: eq. (1) at `safe_distance_m`
-    /// ([`costmap::cost_threshold`]), capped at `INSCRIBED − 1` = 252 so that inscribed and lethal
-    /// cells are never entered, whatever the safe distance.
-    pub fn threshold(&self) -> u8 {
-        let t = costmap::cost_threshold(
-            self.safe_distance_m,
-            self.inflation_radius_m,
-            self.inflation_factor,
-        );
-        t.min(cost::INSCRIBED - 1)
+    /// The highest cost the path may enter on a grid inflated by `law`: eq. (1) at
+    /// `r + safe_margin_m` ([`Inflation::threshold_beyond_radius`]), capped at `INSCRIBED − 1` =
+    /// 252 so that inscribed and lethal cells are never entered, whatever the margin.
+    pub fn threshold(&self, law: &Inflation) -> u8 {
+        law.threshold_beyond_radius(self.safe_margin_m)
+            .min(cost::INSCRIBED - 1)
     }
 
-    /// The highest cost of a "low-cost" sub-target cell: eq. (1) at `subtarget_clearance_m`, and
-    /// never above [`PlannerParams::threshold`].
-    pub fn low_cost_bound(&self) -> u8 {
-        let c = costmap::inflation_cost(
-            self.subtarget_clearance_m,
-            self.inflation_radius_m,
-            self.inflation_factor,
-        );
-        c.min(self.threshold())
+    /// The highest cost of a "low-cost" sub-target cell on a grid inflated by `law`: eq. (1) at
+    /// `r + subtarget_margin_m`, and never above [`PlannerParams::threshold`].
+    pub fn low_cost_bound(&self, law: &Inflation) -> u8 {
+        law.threshold_beyond_radius(self.subtarget_margin_m)
+            .min(self.threshold(law))
     }
 
-    /// The rule that says which cells the path may touch.
-    pub fn traversability(&self) -> Traversability {
+    /// The rule that says which cells of a grid inflated by `law` the path may touch.
+    pub fn traversability(&self, law: &Inflation) -> Traversability {
         Traversability {
-            threshold: self.threshold(),
+            threshold: self.threshold(law),
             allow_unknown: self.allow_unknown,
         }
     }
@@ -194,30 +173,40 @@ mod tests {
     use super::*;
 
     #[test]
-    fn default_threshold_is_eq1_at_the_safe_distance() {
+    fn default_threshold_is_eq1_beyond_the_grids_radius() {
         let p = PlannerParams::default();
-        // 254 · e^(−(0.55 − 0.45)) = 229.83 → 229.
-        assert_eq!(p.threshold(), 229);
-        // 254 · e^(−(0.8 − 0.45)) = 178.99 → 178.
-        assert_eq!(p.low_cost_bound(), 178);
+        for r in [0.40, 0.45] {
+            let law = Inflation::paper(r);
+            // 254 · e^(−0.10) = 229.83 → 229, whatever r the grid was inflated with.
+            assert_eq!(p.threshold(&law), 229);
+            // 254 · e^(−0.35) = 178.99 → 178.
+            assert_eq!(p.low_cost_bound(&law), 178);
+        }
+        // A steeper law (factor 2): 254 · e^(−0.2) = 207.96 → 207.
+        let steep = Inflation {
+            factor: 2.0,
+            ..Inflation::paper(0.40)
+        };
+        assert_eq!(p.threshold(&steep), 207);
         assert!(p.validate().is_ok());
     }
 
     #[test]
     fn threshold_never_admits_inscribed_or_lethal() {
+        let law = Inflation::paper(0.40);
         let p = PlannerParams {
-            safe_distance_m: 0.0,
+            safe_margin_m: 0.0,
             ..PlannerParams::default()
         };
-        assert_eq!(p.threshold(), 252);
-        let t = p.traversability();
+        assert_eq!(p.threshold(&law), 252);
+        let t = p.traversability(&law);
         assert!(t.allows(252) && !t.allows(cost::INSCRIBED) && !t.allows(cost::LETHAL));
         assert!(!t.allows(cost::UNKNOWN));
         let t = PlannerParams {
             allow_unknown: true,
             ..p
         }
-        .traversability();
+        .traversability(&law);
         assert!(t.allows(cost::UNKNOWN) && !t.allows(cost::LETHAL));
     }
 
@@ -234,9 +223,9 @@ mod tests {
         };
         assert_eq!(bad.validate().map_err(|e| e.name), Err("neutral_cost"));
         let bad = PlannerParams {
-            inflation_factor: 0.0,
+            safe_margin_m: -0.1,
             ..PlannerParams::default()
         };
-        assert_eq!(bad.validate().map_err(|e| e.name), Err("inflation_factor"));
+        assert_eq!(bad.validate().map_err(|e| e.name), Err("safe_margin_m"));
     }
 }

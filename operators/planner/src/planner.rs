@@ -1,6 +1,6 @@
 //! The planner: A* on a [`SearchSpace`], sub-target choice, smoothing.
 
-use msgs::{CostGrid, PlanStatus, Point2};
+use msgs::{CostGrid, PlanStatus, Point2, cost};
 
 use crate::params::{ParamsError, PlannerParams, Traversability};
 use crate::smooth::{SmoothBuffers, segment_clear, smooth_into};
@@ -98,7 +98,11 @@ impl Default for PlanResult {
             target: Point2::default(),
             expansions: 0,
             cost: 0,
-            rule: PlannerParams::default().traversability(),
+            // Nothing planned yet: no cell allowed.
+            rule: Traversability {
+                threshold: cost::FREE,
+                allow_unknown: false,
+            },
         }
     }
 }
@@ -395,7 +399,7 @@ impl Planner {
 
     /// The sub-target among the reached cells (see [`Planner::plan`], step 3).
     fn choose_subtarget(&self, space: &SearchSpace<'_>, params: &PlannerParams) -> Option<u32> {
-        let low = params.low_cost_bound();
+        let low = params.low_cost_bound(space.inflation());
         let res = space.resolution_m();
         let goal = space.goal();
         let goal_progress = space.progress_of(goal);

@@ -1,5 +1,6 @@
 //! The graph the planner searches: cells, moves, step costs and the heuristic.
 
+use msgs::cost::Inflation;
 use msgs::{CostGrid, Point2, cost};
 
 use crate::params::{Heuristic, PlannerParams, Traversability};
@@ -54,6 +55,8 @@ pub struct SearchSpace<'g> {
     height: u32,
     origin: Point2,
     resolution_m: f64,
+    /// Eq. (1) as the grid was inflated.
+    inflation: Inflation,
     /// κ per costmap cost, or [`BLOCKED`].
     kappa: [u32; 256],
     rule: Traversability,
@@ -119,6 +122,11 @@ impl<'g> SearchSpace<'g> {
         if !(grid.origin.x.is_finite() && grid.origin.y.is_finite()) {
             return Err(PlanError::InvalidGrid("origin must be finite"));
         }
+        if grid.inflation.validate().is_err() {
+            return Err(PlanError::InvalidGrid(
+                "its eq. (1) parameters must be r >= 0, factor > 0 and cost_max >= 2",
+            ));
+        }
         let PlanRequest {
             start,
             goal,
@@ -140,7 +148,7 @@ impl<'g> SearchSpace<'g> {
             });
         };
 
-        let rule = params.traversability();
+        let rule = params.traversability(&grid.inflation);
         let mut kappa = [BLOCKED; 256];
         for (c, k) in kappa.iter_mut().enumerate() {
             let c = c as u8;
@@ -199,6 +207,7 @@ impl<'g> SearchSpace<'g> {
             resolution_m: res,
             kappa,
             rule,
+            inflation: grid.inflation,
             heuristic: params.heuristic,
             backward,
             diagonal,
@@ -248,6 +257,11 @@ impl<'g> SearchSpace<'g> {
     /// direction, or start → goal if the request's is zero, or +x if both are.
     pub fn direction(&self) -> Point2 {
         self.dir
+    }
+
+    /// Eq. (1) as the grid was inflated (validated).
+    pub fn inflation(&self) -> &Inflation {
+        &self.inflation
     }
 
     /// The cell-entering rule in force.

@@ -30,7 +30,7 @@ fn assert_valid(
     goal: Point2,
     r: &PlanResult,
 ) {
-    let t = params.threshold();
+    let t = params.threshold(&grid.inflation);
     assert!(
         max_cell_cost(grid, r) <= t,
         "a raw cell is above the threshold"
@@ -66,6 +66,7 @@ fn hand_checked_tiny_grid() {
     // (0,1) ↗ (1,2) → (2,2) → (3,2) ↘ (4,1): 14·50 + 10·50 + 10·50 + 14·50 = 2400 (row 0 costs
     // 150 per cell, every 5-move path at least 5·500 = 2500).
     let mut g = msgs::zeroed_box::<CostGrid>();
+    g.inflation = LAW;
     g.resolution_m = 1.0;
     g.width = 5;
     g.height = 3;
@@ -129,7 +130,7 @@ fn hand_checked_tiny_grid() {
 fn paper_heuristic_expands_far_fewer_nodes_than_dijkstra() {
     let base = PlannerParams::default();
     for (name, obstacles) in layouts() {
-        let g = corridor(&obstacles, &base);
+        let g = corridor(&obstacles);
         let paper = run(&g, START, GOAL, base);
         let dijkstra = run(
             &g,
@@ -176,7 +177,7 @@ fn dijkstra_mode_matches_pathfinding_dijkstra_exactly() {
         ..PlannerParams::default()
     };
     for (name, obstacles) in layouts() {
-        let g = corridor(&obstacles, &params);
+        let g = corridor(&obstacles);
         let ours = run(&g, START, GOAL, params);
         let space = SearchSpace::new(&g, &req(START, GOAL), &params).unwrap();
         let (_, cost) = pathfinding::prelude::dijkstra(
@@ -196,7 +197,7 @@ fn dijkstra_mode_matches_pathfinding_dijkstra_exactly() {
 #[test]
 fn the_path_keeps_to_the_corridor_centre_and_clears_the_obstacle() {
     let params = PlannerParams::default();
-    let g = corridor(&layouts()[0].1, &params);
+    let g = corridor(&layouts()[0].1);
     let r = run(&g, START, GOAL, params);
     // Beside the right obstacle (x 8–9 m, up to y = −0.4 m) the path must be at least the safe
     // distance above it: y ≥ −0.4 + 0.55.
@@ -218,7 +219,7 @@ fn unreachable_waypoint_gives_a_reachable_low_cost_subtarget() {
     let params = PlannerParams::default();
     // The waypoint lies on an obstacle against the right wall; the corridor stays passable on
     // its left (1.9 m gap).
-    let g = corridor(&[rect(11.5, 12.5, -1.5, -0.4)], &params);
+    let g = corridor(&[rect(11.5, 12.5, -1.5, -0.4)]);
     let goal = Point2::new(12.0, -1.0);
     let r = run(&g, START, goal, params);
     assert_eq!(r.status, PlanStatus::SubTarget);
@@ -228,16 +229,19 @@ fn unreachable_waypoint_gives_a_reachable_low_cost_subtarget() {
     assert!((r.target.x - 12.0).abs() <= 0.05 + 1e-9, "{:?}", r.target);
     assert!(r.target.y > 0.0, "{:?}", r.target);
     let c = g.cost_at(r.target).unwrap();
-    assert!(c <= params.low_cost_bound(), "sub-target cost {c}");
+    assert!(
+        c <= params.low_cost_bound(&g.inflation),
+        "sub-target cost {c}"
+    );
 }
 
 #[test]
 fn start_above_threshold_is_start_blocked() {
     let params = PlannerParams::default();
-    let g = corridor(&[], &params);
+    let g = corridor(&[]);
     // 0.2 m from the right wall cell: inside the inflation radius.
     let start = Point2::new(5.0, -1.3);
-    assert!(g.cost_at(start).unwrap() > params.threshold());
+    assert!(g.cost_at(start).unwrap() > params.threshold(&g.inflation));
     let r = run(&g, start, GOAL, params);
     assert_eq!(r.status, PlanStatus::StartBlocked);
     assert!(r.path.is_empty() && r.cells.is_empty());
@@ -249,24 +253,28 @@ fn start_above_threshold_is_start_blocked() {
 fn blocked_corridor_gives_a_subtarget_before_the_block_when_there_is_room() {
     let params = PlannerParams::default();
     // A wall across the whole corridor at x = 10 m.
-    let g = corridor(&[rect(10.0, 10.5, -1.5, 1.5)], &params);
+    let g = corridor(&[rect(10.0, 10.5, -1.5, 1.5)]);
     let r = run(&g, START, GOAL, params);
     assert_eq!(r.status, PlanStatus::SubTarget);
     assert_valid(&g, &params, START, GOAL, &r);
     // The last low-cost cells (≥ 0.8 m clear) end at x ≈ 10 − 0.8 − half a cell.
     assert!((9.0..=9.2).contains(&r.target.x), "{:?}", r.target);
     assert!(r.target.y.abs() <= 0.1, "{:?}", r.target);
-    assert!(g.cost_at(r.target).unwrap() <= params.low_cost_bound());
-    assert!(r.path.iter().all(|p| p.x < 10.0 - params.safe_distance_m));
+    assert!(g.cost_at(r.target).unwrap() <= params.low_cost_bound(&g.inflation));
+    assert!(
+        r.path
+            .iter()
+            .all(|p| p.x < 10.0 - (g.inflation.radius_m + params.safe_margin_m))
+    );
 }
 
 #[test]
 fn blocked_corridor_right_ahead_is_no_path() {
     let params = PlannerParams::default();
-    let g = corridor(&[rect(1.0, 1.5, -1.5, 1.5)], &params);
+    let g = corridor(&[rect(1.0, 1.5, -1.5, 1.5)]);
     // 0.7 m from the block: the start cell is allowed, nothing 0.25 m further is.
     let start = Point2::new(0.31, 0.0);
-    assert!(g.cost_at(start).unwrap() <= params.threshold());
+    assert!(g.cost_at(start).unwrap() <= params.threshold(&g.inflation));
     let r = run(&g, start, GOAL, params);
     assert_eq!(r.status, PlanStatus::NoPath);
     assert!(r.path.is_empty());
@@ -283,13 +291,18 @@ fn forward_only_refuses_a_way_out_behind_the_start() {
         rect(3.0, 6.2, 7.0, 7.2),
         rect(3.0, 6.2, 2.8, 3.0),
     ];
-    let g = inflated(200, 200, RES, Point2::new(0.0, 0.0), &params, |p| {
+    let g = inflated(200, 200, RES, Point2::new(0.0, 0.0), &LAW, |p| {
         cup.iter()
             .any(|r| p.x >= r.x0 && p.x <= r.x1 && p.y >= r.y0 && p.y <= r.y1)
     });
     let (start, goal) = (Point2::new(5.0, 5.0), Point2::new(9.0, 5.0));
     // Without the forward rule the goal is reachable (8-connected flood of allowed cells).
-    assert!(flood_reaches(&g, params.threshold(), start, goal));
+    assert!(flood_reaches(
+        &g,
+        params.threshold(&g.inflation),
+        start,
+        goal
+    ));
     let r = run(&g, start, goal, params);
     assert_ne!(r.status, PlanStatus::Found);
     for &(ix, iy) in &r.cells {
@@ -338,7 +351,7 @@ fn smoothing_never_cuts_into_a_blocked_cell() {
     let tight = [rect(6.0, 7.0, -1.5, -0.2), rect(8.5, 9.5, 0.2, 1.5)];
     let mut naive_collided = false;
     for obstacles in [&layouts()[1].1[..], &tight[..]] {
-        let g = corridor(obstacles, &base);
+        let g = corridor(obstacles);
         for window in [0.5, 1.0, 2.0, 4.0] {
             let params = PlannerParams {
                 smoothing_window_m: window,
@@ -362,8 +375,8 @@ fn smoothing_never_cuts_into_a_blocked_cell() {
             let mut poly = vec![START];
             poly.extend_from_slice(&raw[1..]);
             poly.push(GOAL);
-            naive_collided |=
-                max_cost_along(&g, &naive_blur(&poly, k), RES / 20.0) > params.threshold();
+            naive_collided |= max_cost_along(&g, &naive_blur(&poly, k), RES / 20.0)
+                > params.threshold(&g.inflation);
         }
     }
     // Otherwise this test would not show that the blur is ever reduced.
@@ -391,7 +404,7 @@ fn naive_blur(raw: &[Point2], k: usize) -> Vec<Point2> {
 #[test]
 fn goal_outside_the_window_is_clipped_to_its_edge() {
     let params = PlannerParams::default();
-    let g = window(&layouts()[0].1, &params);
+    let g = window(&layouts()[0].1);
     let r = run(&g, WINDOW_START, GOAL, params);
     assert_eq!(r.status, PlanStatus::SubTarget);
     assert_valid(&g, &params, WINDOW_START, GOAL, &r);
@@ -414,7 +427,7 @@ fn goal_outside_the_window_is_clipped_to_its_edge() {
 fn a_reused_planner_gives_the_same_answers() {
     let params = PlannerParams::default();
     let [(_, a), (_, b), _] = layouts();
-    let (ga, gb) = (corridor(&a, &params), window(&b, &params));
+    let (ga, gb) = (corridor(&a), window(&b));
     let mut planner = Planner::new(params).unwrap();
     let first = planner.plan(&ga, &req(START, GOAL)).unwrap().clone();
     let other = planner.plan(&gb, &req(WINDOW_START, GOAL)).unwrap().clone();
@@ -426,7 +439,7 @@ fn a_reused_planner_gives_the_same_answers() {
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
     let params = PlannerParams::default();
-    let g = corridor(&[], &params);
+    let g = corridor(&[]);
     let nan = Point2::new(f64::NAN, 0.0);
     assert!(plan(&g, nan, GOAL, DIR, params).is_err());
     assert!(plan(&g, START, GOAL, nan, params).is_err());
@@ -451,7 +464,7 @@ fn bad_input_is_an_error_not_a_panic() {
 #[test]
 fn path_message_is_resampled_collision_free_and_bounded() {
     let params = PlannerParams::default();
-    let g = corridor(&layouts()[1].1, &params);
+    let g = corridor(&layouts()[1].1);
     let r = run(&g, START, GOAL, params);
     let mut msg = msgs::zeroed_box::<msgs::Path>();
     let spacing = fill_path(&mut msg, &r, &g, 0.05).unwrap();
@@ -471,7 +484,7 @@ fn path_message_is_resampled_collision_free_and_bounded() {
     for s in msg.points.windows(2) {
         assert!(s[0].dist(s[1]) <= 0.05 + 1e-9);
     }
-    assert!(max_cost_along(&g, &msg.points, RES / 20.0) <= params.threshold());
+    assert!(max_cost_along(&g, &msg.points, RES / 20.0) <= params.threshold(&g.inflation));
 
     // A spacing too fine for the message is widened to fit.
     let spacing = fill_path(&mut msg, &r, &g, 1e-4).unwrap();
@@ -509,7 +522,7 @@ fn a_lead_in_is_blurred_into_the_path_so_it_turns_smoothly_where_the_cells_begin
         smoothing_window_m: 2.0,
         ..PlannerParams::default()
     };
-    let grid = corridor(&[], &params);
+    let grid = corridor(&[]);
     let here = Point2::new(0.5, -0.61);
     let start = Point2::new(1.0, -0.61);
     let goal = Point2::new(6.0, 0.0);

@@ -4,6 +4,7 @@
 mod common;
 
 use common::inflated;
+use msgs::cost::Inflation;
 use msgs::{CostGrid, PlanStatus, Point2, cost};
 use planner::{
     CellIndex, Heuristic, PlanRequest, Planner, PlannerParams, SearchSpace, Traversability,
@@ -23,7 +24,6 @@ struct Case {
 fn random_case(seed: u64) -> Case {
     let mut rng = Pcg64::seed_from_u64(seed);
     let params = PlannerParams {
-        inflation_radius_m: rng.random_range(0.05..0.4),
         goal_tolerance_m: rng.random_range(0.0..0.3),
         heuristic: if rng.random_bool(0.5) {
             Heuristic::Paper
@@ -33,14 +33,15 @@ fn random_case(seed: u64) -> Case {
         neutral_cost: rng.random_range(1..200),
         allow_unknown: rng.random_bool(0.3),
         smoothing_window_m: rng.random_range(0.0..2.5),
-        subtarget_clearance_m: rng.random_range(0.0..1.0),
+        subtarget_margin_m: rng.random_range(0.0..1.0),
         min_progress_m: rng.random_range(0.0..0.5),
         ..PlannerParams::default()
     };
     let params = PlannerParams {
-        safe_distance_m: params.inflation_radius_m + rng.random_range(-0.1..0.3_f64).max(0.0),
+        safe_margin_m: rng.random_range(-0.1..0.3_f64).max(0.0),
         ..params
     };
+    let law = Inflation::paper(rng.random_range(0.05..0.4));
     let (w, h) = (rng.random_range(4..50u32), rng.random_range(4..40u32));
     let density = rng.random_range(0.0..0.06);
     let mut lethal: Vec<bool> = (0..w * h).map(|_| rng.random_bool(density)).collect();
@@ -57,7 +58,7 @@ fn random_case(seed: u64) -> Case {
         }
     }
     let origin = Point2::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0));
-    let mut grid = inflated(w, h, RES, origin, &params, |p| {
+    let mut grid = inflated(w, h, RES, origin, &law, |p| {
         let (x, y) = (
             ((p.x - origin.x) / RES) as u32,
             ((p.y - origin.y) / RES) as u32,
@@ -71,7 +72,7 @@ fn random_case(seed: u64) -> Case {
     }
     let (wm, hm) = (f64::from(w) * RES, f64::from(h) * RES);
     // Mostly from an allowed cell (else the case ends at StartBlocked), sometimes anywhere.
-    let rule = params.traversability();
+    let rule = params.traversability(&grid.inflation);
     let allowed: Vec<u32> = (0..w * h)
         .filter(|&i| rule.allows(grid.cells[i as usize]))
         .collect();
@@ -141,7 +142,7 @@ proptest! {
         let mut planner = Planner::new(params).unwrap();
         let r = planner.plan(&grid, &request).unwrap().clone();
         let space = SearchSpace::new(&grid, &request, &params).unwrap();
-        let rule = params.traversability();
+        let rule = params.traversability(&grid.inflation);
         let start_cost = grid.cost_at(request.start).unwrap();
         prop_assert_eq!(r.status == PlanStatus::StartBlocked, !rule.allows(start_cost));
         if r.status == PlanStatus::StartBlocked {

@@ -18,7 +18,8 @@ use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry
 use msgs::{Frame, Header, Mission, MsgKind, MsgRef, NavState, Point2};
 use serde::Deserialize;
 
-use crate::{RoadMap, Router};
+use roadmap::orders::{Orders, Progress};
+use roadmap::{RoadMap, Router};
 
 /// Ports of the `route` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
@@ -103,7 +104,7 @@ fn default_blocked_after_s() -> f64 {
 /// The legs of the route from node `a` to node `b` avoiding the `blocked` edges, as missions
 /// (ids from `first_id`) with the corridors extended at both ends, each with its edges.
 /// Consecutive edges that run on without a turn in place (at most
-/// [`ROTATE_ABOVE_RAD`](crate::ROTATE_ABOVE_RAD)) are one leg, so the forklift does not stop at
+/// [`ROTATE_ABOVE_RAD`](roadmap::ROTATE_ABOVE_RAD)) are one leg, so the forklift does not stop at
 /// every node along a straight aisle: the leg's corridor is their lines joined, its width the
 /// narrowest and its speed the lowest of theirs.
 fn plan_legs(
@@ -113,7 +114,7 @@ fn plan_legs(
     blocked: &[bool],
     first_id: u32,
     loaded: bool,
-) -> Result<Vec<(Mission, Vec<usize>)>, crate::RouteError> {
+) -> Result<Vec<(Mission, Vec<usize>)>, roadmap::RouteError> {
     let route = Router::new().route(map, a, b, |e| blocked[e])?;
     Ok(group_legs(map, &route.legs(map), first_id, loaded))
 }
@@ -122,7 +123,7 @@ fn plan_legs(
 /// missions: edges that run straight on are one leg (see [`plan_legs`]).
 fn group_legs(
     map: &RoadMap,
-    legs: &[crate::Leg],
+    legs: &[roadmap::Leg],
     first_id: u32,
     loaded: bool,
 ) -> Vec<(Mission, Vec<usize>)> {
@@ -147,7 +148,7 @@ fn group_legs(
         .map(|(i, edges)| {
             let mut centre = msgs::FixedVec::new();
             // The count was kept within the message's capacity above.
-            let _ = centre.extend_from_slice(&crate::route::joined_line(map, &edges));
+            let _ = centre.extend_from_slice(&roadmap::route::joined_line(map, &edges));
             extend(&mut centre);
             let width_m = edges
                 .iter()
@@ -171,22 +172,6 @@ fn group_legs(
             (m, edges)
         })
         .collect()
-}
-
-/// The whole route's centre line (every edge's line, joined at the nodes) and its narrowest
-/// corridor width; the error says what is wrong, in words.
-pub fn route_line(map: &RoadMap, from: &str, to: &str) -> Result<(Vec<Point2>, f64), String> {
-    let a = map.find(from).map_err(|e| e.to_string())?;
-    let b = map.find(to).map_err(|e| e.to_string())?;
-    let route = Router::new()
-        .route(map, a, b, |_| false)
-        .map_err(|e| format!("{from} → {to}: {e}"))?;
-    let width = route
-        .edges
-        .iter()
-        .map(|&e| map.edges[e].width_m)
-        .fold(f64::INFINITY, f64::min);
-    Ok((crate::route::joined_line(map, &route.edges), width))
 }
 
 /// Extends a polyline straight back at its start and ahead at its end (keeping within the
@@ -263,7 +248,7 @@ fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<Route
     match (&p.pick, &p.drop) {
         (None, None) => {}
         (Some(pick), Some(drop)) => {
-            let station = |key: &str, kind: crate::StationKind| -> Result<usize, String> {
+            let station = |key: &str, kind: roadmap::StationKind| -> Result<usize, String> {
                 let n = map.find(key).map_err(|e| e.to_string())?;
                 match map.nodes[n].station {
                     Some(s) if s.kind == kind => Ok(n),
@@ -271,8 +256,8 @@ fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<Route
                 }
             };
             let (pk, dr) = (
-                station(pick, crate::StationKind::Pick)?,
-                station(drop, crate::StationKind::Drop)?,
+                station(pick, roadmap::StationKind::Pick)?,
+                station(drop, roadmap::StationKind::Drop)?,
             );
             stages.push_back(Stage::Travel {
                 to: pk,
@@ -336,13 +321,13 @@ fn route_op(map: RoadMap, from: &str, to: &str, p: &RouteParams) -> Result<Route
 }
 
 /// The operator of a forklift that a fleet manager drives through `link` (see
-/// [`crate::orders`]), standing at node `at` of `map`; the tunables of `p` (its `map`, `from`,
+/// [`roadmap::orders`]), standing at node `at` of `map`; the tunables of `p` (its `map`, `from`,
 /// `to`, `pick` and `drop` are not used). No corridor is ever taken as closed: a forklift
 /// stopped behind another waits.
 pub fn for_fleet(
     map: RoadMap,
     at: usize,
-    link: crate::orders::Link,
+    link: Link,
     p: &RouteParams,
 ) -> Result<Box<dyn Operator>, String> {
     let mut p = p.clone();
@@ -447,7 +432,7 @@ struct RouteOp {
     yaw: f64,
     /// Driven by a fleet manager: its orders, and this forklift's progress back (shared with an
     /// in-process manager, or filled from the `orders` input).
-    link: Option<crate::orders::Link>,
+    link: Option<Link>,
     fleet: Option<FleetRun>,
 }
 
@@ -558,9 +543,9 @@ impl RouteOp {
                         continue;
                     };
                     let node = self.map.nodes[station].position;
-                    let width = self
-                        .last_edge
-                        .map_or(crate::min_corridor_width_m(), |e| self.map.edges[e].width_m);
+                    let width = self.last_edge.map_or(roadmap::min_corridor_width_m(), |e| {
+                        self.map.edges[e].width_m
+                    });
                     let mission =
                         self.straight(&[node, st.pose.position()], width, msgs::Direction::Forward);
                     eprintln!(
@@ -592,7 +577,7 @@ impl RouteOp {
         if first >= end {
             return false;
         }
-        let route = crate::Route {
+        let route = roadmap::Route {
             nodes: f.nodes[first..=end].to_vec(),
             edges: f.edges[first..end].to_vec(),
             length_m: 0.0,
@@ -610,7 +595,7 @@ impl RouteOp {
             .iter()
             .map(|a| self.map.edges[a.edge as usize].width_m)
             .fold(0.0, f64::max)
-            >= 2.0 * crate::turn_radius_m();
+            >= 2.0 * roadmap::turn_radius_m();
         let reverse = out.abs() > std::f64::consts::FRAC_PI_2 && !room;
         if reverse && legs.len() > 1 {
             legs[1].rotate = true;
@@ -667,7 +652,7 @@ impl RouteOp {
         m.goal = match want {
             None => self.map.nodes[self.map.edges[edges[edges.len() - 1]].to].position,
             Some(s) => {
-                let line = crate::route::joined_line(&self.map, edges);
+                let line = roadmap::route::joined_line(&self.map, edges);
                 msgs::polyline::point_at(&line, s - a0).unwrap_or(m.goal)
             }
         };
@@ -736,7 +721,7 @@ impl RouteOp {
                 }
             }
             let done = matches!(self.phase, Phase::Done) && self.stages.is_empty();
-            x.progress = crate::orders::Progress {
+            x.progress = roadmap::orders::Progress {
                 grant: f.grant,
                 along_m: f.along_m,
                 done,
@@ -753,7 +738,7 @@ impl RouteOp {
     }
 
     /// A new grant: its stages (drive to each task's station, the task, back out, on).
-    fn start_grant(&mut self, o: &crate::orders::Orders) {
+    fn start_grant(&mut self, o: &roadmap::orders::Orders) {
         let mut arcs = vec![0.0];
         for &e in &o.edges {
             let last = arcs[arcs.len() - 1];
@@ -784,7 +769,7 @@ impl RouteOp {
             self.stages.push_back(Stage::Follow { first, end: j });
             self.stages.push_back(Stage::Dock {
                 station: o.nodes[j],
-                lift: task == crate::orders::Task::Pick,
+                lift: task == roadmap::orders::Task::Pick,
             });
             // Backing out of the station drives pass j (the station's corridor, the other way).
             first = j + 1;
@@ -1008,7 +993,7 @@ impl Operator for RouteOp {
                 }
             }
             ("orders", MsgRef::FleetOrders(o)) => {
-                match crate::orders::Orders::from_msg(&self.map, o) {
+                match roadmap::orders::Orders::from_msg(&self.map, o) {
                     // Orders by message go into the same exchange an in-process manager shares.
                     Ok(o) => {
                         if let Ok(mut x) = self.link.get_or_insert_with(Default::default).lock() {
@@ -1058,3 +1043,16 @@ impl Operator for RouteOp {
         Ok(())
     }
 }
+
+/// Both directions of one forklift's link to the fleet manager.
+#[derive(Debug, Clone, Default)]
+pub struct Exchange {
+    /// Written by the fleet manager.
+    pub orders: Orders,
+    /// Written by the forklift.
+    pub progress: Progress,
+}
+
+/// A shared [`Exchange`]: in process, the fleet manager and a forklift's `route` node hold one
+/// each.
+pub type Link = std::sync::Arc<std::sync::Mutex<Exchange>>;

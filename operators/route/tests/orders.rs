@@ -2,8 +2,8 @@
 //! forklift drives it.
 
 use msgs::{FleetOrders, Header, NO_TASK};
-use route::RoadMap;
-use route::orders::{Orders, Task};
+use roadmap::RoadMap;
+use roadmap::orders::{Orders, Task};
 
 fn factory() -> RoadMap {
     RoadMap::load(concat!(

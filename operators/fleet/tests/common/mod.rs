@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use msgs::Point2;
-use route::{Edge, Node, RoadMap};
+use roadmap::{Edge, Node, RoadMap};
 
 /// A map under construction.
 #[derive(Default)]
@@ -44,7 +44,7 @@ impl Builder {
             penalty_s: 0.0,
             twin: None,
         };
-        route::map::push_corridor(&mut self.edges, fwd, both);
+        roadmap::map::push_corridor(&mut self.edges, fwd, both);
     }
 
     /// The map.

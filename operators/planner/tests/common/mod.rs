@@ -1,8 +1,9 @@
 //! Test and benchmark grids: lethal cells, brute-force nearest-lethal distance, eq. (1).
 #![allow(dead_code)]
 
+use msgs::cost::Inflation;
 use msgs::{CostGrid, Point2, cost};
-use planner::{PlanResult, PlannerParams, SearchSpace};
+use planner::{PlanResult, SearchSpace};
 
 /// Resolution of every scenario grid, m.
 pub const RES: f64 = 0.05;
@@ -47,6 +48,9 @@ pub fn layouts() -> [(&'static str, Vec<Rect>); 3] {
 
 /// Start and goal of the corridor scenarios, and the direction of travel.
 pub const START: Point2 = Point2::new(0.5, 0.0);
+/// Eq. (1) of the test grids: the loaded forklift's radius (0.45 m), the paper's factor and top.
+pub const LAW: Inflation = Inflation::paper(0.45);
+
 pub const GOAL: Point2 = Point2::new(19.5, 0.0);
 pub const DIR: Point2 = Point2::new(1.0, 0.0);
 
@@ -58,10 +62,11 @@ pub fn inflated(
     h: u32,
     res: f64,
     origin: Point2,
-    params: &PlannerParams,
+    law: &Inflation,
     lethal: impl Fn(Point2) -> bool,
 ) -> Box<CostGrid> {
     let mut g = msgs::zeroed_box::<CostGrid>();
+    g.inflation = *law;
     g.origin = origin;
     g.resolution_m = res;
     g.width = w;
@@ -114,11 +119,7 @@ pub fn inflated(
                     .iter()
                     .map(|&(bx, by)| (bx - x).powi(2) + (by - y).powi(2))
                     .fold(f64::INFINITY, f64::min);
-                costmap::inflation_cost(
-                    d2.sqrt() * res,
-                    params.inflation_radius_m,
-                    params.inflation_factor,
-                )
+                law.cost_at(d2.sqrt() * res)
             };
         }
     }
@@ -133,13 +134,13 @@ fn in_any(p: Point2, rects: &[Rect]) -> bool {
 
 /// The 20 m × 3 m corridor at 0.05 m (400 × 60 cells, origin (0, −1.5)): the first and last
 /// rows are the lethal walls, plus `obstacles`.
-pub fn corridor(obstacles: &[Rect], params: &PlannerParams) -> Box<CostGrid> {
+pub fn corridor(obstacles: &[Rect]) -> Box<CostGrid> {
     let (w, h) = (
         (CORRIDOR_L / RES).round() as u32,
         (CORRIDOR_W / RES).round() as u32,
     );
     let half = CORRIDOR_W / 2.0;
-    inflated(w, h, RES, Point2::new(0.0, -half), params, |p| {
+    inflated(w, h, RES, Point2::new(0.0, -half), &LAW, |p| {
         p.y < -half + RES || p.y > half - RES || in_any(p, obstacles)
     })
 }
@@ -150,9 +151,9 @@ pub const WINDOW_START: Point2 = Point2::new(3.5, 0.0);
 
 /// The 10 m × 10 m local window at 0.05 m: everything outside the corridor (|y| ≥ 1.45 m, the
 /// wall cells and beyond) is lethal, plus `obstacles`.
-pub fn window(obstacles: &[Rect], params: &PlannerParams) -> Box<CostGrid> {
+pub fn window(obstacles: &[Rect]) -> Box<CostGrid> {
     let half = CORRIDOR_W / 2.0;
-    inflated(200, 200, RES, WINDOW_ORIGIN, params, |p| {
+    inflated(200, 200, RES, WINDOW_ORIGIN, &LAW, |p| {
         p.y.abs() > half - RES || in_any(p, obstacles)
     })
 }

@@ -78,13 +78,13 @@ fn in_corridor(line: &[Point2], width_m: f64, p: Point2) -> bool {
 /// The narrowest corridor the loaded forklift may be sent through, m: its width plus
 /// [`SIDE_CLEARANCE_M`] on each side (0.90 + 2 × 0.20 = 1.30 m).
 pub fn min_corridor_width_m() -> f64 {
-    lidar::Footprint::LOADED.width_m + 2.0 * SIDE_CLEARANCE_M
+    forklift::Footprint::LOADED.width_m + 2.0 * SIDE_CLEARANCE_M
 }
 
 /// The radius the loaded forklift sweeps turning in place about its control point, m: its
 /// farthest corner (the load's rear corners, √(1.10² + 0.45²) ≈ 1.19 m).
 pub fn turn_radius_m() -> f64 {
-    let f = lidar::Footprint::LOADED;
+    let f = forklift::Footprint::LOADED;
     f.rear_m.max(f.front_m).hypot(f.width_m / 2.0)
 }
 
@@ -677,7 +677,7 @@ impl Checker<'_> {
         }
         // A station's pose must hold the loaded forklift inside its corridors, with the side
         // clearance all round (the corridor ends half its width past its end node).
-        let f = lidar::Footprint::LOADED;
+        let f = forklift::Footprint::LOADED;
         let c = SIDE_CLEARANCE_M;
         for (n, node) in nodes.iter().enumerate() {
             let Some(st) = node.station else {
@@ -978,7 +978,7 @@ impl Checker<'_> {
                     w.referenced,
                     format!(
                         "edge {}: a corridor {:.2} m wide is narrower than the loaded forklift needs ({min_width:.2} m: {:.2} m wide and {SIDE_CLEARANCE_M:.2} m each side)",
-                        id.value, w.value, lidar::Footprint::LOADED.width_m
+                        id.value, w.value, forklift::Footprint::LOADED.width_m
                     ),
                 );
                 return None;

@@ -1,10 +1,8 @@
 //! What a fleet manager tells one forklift's `route` node, and what the node tells it back: the
 //! granted path, how far along it the forklift may drive now, and how far it has come.
 //!
-//! In process the two sides share a [`Link`]; the forklift drives only as far as the last
-//! [`Orders::limit_m`] it has read, so a forklift that hears nothing more stops there.
-
-use std::sync::{Arc, Mutex};
+//! The forklift drives only as far as the last [`Orders::limit_m`] it has read, so a forklift
+//! that hears nothing more stops there.
 
 /// A task at a node of the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -150,15 +148,3 @@ impl Progress {
         }
     }
 }
-
-/// Both directions of one forklift's link to the fleet manager.
-#[derive(Debug, Clone, Default)]
-pub struct Exchange {
-    /// Written by the fleet manager.
-    pub orders: Orders,
-    /// Written by the forklift.
-    pub progress: Progress,
-}
-
-/// A shared [`Exchange`].
-pub type Link = Arc<Mutex<Exchange>>;

@@ -1,12 +1,12 @@
 //! The shipped factory map, and every refusal of a bad map, located.
 
 use config::Source;
-use route::{RoadMap, Router, StationKind, min_corridor_width_m};
+use roadmap::{RoadMap, Router, StationKind, min_corridor_width_m};
 
 fn factory_text() -> String {
     std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../maps/factory.geojson"
+        "/../maps/factory.geojson"
     ))
     .unwrap()
 }
@@ -148,7 +148,7 @@ fn a_route_from_the_store_to_a_press_and_around_a_closed_corridor() {
     // The lane is one way: from press_2 back, with the aisle closed, there is no way.
     assert_eq!(
         r.route(&m, b, a, |e| closed.contains(&e)),
-        Err(route::RouteError::Unreachable)
+        Err(roadmap::RouteError::Unreachable)
     );
     // By id as well as by name; an unknown node is named in the error.
     assert_eq!(m.find("6"), Ok(a));

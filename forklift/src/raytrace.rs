@@ -1,4 +1,5 @@
-//! Exact grid traversal (Amanatides–Woo) and the tracker's free-distance query.
+//! Exact grid traversal (Amanatides–Woo) over a [`CostGrid`], and the free-distance query the
+//! planner and the tracker ask of the grid they are given.
 
 use msgs::{CostGrid, Point2, cost};
 
@@ -10,7 +11,7 @@ use msgs::{CostGrid, Point2, cost};
 /// cell corner it visits one of the two side cells too), starts in the cell of the first point
 /// inside the grid and ends exactly in the cell of the last one.
 #[derive(Debug, Clone)]
-pub(crate) struct CellWalk {
+pub struct CellWalk {
     ix: i64,
     iy: i64,
     end_ix: i64,
@@ -27,7 +28,7 @@ pub(crate) struct CellWalk {
 impl CellWalk {
     /// The walk from `a` to `b` (cell units, `t = 0` at `a`, `t = 1` at `b`), or `None` if the
     /// segment misses the grid or is not finite.
-    pub(crate) fn new(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<Self> {
+    pub fn new(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<Self> {
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
         if !(a.0.is_finite() && a.1.is_finite() && dx.is_finite() && dy.is_finite())
             || width == 0
@@ -94,7 +95,7 @@ impl CellWalk {
     }
 
     /// The parameter at which the segment leaves the grid (1 if it ends inside).
-    pub(crate) fn t_exit(&self) -> f64 {
+    pub fn t_exit(&self) -> f64 {
         self.t_exit
     }
 }
@@ -149,7 +150,7 @@ impl Iterator for CellWalk {
 /// [`CellWalk`]'s; the walk is 4-connected and starts and ends in the end points' cells either
 /// way.
 #[inline]
-pub(crate) fn for_each_cell_index(
+pub fn for_each_cell_index(
     a: (f64, f64),
     b: (f64, f64),
     width: u32,

@@ -348,3 +348,19 @@ impl Route {
         }
     }
 }
+
+/// The whole route's centre line (every edge's line, joined at the nodes) and its narrowest
+/// corridor width; the error says what is wrong, in words.
+pub fn route_line(map: &RoadMap, from: &str, to: &str) -> Result<(Vec<Point2>, f64), String> {
+    let a = map.find(from).map_err(|e| e.to_string())?;
+    let b = map.find(to).map_err(|e| e.to_string())?;
+    let route = Router::new()
+        .route(map, a, b, |_| false)
+        .map_err(|e| format!("{from} → {to}: {e}"))?;
+    let width = route
+        .edges
+        .iter()
+        .map(|&e| map.edges[e].width_m)
+        .fold(f64::INFINITY, f64::min);
+    Ok((joined_line(map, &route.edges), width))
+}

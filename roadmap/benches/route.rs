@@ -11,8 +11,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use route::generate::{SplitMix, factory_grid};
-use route::{RoadMap, Router};
+use roadmap::generate::{SplitMix, factory_grid};
+use roadmap::{RoadMap, Router};
 
 fn queries(m: &RoadMap, n: usize, seed: u64) -> Vec<(usize, usize)> {
     let mut rng = SplitMix(seed);

@@ -2,8 +2,8 @@
 //! cheapest (avoiding the blocked edges) must cost what the router's route costs.
 
 use msgs::Point2;
-use route::generate::SplitMix;
-use route::{Edge, Node, RoadMap, RouteError, Router};
+use roadmap::generate::SplitMix;
+use roadmap::{Edge, Node, RoadMap, RouteError, Router};
 
 fn random_graph(rng: &mut SplitMix, n: usize, p_edge: f64) -> RoadMap {
     let nodes: Vec<Node> = (0..n)
@@ -136,12 +136,12 @@ fn routes_cost_what_the_cheapest_simple_path_costs() {
 
 #[test]
 fn generated_factories_are_grids_with_holding_points_and_one_way_aisles() {
-    let m = route::generate::factory_grid(100, 1);
+    let m = roadmap::generate::factory_grid(100, 1);
     assert_eq!(m.nodes.len(), 100);
     assert!(m.edges.iter().any(|e| e.twin.is_none()), "no one-way aisle");
     assert!(m.nodes.iter().filter(|n| n.holding).count() == 20);
     // The same seed, the same map.
-    assert_eq!(m, route::generate::factory_grid(100, 1));
+    assert_eq!(m, roadmap::generate::factory_grid(100, 1));
     // Main aisles join every column: corner to corner is reachable.
     let mut r = Router::new();
     assert!(r.route(&m, 0, 99, |_| false).is_ok());
@@ -149,7 +149,7 @@ fn generated_factories_are_grids_with_holding_points_and_one_way_aisles() {
 
 #[test]
 fn landmarks_find_the_same_routes_expanding_fewer_nodes() {
-    let m = route::generate::factory_grid(10_000, 3);
+    let m = roadmap::generate::factory_grid(10_000, 3);
     let mut plain = Router::new();
     let mut alt = Router::with_landmarks(&m, 8);
     let mut rng = SplitMix(11);

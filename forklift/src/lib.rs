@@ -1,0 +1,26 @@
+//! The forklift, as every stage of the stack sees it: one definition of each fact.
+//!
+//! - [`Footprint`]: the body rectangle around the **control point** (the wheelbase centre: the
+//!   origin of [`msgs::Frame::Base`], the point the planner's path and the tracker's lateral
+//!   error are about), unloaded and loaded (paper, section 4.1 and Figure 6; `D_f`, `D_r`, `W` of
+//!   eq. 4). The lidar filters it out of its scans, the costmap inflates by half its width, the
+//!   tracker keeps its corners in the corridor, the simulator collides it and the road map sizes
+//!   its corridors by the loaded one.
+//! - [`forks`]: how high the forks carry a bin and how fast they travel, for the drive controller
+//!   and the simulated forklift alike.
+//! - [`bridge`]: the ports every bridge (the simulated forklift, the CAN drive) offers, so a
+//!   graph swaps one for the other.
+//! - [`raytrace`]: exact walks through a [`msgs::CostGrid`] (Amanatides–Woo): the costmap's beam
+//!   clearing and the free distance the planner and the tracker ask of the grid they are given.
+//!
+//! Eq. (1), the cost law of the grid, lives with the grid: [`msgs::cost::Inflation`], whose
+//! parameters every grid carries.
+#![warn(missing_docs)]
+
+pub mod bridge;
+mod footprint;
+pub mod forks;
+pub mod raytrace;
+
+pub use footprint::Footprint;
+pub use raytrace::{free_distance, free_distance_until};
