@@ -407,7 +407,7 @@ pub const MAX_FLEET_PATH: usize = 96;
 pub const NO_TASK: u32 = u32::MAX;
 
 /// A fleet manager's orders to one forklift: the granted path and how far along it the
-/// forklift may drive now (see `route::orders`).
+/// forklift may drive now (see `roadmap::orders`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, bytemuck::Zeroable)]
 pub struct FleetOrders {
