@@ -521,7 +521,7 @@ pub fn run(cli: Cli) -> u8 {
             listen,
             for_s,
             speed,
-        } => crate::fleet::run(&crate::fleet::FleetArgs {
+        } => crate::fleet::run(&stack::fleet_manager::FleetArgs {
             map,
             robots,
             missions,

@@ -4,7 +4,7 @@
 use std::sync::atomic::AtomicBool;
 
 use roadmap::RoadMap;
-pub use stack::fleet_manager::{FleetArgs, PERIOD, Served, serve};
+use stack::fleet_manager::{FleetArgs, serve};
 
 use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
 

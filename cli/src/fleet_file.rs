@@ -74,7 +74,7 @@ fn seven() -> u64 {
 #[derive(Debug, Clone)]
 pub struct FleetFile {
     /// The manager's side, as `forkflow fleet` takes it.
-    pub manager: crate::fleet::FleetArgs,
+    pub manager: stack::fleet_manager::FleetArgs,
     /// The forklifts' graph.
     pub graph: PathBuf,
     /// Each forklift's robot id and the changes to the graph it runs with.
@@ -215,7 +215,7 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
         })
         .collect();
     Ok(FleetFile {
-        manager: crate::fleet::FleetArgs {
+        manager: stack::fleet_manager::FleetArgs {
             map: map_path,
             robots: ids,
             missions: raw.fleet.missions,
@@ -375,7 +375,7 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
             let mut ready = |p: Option<u16>| {
                 let _ = tx.send(p);
             };
-            crate::fleet::serve(&map, &args, &stop, &mut ready, &mut |l| {
+            stack::fleet_manager::serve(&map, &args, &stop, &mut ready, &mut |l| {
                 say(&out, "fleet", l)
             })
         })

@@ -18,6 +18,7 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use forklift::forks;
 use msgs::Twist2;
 use sim::World;
 
@@ -27,10 +28,6 @@ use crate::protocol::{
     CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
     ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback,
 };
-
-/// The forks carry a bin this high above their lowest position, m: a bridge lifts them to it,
-/// and the simulated drive's world takes its bin when they get there.
-pub const CARRY_HEIGHT_M: f64 = forklift::forks::CARRY_HEIGHT_M;
 
 /// The drive controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -398,7 +395,7 @@ impl SimDrive {
         self.fork_moving = self.fork_height_m != h0;
         // The world's forks (and its bin): up once at the carrying height, down at the bottom.
         let (up, _) = self.world.forks();
-        if !up && self.fork_height_m >= CARRY_HEIGHT_M {
+        if !up && self.fork_height_m >= forks::CARRY_HEIGHT_M {
             self.world.set_forks(true);
         } else if up && self.fork_height_m <= 0.0 {
             self.world.set_forks(false);

@@ -15,7 +15,7 @@
 //! did not advance is dropped and counted, and never used.
 //!
 //! The forks: a `forks` message (lift or lower) makes it send `ForkCommand` frames each tick —
-//! up to [`CARRY_HEIGHT_M`], or down to the bottom, then hold — and each `ForkStatus` it reads
+//! up to [`forks::CARRY_HEIGHT_M`], or down to the bottom, then hold — and each `ForkStatus` it reads
 //! goes out as a `forks` message (up, and loaded by the load sensor).
 //!
 //! On the virtual bus (`bus: virtual`, the rehearsal) the bridge makes the bus and a simulated
@@ -29,13 +29,14 @@
 use std::sync::{Arc, Mutex};
 
 use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
+use forklift::forks;
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
 use sim::{Scenario, World};
 
 use crate::bus::{BusError, BusEvent, CanBus, VirtualBus};
 use crate::dbc::Database;
-use crate::drive::{CARRY_HEIGHT_M, DriveConfig, DriveStats, SimDrive};
+use crate::drive::{DriveConfig, DriveStats, SimDrive};
 use crate::kinematics::{DiffDrive, TickOdometry, WheelRates};
 use crate::protocol::{
     CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
@@ -51,9 +52,7 @@ pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
     outputs: forklift::bridge::OUTPUTS,
 };
 
-/// The forks move at this speed, m/s.
-pub const FORK_SPEED_MPS: f64 = forklift::forks::SPEED_MPS;
-/// The forks count as up (carrying) within this of [`CARRY_HEIGHT_M`], m.
+/// The forks count as up (carrying) within this of [`forks::CARRY_HEIGHT_M`], m.
 pub const FORK_HEIGHT_TOLERANCE_M: f64 = 0.005;
 
 /// Registers `can_bridge`.
@@ -513,7 +512,7 @@ impl CanBridge {
             return;
         };
         let st = self.stats.fork_status.unwrap_or_default();
-        let action = if up && st.height_m < CARRY_HEIGHT_M {
+        let action = if up && st.height_m < forks::CARRY_HEIGHT_M {
             ForkAction::Up
         } else if !up && !st.at_bottom {
             ForkAction::Down
@@ -522,7 +521,7 @@ impl CanBridge {
         };
         let cmd = ForkCommand {
             action,
-            speed_mps: FORK_SPEED_MPS,
+            speed_mps: forks::SPEED_MPS,
         };
         let frame = self
             .can
@@ -632,7 +631,7 @@ impl CanBridge {
                 "forks",
                 msgs::Forks {
                     header: Header::new(now, self.odom_seq, Frame::Base),
-                    lifted: (st.height_m >= CARRY_HEIGHT_M - FORK_HEIGHT_TOLERANCE_M).into(),
+                    lifted: (st.height_m >= forks::CARRY_HEIGHT_M - FORK_HEIGHT_TOLERANCE_M).into(),
                     loaded: st.loaded.into(),
                 },
             );

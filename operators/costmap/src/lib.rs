@@ -19,9 +19,9 @@
 //!    [`distance_to_centre_line`]);
 //! 4. **inflation layer** — the exact Euclidean distance `d` from each cell centre to the nearest
 //!    lethal cell centre of either layer ([`edt`]: Felzenszwalb–Huttenlocher, linear time), and
-//!    the cost eq. (1) of it ([`msgs::cost::Inflation`], which the grid carries) with the radius `r` of the load state. Eq. (1)
-//!    saturates at `cost_max − 1 = 254` for `d ≤ r`; as in costmap_2d the lethal cell itself is
-//!    [`LETHAL`] (254), `0 < d ≤ r` is [`INSCRIBED`] (253) and the rest is eq. (1) capped at 252.
+//!    the cost eq. (1) of it ([`msgs::cost::Inflation`], which the grid carries) with the radius
+//!    `r` of the load state. Eq. (1) saturates at `cost_max − 1 = 254` for `d ≤ r`; as in
+//!    costmap_2d the lethal cell itself is [`LETHAL`] (254), `0 < d ≤ r` is [`INSCRIBED`] (253) and the rest is eq. (1) capped at 252.
 //!    Section 2.2 takes `r` between the inscribed and circumscribed radii, covering the robot's
 //!    width (0.40 m for the 0.80 m wide forklift); with a load the footprint, and `r`, grow.
 //!
