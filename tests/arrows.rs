@@ -22,18 +22,7 @@ struct Krate {
 
 /// Arrows that break a rule today, each with what removes it. The test fails on any arrow that
 /// breaks a rule and is not here, and on any entry here that no longer breaks one (delete it).
-const NOT_YET: &[(&str, &str, &str)] = &[
-    (
-        "can-bridge",
-        "sim",
-        "the rehearsal drive (SimDrive) owns a simulated world inside the CAN bridge",
-    ),
-    (
-        "can-bridge",
-        "sim-bridge",
-        "the rehearsal hands its world over through sim_bridge's functions",
-    ),
-];
+const NOT_YET: &[(&str, &str, &str)] = &[];
 
 const MODEL: &[&str] = &["msgs", "config", "forklift", "roadmap"];
 
@@ -195,6 +184,11 @@ fn a_planted_wrong_arrow_is_found() {
             "an operator depends on the model crates and flow only",
         ),
         ("msgs", "flow", "a model crate depends on model crates only"),
+        (
+            "can-bridge",
+            "sim",
+            "the CAN bridge never links the simulator",
+        ),
         ("runtime", "forkflow", "nothing depends on the cli crate"),
     ];
     for (from, to, _) in plant {

@@ -21,7 +21,7 @@ pub fn registry() -> Registry {
     monitor::register(&mut r);
     route::operator::register(&mut r);
     sim_bridge::register(&mut r);
-    can_bridge::register(&mut r);
+    can_rehearsal::register(&mut r);
     runtime::fleet_link::register(&mut r);
     r
 }

@@ -11,31 +11,27 @@
 //! - [`bus`]: the [`CanBus`] trait (non-blocking send and receive) and the in-process
 //!   [`VirtualBus`] with fault injection; [`socketcan`]: Linux SocketCAN behind the `socketcan`
 //!   feature.
-//! - [`drive`]: a simulated drive controller ([`SimDrive`]) on a bus, moving a [`sim::World`]:
-//!   it checks every frame, stops the wheels when the heartbeat stops, obeys an emergency stop.
-//! - [`operator`]: the `can_bridge` operator ([`CanBridge`], registered by [`register`]); [`run`]:
-//!   a rehearsal of a whole graph on the virtual bus ([`run_rehearsal`]).
+//! - [`operator`]: the `can_bridge` operator ([`CanBridge`], registered by [`register`]), and the
+//!   [`Plant`] on the other side of its bus: nothing on a truck ([`Truck`]); a simulated drive
+//!   and world in a rehearsal, which the `can-rehearsal` crate builds (this crate never links
+//!   the simulator).
 #![warn(missing_docs)]
 
 pub mod bus;
 pub mod dbc;
-pub mod drive;
 pub mod kinematics;
 pub mod operator;
 pub mod protocol;
-pub mod run;
 pub mod socketcan;
 
 pub use bus::{BusError, BusEvent, CanBus, CanFrame, CanId, VirtualBus, VirtualEndpoint};
 pub use dbc::{ByteOrder, Database, MessageLayout, SignalLayout};
-pub use drive::{DriveConfig, DriveStats, EStopButton, SimDrive};
 pub use kinematics::{DiffDrive, TickOdometry, WheelRates, arc};
 pub use operator::{
-    BridgeConfig, BridgeStats, BusKind, CAN_BRIDGE, CanBridge, CanBridgeParams, StatsHandle,
-    StopReason, StopTicks, WorldSlot, build_bridge, register,
+    BridgeConfig, BridgeStats, BusKind, CAN_BRIDGE, CanBridge, CanBridgeParams, Plant, Setup,
+    StatsHandle, StopReason, StopTicks, Truck, build_truck, register, setup,
 };
 pub use protocol::{
     CounterCheck, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
     ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback, crc8,
 };
-pub use run::{Rehearsal, run_rehearsal};

@@ -18,25 +18,22 @@
 //! up to [`forks::CARRY_HEIGHT_M`], or down to the bottom, then hold — and each `ForkStatus` it reads
 //! goes out as a `forks` message (up, and loaded by the load sensor).
 //!
-//! On the virtual bus (`bus: virtual`, the rehearsal) the bridge makes the bus and a simulated
-//! drive controller ([`SimDrive`]) on it, which owns the scenario's world; each tick the bridge
-//! steps that drive by one period (the drive runs its own 10 ms substeps), so every command and
-//! every measurement crosses the CAN path. The world's localization and lidar stand in for the
-//! SLAM and lidar nodes the truck will have, and the run ends with the simulator's report, as
-//! `sim_bridge`'s does. On SocketCAN (`bus: socketcan`, a real truck) the bridge is the clock: a
-//! tick is one period, and it publishes its wheel odometry as the pose and no scan.
+//! What is on the other side of the bus besides the drive is a [`Plant`]. On SocketCAN
+//! (`bus: socketcan`, a real truck) there is none ([`Truck`]): the bridge is the clock, a tick is
+//! one period, and it publishes its wheel odometry as the pose and no scan. On the virtual bus
+//! (`bus: virtual`, the rehearsal) the plant is a simulated drive controller owning the scenario's
+//! world — built by the `can-rehearsal` crate, which registers this operator with it, so that this
+//! crate never links the simulator.
 
 use std::sync::{Arc, Mutex};
 
 use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
 use forklift::forks;
-use msgs::{DriveCmd, Frame, Header, LaserScan, MsgRef, Odometry, Pose2, Twist2};
+use msgs::{DriveCmd, Frame, Header, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
-use sim::{Scenario, World};
 
-use crate::bus::{BusError, BusEvent, CanBus, VirtualBus};
+use crate::bus::{BusError, BusEvent, CanBus};
 use crate::dbc::Database;
-use crate::drive::{DriveConfig, DriveStats, SimDrive};
 use crate::kinematics::{DiffDrive, TickOdometry, WheelRates};
 use crate::protocol::{
     CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
@@ -55,7 +52,8 @@ pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
 /// The forks count as up (carrying) within this of [`forks::CARRY_HEIGHT_M`], m.
 pub const FORK_HEIGHT_TOLERANCE_M: f64 = 0.005;
 
-/// Registers `can_bridge`.
+/// Registers `can_bridge` for a truck (SocketCAN only; `can_rehearsal::register` registers it with
+/// the virtual bus rehearsal too).
 pub fn register(r: &mut Registry) {
     r.register(CAN_BRIDGE, build);
 }
@@ -100,7 +98,7 @@ pub struct CanBridgeParams {
     #[serde(default = "default_period_ms")]
     pub period_ms: u64,
     /// For `bus: virtual`: the scenario whose world the simulated drive moves (and whose
-    /// simulated lidar gives the scans), relative to the dataflow file.
+    /// simulated lidar gives the scans), relative to the dataflow file (read by `can-rehearsal`).
     #[serde(default)]
     pub scenario: Option<String>,
 }
@@ -252,8 +250,6 @@ pub struct BridgeStats {
     pub drive_status: Option<DriveStatusFrame>,
     /// The forks' latest valid status.
     pub fork_status: Option<ForkStatus>,
-    /// The simulated drive's own counts (rehearsal only).
-    pub drive: Option<DriveStats>,
 }
 
 impl BridgeStats {
@@ -265,22 +261,54 @@ impl BridgeStats {
 
 /// Where the bridge copies its [`BridgeStats`] after every tick, for whoever runs it.
 pub type StatsHandle = Arc<Mutex<BridgeStats>>;
-/// Where a finished rehearsal leaves its world (as `sim_bridge::WorldSlot`).
-pub type WorldSlot = Arc<Mutex<Option<World>>>;
+/// What stands on the other side of the bus besides the drive.
+///
+/// On a truck nothing does ([`Truck`]): the bridge keeps the time, and its wheel odometry is the
+/// pose. In a rehearsal a simulated world does: it keeps the time, localizes, scans, hears the
+/// graph's state and path, and ends the run.
+pub trait Plant: Send {
+    /// The plant's clock, ns, if it keeps one (the bridge's own tick clock otherwise).
+    fn time_ns(&self) -> Option<u64>;
+    /// Advances the plant by one control period; the bridge's command for it is on the bus.
+    fn step(&mut self, period_ns: u64);
+    /// Sends the pose on the map, if the plant has one; `false`: the bridge sends its odometry.
+    fn send_pose(&mut self, out: &mut Outputs) -> bool;
+    /// Sends a scan, if one is due.
+    fn send_scan(&mut self, out: &mut Outputs);
+    /// Hears what the graph sent the bridge's `state` and `path` inputs.
+    fn observe(&mut self, input: &str, msg: MsgRef<'_>);
+    /// Whether the run is over (its end then sent on `out`).
+    fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError>;
+    /// The run stops before the plant ended it.
+    fn abandon(&mut self);
+}
 
-/// The simulated drive and its bus, in a rehearsal.
-struct Rehearsal {
-    drive: SimDrive,
-    bus: VirtualBus,
-    scan: Box<LaserScan>,
+/// A real truck: nothing but the drive on the bus.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Truck;
+
+impl Plant for Truck {
+    fn time_ns(&self) -> Option<u64> {
+        None
+    }
+    fn step(&mut self, _period_ns: u64) {}
+    fn send_pose(&mut self, _out: &mut Outputs) -> bool {
+        false
+    }
+    fn send_scan(&mut self, _out: &mut Outputs) {}
+    fn observe(&mut self, _input: &str, _msg: MsgRef<'_>) {}
+    fn finish(&mut self, _out: &mut Outputs) -> Result<bool, OpError> {
+        Ok(false)
+    }
+    fn abandon(&mut self) {}
 }
 
 /// The CAN bridge as an operator.
-pub struct CanBridge {
+pub struct CanBridge<P: Plant = Truck> {
     can: ForkliftCan,
     cfg: BridgeConfig,
     bus: Box<dyn CanBus>,
-    rehearsal: Option<Rehearsal>,
+    plant: P,
     clock_ns: u64,
     started: bool,
     done: bool,
@@ -296,7 +324,6 @@ pub struct CanBridge {
     bus_off: bool,
     stats: BridgeStats,
     stats_handle: Option<StatsHandle>,
-    slot: Option<WorldSlot>,
     odom_seq: u64,
     pose_seq: u64,
     /// What the `forks` input asked: up (carrying) or down; `None` until asked.
@@ -308,12 +335,26 @@ impl CanBridge {
     /// A bridge on `bus` (a real one): it is the clock, one tick one period from 0; its odometry
     /// starts at `start`.
     pub fn new(can: ForkliftCan, bus: Box<dyn CanBus>, cfg: BridgeConfig, start: Pose2) -> Self {
+        CanBridge::with_plant(can, bus, cfg, start, Truck)
+    }
+}
+
+impl<P: Plant> CanBridge<P> {
+    /// A bridge on `bus` with `plant` on its other side; the clock starts at the plant's time.
+    pub fn with_plant(
+        can: ForkliftCan,
+        bus: Box<dyn CanBus>,
+        cfg: BridgeConfig,
+        start: Pose2,
+        plant: P,
+    ) -> Self {
+        let clock_ns = plant.time_ns().unwrap_or(0);
         CanBridge {
             can,
             cfg,
             bus,
-            rehearsal: None,
-            clock_ns: 0,
+            plant,
+            clock_ns,
             started: false,
             done: false,
             cmd: None,
@@ -322,43 +363,17 @@ impl CanBridge {
             odom: TickOdometry::new(cfg.kinematics, start),
             pending: [None, None],
             twist: Twist2::default(),
-            last_feedback_ns: 0,
-            last_status_ns: 0,
+            last_feedback_ns: clock_ns,
+            last_status_ns: clock_ns,
             hazard: None,
             bus_off: false,
             stats: BridgeStats::default(),
             stats_handle: None,
-            slot: None,
             odom_seq: 0,
             pose_seq: 0,
             forks_target: None,
             fork_tx: CounterGen::default(),
         }
-    }
-
-    /// A rehearsal: a virtual bus, a simulated drive controller (`drive`) on it that owns a fresh
-    /// world of `scenario`, and the bridge on the same bus.
-    pub fn rehearsal(
-        can: ForkliftCan,
-        scenario: &Scenario,
-        cfg: BridgeConfig,
-        drive: Option<DriveConfig>,
-    ) -> Self {
-        let bus = VirtualBus::new();
-        let world = World::new(scenario);
-        let dcfg = drive.unwrap_or_else(|| DriveConfig::for_world(&world));
-        let start = world.scenario().start;
-        let sim_drive = SimDrive::new(world, Box::new(bus.endpoint()), can.clone(), dcfg);
-        let mut b = CanBridge::new(can, Box::new(bus.endpoint()), cfg, start);
-        b.clock_ns = sim_drive.world().time_ns();
-        b.last_feedback_ns = b.clock_ns;
-        b.last_status_ns = b.clock_ns;
-        b.rehearsal = Some(Rehearsal {
-            drive: sim_drive,
-            bus,
-            scan: msgs::zeroed_box(),
-        });
-        b
     }
 
     /// Copies the stats into `handle` after every tick.
@@ -367,32 +382,19 @@ impl CanBridge {
         self
     }
 
-    /// Leaves the rehearsal's world in `slot` when the run ends.
-    pub fn with_slot(mut self, slot: WorldSlot) -> Self {
-        self.slot = Some(slot);
-        self
-    }
-
     /// What the bridge saw and did.
     pub fn stats(&self) -> BridgeStats {
-        let mut s = self.stats;
-        s.drive = self.rehearsal.as_ref().map(|r| r.drive.stats());
-        s
+        self.stats
     }
 
-    /// The simulated drive (rehearsal only).
-    pub fn drive(&self) -> Option<&SimDrive> {
-        self.rehearsal.as_ref().map(|r| &r.drive)
+    /// What is on the other side of the bus.
+    pub fn plant(&self) -> &P {
+        &self.plant
     }
 
-    /// The simulated drive, to press its emergency stop or raise a fault (rehearsal only).
-    pub fn drive_mut(&mut self) -> Option<&mut SimDrive> {
-        self.rehearsal.as_mut().map(|r| &mut r.drive)
-    }
-
-    /// The virtual bus, to inject faults and forged frames (rehearsal only).
-    pub fn virtual_bus(&self) -> Option<&VirtualBus> {
-        self.rehearsal.as_ref().map(|r| &r.bus)
+    /// What is on the other side of the bus, to act on it (a rehearsal's emergency stop).
+    pub fn plant_mut(&mut self) -> &mut P {
+        &mut self.plant
     }
 
     /// The receiver's counter checks (the last counter accepted of each message).
@@ -405,12 +407,9 @@ impl CanBridge {
         self.odom.pose()
     }
 
-    /// The bridge's time, ns: the drive's world in a rehearsal, else its own tick clock.
+    /// The bridge's time, ns: the plant's if it keeps one, else the bridge's own tick clock.
     pub fn time_ns(&self) -> u64 {
-        match &self.rehearsal {
-            Some(r) => r.drive.world().time_ns(),
-            None => self.clock_ns,
-        }
+        self.plant.time_ns().unwrap_or(self.clock_ns)
     }
 
     fn period_ns(&self) -> u64 {
@@ -638,24 +637,14 @@ impl CanBridge {
         }
         let odom = self.odometry_msg(now, self.odom_seq, Frame::Odom);
         self.odom_seq += 1;
-        match &mut self.rehearsal {
-            Some(r) => {
-                // Localization and lidar from the world: the SLAM and lidar nodes of a truck.
-                out.send("pose", r.drive.world_mut().localization());
-                out.send("odom", odom);
-                if r.drive.world().scan_due() {
-                    r.drive.world_mut().fill_scan(&mut r.scan);
-                    out.send("scan", msgs::boxed_copy(&*r.scan));
-                }
-            }
-            None => {
-                // No localization yet on the truck: the wheel odometry stands in for it.
-                let pose = self.odometry_msg(now, self.pose_seq, Frame::Map);
-                self.pose_seq += 1;
-                out.send("pose", pose);
-                out.send("odom", odom);
-            }
+        if !self.plant.send_pose(out) {
+            // No localization yet on the truck: the wheel odometry stands in for it.
+            let pose = self.odometry_msg(now, self.pose_seq, Frame::Map);
+            self.pose_seq += 1;
+            out.send("pose", pose);
         }
+        out.send("odom", odom);
+        self.plant.send_scan(out);
     }
 
     fn share_stats(&self) {
@@ -665,15 +654,9 @@ impl CanBridge {
             *s = self.stats();
         }
     }
-
-    fn hand_over(&mut self) {
-        if let Some(r) = &self.rehearsal {
-            sim_bridge::hand_over(r.drive.world(), self.slot.as_ref());
-        }
-    }
 }
 
-impl Operator for CanBridge {
+impl<P: Plant> Operator for CanBridge<P> {
     fn on_input(
         &mut self,
         input: &str,
@@ -685,9 +668,7 @@ impl Operator for CanBridge {
             ("forks", MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
             ("state", MsgRef::FsmState(_)) | ("path", MsgRef::Path(_)) => {
-                if let Some(r) = &mut self.rehearsal {
-                    sim_bridge::observe(r.drive.world_mut(), input, msg);
-                }
+                self.plant.observe(input, msg)
             }
             (_, m) => return Err(OpError::unexpected(input, m)),
         }
@@ -704,22 +685,15 @@ impl Operator for CanBridge {
             self.send_command(cmd);
             self.send_forks();
             let period = self.period_ns();
-            match &mut self.rehearsal {
-                Some(r) => r.drive.step(period),
-                None => self.clock_ns += period,
-            }
+            self.plant.step(period);
+            self.clock_ns += period;
         }
         self.started = true;
         let now = self.time_ns();
         self.poll(now);
         self.publish(out);
-        let finished = self
-            .rehearsal
-            .as_ref()
-            .is_some_and(|r| r.drive.world().finished().is_some());
-        if finished && let Some(r) = &self.rehearsal {
+        if self.plant.finish(out)? {
             self.done = true;
-            sim_bridge::finish_run(r.drive.world(), self.slot.as_ref(), out)?;
         }
         self.share_stats();
         Ok(())
@@ -730,14 +704,25 @@ impl Operator for CanBridge {
         self.cmd = None;
         self.send_command(DriveCommand::default());
         if !self.done {
-            self.hand_over();
+            self.plant.abandon();
         }
         self.share_stats();
     }
 }
 
-/// Builds a `can_bridge` from a node's parameters (what the registry's factory does).
-pub fn build_bridge(ctx: &NodeContext<'_>) -> Result<CanBridge, flow::Diagnostic> {
+/// A `can_bridge` node's parameters, read and checked, with its DBC loaded: what either bus
+/// needs before its bridge is built.
+pub struct Setup {
+    /// The node's parameters.
+    pub params: CanBridgeParams,
+    /// The forklift's frames on the node's DBC.
+    pub can: ForkliftCan,
+    /// The bridge's settings.
+    pub cfg: BridgeConfig,
+}
+
+/// Reads a `can_bridge` node's parameters and its DBC.
+pub fn setup(ctx: &NodeContext<'_>) -> Result<Setup, flow::Diagnostic> {
     let p: CanBridgeParams = ctx.params()?;
     let id = ctx.id();
     let positive = |x: f64| x.is_finite() && x > 0.0;
@@ -778,24 +763,25 @@ pub fn build_bridge(ctx: &NodeContext<'_>) -> Result<CanBridge, flow::Diagnostic
         period_ms: p.period_ms,
         watchdog_ms: p.watchdog_ms,
     };
+    Ok(Setup {
+        params: p,
+        can,
+        cfg,
+    })
+}
+
+/// Builds the bridge of a truck (`bus: socketcan`) from its [`Setup`].
+pub fn build_truck(ctx: &NodeContext<'_>, setup: Setup) -> Result<CanBridge, flow::Diagnostic> {
+    let id = ctx.id();
+    let Setup {
+        params: p,
+        can,
+        cfg,
+    } = setup;
     match p.bus {
-        BusKind::Virtual => {
-            let Some(path) = &p.scenario else {
-                return Err(ctx.error(format!(
-                    "node `{id}`: `bus: virtual` rehearses on a simulated truck: `params: {{ scenario: <file> }}` is needed"
-                )));
-            };
-            let full = ctx.resolve_path(path);
-            let scenario = Scenario::load(&full).map_err(|e| {
-                e.0.into_iter().next().unwrap_or_else(|| {
-                    ctx.error(format!(
-                        "node `{id}`: scenario {} could not be read",
-                        full.display()
-                    ))
-                })
-            })?;
-            Ok(CanBridge::rehearsal(can, &scenario, cfg, None))
-        }
+        BusKind::Virtual => Err(ctx.error(format!(
+            "node `{id}`: `bus: virtual` rehearses on a simulated truck, which this build of the bridge does not have (`can_rehearsal::register` adds it)"
+        ))),
         BusKind::Socketcan => {
             if p.scenario.is_some() {
                 return Err(ctx.error(format!(
@@ -810,5 +796,5 @@ pub fn build_bridge(ctx: &NodeContext<'_>) -> Result<CanBridge, flow::Diagnostic
 }
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
-    Ok(Box::new(build_bridge(ctx)?))
+    Ok(Box::new(build_truck(ctx, setup(ctx)?)?))
 }

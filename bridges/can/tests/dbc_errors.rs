@@ -177,7 +177,12 @@ fn through_the_dataflow_file_the_errors_point_at_the_dbc_and_at_the_params() {
             inputs: &[],
             ..can_bridge::CAN_BRIDGE
         },
-        |ctx| Ok(Box::new(can_bridge::build_bridge(ctx)?)),
+        |ctx| {
+            Ok(Box::new(can_bridge::build_truck(
+                ctx,
+                can_bridge::setup(ctx)?,
+            )?))
+        },
     );
     let df =
         flow::Dataflow::from_source(src, dir.clone(), &loose).unwrap_or_else(|e| panic!("{e}"));
@@ -207,4 +212,38 @@ fn through_the_dataflow_file_the_errors_point_at_the_dbc_and_at_the_params() {
         "{shown}"
     );
     assert!(shown.contains("wheel_radius"), "{shown}");
+}
+
+/// `can_bridge::register` alone is the truck's driver: a node on the virtual bus is refused, at
+/// its line, with the crate that rehearses it named (it never builds half a bridge).
+#[test]
+fn without_the_rehearsal_crate_the_virtual_bus_is_refused_where_it_is_asked_for() {
+    let dir = scratch("no-rehearsal");
+    let path = dir.join("graph.yml");
+    let text = "robot: t\nnodes:\n  - id: bridge\n    operator: can_bridge\n    params: { bus: virtual, scenario: x.yml }\n";
+    let src = config::Source::new(path.display().to_string(), text);
+    let mut loose = flow::Registry::new();
+    loose.register(
+        flow::OperatorSpec {
+            inputs: &[],
+            ..can_bridge::CAN_BRIDGE
+        },
+        |ctx| {
+            Ok(Box::new(can_bridge::build_truck(
+                ctx,
+                can_bridge::setup(ctx)?,
+            )?))
+        },
+    );
+    let df =
+        flow::Dataflow::from_source(src, dir.clone(), &loose).unwrap_or_else(|e| panic!("{e}"));
+    let Err(e) = flow::InProcess::new(&df, &loose) else {
+        panic!("a virtual bus was built without a simulated truck")
+    };
+    let shown = e.to_string();
+    assert!(
+        shown.starts_with(&format!("{}:", path.display())),
+        "{shown}"
+    );
+    assert!(shown.contains("can_rehearsal::register"), "{shown}");
 }

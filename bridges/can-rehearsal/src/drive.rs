@@ -22,11 +22,11 @@ use forklift::forks;
 use msgs::Twist2;
 use sim::World;
 
-use crate::bus::{BusEvent, CanBus, CanFrame};
-use crate::kinematics::{DiffDrive, WheelRates};
-use crate::protocol::{
-    CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
-    ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback,
+use can_bridge::protocol::CounterGen;
+use can_bridge::{
+    BusEvent, CanBus, CanFrame, Counters, DiffDrive, DriveCommand, DriveStatusFrame, ForkAction,
+    ForkCommand, ForkStatus, ForkliftCan, FrameError, MessageKind, Payload, Wheel, WheelFeedback,
+    WheelRates,
 };
 
 /// The drive controller's settings.

@@ -4,10 +4,12 @@
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use can_bridge::BridgeStats;
 use flow::{Dataflow, Diagnostics, InProcess, NodeContext, NodeIndex, Observer, Operator, Outcome};
 use sim::{Report, World};
 
-use crate::operator::{BridgeStats, build_bridge};
+use crate::drive::DriveStats;
+use crate::plant::build_bridge;
 
 /// How one rehearsal went.
 #[derive(Debug)]
@@ -20,8 +22,10 @@ pub struct Rehearsal {
     pub ticks: u64,
     /// Set when a node failed or the run did not end.
     pub error: Option<String>,
-    /// What the bridge (and the simulated drive) saw and did.
+    /// What the bridge saw and did.
     pub stats: BridgeStats,
+    /// What the simulated drive saw and did.
+    pub drive: DriveStats,
 }
 
 impl Rehearsal {
@@ -58,23 +62,23 @@ pub fn run_rehearsal(
             .into());
     };
     let ctx = NodeContext { dataflow: df, node };
-    let slot: Arc<Mutex<Option<World>>> = Arc::new(Mutex::new(None));
-    let stats = Arc::new(Mutex::new(BridgeStats::default()));
-    let bridge = build_bridge(&ctx)?
-        .with_slot(slot.clone())
-        .with_stats(stats.clone());
-    let Some(time_limit_s) = bridge.drive().map(|d| d.world().scenario().time_limit_s) else {
+    let setup = can_bridge::setup(&ctx)?;
+    if setup.params.bus != can_bridge::BusKind::Virtual {
         return Err(ctx
             .error(format!(
                 "node `{}`: a rehearsal needs `bus: virtual`",
                 ctx.id()
             ))
             .into());
-    };
-    let period_s = df
-        .params::<crate::operator::CanBridgeParams>(node)?
-        .period_ms as f64
-        * 1e-3;
+    }
+    let period_s = setup.cfg.period_ms as f64 * 1e-3;
+    let slot: Arc<Mutex<Option<World>>> = Arc::new(Mutex::new(None));
+    let stats = Arc::new(Mutex::new(BridgeStats::default()));
+    let drive_stats = Arc::new(Mutex::new(DriveStats::default()));
+    let mut bridge = build_bridge(&ctx, setup)?.with_stats(stats.clone());
+    bridge.plant_mut().set_slot(slot.clone());
+    bridge.plant_mut().set_stats(drive_stats.clone());
+    let time_limit_s = bridge.plant().drive().world().scenario().time_limit_s;
     let overrides: Vec<(String, Box<dyn Operator>)> =
         vec![(df.node(node).id().to_string(), Box::new(bridge))];
     let mut ex = InProcess::with_overrides(df, registry, overrides)?;
@@ -84,6 +88,7 @@ pub fn run_rehearsal(
     let wall = started.elapsed().as_secs_f64();
     let world = slot.lock().ok().and_then(|mut s| s.take());
     let stats = stats.lock().map(|s| *s).unwrap_or_default();
+    let drive = drive_stats.lock().map(|s| *s).unwrap_or_default();
     let (mut report, error) = match outcome {
         Ok(Outcome::Finished(f)) => match f.report.map(serde_json::from_value::<Report>) {
             Some(Ok(r)) => (r, None),
@@ -108,6 +113,7 @@ pub fn run_rehearsal(
         ticks: ex.ticks(),
         error,
         stats,
+        drive,
     })
 }
 

@@ -3,8 +3,7 @@
 mod common;
 
 use can_bridge::{
-    BridgeConfig, CanBridge, CanFrame, CanId, MessageKind, Payload, StopReason, Wheel,
-    WheelFeedback,
+    BridgeConfig, CanFrame, CanId, MessageKind, Payload, StopReason, Wheel, WheelFeedback,
 };
 use common::{can, drive_tick, heard_commands, outputs, rehearsal, scenario, silent_tick, truth_v};
 use flow::Operator;
@@ -12,7 +11,7 @@ use msgs::{Frame, MsgRef};
 
 #[test]
 fn each_tick_is_one_period_of_the_drives_world_and_the_odometry_follows_the_wheels() {
-    let mut b = CanBridge::rehearsal(
+    let mut b = can_rehearsal::bridge(
         can(),
         &scenario("right_obstacle"),
         BridgeConfig::default(),
@@ -59,20 +58,20 @@ fn each_tick_is_one_period_of_the_drives_world_and_the_odometry_follows_the_whee
     // The odometry from the encoder ticks that crossed the bus tracks the ground truth (the drive
     // counts the true wheel motion; the bridge integrates 10 ms arcs of 0.15 mm ticks).
     let odom = odom.unwrap();
-    let truth = b.drive().unwrap().world().truth();
-    let start = b.drive().unwrap().world().scenario().start;
+    let truth = b.plant().drive().world().truth();
+    let start = b.plant().drive().world().scenario().start;
     let driven = ((truth.x - start.x).powi(2) + (truth.y - start.y).powi(2)).sqrt();
     assert!(driven > 2.0, "drove only {driven} m");
     let err = ((odom.pose.x - truth.x).powi(2) + (odom.pose.y - truth.y).powi(2)).sqrt();
     assert!(err < 0.002, "odometry {:?} vs truth {truth:?}", odom.pose);
     assert!((odom.pose.yaw - truth.yaw).abs() < 0.002);
-    let tw = b.drive().unwrap().world().truth_twist();
+    let tw = b.plant().drive().world().truth_twist();
     assert!((odom.twist.v - tw.v).abs() < 0.005 && (odom.twist.omega - tw.omega).abs() < 0.005);
     // The encoders started 8192 ticks below their wrap: this run crossed it.
     let s = b.stats();
     assert_eq!(s.dropped(), 0);
     assert_eq!(s.stop_ticks.total(), 0, "{s:?}");
-    let d = s.drive.unwrap();
+    let d = b.plant().drive().stats();
     assert_eq!(d.commands_accepted, 99);
     assert_eq!(
         (d.dropped_checksum, d.dropped_counter, d.heartbeat_trips),
@@ -91,7 +90,7 @@ fn without_a_fresh_command_the_bridge_sends_zero_and_counts_its_watchdog() {
         drive_tick(&mut b, &mut out, 0.5, 0.0);
     }
     assert!(truth_v(&b) > 0.45);
-    let mut sniffer = b.virtual_bus().unwrap().endpoint();
+    let mut sniffer = b.plant().bus().endpoint();
     for _ in 0..40 {
         silent_tick(&mut b, &mut out);
     }
@@ -117,8 +116,8 @@ fn an_emergency_stop_mid_run_stops_the_forklift_and_the_bridge_says_why() {
         drive_tick(&mut b, &mut out, 1.0, 0.0);
     }
     assert!(truth_v(&b) > 0.95, "{}", truth_v(&b));
-    let button = b.drive().unwrap().estop_button();
-    let mut sniffer = b.virtual_bus().unwrap().endpoint();
+    let button = b.plant().drive().estop_button();
+    let mut sniffer = b.plant().bus().endpoint();
     button.press();
     let pressed_at = b.time_ns();
     let mut at_rest_after = None;
@@ -165,7 +164,7 @@ fn a_drive_fault_stops_the_forklift_with_its_code() {
     for _ in 0..40 {
         drive_tick(&mut b, &mut out, 0.8, 0.0);
     }
-    b.drive_mut().unwrap().set_fault(Some(2));
+    b.plant_mut().drive_mut().set_fault(Some(2));
     for _ in 0..50 {
         drive_tick(&mut b, &mut out, 0.8, 0.0);
     }
@@ -182,7 +181,7 @@ fn error_frames_and_bus_off_zero_the_command_and_are_reported() {
     for _ in 0..40 {
         drive_tick(&mut b, &mut out, 0.8, 0.0);
     }
-    let bus = b.virtual_bus().unwrap().clone();
+    let bus = b.plant().bus().clone();
     let mut sniffer = bus.endpoint();
     bus.error_frame();
     for _ in 0..6 {
@@ -207,7 +206,7 @@ fn error_frames_and_bus_off_zero_the_command_and_are_reported() {
     assert_eq!(s.reason, Some(StopReason::BusOff));
     assert_eq!(s.bus_off_events, 1);
     assert!(s.send_failures >= 19, "{s:?}");
-    assert!(s.drive.unwrap().heartbeat_trips >= 1);
+    assert!(b.plant().drive().stats().heartbeat_trips >= 1);
     let v_off = truth_v(&b);
     assert!(v_off < 0.5, "the drive did not stop the wheels: {v_off}");
     bus.set_bus_off(false);
@@ -225,9 +224,9 @@ fn forged_feedback_is_dropped_counted_and_never_moves_the_odometry() {
         drive_tick(&mut b, &mut out, 0.5, 0.0);
     }
     let can = can();
-    let bus = b.virtual_bus().unwrap().clone();
+    let bus = b.plant().bus().clone();
     let last = b.counters().last(MessageKind::WheelLeft).unwrap();
-    let (real_l, real_r) = b.drive().unwrap().encoder_ticks();
+    let (real_l, real_r) = b.plant().drive().encoder_ticks();
     // Half a million ticks ahead: 77 m of wheel travel, if it were believed.
     let forged = |ctr: u8| {
         can.encode(
@@ -262,14 +261,14 @@ fn forged_feedback_is_dropped_counted_and_never_moves_the_odometry() {
     assert_eq!(s.dropped_length - before.dropped_length, 1);
     assert_eq!(s.dropped_counter - before.dropped_counter, 1);
     // The drive dropped the corrupted command (and the forged feedback is not for it).
-    assert_eq!(s.drive.unwrap().dropped_checksum, 1);
+    assert_eq!(b.plant().drive().stats().dropped_checksum, 1);
     // The odometry moved by one tick of driving (0.5 m/s × 50 ms = 25 mm), not by 77 m.
     let p = b.odometry_pose();
     let moved = ((p.x - pose_before.x).powi(2) + (p.y - pose_before.y).powi(2)).sqrt();
     assert!((moved - 0.025).abs() < 0.002, "odometry moved {moved} m");
-    let truth = b.drive().unwrap().world().truth();
+    let truth = b.plant().drive().world().truth();
     assert!((p.x - truth.x).abs() < 0.002, "{p:?} vs {truth:?}");
-    assert_ne!(b.drive().unwrap().encoder_ticks(), (real_l, real_r));
+    assert_ne!(b.plant().drive().encoder_ticks(), (real_l, real_r));
     // No stop: a frame dropped is not a fault; the next ones were good.
     assert_eq!(s.reason, None);
 }

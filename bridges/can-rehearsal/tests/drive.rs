@@ -3,9 +3,9 @@
 mod common;
 
 use can_bridge::{
-    BridgeConfig, CanBridge, CanBus, CanFrame, CanId, DriveCommand, DriveConfig, Payload, SimDrive,
-    VirtualBus,
+    BridgeConfig, CanBridge, CanBus, CanFrame, CanId, DriveCommand, Payload, VirtualBus,
 };
+use can_rehearsal::{DriveConfig, SimDrive};
 use common::{can, cmd, outputs, scenario};
 use flow::Operator;
 use msgs::{MsgRef, Pose2};

@@ -2,8 +2,9 @@
 #![allow(dead_code)]
 
 use can_bridge::{
-    BridgeConfig, BusEvent, CanBridge, CanBus, DriveCommand, ForkliftCan, Payload, VirtualEndpoint,
+    BridgeConfig, BusEvent, CanBus, DriveCommand, ForkliftCan, Payload, VirtualEndpoint,
 };
+use can_rehearsal::RehearsalBridge;
 use flow::{Operator, Outputs};
 use msgs::{DriveCmd, DriveStatus, Frame, Header, MsgRef};
 use sim::Scenario;
@@ -33,8 +34,8 @@ pub fn cmd(stamp_ns: u64, v: f64, omega: f64) -> DriveCmd {
 }
 
 /// A rehearsal bridge on `name`, its first tick (the start) done.
-pub fn rehearsal(name: &str) -> (CanBridge, Outputs) {
-    let mut b = CanBridge::rehearsal(can(), &scenario(name), BridgeConfig::default(), None);
+pub fn rehearsal(name: &str) -> (RehearsalBridge, Outputs) {
+    let mut b = can_rehearsal::bridge(can(), &scenario(name), BridgeConfig::default(), None);
     let mut out = outputs();
     b.on_tick(&mut out).unwrap();
     let _ = out.drain().count();
@@ -42,7 +43,7 @@ pub fn rehearsal(name: &str) -> (CanBridge, Outputs) {
 }
 
 /// One tick with a fresh command `v`, `omega` (as the tracker would send every cycle).
-pub fn drive_tick(b: &mut CanBridge, out: &mut Outputs, v: f64, omega: f64) {
+pub fn drive_tick(b: &mut RehearsalBridge, out: &mut Outputs, v: f64, omega: f64) {
     let now = b.time_ns();
     b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, v, omega)), out)
         .unwrap();
@@ -51,13 +52,13 @@ pub fn drive_tick(b: &mut CanBridge, out: &mut Outputs, v: f64, omega: f64) {
 }
 
 /// One tick without a new command.
-pub fn silent_tick(b: &mut CanBridge, out: &mut Outputs) {
+pub fn silent_tick(b: &mut RehearsalBridge, out: &mut Outputs) {
     b.on_tick(out).unwrap();
     let _ = out.drain().count();
 }
 
-pub fn truth_v(b: &CanBridge) -> f64 {
-    b.drive().unwrap().world().truth_twist().v
+pub fn truth_v(b: &RehearsalBridge) -> f64 {
+    b.plant().drive().world().truth_twist().v
 }
 
 /// Every `DriveCommand` a listening endpoint heard since the last call.

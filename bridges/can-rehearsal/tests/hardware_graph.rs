@@ -19,7 +19,7 @@ fn registry() -> Registry {
     clmpc::operator::register(&mut r);
     fsm::operator::register(&mut r);
     sim_bridge::register(&mut r);
-    can_bridge::register(&mut r);
+    can_rehearsal::register(&mut r);
     r
 }
 
@@ -100,7 +100,7 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
 
     // The same through the rehearsal helper, for the bridge's and the drive's counts.
     let run =
-        can_bridge::run_rehearsal(&hw, &reg, &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {})
+        can_rehearsal::run_rehearsal(&hw, &reg, &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {})
             .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(run.error, None);
     assert_eq!(
@@ -108,7 +108,7 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
         "two runs, the same bytes"
     );
     let s = run.stats;
-    let d = s.drive.unwrap();
+    let d = run.drive;
     assert_eq!(s.dropped(), 0, "{s:?}");
     assert_eq!(
         (d.dropped_checksum, d.dropped_length, d.dropped_counter),
