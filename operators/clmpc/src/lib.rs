@@ -57,6 +57,7 @@ mod path;
 mod qp;
 mod qp_sparse;
 mod speed;
+pub mod tracker;
 
 pub use backend::{ClarabelBackend, QpBackend, QpStatus, Strategy};
 pub use corridor::{Corridor, FreeSpace, Tolerances};
@@ -64,6 +65,7 @@ pub use footprint::{Arms, Corners, FootprintCorners};
 pub use forklift::Footprint;
 pub use params::{ClmpcError, ClmpcParams, Formulation, MAX_STEPS};
 pub use path::{ReferencePath, wrap_angle};
+pub use tracker::{Situation, TrackCommand, Tracker, TrackerError};
 
 use backend::Changed;
 use corridor::ToleranceSpec;

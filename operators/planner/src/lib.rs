@@ -11,6 +11,9 @@
 //!   box-blurs the path without letting the blur touch a blocked cell.
 //! - [`fill_path`] turns a [`PlanResult`] into the [`msgs::Path`] the tracker follows.
 //!
+//! - [`LocalPlanner`] is A* under its replan policy ([`ReplanPolicy`]): one path per FSM state,
+//!   a good path held, a new one started with a lead-in and aimed at a waypoint ahead.
+//!
 //! Pure algorithm: no clock, no I/O. The dataflow adapter lives in `operator.rs`.
 #![warn(missing_docs)]
 
@@ -18,11 +21,13 @@ pub mod operator;
 mod params;
 mod path;
 mod planner;
+pub mod replan;
 mod smooth;
 mod space;
 
 pub use params::{Heuristic, ParamsError, PlannerParams, Traversability};
 pub use path::{DEFAULT_PATH_SPACING_M, PathFillError, fill_path};
 pub use planner::{PlanError, PlanRequest, PlanResult, Planner, plan};
+pub use replan::{Known, LocalPlanner, ReplanPolicy};
 pub use smooth::segment_clear;
 pub use space::{CellIndex, DIAGONAL_STEP, MAX_SIDE, STRAIGHT_STEP, SearchSpace};

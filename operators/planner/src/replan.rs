@@ -1,0 +1,437 @@
+//! The planner's replan policy around A*: when the path it sent last is kept, where a new plan
+//! starts, what it aims at, and how a path to a sub-target ends.
+//!
+//! A path is kept while it stays good — the robot within [`ReplanPolicy::hold_deviation_m`] of
+//! it, every cell ahead still below the threshold, at least [`ReplanPolicy::replan_remaining_m`]
+//! of it left (or it ends at the goal) — so that the tracker follows one steady path over its
+//! horizon instead of one that starts anew under the robot every cycle (the fluctuating paths
+//! of section 4.2.2). A new plan starts with a short lead-in along the robot's heading
+//! ([`ReplanPolicy::lead_in_m`]), so that it leaves the robot tangent to where it is going, and
+//! aims at a waypoint on the corridor centre ([`ReplanPolicy::waypoint_ahead_m`]).
+//!
+//! Pure: the caller keeps the latest grid, pose and mission and hands them over as [`Known`].
+
+use msgs::{
+    CostGrid, Mission, NavState, Odometry, Path, PlanStatus, Point2, boxed_copy, zeroed_box,
+};
+
+use crate::{DEFAULT_PATH_SPACING_M, PlanRequest, Planner, fill_path};
+
+/// [`ReplanPolicy::hold_deviation_m`]'s default, m.
+pub const HOLD_DEVIATION_M: f64 = 0.25;
+/// [`ReplanPolicy::replan_remaining_m`]'s default, m.
+pub const REPLAN_REMAINING_M: f64 = 3.0;
+/// [`ReplanPolicy::lead_in_m`]'s default, m.
+pub const LEAD_IN_M: f64 = 0.5;
+/// [`ReplanPolicy::waypoint_ahead_m`]'s default, m.
+pub const WAYPOINT_AHEAD_M: f64 = 4.0;
+/// [`ReplanPolicy::standoff_m`]'s default, m.
+pub const STANDOFF_M: f64 = 1.0;
+/// [`ReplanPolicy::min_progress_m`]'s default, m.
+pub const MIN_PROGRESS_M: f64 = 0.3;
+
+/// When to plan again, and where a plan starts and ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplanPolicy {
+    /// A held path is dropped once the robot is farther than this from it, m.
+    pub hold_deviation_m: f64,
+    /// A held path that does not end at the goal is replanned once less than this is left, m
+    /// (the default 3.0 is longer than the tracker's default 2.0 m horizon, so that the horizon
+    /// does not run off the path's end).
+    pub replan_remaining_m: f64,
+    /// A new plan starts this far ahead of the robot along its heading, when that is free, m.
+    pub lead_in_m: f64,
+    /// The waypoint of a plan: this far ahead along the corridor centre (or the goal, if
+    /// nearer), m. It stays inside the default 10 m grid window, so "not reached" means blocked,
+    /// never clipped.
+    pub waypoint_ahead_m: f64,
+    /// A path to a sub-target (the waypoint is blocked) ends this much short of it, m: the
+    /// forklift waits far enough back to swing round the obstacle once it goes (Figure 15).
+    pub standoff_m: f64,
+    /// A sub-target path shorter than this after the standoff means the way ahead is blocked
+    /// here: reported as `no_path`, so that the FSM stops and waits, m.
+    pub min_progress_m: f64,
+}
+
+impl Default for ReplanPolicy {
+    fn default() -> Self {
+        ReplanPolicy {
+            hold_deviation_m: HOLD_DEVIATION_M,
+            replan_remaining_m: REPLAN_REMAINING_M,
+            lead_in_m: LEAD_IN_M,
+            waypoint_ahead_m: WAYPOINT_AHEAD_M,
+            standoff_m: STANDOFF_M,
+            min_progress_m: MIN_PROGRESS_M,
+        }
+    }
+}
+
+/// What the planner knows when the FSM's state arrives: the latest of each input.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Known<'a> {
+    /// The cost grid.
+    pub grid: Option<&'a CostGrid>,
+    /// The pose.
+    pub pose: Option<&'a Odometry>,
+    /// The mission.
+    pub mission: Option<&'a Mission>,
+}
+
+/// A* with its replan policy: one path per FSM state.
+pub struct LocalPlanner {
+    planner: Planner,
+    policy: ReplanPolicy,
+    /// The last good plan, kept while it stays good.
+    held: Option<Box<Path>>,
+    /// Plans that ended in an error (bad grid, start outside it): sent as `no_path`.
+    failures: u64,
+}
+
+impl LocalPlanner {
+    /// `planner` under `policy`.
+    pub fn new(planner: Planner, policy: ReplanPolicy) -> Self {
+        LocalPlanner {
+            planner,
+            policy,
+            held: None,
+            failures: 0,
+        }
+    }
+
+    /// Plans that ended in an error so far.
+    pub fn failures(&self) -> u64 {
+        self.failures
+    }
+
+    /// Whether a path is held now.
+    pub fn holds(&self) -> bool {
+        self.held.is_some()
+    }
+}
+
+impl LocalPlanner {
+    /// The path for the FSM's state `state` into `path` (its header left to the caller): in
+    /// Avoid and Stop the held path while it stays good, else a new plan (kept if it reaches the
+    /// waypoint); in any other state an empty `idle` path, and nothing held.
+    pub fn on_state(&mut self, state: NavState, known: &Known<'_>, path: &mut Path) {
+        if matches!(state, NavState::Avoid | NavState::Stop) {
+            match self.held.take().filter(|h| self.hold_ok(known, h)) {
+                Some(h) => {
+                    let header = path.header;
+                    msgs::copy_into(path, &h);
+                    path.header = header;
+                    self.held = Some(h);
+                }
+                None => {
+                    self.plan(known, path);
+                    // Only a path to the waypoint is kept: behind a blockage, look again every
+                    // cycle.
+                    if path.status == PlanStatus::Found {
+                        self.held = Some(boxed_copy(path));
+                    }
+                }
+            }
+        } else {
+            self.held = None;
+        }
+    }
+
+    /// Whether the held path can be followed on: the robot near it, the rest of it free and long
+    /// enough.
+    fn hold_ok(&self, known: &Known<'_>, held: &Path) -> bool {
+        let (Some(grid), Some(pose)) = (known.grid, known.pose) else {
+            return false;
+        };
+        let here = pose.pose.position();
+        let Some(proj) = msgs::polyline::project(&held.points, here) else {
+            return false;
+        };
+        if proj.lateral_m.abs() > self.policy.hold_deviation_m {
+            return false;
+        }
+        let rule = self.planner.params().traversability(&grid.inflation);
+        let mut s = 0.0;
+        let mut left = 0.0;
+        for w in held.points.windows(2) {
+            let len = w[0].dist(w[1]);
+            s += len;
+            if s < proj.s_m {
+                continue;
+            }
+            left += len;
+            match grid.cost_at(w[1]) {
+                Some(c) if rule.allows(c) => {}
+                Some(_) => return false,
+                None => break, // beyond the window: nothing known against it
+            }
+        }
+        let at_goal = known
+            .mission
+            .is_some_and(|m| held.target.dist(m.goal) < 0.01);
+        at_goal || left >= self.policy.replan_remaining_m
+    }
+
+    fn plan(&mut self, known: &Known<'_>, out: &mut Path) {
+        let (Some(grid), Some(pose), Some(mission)) = (known.grid, known.pose, known.mission)
+        else {
+            out.status = PlanStatus::NoPath;
+            return;
+        };
+        let here = pose.pose.position();
+        let direction = msgs::polyline::project(&mission.corridor.centre, here)
+            .map(|p| Point2::new(p.heading_rad.cos(), p.heading_rad.sin()))
+            .unwrap_or_default();
+        // Lead in along the heading when the cell there is free, so the path leaves the robot
+        // tangent to its heading.
+        let rule = self.planner.params().traversability(&grid.inflation);
+        let lead_in_m = self.policy.lead_in_m;
+        let ahead = pose.pose.transform(Point2::new(lead_in_m, 0.0));
+        let lead_in = grid.cost_at(ahead).is_some_and(|c| rule.allows(c))
+            && forklift::free_distance_until(
+                grid,
+                here,
+                Point2::new(ahead.x - here.x, ahead.y - here.y),
+                lead_in_m,
+                |c| !rule.allows(c),
+            ) >= lead_in_m - grid.resolution_m;
+        let start = if lead_in { ahead } else { here };
+        let centre = &mission.corridor.centre;
+        let waypoint = match (
+            msgs::polyline::project(centre, here),
+            msgs::polyline::project(centre, mission.goal),
+        ) {
+            (Some(h), Some(g)) if h.s_m + self.policy.waypoint_ahead_m < g.s_m => {
+                msgs::polyline::point_at(centre, h.s_m + self.policy.waypoint_ahead_m)
+                    .unwrap_or(mission.goal)
+            }
+            _ => mission.goal,
+        };
+        let request = PlanRequest {
+            start,
+            goal: waypoint,
+            direction,
+            lead_in_from: lead_in.then_some(here),
+        };
+        match self.planner.plan(grid, &request) {
+            Ok(result) => {
+                out.status = result.status;
+                out.expansions = result.expansions;
+                out.target = result.target;
+                let mut tail: Box<Path> = zeroed_box();
+                if fill_path(&mut tail, result, grid, DEFAULT_PATH_SPACING_M).is_err()
+                    || out.points.extend_from_slice(&tail.points).is_err()
+                {
+                    out.points.clear();
+                    out.status = PlanStatus::NoPath;
+                }
+                if out.status == PlanStatus::SubTarget {
+                    let keep = msgs::polyline::length(&out.points) - self.policy.standoff_m;
+                    match msgs::polyline::point_at(&out.points, keep) {
+                        Some(end) if keep >= self.policy.min_progress_m => {
+                            truncate(&mut out.points, keep, end);
+                            out.target = end;
+                        }
+                        _ => {
+                            out.points.clear();
+                            out.status = PlanStatus::NoPath;
+                        }
+                    }
+                }
+            }
+            Err(e) => {
+                self.failures += 1;
+                out.status = e.status();
+            }
+        }
+    }
+}
+
+/// Cuts `points` at arc length `s_m`, ending at `end` (the point there).
+fn truncate(points: &mut msgs::FixedVec<Point2, { msgs::MAX_PATH_POINTS }>, s_m: f64, end: Point2) {
+    let mut s = 0.0;
+    let mut n = 1;
+    for w in points.windows(2) {
+        s += w[0].dist(w[1]);
+        if s >= s_m {
+            break;
+        }
+        n += 1;
+    }
+    let n = n.min(points.len());
+    let _ = points.resize(n, end);
+    let _ = points.push(end);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PlannerParams;
+    use msgs::cost::{self, Inflation};
+    use msgs::{Corridor, FixedVec, Frame, Header, Pose2, Twist2};
+
+    const RES: f64 = 0.05;
+
+    /// A free 10 m × 6 m window from (0, −3), every cell whose centre `lethal` names an obstacle.
+    fn grid(lethal: impl Fn(Point2) -> bool) -> Box<CostGrid> {
+        let mut g: Box<CostGrid> = zeroed_box();
+        g.inflation = Inflation::paper(0.40);
+        g.origin = Point2::new(0.0, -3.0);
+        g.resolution_m = RES;
+        g.width = 200;
+        g.height = 120;
+        g.cells.resize(200 * 120, cost::FREE).unwrap();
+        for iy in 0..120 {
+            for ix in 0..200 {
+                if lethal(g.cell_centre(ix, iy)) {
+                    g.cells[(iy * 200 + ix) as usize] = cost::LETHAL;
+                }
+            }
+        }
+        g
+    }
+
+    /// A straight corridor along +x from 0 to 30 m, goal at `goal_x`.
+    fn mission(goal_x: f64) -> Mission {
+        let mut m: Box<Mission> = zeroed_box();
+        m.id = 1;
+        m.corridor = Corridor {
+            centre: FixedVec::from_slice(&[Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap(),
+            width_m: 3.0,
+        };
+        m.goal = Point2::new(goal_x, 0.0);
+        m.cruise_mps = 1.0;
+        *m
+    }
+
+    fn pose(x: f64, y: f64) -> Odometry {
+        Odometry {
+            header: Header::new(0, 0, Frame::Map),
+            pose: Pose2::new(x, y, 0.0),
+            twist: Twist2::default(),
+        }
+    }
+
+    fn planner() -> LocalPlanner {
+        LocalPlanner::new(
+            Planner::new(PlannerParams::default()).unwrap(),
+            ReplanPolicy::default(),
+        )
+    }
+
+    fn path_in(
+        p: &mut LocalPlanner,
+        state: NavState,
+        g: &CostGrid,
+        at: &Odometry,
+        m: &Mission,
+    ) -> Box<Path> {
+        let mut out: Box<Path> = zeroed_box();
+        let known = Known {
+            grid: Some(g),
+            pose: Some(at),
+            mission: Some(m),
+        };
+        p.on_state(state, &known, &mut out);
+        out
+    }
+
+    #[test]
+    fn outside_avoid_and_stop_the_path_is_empty_and_nothing_is_held() {
+        let (g, m) = (grid(|_| false), mission(25.0));
+        let mut p = planner();
+        let first = path_in(&mut p, NavState::Avoid, &g, &pose(1.0, 0.0), &m);
+        assert_eq!(first.status, PlanStatus::Found);
+        assert!(p.holds());
+        for s in [NavState::Move, NavState::Rotate, NavState::Idle] {
+            let out = path_in(&mut p, s, &g, &pose(1.0, 0.0), &m);
+            assert_eq!(out.status, PlanStatus::default(), "{s:?}");
+            assert!(out.points.is_empty());
+            assert!(!p.holds());
+        }
+        // Without a grid (or pose, or mission) there is no plan.
+        let mut out: Box<Path> = zeroed_box();
+        p.on_state(NavState::Avoid, &Known::default(), &mut out);
+        assert_eq!(out.status, PlanStatus::NoPath);
+    }
+
+    /// Free ahead: the plan starts at the robot and aims at the waypoint 4 m ahead on the centre
+    /// line, or at the goal when that is nearer.
+    #[test]
+    fn a_new_plan_starts_at_the_robot_and_aims_four_metres_ahead() {
+        let (g, m) = (grid(|_| false), mission(25.0));
+        let mut p = planner();
+        let out = path_in(&mut p, NavState::Avoid, &g, &pose(1.0, 0.2), &m);
+        assert_eq!(out.status, PlanStatus::Found);
+        assert!(
+            out.points[0].dist(Point2::new(1.0, 0.2)) < 1e-9,
+            "{:?}",
+            out.points[0]
+        );
+        // The waypoint: the projection of (1, 0.2) on the centre line is x = 1, plus 4 m.
+        assert!(
+            out.target.dist(Point2::new(5.0, 0.0)) < 0.15,
+            "{:?}",
+            out.target
+        );
+        // The goal is nearer than 4 m ahead: the plan aims at the goal itself.
+        let near = mission(3.0);
+        let out = path_in(&mut planner(), NavState::Avoid, &g, &pose(1.0, 0.0), &near);
+        assert!(out.target.dist(near.goal) < 0.15, "{:?}", out.target);
+    }
+
+    #[test]
+    fn a_good_path_is_held_and_dropped_when_the_robot_strays_or_the_way_closes() {
+        let m = mission(25.0);
+        let free = grid(|_| false);
+        let mut p = planner();
+        let first = path_in(&mut p, NavState::Avoid, &free, &pose(1.0, 0.0), &m);
+        // A little along it and 0.2 m off it (under 0.25 m): the same path again.
+        let again = path_in(&mut p, NavState::Stop, &free, &pose(1.3, 0.2), &m);
+        assert_eq!(again.points, first.points);
+        // 0.3 m off it: planned again, from where the robot is.
+        let strayed = path_in(&mut p, NavState::Avoid, &free, &pose(1.3, 0.3), &m);
+        assert_ne!(strayed.points, first.points);
+        assert!(strayed.points[0].dist(Point2::new(1.3, 0.3)) < 1e-9);
+        // An obstacle on the held path ahead: planned again, around it.
+        let held = strayed.points;
+        let on_path = held[held.len() / 2];
+        let blocked = grid(|c| c.dist(on_path) < 0.3);
+        let around = path_in(&mut p, NavState::Avoid, &blocked, &pose(1.3, 0.3), &m);
+        assert_ne!(around.points, held);
+        assert!(around.points.iter().all(|q| q.dist(on_path) >= 0.3));
+    }
+
+    /// Less than 3 m of a held path left, and it does not end at the goal: planned again, on
+    /// towards a waypoint 4 m ahead of the robot.
+    #[test]
+    fn a_held_path_is_extended_before_its_end() {
+        let (g, m) = (grid(|_| false), mission(25.0));
+        let mut p = planner();
+        let first = path_in(&mut p, NavState::Avoid, &g, &pose(1.0, 0.0), &m);
+        let end_x = first.target.x;
+        let kept = path_in(&mut p, NavState::Avoid, &g, &pose(end_x - 3.2, 0.0), &m);
+        assert_eq!(kept.points, first.points);
+        let next = path_in(&mut p, NavState::Avoid, &g, &pose(end_x - 2.8, 0.0), &m);
+        assert!(next.target.x > end_x + 0.5, "{:?} vs {end_x}", next.target);
+    }
+
+    /// A wall across the corridor: the plan to the blocked waypoint becomes a path to a
+    /// sub-target that ends 1 m short of it; right in front of the wall there is no progress to
+    /// make and the path is `no_path`. Neither is held.
+    #[test]
+    fn behind_a_blockage_the_path_stops_short_and_is_never_held() {
+        let m = mission(25.0);
+        let wall = grid(|c| (4.0..4.3).contains(&c.x));
+        let mut p = planner();
+        let out = path_in(&mut p, NavState::Avoid, &wall, &pose(0.5, 0.0), &m);
+        assert_eq!(out.status, PlanStatus::SubTarget);
+        let len = msgs::polyline::length(&out.points);
+        assert!(out.target.x < 4.0 - 1.0 + 0.05, "{:?}", out.target);
+        assert!(len >= MIN_PROGRESS_M, "{len}");
+        assert!(!p.holds());
+        let out = path_in(&mut p, NavState::Avoid, &wall, &pose(3.2, 0.0), &m);
+        assert_eq!(out.status, PlanStatus::NoPath);
+        assert!(out.points.is_empty());
+        assert!(!p.holds());
+    }
+}
