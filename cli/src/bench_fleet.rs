@@ -5,7 +5,7 @@
 //! row: missions per hour, waiting times, conflicts and deadlocks (both must be 0), reservation
 //! decision times, and what safety costs in throughput.
 
-use crate::cli::{EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// `forkflow bench fleet [--json]`: the table (or one JSON line per row); `quick` runs one
 /// small case (1k nodes, 10 robots, 1 h) instead. 0 when every row has no conflict and no
@@ -74,5 +74,5 @@ pub fn run(json: bool, quick: bool) -> u8 {
             );
         }
     }
-    if ok { EXIT_OK } else { EXIT_FAILED }
+    if ok { exit::OK } else { exit::FAILED }
 }

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// One run's loop latency.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -66,9 +66,9 @@ fn attach(program: &Path, args: &[String], until: Instant) -> Option<Child> {
 pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
     if !(speed.is_finite() && speed > 0.0) || rounds == 0 {
         eprintln!("error: --speed must be a positive number and --rounds at least 1");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
-    let df = match crate::cli::load(dataflow) {
+    let df = match crate::graph::load(dataflow) {
         Ok(df) => df,
         Err(code) => return code,
     };
@@ -76,20 +76,20 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         &df.machines()[0]
     } else {
         eprintln!("error: the monitoring benchmark runs a graph of one machine");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     };
     let Some(endpoint) = runtime::router_endpoint(machine) else {
         eprintln!(
             "error: machine `{}` has no zenoh endpoint to watch through",
             machine.name
         );
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     };
     let program = match std::env::current_exe() {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let rec = std::env::temp_dir().join(format!("forkflow-bench-{}.mcap", std::process::id()));
@@ -145,7 +145,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             Ok(c) => c,
             Err(e) => {
                 eprintln!("error: cannot start `forkflow run`: {e}");
-                return EXIT_FAILED;
+                return exit::FAILED;
             }
         };
         let mut watcher = if args.is_empty() {
@@ -164,7 +164,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             Ok(o) => String::from_utf8_lossy(&o.stdout).into_owned(),
             Err(e) => {
                 eprintln!("error: {e}");
-                return EXIT_FAILED;
+                return exit::FAILED;
             }
         };
         if let Some(w) = &mut watcher {
@@ -175,7 +175,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         let _ = std::fs::remove_file(&rec);
         let Some((p50, p99, loops)) = parse_loop(&out) else {
             eprintln!("error: the run with {mode} attached reported no loop latency:\n{out}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         };
         runs.push((mode, p50, p99, loops));
     }
@@ -221,7 +221,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         }
         println!("goal: a remote subscriber adds under 10 % to the loop's p99");
     }
-    EXIT_OK
+    exit::OK
 }
 
 #[cfg(test)]

@@ -2,8 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use clap::{Args, Parser, Subcommand};
-use flow::{Dataflow, Diagnostics};
+use clap::{Parser, Subcommand};
+use flow::Dataflow;
+
+use crate::exit;
+use crate::graph::{self, OverrideArgs};
 
 /// The navigation stack of an autonomous forklift, as a dataflow.
 #[derive(Debug, Parser)]
@@ -12,57 +15,6 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
-}
-
-/// One graph file run as one of several forklifts: its robot id, node parameters and router
-/// endpoint changed for this run (`forkflow run` hands them to every node it starts).
-#[derive(Debug, Clone, Default, Args)]
-pub struct OverrideArgs {
-    /// The robot id in place of the file's (the namespace of every zenoh key).
-    #[arg(long)]
-    pub robot: Option<String>,
-    /// A node parameter, NODE.KEY=VALUE (VALUE read as JSON when it is, else as a string);
-    /// repeatable.
-    #[arg(long = "set", value_name = "NODE.KEY=VALUE")]
-    pub set: Vec<String>,
-    /// The machine's zenoh listen endpoint in place of the file's (a graph of one machine);
-    /// repeatable.
-    #[arg(long)]
-    pub listen: Vec<String>,
-    /// An endpoint the machine's router connects to as well (a graph of one machine);
-    /// repeatable.
-    #[arg(long)]
-    pub connect: Vec<String>,
-}
-
-impl OverrideArgs {
-    /// [`flow::Overrides::to_args`] read back (a recorded run's overrides).
-    pub fn from_args(args: &[String]) -> Result<flow::Overrides, String> {
-        /// The overrides alone, as a command line.
-        #[derive(Parser)]
-        struct Only {
-            #[command(flatten)]
-            o: OverrideArgs,
-        }
-        Only::try_parse_from(std::iter::once("forkflow").chain(args.iter().map(String::as_str)))
-            .map_err(|e| e.kind().to_string())?
-            .o
-            .overrides()
-    }
-
-    /// The overrides, or the error for a malformed `--set`.
-    pub fn overrides(&self) -> Result<flow::Overrides, String> {
-        Ok(flow::Overrides {
-            robot: self.robot.clone(),
-            sets: self
-                .set
-                .iter()
-                .map(|s| flow::Overrides::parse_set(s))
-                .collect::<Result<_, _>>()?,
-            listen: self.listen.clone(),
-            connect: self.connect.clone(),
-        })
-    }
 }
 
 /// The commands.
@@ -370,13 +322,6 @@ pub enum BenchWhat {
     Fleet,
 }
 
-/// Exit code: success.
-pub const EXIT_OK: u8 = 0;
-/// Exit code: the mission (or the command's job) failed.
-pub const EXIT_FAILED: u8 = 1;
-/// Exit code: bad input (a file that does not validate, a bad argument).
-pub const EXIT_BAD_INPUT: u8 = 2;
-
 /// Runs a command; returns the process exit code.
 pub fn run(cli: Cli) -> u8 {
     match cli.command {
@@ -385,21 +330,21 @@ pub fn run(cli: Cli) -> u8 {
             match crate::fleet_file::mermaid(&dataflow) {
                 Ok(m) => {
                     print!("{m}");
-                    EXIT_OK
+                    exit::OK
                 }
-                Err(e) => report(&e),
+                Err(e) => exit::report(&e),
             }
         }
-        Command::Graph { dataflow } => match load(&dataflow) {
+        Command::Graph { dataflow } => match graph::load(&dataflow) {
             Ok(df) => {
                 print!("{}", df.to_mermaid());
-                EXIT_OK
+                exit::OK
             }
             Err(code) => code,
         },
         Command::Operators => {
             print!("{}", operators());
-            EXIT_OK
+            exit::OK
         }
         Command::Run {
             dataflow,
@@ -559,37 +504,11 @@ pub fn run(cli: Cli) -> u8 {
     }
 }
 
-/// Loads and validates a dataflow file against the built-in operators, printing every error.
-pub fn load(path: &Path) -> Result<Dataflow, u8> {
-    Dataflow::load(path, &crate::registry()).map_err(|e| report(&e))
-}
-
-/// [`load`], then the command line's overrides applied (exit 2 when they do not fit).
-pub fn load_with(path: &Path, o: &flow::Overrides) -> Result<Dataflow, u8> {
-    let mut df = load(path)?;
-    if let Err(e) = df.apply(o) {
-        eprintln!("error: {}: {e}", path.display());
-        return Err(EXIT_BAD_INPUT);
-    }
-    Ok(df)
-}
-
-/// Prints every diagnostic and the closing line; returns the bad-input exit code.
-pub fn report(e: &Diagnostics) -> u8 {
-    eprintln!("{e}");
-    let n = e.0.len();
-    eprintln!(
-        "error: {n} problem{} found; nothing was started",
-        if n == 1 { "" } else { "s" }
-    );
-    EXIT_BAD_INPUT
-}
-
 fn check(path: &Path, json: bool) -> u8 {
     if crate::fleet_file::is_fleet_file(path) {
         return crate::fleet_file::check(path);
     }
-    let df = match load(path) {
+    let df = match graph::load(path) {
         Ok(df) => df,
         Err(code) => return code,
     };
@@ -599,7 +518,7 @@ fn check(path: &Path, json: bool) -> u8 {
         print!("{}", df.summary());
         println!("ok: {} is a valid graph", path.display());
     }
-    EXIT_OK
+    exit::OK
 }
 
 /// The validated graph as JSON: robot, machines, nodes (with outputs) and links.

@@ -167,7 +167,7 @@ pub fn run(endpoint: &str, watcher: Watcher, robot: Option<String>) -> u8 {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: cannot open the terminal: {e} (use --once for a plain snapshot)");
-            return crate::cli::EXIT_FAILED;
+            return crate::exit::FAILED;
         }
     };
     let mut robots: Vec<RobotView> = Vec::new();
@@ -196,7 +196,7 @@ pub fn run(endpoint: &str, watcher: Watcher, robot: Option<String>) -> u8 {
             }
         });
         if drawn.is_err() {
-            break crate::cli::EXIT_FAILED;
+            break crate::exit::FAILED;
         }
         match event::poll(Duration::from_millis(200)) {
             Ok(true) => {
@@ -204,12 +204,12 @@ pub fn run(endpoint: &str, watcher: Watcher, robot: Option<String>) -> u8 {
                     let ctrl_c =
                         k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
                     if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c {
-                        break crate::cli::EXIT_OK;
+                        break crate::exit::OK;
                     }
                 }
             }
             Ok(false) => {}
-            Err(_) => break crate::cli::EXIT_FAILED,
+            Err(_) => break crate::exit::FAILED,
         }
     };
     ratatui::restore();

@@ -6,22 +6,22 @@ use std::sync::atomic::AtomicBool;
 use roadmap::RoadMap;
 use stack::fleet_manager::{FleetArgs, serve};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// Runs the command (until done, Ctrl-C or `--for`); returns the exit code: 0 every mission
 /// done, 1 not, 2 bad input.
 pub fn run(args: &FleetArgs) -> u8 {
     let map = match RoadMap::load(&args.map) {
         Ok(m) => m,
-        Err(e) => return crate::cli::report(&e),
+        Err(e) => return crate::exit::report(&e),
     };
     if !(args.speed.is_finite() && args.speed > 0.0) {
         eprintln!("error: --speed must be a positive number");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
     if let Err(e) = transport::remote::check_endpoint(&args.listen, false, true) {
         eprintln!("error: --listen {}: {e}", args.listen);
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
     let stop = std::sync::Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -38,17 +38,17 @@ pub fn run(args: &FleetArgs) -> u8 {
         eprintln!("fleet: {l}")
     });
     match served {
-        Ok(s) if s.done => EXIT_OK,
+        Ok(s) if s.done => exit::OK,
         Ok(s) => {
             eprintln!(
                 "fleet: stopped with missions left (done: {:?})",
                 s.missions_done
             );
-            EXIT_FAILED
+            exit::FAILED
         }
         Err(e) => {
             eprintln!("error: {}: {e}", args.map.display());
-            EXIT_BAD_INPUT
+            exit::BAD_INPUT
         }
     }
 }

@@ -31,7 +31,7 @@ use flow::{Dataflow, Overrides};
 use roadmap::RoadMap;
 use serde::Deserialize;
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, report};
+use crate::exit;
 
 /// The offboard machine's name in a fleet file (`--machine offboard`).
 pub const OFFBOARD: &str = "offboard";
@@ -281,9 +281,9 @@ pub fn check(path: &Path) -> u8 {
                 f.manager.robots.join(", "),
                 f.graph.display()
             );
-            EXIT_OK
+            exit::OK
         }
-        Err(e) => report(&e),
+        Err(e) => exit::report(&e),
     }
 }
 
@@ -334,7 +334,7 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
     }
     let mut file = match load(path) {
         Ok(f) => f,
-        Err(e) => return report(&e),
+        Err(e) => return exit::report(&e),
     };
     file.manager.speed = speed;
     match machine {
@@ -348,7 +348,7 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
                     path.display(),
                     known.join(", ")
                 );
-                return EXIT_BAD_INPUT;
+                return exit::BAD_INPUT;
             };
             return crate::run::run_graph_file(&file.graph, None, speed, tick_ms, json, None, o);
         }
@@ -356,11 +356,11 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
     }
     let Ok(program) = std::env::current_exe() else {
         eprintln!("error: cannot find the forkflow program to start the forklifts with");
-        return EXIT_FAILED;
+        return exit::FAILED;
     };
     let map = match RoadMap::load(&file.manager.map) {
         Ok(m) => m,
-        Err(e) => return report(&e),
+        Err(e) => return exit::report(&e),
     };
     let out = Arc::new(Mutex::new(()));
     let stop = Arc::new(AtomicBool::new(false));
@@ -384,9 +384,9 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
         return match manager.join() {
             Ok(Err(e)) => {
                 eprintln!("error: {}: {e}", file.manager.map.display());
-                EXIT_BAD_INPUT
+                exit::BAD_INPUT
             }
-            _ => EXIT_FAILED,
+            _ => exit::FAILED,
         };
     }
     say(
@@ -452,11 +452,11 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
         Ok(Ok(s)) => s,
         Ok(Err(e)) => {
             eprintln!("error: fleet manager: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
         Err(_) => {
             eprintln!("error: the fleet manager failed");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let mut all = served.done;
@@ -494,5 +494,5 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
             ),
         }
     }
-    if all { EXIT_OK } else { EXIT_FAILED }
+    if all { exit::OK } else { exit::FAILED }
 }

@@ -22,13 +22,13 @@ use foxglove::{Channel, ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use msgs::MsgRef;
 use runtime::watch::split_key;
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// `forkflow foxglove`.
 pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
     if host.parse::<std::net::IpAddr>().is_err() {
         eprintln!("error: --host {host}: expected an IP address (127.0.0.1 by default)");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
     let w = match crate::watch::connect(endpoint) {
         Ok(w) => w,
@@ -38,7 +38,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let server = match WebSocketServer::new()
@@ -49,7 +49,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: cannot listen on {host}:{port}: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     // Tests and scripts read the port from this line (with --port 0, a free one).
@@ -106,7 +106,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
         }
     }
     server.stop().wait_blocking();
-    EXIT_OK
+    exit::OK
 }
 
 /// The costmap is sent to the 3D panel at most this often, Hz (it is 40 kB a grid).

@@ -9,7 +9,7 @@ use msgs::{Msg, MsgRef};
 use runtime::recording::{RUN_METADATA, Recorded, RecordingWriter, read_recording};
 use runtime::watch::split_key;
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// `forkflow record`: every output of the robot(s) reachable through `endpoint` (or only
 /// `topics`, as `node/output`) into `out`, until Ctrl-C, `for_s`, or the run's end.
@@ -23,14 +23,14 @@ pub fn record(
     for t in topics {
         if t.split('/').count() != 2 || t.contains(['*', '$', '#', '?']) {
             eprintln!("error: --topics {t}: expected `node/output` (e.g. `bridge/pose`)");
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     }
     if let Some(s) = for_s
         && !(s.is_finite() && s > 0.0)
     {
         eprintln!("error: --for {s}: must be a positive number of seconds");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
     // The recorder gives way to the graph it records: when both want the CPU, the control
     // loop's processes go first (the recording is buffered, never the loop). Set before zenoh
@@ -47,14 +47,14 @@ pub fn record(
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
             eprintln!("error: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let mut writer = match RecordingWriter::create(out) {
         Ok(w) => w,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
     let stop = runtime::node::stop_flag();
@@ -115,11 +115,11 @@ pub fn record(
                     "warning: nothing was recorded (no robot publishing through {endpoint}?)"
                 );
             }
-            EXIT_OK
+            exit::OK
         }
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_FAILED
+            exit::FAILED
         }
     }
 }
@@ -139,7 +139,7 @@ fn keep(
     match &seen.msg {
         Ok(m) => writer.write(&seen.key, m).map_err(|e| {
             eprintln!("error: {e}");
-            EXIT_FAILED
+            exit::FAILED
         }),
         Err(_) => {
             *malformed += 1;
@@ -286,18 +286,18 @@ pub fn replay_file(
     bridge: &str,
     robot: Option<&str>,
 ) -> Result<ReplayResult, (u8, String)> {
-    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let bad = |e: String| (exit::BAD_INPUT, e);
     let rec = read_recording(recording).map_err(bad)?;
     let (df, dataflow) = match (dataflow, rec.metadata.get(RUN_METADATA)) {
         (Some(p), _) => (
-            crate::cli::load(p).map_err(|code| (code, String::new()))?,
+            crate::graph::load(p).map_err(|code| (code, String::new()))?,
             p.display().to_string(),
         ),
         (None, Some(m)) => recorded_dataflow(recording, m)?,
         (None, None) => {
             let p = Path::new("dataflow.yml");
             (
-                crate::cli::load(p).map_err(|code| (code, String::new()))?,
+                crate::graph::load(p).map_err(|code| (code, String::new()))?,
                 p.display().to_string(),
             )
         }
@@ -404,7 +404,7 @@ pub fn replay_file(
         &crate::registry(),
         vec![(bridge.to_string(), Box::new(op))],
     )
-    .map_err(|e| (EXIT_BAD_INPUT, e.to_string()))?;
+    .map_err(|e| (exit::BAD_INPUT, e.to_string()))?;
     // What the stack sends on the command's output, as it sends it (its last word on stop too).
     let (cmd_node, cmd_output) = match split_key(&cmd_key) {
         Some((_, n, o)) => (n.to_string(), o.to_string()),
@@ -423,11 +423,11 @@ pub fn replay_file(
         Ok(Outcome::Finished(_)) => {}
         Ok(Outcome::TickLimit(n)) => {
             return Err((
-                EXIT_FAILED,
+                exit::FAILED,
                 format!("the replay did not end within {n} ticks"),
             ));
         }
-        Err(e) => return Err((EXIT_FAILED, format!("the replayed stack failed: {e}"))),
+        Err(e) => return Err((exit::FAILED, format!("the replayed stack failed: {e}"))),
     }
     let encode = |c: &msgs::DriveCmd| msgs::codec::encode(&Msg::from(*c)).unwrap_or_default();
     let mut identical = 0;
@@ -470,7 +470,7 @@ fn recorded_dataflow(
     recording: &Path,
     m: &std::collections::BTreeMap<String, String>,
 ) -> Result<(flow::Dataflow, String), (u8, String)> {
-    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let bad = |e: String| (exit::BAD_INPUT, e);
     let (Some(file), Some(text)) = (m.get("dataflow"), m.get("dataflow_yaml")) else {
         return Err(bad(format!(
             "{}: its `{RUN_METADATA}` record names no dataflow; say which with --dataflow",
@@ -484,12 +484,12 @@ fn recorded_dataflow(
         base,
         &crate::registry(),
     )
-    .map_err(|e| (crate::cli::report(&e), String::new()))?;
+    .map_err(|e| (crate::exit::report(&e), String::new()))?;
     let args: Vec<String> = m
         .get("overrides")
         .and_then(|o| serde_json::from_str(o).ok())
         .unwrap_or_default();
-    let overrides = crate::cli::OverrideArgs::from_args(&args).map_err(|e| {
+    let overrides = crate::graph::OverrideArgs::from_args(&args).map_err(|e| {
         bad(format!(
             "{}: the recorded overrides: {e}",
             recording.display()
@@ -548,7 +548,7 @@ fn replay_traced(
 ) -> Result<ReplayResult, (u8, String)> {
     use runtime::recording::TraceEvent;
     use std::collections::HashMap;
-    let bad = |e: String| (EXIT_BAD_INPUT, e);
+    let bad = |e: String| (exit::BAD_INPUT, e);
     let traced = |key: &str| -> Option<String> {
         match split_key(key) {
             Some((r, "@trace", node)) if r == robot => Some(node.to_string()),
@@ -681,7 +681,7 @@ fn replay_traced(
                     dataflow: df,
                     node: n.ni,
                 })
-                .map_err(|d| (EXIT_BAD_INPUT, d.to_string()))?,
+                .map_err(|d| (exit::BAD_INPUT, d.to_string()))?,
             );
             n.life = Some(n.life.map_or(0, |l| l + 1));
             continue;
@@ -856,7 +856,7 @@ pub fn replay(
                     println!("first difference: {d}");
                 }
             }
-            if all { EXIT_OK } else { EXIT_FAILED }
+            if all { exit::OK } else { exit::FAILED }
         }
         Err((code, e)) => {
             if !e.is_empty() {

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use roadmap::{RoadMap, Router};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// `forkflow route <map> --from A --to B [--avoid ID,…] [--json] [--geojson OUT]`.
 pub fn run(
@@ -21,14 +21,14 @@ pub fn run(
         Err(e) => {
             eprintln!("{e}");
             eprintln!("error: {} problem(s) found; no route", e.0.len());
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
     let (a, b) = match (map.find(from), map.find(to)) {
         (Ok(a), Ok(b)) => (a, b),
         (Err(e), _) | (_, Err(e)) => {
             eprintln!("error: {}: {e}", map_path.display());
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
     let mut blocked = vec![false; map.edges.len()];
@@ -43,7 +43,7 @@ pub fn run(
                 "error: --avoid {id}: no edge {id} in {}",
                 map_path.display()
             );
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     }
     let mut router = Router::new();
@@ -58,7 +58,7 @@ pub fn run(
             } else {
                 eprintln!("{from} → {to}: {e}");
             }
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let legs = r.legs(&map);
@@ -66,7 +66,7 @@ pub fn run(
         let text = r.to_geojson(&map).to_string();
         if let Err(e) = std::fs::write(out, text + "\n") {
             eprintln!("error: cannot write {}: {e}", out.display());
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     }
     let name = |n: usize| map.nodes[n].label();
@@ -103,7 +103,7 @@ pub fn run(
                 "legs": legs_json,
             })
         );
-        return EXIT_OK;
+        return exit::OK;
     }
     println!(
         "{} → {}: {:.1} m, {:.1} s at the speed limits ({:.1} s with doors and penalties), {} legs",
@@ -142,5 +142,5 @@ pub fn run(
             notes.join(", ")
         );
     }
-    EXIT_OK
+    exit::OK
 }

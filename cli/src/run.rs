@@ -6,13 +6,14 @@ use std::time::Duration;
 use runtime::graph::{RunEnd, RunOptions, default_work_dir, run_graph};
 use runtime::node::{NodeExit, NodeOptions, run_node, stop_flag};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, OverrideArgs};
+use crate::exit;
+use crate::graph::OverrideArgs;
 
 /// `--speed` positive and `--tick-ms` at least 1, else the bad-input exit code (said why).
 pub(crate) fn check_speed(speed: f64, tick_ms: u64) -> Result<(), u8> {
     if !(speed.is_finite() && speed > 0.0) || tick_ms == 0 {
         eprintln!("error: --speed must be a positive number and --tick-ms at least 1");
-        return Err(EXIT_BAD_INPUT);
+        return Err(exit::BAD_INPUT);
     }
     Ok(())
 }
@@ -36,14 +37,14 @@ pub fn run(
                 "error: {}: --record records the graph of one robot, not a fleet file",
                 dataflow.display()
             );
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
         if !args.overrides().is_ok_and(|o| o.is_empty()) {
             eprintln!(
                 "error: {}: a fleet file takes no --robot, --set, --listen or --connect",
                 dataflow.display()
             );
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
         return crate::fleet_file::run(dataflow, machine, speed, tick_ms, json);
     }
@@ -51,7 +52,7 @@ pub fn run(
         Ok(o) => run_graph_file(dataflow, machine, speed, tick_ms, json, record, &o),
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_BAD_INPUT
+            exit::BAD_INPUT
         }
     }
 }
@@ -76,10 +77,10 @@ pub fn run_graph_file(
                 "error: --record {}: no such folder to write the recording in",
                 r.display()
             );
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     }
-    let df = match crate::cli::load_with(dataflow, overrides) {
+    let df = match crate::graph::load_with(dataflow, overrides) {
         Ok(df) => df,
         Err(code) => return code,
     };
@@ -93,7 +94,7 @@ pub fn run_graph_file(
                     dataflow.display(),
                     known.join(", ")
                 );
-                return EXIT_BAD_INPUT;
+                return exit::BAD_INPUT;
             }
         },
         None if df.machines().len() == 1 => flow::MachineIndex(0),
@@ -104,7 +105,7 @@ pub fn run_graph_file(
                 dataflow.display(),
                 known.join(", ")
             );
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
     // One run of a robot's machine per computer; refused before anything starts.
@@ -112,14 +113,14 @@ pub fn run_graph_file(
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
     let program = match std::env::current_exe() {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: cannot find the forkflow program to start nodes with: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
     };
     let opts = RunOptions {
@@ -162,16 +163,16 @@ pub fn run_graph_file(
                 }
                 print_process_figures(&v);
             }
-            if success { EXIT_OK } else { EXIT_FAILED }
+            if success { exit::OK } else { exit::FAILED }
         }
-        Ok(RunEnd::Interrupted) => EXIT_FAILED,
+        Ok(RunEnd::Interrupted) => exit::FAILED,
         Ok(RunEnd::AllExited) => {
             eprintln!("error: every node exited before the mission ended");
-            EXIT_FAILED
+            exit::FAILED
         }
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_FAILED
+            exit::FAILED
         }
     }
 }
@@ -185,10 +186,10 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
         Ok(o) => o,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_BAD_INPUT;
+            return exit::BAD_INPUT;
         }
     };
-    let df = match crate::cli::load_with(dataflow, &overrides) {
+    let df = match crate::graph::load_with(dataflow, &overrides) {
         Ok(df) => df,
         Err(code) => return code,
     };
@@ -204,7 +205,7 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
         trace: std::env::var_os("FORKFLOW_TRACE").map(Into::into),
     };
     match run_node(&df, &crate::registry(), id, &opts, stop_flag()) {
-        Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => EXIT_OK,
+        Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => exit::OK,
         Err(e) => {
             eprintln!("{e}");
             e.exit_code()

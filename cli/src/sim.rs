@@ -9,7 +9,7 @@ use flow::Dataflow;
 use sim::{Report, Scenario};
 use sim_bridge::{ScenarioRun, run_scenario};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// What `forkflow sim` was asked.
 #[derive(Debug, Clone)]
@@ -64,7 +64,7 @@ pub fn run(args: &SimArgs) -> u8 {
         }
     };
     let (Some(df), true) = (df, errors.is_empty()) else {
-        return crate::cli::report(&Diagnostics(errors));
+        return crate::exit::report(&Diagnostics(errors));
     };
 
     let several = scenarios.len() > 1;
@@ -91,7 +91,7 @@ pub fn run(args: &SimArgs) -> u8 {
                 Ok(r) => Some(r),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return EXIT_BAD_INPUT;
+                    return exit::BAD_INPUT;
                 }
             },
             None => None,
@@ -107,20 +107,20 @@ pub fn run(args: &SimArgs) -> u8 {
         };
         let run = match run {
             Ok(r) => r,
-            Err(e) => return crate::cli::report(&e),
+            Err(e) => return crate::exit::report(&e),
         };
         if let Some(r) = recorder
             && let Err(e) = r.finish()
         {
             eprintln!("error: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
         if let Some(e) = &run.error {
             eprintln!("{}: {e}", s.name);
         }
         if let Err(e) = write_outputs(args, s, &run, several) {
             eprintln!("error: {e}");
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
         if args.json {
             match serde_json::to_string(&run.report) {
@@ -140,9 +140,9 @@ pub fn run(args: &SimArgs) -> u8 {
         print!("{}", table(&runs));
     }
     if runs.iter().all(|r| r.report.success) {
-        EXIT_OK
+        exit::OK
     } else {
-        EXIT_FAILED
+        exit::FAILED
     }
 }
 
@@ -261,15 +261,15 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
     let registry = crate::registry();
     let df = match Dataflow::load(dataflow, &registry) {
         Ok(df) => df,
-        Err(e) => return crate::cli::report(&e),
+        Err(e) => return crate::exit::report(&e),
     };
     if !(cfg.time_limit_s.is_finite() && cfg.time_limit_s > 0.0) {
         eprintln!("error: --time-limit must be positive");
-        return EXIT_BAD_INPUT;
+        return exit::BAD_INPUT;
     }
     let run = match sim_bridge::run_fleet(&df, &registry, cfg) {
         Ok(r) => r,
-        Err(e) => return crate::cli::report(&e),
+        Err(e) => return crate::exit::report(&e),
     };
     if let Some(e) = &run.error {
         eprintln!("fleet: {e}");
@@ -286,7 +286,7 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
             .collect();
         if let Err(e) = std::fs::write(p, sim::render::render_fleet_svg(&lanes)) {
             eprintln!("error: {}: {e}", p.display());
-            return EXIT_FAILED;
+            return exit::FAILED;
         }
         if !json {
             eprintln!("picture: {}", p.display());
@@ -348,8 +348,8 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
         );
     }
     if run.forklifts.iter().all(|f| f.report.success) {
-        EXIT_OK
+        exit::OK
     } else {
-        EXIT_FAILED
+        exit::FAILED
     }
 }

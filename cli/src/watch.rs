@@ -4,17 +4,17 @@ use std::time::{Duration, Instant};
 
 use runtime::watch::{Rates, RobotView, Watcher, snapshot};
 
-use crate::cli::{EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK};
+use crate::exit;
 
 /// Checks `--connect` and connects: exit 2 for a malformed endpoint, 1 when nothing answers.
 pub(crate) fn connect(endpoint: &str) -> Result<Watcher, u8> {
     if let Err(e) = transport::remote::check_endpoint(endpoint, true, false) {
         eprintln!("error: --connect {endpoint}: {e}");
-        return Err(EXIT_BAD_INPUT);
+        return Err(exit::BAD_INPUT);
     }
     Watcher::connect(endpoint).map_err(|e| {
         eprintln!("error: {e} (is `forkflow run` running there?)");
-        EXIT_FAILED
+        exit::FAILED
     })
 }
 
@@ -24,7 +24,7 @@ fn window(for_s: Option<f64>) -> Result<Duration, u8> {
         Some(s) if s.is_finite() && s > 0.0 => Ok(Duration::from_secs_f64(s)),
         Some(s) => {
             eprintln!("error: --for {s}: must be a positive number of seconds");
-            Err(EXIT_BAD_INPUT)
+            Err(exit::BAD_INPUT)
         }
     }
 }
@@ -52,7 +52,7 @@ pub fn monitor(endpoint: &str, robot: Option<&str>, once: bool, json: bool) -> u
             Ok(r) => r,
             Err(e) => {
                 eprintln!("error: {e}");
-                return EXIT_FAILED;
+                return exit::FAILED;
             }
         };
         if json {
@@ -62,11 +62,11 @@ pub fn monitor(endpoint: &str, robot: Option<&str>, once: bool, json: bool) -> u
             print!("{}", render(endpoint, &robots));
         }
         if once || stop.load(std::sync::atomic::Ordering::Relaxed) {
-            return EXIT_OK;
+            return exit::OK;
         }
         std::thread::sleep(Duration::from_millis(500));
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            return EXIT_OK;
+            return exit::OK;
         }
     }
 }
@@ -140,7 +140,7 @@ pub fn topics(endpoint: &str, for_s: f64, json: bool) -> u8 {
         true
     }) {
         eprintln!("error: {e}");
-        return EXIT_FAILED;
+        return exit::FAILED;
     }
     let mut n = 0;
     for (key, r) in rates.keys() {
@@ -162,7 +162,7 @@ pub fn topics(endpoint: &str, for_s: f64, json: bool) -> u8 {
     if n == 0 && !json {
         eprintln!("no topic seen through {endpoint} in {for_s} s");
     }
-    EXIT_OK
+    exit::OK
 }
 
 /// `forkflow echo`.
@@ -191,10 +191,10 @@ pub fn echo(endpoint: &str, key: &str, count: Option<usize>, for_s: Option<f64>)
         !stop.load(std::sync::atomic::Ordering::Relaxed) && count.is_none_or(|c| n < c)
     });
     match r {
-        Ok(_) => EXIT_OK,
+        Ok(_) => exit::OK,
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_FAILED
+            exit::FAILED
         }
     }
 }
@@ -223,10 +223,10 @@ pub fn hz(endpoint: &str, key: &str, for_s: Option<f64>) -> u8 {
     });
     print(&rates);
     match r {
-        Ok(_) => EXIT_OK,
+        Ok(_) => exit::OK,
         Err(e) => {
             eprintln!("error: {e}");
-            EXIT_FAILED
+            exit::FAILED
         }
     }
 }
