@@ -367,7 +367,7 @@ pub fn run(cli: Cli) -> u8 {
             what: BenchWhat::Transport,
             json,
             ..
-        } => transport::bench::run_cli(json),
+        } => stack::bench::transport::run_cli(json),
         Command::Bench {
             what: BenchWhat::Monitoring,
             json,

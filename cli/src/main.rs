@@ -7,7 +7,7 @@ use clap::Parser;
 fn main() -> ExitCode {
     // The transport benchmark re-runs this program as its subscriber process; that child mode is
     // dispatched here, before argument parsing, and exits.
-    transport::bench::main_hook();
+    stack::bench::transport::main_hook();
     let cli = forkflow::cli::Cli::parse();
     ExitCode::from(forkflow::cli::run(cli))
 }

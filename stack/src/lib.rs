@@ -6,6 +6,7 @@
 //! executor and the fleet-file launcher in the cli) moves here in turn.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod fleet_manager;
 
 use flow::Registry;

@@ -1,4 +1,4 @@
-//! The links of the forkflow process runtime, and their benchmark.
+//! The links of the forkflow process runtime.
 //!
 //! A link carries one output of one node (`<robot>/<node>/<output>`, see [`LinkName`]) to the
 //! inputs that read it. Two kinds:
@@ -48,11 +48,9 @@
 //! # }
 //! ```
 //!
-//! [`bench`](mod@bench) measures the local link against zenoh (TCP and shared memory) and the bare wake-up
-//! of one process by another, publisher and subscriber in separate processes.
+//! Their benchmark (`forkflow bench transport`) is `stack::bench::transport`.
 #![warn(missing_docs)]
 
-pub mod bench;
 mod flat;
 pub mod local;
 pub mod remote;

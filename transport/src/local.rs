@@ -489,8 +489,9 @@ impl Local {
         &self.config
     }
 
-    /// The iceoryx2 node (the benchmark's bare event uses it).
-    pub(crate) fn node(&self) -> &Node<ipc::Service> {
+    /// The iceoryx2 node: for measuring its bare primitives beside the links (the transport
+    /// benchmark's wake-up floor uses its events).
+    pub fn node(&self) -> &Node<ipc::Service> {
         &self.node
     }
 }

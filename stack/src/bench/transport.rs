@@ -7,15 +7,15 @@
 //! | `floor`     | the bare wake-up of a blocked process by another: an iceoryx2 event (the  |
 //! |             | primitive our local link wakes its subscriber with), no payload; the      |
 //! |             | stamp travels in a shared 16-byte cell. Measured beside every size.       |
-//! | `iceoryx2`  | our local link ([`crate::local`]): a raw byte link, the payload loaned and |
-//! |             | written in place, the subscriber blocked in a [`crate::Waiter`]           |
+//! | `iceoryx2`  | our local link ([`transport::local`]): a raw byte link, the payload loaned and |
+//! |             | written in place, the subscriber blocked in a [`transport::Waiter`]           |
 //! | `zenoh-tcp` | zenoh over TCP loopback (shared memory off); zenoh at its best: the payload|
 //! |             | built once and shared with every put (no copy on the publisher's side),  |
 //! |             | the header in the attachment                                              |
 //! | `zenoh-shm` | zenoh over TCP loopback with its shared memory: the payload allocated in  |
 //! |             | a zenoh SHM provider, only a reference crosses the socket                 |
 //!
-//! The publisher writes a `CLOCK_MONOTONIC` reading ([`crate::monotonic_ns`], one clock for every
+//! The publisher writes a `CLOCK_MONOTONIC` reading ([`transport::monotonic_ns`], one clock for every
 //! process of the machine) into the first bytes of each payload (zenoh-tcp: its attachment) just
 //! before sending; the
 //! subscriber reads the clock when the message is in its hands and computes the one-way latency.
@@ -47,9 +47,10 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use zenoh::Wait;
 
-use crate::local::{Local, LocalConfig, LocalQos};
-use crate::remote::{RemoteConfig, RemoteSession};
-use crate::{LinkName, Waiter, monotonic_ns};
+use transport::{
+    LinkName, Local, LocalBytesPublisher, LocalConfig, LocalQos, RemoteConfig, RemoteSession,
+    Waiter, monotonic_ns,
+};
 
 /// The hidden first argument that makes a binary a bench child (see [`main_hook`]).
 pub const CHILD_ARG: &str = "__forkflow-transport-bench-child";
@@ -396,12 +397,8 @@ const LAT: u64 = 1;
 const THR: u64 = 2;
 
 fn link(bytes: usize) -> LinkName {
-    // Every part is valid (letters and digits).
-    LinkName {
-        robot: "bench".into(),
-        node: "publisher".into(),
-        output: format!("s{bytes}"),
-    }
+    LinkName::new("bench", "publisher", &format!("s{bytes}"))
+        .expect("letters and digits make a valid link name")
 }
 
 fn floor_path(local: &LocalConfig) -> PathBuf {
@@ -449,7 +446,7 @@ impl PubSide for FloorPub {
 }
 
 struct IoxPub {
-    publisher: crate::LocalBytesPublisher,
+    publisher: LocalBytesPublisher,
     bytes: usize,
     _local: Local,
 }

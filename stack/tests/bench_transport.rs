@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use transport::bench::{self, Options, Transport};
+use stack::bench::transport::{self as bench, Options, Transport};
 
 /// The child side of the benchmark (does nothing when run normally).
 #[test]
