@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use forkflow_tests::{graph, graph_variant, root};
-use sim_bridge::{FleetSim, run_fleet};
+use stack::{FleetSim, run_fleet};
 
 #[test]
 fn three_forklifts_share_the_factory_and_deliver_two_bins_each_without_touching() {
@@ -179,9 +179,8 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet
         ],
     );
     let home = map.parking_places()[0];
-    let scenario =
-        sim_bridge::fleet::parked_scenario(&map_path, &map, home, "forklift-1", 0, sim_s)
-            .unwrap_or_else(|e| panic!("{e}"));
+    let scenario = sim_bridge::parked_scenario(&map_path, &map, home, "forklift-1", 0, sim_s)
+        .unwrap_or_else(|e| panic!("{e}"));
     let slot: sim_bridge::WorldSlot = Arc::new(Mutex::new(None));
     let bridge = sim_bridge::SimBridge::new(&scenario, 50, 200)
         .with_slot(slot.clone())

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use flow::Dataflow;
 use sim::Scenario;
-use sim_bridge::{ScenarioRun, run_scenario};
+use stack::{ScenarioRun, run_scenario};
 
 /// The repository's root.
 pub fn root() -> PathBuf {

@@ -251,7 +251,7 @@ fn every_scenario_on_the_virtual_can_bus_goes_as_expected() {
             "dataflows/hardware.yml",
             &[("right_obstacle.yml", format!("{name}.yml"))],
         );
-        let run = can_rehearsal::run_rehearsal(
+        let run = stack::run_rehearsal(
             &df,
             &stack::registry(),
             &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
@@ -286,7 +286,7 @@ fn a_bin_is_picked_up_and_set_down_over_the_can_bus() {
             ),
         ],
     );
-    let run = can_rehearsal::run_rehearsal(
+    let run = stack::run_rehearsal(
         &df,
         &stack::registry(),
         &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},

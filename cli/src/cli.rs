@@ -431,7 +431,7 @@ pub fn run(cli: Cli) -> u8 {
             ..
         } => crate::sim::fleet(
             &dataflow.unwrap_or_else(|| PathBuf::from("dataflows/route.yml")),
-            &sim_bridge::FleetSim {
+            &stack::FleetSim {
                 map,
                 forklifts: fleet,
                 missions,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use config::Diagnostics;
 use flow::Dataflow;
 use sim::{Report, Scenario};
-use sim_bridge::{ScenarioRun, run_scenario};
+use stack::{ScenarioRun, run_scenario};
 
 use crate::exit;
 
@@ -257,7 +257,7 @@ pub fn reports(runs: &[ScenarioRun]) -> Vec<&Report> {
 /// or one JSON line per forklift (the keys of a scenario's line, plus `robot`, `missions`,
 /// `missions_done`, `waited_s` and `waits`); an SVG of every forklift's run on request. Exit 0 when every forklift did
 /// all its missions without touching anything, 1 otherwise, 2 for bad input.
-pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Option<&Path>) -> u8 {
+pub fn fleet(dataflow: &Path, cfg: &stack::FleetSim, json: bool, svg: Option<&Path>) -> u8 {
     let registry = crate::registry();
     let df = match Dataflow::load(dataflow, &registry) {
         Ok(df) => df,
@@ -267,7 +267,7 @@ pub fn fleet(dataflow: &Path, cfg: &sim_bridge::FleetSim, json: bool, svg: Optio
         eprintln!("error: --time-limit must be positive");
         return exit::BAD_INPUT;
     }
-    let run = match sim_bridge::run_fleet(&df, &registry, cfg) {
+    let run = match stack::run_fleet(&df, &registry, cfg) {
         Ok(r) => r,
         Err(e) => return crate::exit::report(&e),
     };

@@ -2,12 +2,20 @@
 //! manager's process loop. The `forkflow` binary parses its arguments, calls these and prints;
 //! tests call them directly, without the binary's crate.
 //!
-//! What still runs a graph from elsewhere (the in-process harness in `sim-bridge`, the replay
-//! executor and the fleet-file launcher in the cli) moves here in turn.
+//! The in-process harness is here too: one scenario through a graph ([`run_scenario`]), a
+//! fleet of forklifts in one world under the fleet manager ([`run_fleet`]), a graph on the
+//! virtual CAN bus ([`run_rehearsal`]).
 #![warn(missing_docs)]
 
 pub mod bench;
 pub mod fleet_manager;
+pub mod fleet_sim;
+pub mod rehearsal;
+pub mod scenario;
+
+pub use fleet_sim::{FleetRun, FleetSim, ForkliftRun, run_fleet};
+pub use rehearsal::{Rehearsal, run_rehearsal};
+pub use scenario::{ScenarioRun, run_scenario};
 
 use flow::Registry;
 

@@ -6,14 +6,12 @@
 //! - [`plant`]: that drive, its virtual bus and its world as the [`can_bridge::Plant`] on the
 //!   other side of the bridge's bus ([`SimPlant`]); [`bridge`] builds a rehearsal bridge, and
 //!   [`register`] registers `can_bridge` with `bus: virtual` (and `bus: socketcan` as
-//!   `can_bridge::register` does).
-//! - [`run`]: a rehearsal of a whole graph in lockstep ([`run_rehearsal`]).
+//!   `can_bridge::register` does). A whole graph rehearsed in lockstep is
+//!   `stack::run_rehearsal`.
 #![warn(missing_docs)]
 
 pub mod drive;
 pub mod plant;
-pub mod run;
 
 pub use drive::{DriveConfig, DriveStats, EStopButton, SimDrive};
 pub use plant::{RehearsalBridge, SimPlant, bridge, build_bridge, register};
-pub use run::{Rehearsal, run_rehearsal};

@@ -12,11 +12,9 @@
 
 use std::sync::{Arc, Mutex};
 
-pub mod fleet;
-mod run;
+mod parked;
 pub mod shared;
-pub use fleet::{FleetRun, FleetSim, ForkliftRun, run_fleet};
-pub use run::{ScenarioRun, run_scenario};
+pub use parked::parked_scenario;
 
 use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
@@ -190,7 +188,7 @@ fn parked_at(
             names.join(", ")
         )));
     };
-    fleet::parked_scenario(
+    parked_scenario(
         &r.map,
         &map,
         places[k],

@@ -5,7 +5,7 @@
 //! travels on its own verbatim key space (`forkflow/@world/<robot>`), which no dataflow link,
 //! tap or `forkflow topics` ever matches.
 //!
-//! The in-process fleet ([`crate::run_fleet`]) shares a [`crate::Board`] in memory instead.
+//! The in-process fleet (`stack::run_fleet`) shares a [`crate::Board`] in memory instead.
 //! Here each forklift runs at its own pace, so a footprint seen is up to a tick or two old; a
 //! forklift whose process is gone leaves its last footprint standing where it stopped.
 

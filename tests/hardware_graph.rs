@@ -8,19 +8,11 @@ use flow::{Dataflow, InProcess, Outcome, Registry};
 use sim::Report;
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
 fn registry() -> Registry {
-    let mut r = Registry::new();
-    lidar::operator::register(&mut r);
-    costmap::operator::register(&mut r);
-    planner::operator::register(&mut r);
-    clmpc::operator::register(&mut r);
-    fsm::operator::register(&mut r);
-    sim_bridge::register(&mut r);
-    can_rehearsal::register(&mut r);
-    r
+    stack::registry()
 }
 
 fn hardware() -> Dataflow {
@@ -99,9 +91,8 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
     assert_eq!(states.last(), Some(&"arrived"));
 
     // The same through the rehearsal helper, for the bridge's and the drive's counts.
-    let run =
-        can_rehearsal::run_rehearsal(&hw, &reg, &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {})
-            .unwrap_or_else(|e| panic!("{e}"));
+    let run = stack::run_rehearsal(&hw, &reg, &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {})
+        .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(run.error, None);
     assert_eq!(
         run.report.distance_m, can.distance_m,
@@ -126,7 +117,7 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
         Dataflow::load(&root().join("dataflow.yml"), &reg).unwrap_or_else(|e| panic!("{e}"));
     let scenario = sim::Scenario::load(root().join("sim/scenarios/right_obstacle.yml"))
         .unwrap_or_else(|e| panic!("{e}"));
-    let simr = sim_bridge::run_scenario(
+    let simr = stack::run_scenario(
         &default,
         &reg,
         &scenario,

@@ -7,7 +7,7 @@ use std::time::Instant;
 use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Observer, Operator, Outcome, Registry};
 use sim::{Report, Scenario, World};
 
-use crate::{BridgeParams, MissionParams, MissionSource, SimBridge};
+use sim_bridge::{BridgeParams, MissionParams, MissionSource, SimBridge};
 
 /// How one scenario went.
 #[derive(Debug)]

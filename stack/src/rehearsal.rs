@@ -1,4 +1,4 @@
-//! A rehearsal through a whole graph, in process and in lockstep: what `sim_bridge::run_scenario`
+//! A rehearsal through a whole graph, in process and in lockstep: what [`crate::run_scenario`]
 //! is for the simulated forklift, for a graph whose bridge is a `can_bridge` on the virtual bus.
 
 use std::sync::{Arc, Mutex};
@@ -8,8 +8,7 @@ use can_bridge::BridgeStats;
 use flow::{Dataflow, Diagnostics, InProcess, NodeContext, NodeIndex, Observer, Operator, Outcome};
 use sim::{Report, World};
 
-use crate::drive::DriveStats;
-use crate::plant::build_bridge;
+use can_rehearsal::{DriveStats, build_bridge};
 
 /// How one rehearsal went.
 #[derive(Debug)]
