@@ -391,6 +391,37 @@ impl Overrides {
         }
         a
     }
+
+    /// [`Overrides::to_args`] read back (a recorded run's overrides): `--robot R`, `--set
+    /// NODE.KEY=VALUE`, `--listen E` and `--connect E`, each flag followed by its value (also as
+    /// `--flag=value`); anything else is an error that names it.
+    pub fn from_args(args: &[String]) -> Result<Self, String> {
+        let mut o = Overrides::default();
+        let mut it = args.iter();
+        while let Some(a) = it.next() {
+            let (flag, inline) = match a.split_once('=') {
+                Some((f, v)) if f.starts_with("--") => (f, Some(v.to_string())),
+                _ => (a.as_str(), None),
+            };
+            let mut value = || -> Result<String, String> {
+                match &inline {
+                    Some(v) => Ok(v.clone()),
+                    None => it
+                        .next()
+                        .cloned()
+                        .ok_or(format!("`{flag}` without its value")),
+                }
+            };
+            match flag {
+                "--robot" => o.robot = Some(value()?),
+                "--set" => o.sets.push(Overrides::parse_set(&value()?)?),
+                "--listen" => o.listen.push(value()?),
+                "--connect" => o.connect.push(value()?),
+                other => return Err(format!("unexpected argument `{other}`")),
+            }
+        }
+        Ok(o)
+    }
 }
 
 /// A validated dataflow graph.

@@ -329,6 +329,23 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
         .collect();
     assert_eq!(back, o.sets);
     assert_eq!(&args[..2], ["--robot", "forklift-2"]);
+    // … and as a whole, as a recorded run's overrides are read back.
+    assert_eq!(Overrides::from_args(&args).unwrap(), o);
+    let inline: Vec<String> = ["--robot=forklift-2", "--listen", "tcp/127.0.0.1:0"]
+        .map(String::from)
+        .to_vec();
+    let back = Overrides::from_args(&inline).unwrap();
+    assert_eq!(back.robot.as_deref(), Some("forklift-2"));
+    assert_eq!(back.listen, ["tcp/127.0.0.1:0"]);
+    for bad in [
+        &["--robot"][..],
+        &["--speed", "3"],
+        &["--set", "gain=3"],
+        &["stray"],
+    ] {
+        let bad: Vec<String> = bad.iter().map(|s| s.to_string()).collect();
+        assert!(Overrides::from_args(&bad).is_err(), "{bad:?}");
+    }
 
     let mut df = load(common::GOOD).unwrap();
     let o = Overrides {

@@ -4,13 +4,14 @@
 //!
 //! The in-process harness is here too: one scenario through a graph ([`run_scenario`]), a
 //! fleet of forklifts in one world under the fleet manager ([`run_fleet`]), a graph on the
-//! virtual CAN bus ([`run_rehearsal`]).
+//! virtual CAN bus ([`run_rehearsal`]); and the replay executor ([`replay`]).
 #![warn(missing_docs)]
 
 pub mod bench;
 pub mod fleet_manager;
 pub mod fleet_sim;
 pub mod rehearsal;
+pub mod replay;
 pub mod scenario;
 
 pub use fleet_sim::{FleetRun, FleetSim, ForkliftRun, run_fleet};
