@@ -18,7 +18,7 @@ pub mod route;
 
 pub use landmarks::Landmarks;
 pub use map::{
-    Arc, DEFAULT_SPEED_MPS, DOOR_PENALTY_S, Edge, EdgeIx, Node, NodeIx, RoadMap, Station,
-    StationKind, UnknownNode, min_corridor_width_m, turn_radius_m,
+    Arc, DEFAULT_SPEED_MPS, DOOR_PENALTY_S, Edge, EdgeIx, MAX_EDGE_POINTS, Node, NodeIx, RoadMap,
+    Station, StationKind, UnknownNode, min_corridor_width_m, turn_radius_m,
 };
 pub use route::{Leg, ROTATE_ABOVE_RAD, Route, RouteError, Router, joined_line, route_line};

@@ -45,6 +45,10 @@ use config::{Diagnostic, Diagnostics, Location, Source, Spanned};
 use msgs::{Point2, Pose2};
 use serde::Deserialize;
 
+/// The most points an edge's line may have: one fewer than a mission's corridor holds, so that
+/// the way out of a station (its pose, then the edge driven backwards) fits in one mission.
+pub const MAX_EDGE_POINTS: usize = msgs::MAX_CORRIDOR_POINTS - 1;
+
 /// Default speed limit of an edge without one, m/s.
 pub const DEFAULT_SPEED_MPS: f64 = 1.0;
 /// Highest speed limit accepted, m/s (an indoor forklift).
@@ -584,13 +588,13 @@ impl Checker<'_> {
                     line
                 }
             };
-            if line.len() > msgs::MAX_CORRIDOR_POINTS {
+            if line.len() > MAX_EDGE_POINTS {
                 self.err(
                     p.at,
                     format!(
                         "edge {}: at most {} points in a corridor's line, it has {}",
                         p.id,
-                        msgs::MAX_CORRIDOR_POINTS,
+                        MAX_EDGE_POINTS,
                         line.len()
                     ),
                 );

@@ -173,6 +173,24 @@ fn every_bad_map_is_refused_where_it_is_wrong() {
         (l, c + "\"endid\": ".len() as u32)
     });
 
+    // An edge line with as many points as a corridor holds (one more than an edge may have, so
+    // that a station's undocking line fits): at the edge.
+    let pts: Vec<String> = (0..=63)
+        .map(|k| format!("[{}, 15.0]", 5.0 + 15.0 * k as f64 / 63.0))
+        .collect();
+    let text = good.replacen(
+        "[\n            [\n              5.0,\n              15.0\n            ],\n            [\n              20.0,\n              15.0\n            ]\n          ]",
+        &format!("[{}]", pts.join(", ")),
+        1,
+    );
+    assert_ne!(text, good, "the fixture did not apply");
+    let d = refuse(&text);
+    assert!(
+        d.message
+            .contains("edge 100: at most 63 points in a corridor's line, it has 64"),
+        "{d}"
+    );
+
     // A corridor narrower than the loaded forklift: at its width.
     let text = good.replacen("\"width\": 1.8,", "\"width\": 1.1,", 1);
     let d = refuse(&text);

@@ -33,7 +33,7 @@ mod tests;
 use fleet::FleetRun;
 
 /// The forks must have done what they were told within this long, s of graph time (counted from
-/// their first report after the forklift docked).
+/// the moment the forklift docked; forks that never report time out too).
 pub const FORKS_TIMEOUT_S: f64 = 10.0;
 /// The forks move only once the forklift stands still: slower than this, m/s.
 pub const STILL_MPS: f64 = 0.005;
@@ -113,7 +113,7 @@ enum Phase {
         station: NodeIx,
         lift: bool,
     },
-    /// Docked; the forks told to lift (or lower), their first report since at `since_ns`.
+    /// Docked; the forks told to lift (or lower) since `since_ns` (docked then).
     Forking {
         station: NodeIx,
         lift: bool,
@@ -157,6 +157,8 @@ pub struct Executive {
     now_ns: u64,
     /// Since when the FSM has reported Stop on the current leg.
     stop_since_ns: Option<u64>,
+    /// The forks' last report (for saying why, when they time out).
+    last_forks: Option<ForksReport>,
     /// The last pose's position.
     position: Point2,
     /// The last pose's forward speed, m/s.
@@ -248,6 +250,7 @@ impl Executive {
             seq: 0,
             now_ns: 0,
             stop_since_ns: None,
+            last_forks: None,
             position: Point2::default(),
             speed_mps: 0.0,
             yaw: 0.0,
@@ -314,6 +317,17 @@ impl Executive {
         if let Some(orders) = orders {
             self.exchange(orders);
         }
+        // The forks silent for their whole timeout: stopped there too, not waiting for ever.
+        if let Phase::Forking {
+            station,
+            lift,
+            since_ns: Some(since),
+        } = self.phase
+            && self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S
+        {
+            self.forks_failed(station, lift);
+            return self.take_actions();
+        }
         let forking = matches!(self.phase, Phase::Forking { .. });
         self.send(forking);
         self.take_actions()
@@ -357,7 +371,7 @@ impl Executive {
                 self.phase = Phase::Forking {
                     station,
                     lift,
-                    since_ns: None,
+                    since_ns: Some(self.now_ns),
                 };
                 self.send(true);
             }
@@ -388,7 +402,8 @@ impl Executive {
 
     /// The forks' state, while they work at a station: the bin picked up (or set down) ends the
     /// fork work (back out of the station next); anything else for [`FORKS_TIMEOUT_S`] since
-    /// their first report stops the forklift there, the rest of the route given up.
+    /// docking stops the forklift there, the rest of the route given up (so does silence: see
+    /// [`Executive::on_pose`]).
     pub fn on_forks(&mut self, f: ForksReport) -> Vec<Action> {
         let Phase::Forking {
             station,
@@ -398,6 +413,7 @@ impl Executive {
         else {
             return self.take_actions();
         };
+        self.last_forks = Some(f);
         let since = *since_ns.get_or_insert(self.now_ns);
         self.phase = Phase::Forking {
             station,
@@ -414,16 +430,29 @@ impl Executive {
             self.undock(station);
             self.send(true);
         } else if self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S {
-            self.log(format!(
-                "stopped at {}: no bin {what} within {FORKS_TIMEOUT_S} s (forks {}, {})",
-                self.label(station),
-                if f.lifted { "up" } else { "down" },
-                if f.loaded { "loaded" } else { "empty" }
-            ));
-            self.stages.clear();
-            self.phase = Phase::Done;
+            self.forks_failed(station, lift);
         }
         self.take_actions()
+    }
+
+    /// The forks did not do their work within [`FORKS_TIMEOUT_S`]: stopped at `station`, the rest
+    /// of the route given up, saying why.
+    fn forks_failed(&mut self, station: NodeIx, lift: bool) {
+        let what = if lift { "picked up" } else { "set down" };
+        let state = match self.last_forks {
+            Some(f) => format!(
+                "forks {}, {}",
+                if f.lifted { "up" } else { "down" },
+                if f.loaded { "loaded" } else { "empty" }
+            ),
+            None => "no forks state came".to_string(),
+        };
+        self.log(format!(
+            "stopped at {}: no bin {what} within {FORKS_TIMEOUT_S} s ({state})",
+            self.label(station)
+        ));
+        self.stages.clear();
+        self.phase = Phase::Done;
     }
 
     fn log(&mut self, line: String) {

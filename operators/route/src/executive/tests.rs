@@ -449,13 +449,12 @@ fn a_bin_is_picked_up_carried_set_down_and_the_route_goes_on_home() {
 #[test]
 fn forks_not_done_within_forks_timeout_s_stop_the_forklift_at_the_station() {
     let mut x = docked_at_pick();
-    // The timeout counts from the forks' first report, in the poses' time.
+    // The timeout counts from docking (at 2 s), in the poses' time.
     x.on_pose(pose(3 * S, 21.0, 0.0, 0.0), None);
     assert!(x.on_forks(forks(false, false)).is_empty());
-    x.on_pose(pose(13 * S - MS, 21.0, 0.0, 0.0), None);
+    x.on_pose(pose(12 * S - MS, 21.0, 0.0, 0.0), None);
     assert!(x.on_forks(forks(true, false)).is_empty());
-    x.on_pose(pose(13 * S, 21.0, 0.0, 0.0), None);
-    let a = x.on_forks(forks(true, false));
+    let a = x.on_pose(pose(12 * S, 21.0, 0.0, 0.0), None);
     assert_eq!(
         logs(&a),
         ["stopped at pick: no bin picked up within 10 s (forks up, empty)"]
@@ -468,6 +467,19 @@ fn forks_not_done_within_forks_timeout_s_stop_the_forklift_at_the_station() {
     );
     assert!(x.on_forks(forks(true, true)).is_empty());
     assert!(arrive(&mut x, 15 * S).is_empty());
+    assert!(x.stages.is_empty());
+}
+
+/// Forks that never report: the forklift does not wait at the station for ever.
+#[test]
+fn forks_that_never_report_stop_the_forklift_after_forks_timeout_s_too() {
+    let mut x = docked_at_pick();
+    assert!(logs(&x.on_pose(pose(12 * S - MS, 21.0, 0.0, 0.0), None)).is_empty());
+    let a = x.on_pose(pose(12 * S, 21.0, 0.0, 0.0), None);
+    assert_eq!(
+        logs(&a),
+        ["stopped at pick: no bin picked up within 10 s (no forks state came)"]
+    );
     assert!(x.stages.is_empty());
 }
 
