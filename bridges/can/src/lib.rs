@@ -11,6 +11,8 @@
 //! - [`bus`]: the [`CanBus`] trait (non-blocking send and receive) and the in-process
 //!   [`VirtualBus`] with fault injection; [`socketcan`]: Linux SocketCAN behind the `socketcan`
 //!   feature.
+//! - [`supervisor`]: why the command must be zero now ([`supervisor::Supervisor`]): the
+//!   watchdog, the drive's emergency stop and faults, bus-off and error frames, a silent drive.
 //! - [`operator`]: the `can_bridge` operator ([`CanBridge`], registered by [`register`]), and the
 //!   [`Plant`] on the other side of its bus: nothing on a truck ([`Truck`]); a simulated drive
 //!   and world in a rehearsal, which the `can-rehearsal` crate builds (this crate never links
@@ -23,6 +25,7 @@ pub mod kinematics;
 pub mod operator;
 pub mod protocol;
 pub mod socketcan;
+pub mod supervisor;
 
 pub use bus::{BusError, BusEvent, CanBus, CanFrame, CanId, VirtualBus, VirtualEndpoint};
 pub use dbc::{ByteOrder, Database, MessageLayout, SignalLayout};

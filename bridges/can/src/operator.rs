@@ -4,11 +4,9 @@
 //! `DriveCommand` frame (counter and CRC), then reads every frame that arrived into odometry and
 //! the drive's status, and publishes the pose, the odometry and, when due, a scan.
 //!
-//! Safety is its last word. The command sent is zero, with the enable bit clear, when
-//! - no fresh command arrived within `watchdog_ms` (its own watchdog, as `sim_bridge`'s);
-//! - the drive reports an emergency stop or a fault, and for `watchdog_ms` after it clears;
-//! - the bus is off, or an error frame was seen, and for `watchdog_ms` after;
-//! - no valid wheel feedback arrived within `watchdog_ms` (or no status within 2.5 × that).
+//! Safety is its last word. The command sent is zero, with the enable bit clear, whenever its
+//! [`Supervisor`] says so (no fresh command within `watchdog_ms`, an emergency stop or a fault,
+//! bus-off or error frames, a silent drive: see [`crate::supervisor`]).
 //!
 //! Each tick stopped is counted by its reason, and the current and last reasons are kept
 //! ([`BridgeStats`]). A received frame with the wrong length, a bad checksum or a counter that
@@ -39,6 +37,8 @@ use crate::protocol::{
     CounterGen, Counters, DriveCommand, DriveStatusFrame, ForkAction, ForkCommand, ForkStatus,
     ForkliftCan, FrameError, MessageKind, Payload, WheelFeedback,
 };
+use crate::supervisor::Supervisor;
+pub use crate::supervisor::{StopReason, StopTicks};
 
 /// Ports of the `can_bridge` operator.
 pub const CAN_BRIDGE: OperatorSpec = OperatorSpec {
@@ -143,80 +143,6 @@ impl Default for BridgeConfig {
     }
 }
 
-/// Why the bridge commands zero.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum StopReason {
-    /// No fresh command within the watchdog period.
-    Watchdog,
-    /// The drive reports an emergency stop.
-    EmergencyStop,
-    /// The drive reports a fault.
-    DriveFault {
-        /// The drive's fault code.
-        code: u8,
-    },
-    /// The CAN controller is (or was just) bus-off.
-    BusOff,
-    /// Error frames on the bus.
-    ErrorFrames,
-    /// No valid feedback or status from the drive in time.
-    DriveSilent,
-}
-
-impl std::fmt::Display for StopReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            StopReason::Watchdog => write!(f, "no fresh command within the watchdog period"),
-            StopReason::EmergencyStop => write!(f, "the drive reports an emergency stop"),
-            StopReason::DriveFault { code } => write!(f, "the drive reports fault {code}"),
-            StopReason::BusOff => write!(f, "the CAN controller is bus-off"),
-            StopReason::ErrorFrames => write!(f, "error frames on the CAN bus"),
-            StopReason::DriveSilent => write!(f, "no valid feedback from the drive"),
-        }
-    }
-}
-
-/// Ticks the bridge commanded zero, by reason.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-pub struct StopTicks {
-    /// [`StopReason::Watchdog`].
-    pub watchdog: u64,
-    /// [`StopReason::EmergencyStop`].
-    pub emergency_stop: u64,
-    /// [`StopReason::DriveFault`].
-    pub drive_fault: u64,
-    /// [`StopReason::BusOff`].
-    pub bus_off: u64,
-    /// [`StopReason::ErrorFrames`].
-    pub error_frames: u64,
-    /// [`StopReason::DriveSilent`].
-    pub drive_silent: u64,
-}
-
-impl StopTicks {
-    fn count(&mut self, r: StopReason) {
-        match r {
-            StopReason::Watchdog => self.watchdog += 1,
-            StopReason::EmergencyStop => self.emergency_stop += 1,
-            StopReason::DriveFault { .. } => self.drive_fault += 1,
-            StopReason::BusOff => self.bus_off += 1,
-            StopReason::ErrorFrames => self.error_frames += 1,
-            StopReason::DriveSilent => self.drive_silent += 1,
-        }
-    }
-
-    /// All stopped ticks.
-    pub fn total(&self) -> u64 {
-        self.watchdog
-            + self.emergency_stop
-            + self.drive_fault
-            + self.bus_off
-            + self.error_frames
-            + self.drive_silent
-    }
-}
-
 /// What the bridge saw and did.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct BridgeStats {
@@ -318,10 +244,7 @@ pub struct CanBridge<P: Plant = Truck> {
     odom: TickOdometry,
     pending: [Option<(WheelFeedback, u8)>; 2],
     twist: Twist2,
-    last_feedback_ns: u64,
-    last_status_ns: u64,
-    hazard: Option<(StopReason, u64)>,
-    bus_off: bool,
+    supervisor: Supervisor,
     stats: BridgeStats,
     stats_handle: Option<StatsHandle>,
     odom_seq: u64,
@@ -363,10 +286,7 @@ impl<P: Plant> CanBridge<P> {
             odom: TickOdometry::new(cfg.kinematics, start),
             pending: [None, None],
             twist: Twist2::default(),
-            last_feedback_ns: clock_ns,
-            last_status_ns: clock_ns,
-            hazard: None,
-            bus_off: false,
+            supervisor: Supervisor::new(cfg.watchdog_ms * 1_000_000, clock_ns),
             stats: BridgeStats::default(),
             stats_handle: None,
             odom_seq: 0,
@@ -416,20 +336,12 @@ impl<P: Plant> CanBridge<P> {
         self.cfg.period_ms * 1_000_000
     }
 
-    fn watchdog_ns(&self) -> u64 {
-        self.cfg.watchdog_ms * 1_000_000
-    }
-
-    fn raise(&mut self, reason: StopReason, now: u64) {
-        self.hazard = Some((reason, now + self.watchdog_ns()));
-    }
-
     /// Why the command must be zero at `now`, if it must.
     fn stop_reason(&mut self, now: u64) -> Option<StopReason> {
-        let wd = self.watchdog_ns();
-        let silent = now.saturating_sub(self.last_feedback_ns) > wd
-            || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
-        if silent {
+        let v = self
+            .supervisor
+            .verdict(now, self.cmd.map(|c| c.header.stamp_ns));
+        if v.silent {
             // Whoever speaks next starts new counter sequences.
             for k in [
                 MessageKind::WheelLeft,
@@ -440,22 +352,7 @@ impl<P: Plant> CanBridge<P> {
                 self.counters.reset(k);
             }
         }
-        if self.bus_off {
-            self.raise(StopReason::BusOff, now);
-        }
-        if let Some((r, until)) = self.hazard {
-            if now < until {
-                return Some(r);
-            }
-            self.hazard = None;
-        }
-        if silent {
-            return Some(StopReason::DriveSilent);
-        }
-        match self.cmd {
-            Some(c) if now.saturating_sub(c.header.stamp_ns) > wd => Some(StopReason::Watchdog),
-            _ => None,
-        }
+        v.stop
     }
 
     /// The command to send now: zero and disabled when a stop reason holds (counted and kept).
@@ -498,7 +395,7 @@ impl<P: Plant> CanBridge<P> {
             Err(e) => {
                 self.stats.send_failures += 1;
                 if e == BusError::BusOff {
-                    self.bus_off = true;
+                    self.supervisor.bus_off_on_send();
                 }
             }
         }
@@ -553,22 +450,18 @@ impl<P: Plant> CanBridge<P> {
                 },
                 Ok(Some(BusEvent::ErrorFrame)) => {
                     self.stats.error_frames += 1;
-                    self.raise(StopReason::ErrorFrames, now);
+                    self.supervisor.raise(StopReason::ErrorFrames, now);
                 }
                 Ok(Some(BusEvent::BusOff)) => {
                     self.stats.bus_off_events += 1;
-                    self.bus_off = true;
-                    self.raise(StopReason::BusOff, now);
+                    self.supervisor.bus_off(now);
                 }
-                Ok(Some(BusEvent::Restarted)) => {
-                    self.bus_off = false;
-                    // Held for a watchdog period after the recovery.
-                    self.raise(StopReason::BusOff, now);
-                }
+                // Held for a watchdog period after the recovery.
+                Ok(Some(BusEvent::Restarted)) => self.supervisor.bus_restarted(now),
                 Ok(None) => break,
                 Err(_) => {
                     self.stats.receive_errors += 1;
-                    self.raise(StopReason::ErrorFrames, now);
+                    self.supervisor.raise(StopReason::ErrorFrames, now);
                     break;
                 }
             }
@@ -579,7 +472,7 @@ impl<P: Plant> CanBridge<P> {
         match payload {
             Payload::Wheel(w, fb) => {
                 self.stats.frames_used += 1;
-                self.last_feedback_ns = now;
+                self.supervisor.feedback(now);
                 self.pending[w as usize] = Some((fb, ctr));
                 // The two wheels of one sample carry the same counter: a pair is integrated only
                 // when they match (a lost frame must not pair one wheel with the other's
@@ -597,13 +490,9 @@ impl<P: Plant> CanBridge<P> {
             }
             Payload::Status(s) => {
                 self.stats.frames_used += 1;
-                self.last_status_ns = now;
                 self.stats.drive_status = Some(s);
-                if s.estop {
-                    self.raise(StopReason::EmergencyStop, now);
-                } else if s.drive_fault {
-                    self.raise(StopReason::DriveFault { code: s.fault_code }, now);
-                }
+                self.supervisor
+                    .status(now, s.estop, s.drive_fault.then_some(s.fault_code));
             }
             Payload::ForkStatus(s) => {
                 self.stats.frames_used += 1;

@@ -1,0 +1,288 @@
+//! The CAN bridge's safety supervisor: why the command must be zero now, from what the bus and
+//! the drive said and when. It decides; the bridge ([`crate::operator`]) converts frames and
+//! messages and obeys.
+//!
+//! The command is zero
+//! - when no fresh command arrived within the watchdog period;
+//! - while the drive reports an emergency stop or a fault, and for a watchdog period after;
+//! - while the bus is off, or after an error frame, for a watchdog period;
+//! - when no valid wheel feedback arrived within the watchdog period (or no status within 2.5 ×
+//!   that): the drive is silent.
+
+/// Why the bridge commands zero.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// No fresh command within the watchdog period.
+    Watchdog,
+    /// The drive reports an emergency stop.
+    EmergencyStop,
+    /// The drive reports a fault.
+    DriveFault {
+        /// The drive's fault code.
+        code: u8,
+    },
+    /// The CAN controller is (or was just) bus-off.
+    BusOff,
+    /// Error frames on the bus.
+    ErrorFrames,
+    /// No valid feedback or status from the drive in time.
+    DriveSilent,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Watchdog => write!(f, "no fresh command within the watchdog period"),
+            StopReason::EmergencyStop => write!(f, "the drive reports an emergency stop"),
+            StopReason::DriveFault { code } => write!(f, "the drive reports fault {code}"),
+            StopReason::BusOff => write!(f, "the CAN controller is bus-off"),
+            StopReason::ErrorFrames => write!(f, "error frames on the CAN bus"),
+            StopReason::DriveSilent => write!(f, "no valid feedback from the drive"),
+        }
+    }
+}
+
+/// Ticks the bridge commanded zero, by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct StopTicks {
+    /// [`StopReason::Watchdog`].
+    pub watchdog: u64,
+    /// [`StopReason::EmergencyStop`].
+    pub emergency_stop: u64,
+    /// [`StopReason::DriveFault`].
+    pub drive_fault: u64,
+    /// [`StopReason::BusOff`].
+    pub bus_off: u64,
+    /// [`StopReason::ErrorFrames`].
+    pub error_frames: u64,
+    /// [`StopReason::DriveSilent`].
+    pub drive_silent: u64,
+}
+
+impl StopTicks {
+    /// Counts one tick stopped for `r`.
+    pub fn count(&mut self, r: StopReason) {
+        match r {
+            StopReason::Watchdog => self.watchdog += 1,
+            StopReason::EmergencyStop => self.emergency_stop += 1,
+            StopReason::DriveFault { .. } => self.drive_fault += 1,
+            StopReason::BusOff => self.bus_off += 1,
+            StopReason::ErrorFrames => self.error_frames += 1,
+            StopReason::DriveSilent => self.drive_silent += 1,
+        }
+    }
+
+    /// All stopped ticks.
+    pub fn total(&self) -> u64 {
+        self.watchdog
+            + self.emergency_stop
+            + self.drive_fault
+            + self.bus_off
+            + self.error_frames
+            + self.drive_silent
+    }
+}
+
+/// The supervisor's memory: the hazard in force, the bus state, when the drive last spoke.
+#[derive(Debug, Clone, Copy)]
+pub struct Supervisor {
+    watchdog_ns: u64,
+    /// The latest hazard and until when it holds, ns.
+    hazard: Option<(StopReason, u64)>,
+    bus_off: bool,
+    last_feedback_ns: u64,
+    last_status_ns: u64,
+}
+
+/// What the supervisor decided for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Verdict {
+    /// Why the command must be zero, if it must.
+    pub stop: Option<StopReason>,
+    /// The drive is silent: whoever speaks next starts new counter sequences.
+    pub silent: bool,
+}
+
+impl Supervisor {
+    /// A supervisor with a watchdog of `watchdog_ns`, the drive taken to have spoken at `now`.
+    pub fn new(watchdog_ns: u64, now: u64) -> Self {
+        Supervisor {
+            watchdog_ns,
+            hazard: None,
+            bus_off: false,
+            last_feedback_ns: now,
+            last_status_ns: now,
+        }
+    }
+
+    /// A hazard seen at `now`: it holds for a watchdog period from then.
+    pub fn raise(&mut self, reason: StopReason, now: u64) {
+        self.hazard = Some((reason, now + self.watchdog_ns));
+    }
+
+    /// The bus went off (or could not send): held until it comes back.
+    pub fn bus_off(&mut self, now: u64) {
+        self.bus_off = true;
+        self.raise(StopReason::BusOff, now);
+    }
+
+    /// A send failed with the bus off: held from the next verdict on.
+    pub fn bus_off_on_send(&mut self) {
+        self.bus_off = true;
+    }
+
+    /// The bus came back: still held for a watchdog period.
+    pub fn bus_restarted(&mut self, now: u64) {
+        self.bus_off = false;
+        self.raise(StopReason::BusOff, now);
+    }
+
+    /// Whether the bus is off now.
+    pub fn is_bus_off(&self) -> bool {
+        self.bus_off
+    }
+
+    /// Valid wheel feedback at `now`.
+    pub fn feedback(&mut self, now: u64) {
+        self.last_feedback_ns = now;
+    }
+
+    /// A valid drive status at `now`: an emergency stop or a fault in it is a hazard.
+    pub fn status(&mut self, now: u64, estop: bool, fault: Option<u8>) {
+        self.last_status_ns = now;
+        if estop {
+            self.raise(StopReason::EmergencyStop, now);
+        } else if let Some(code) = fault {
+            self.raise(StopReason::DriveFault { code }, now);
+        }
+    }
+
+    /// Why the command must be zero at `now`, given the stamp of the latest command (if any).
+    pub fn verdict(&mut self, now: u64, command_stamp_ns: Option<u64>) -> Verdict {
+        let wd = self.watchdog_ns;
+        let silent = now.saturating_sub(self.last_feedback_ns) > wd
+            || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
+        if self.bus_off {
+            self.raise(StopReason::BusOff, now);
+        }
+        if let Some((r, until)) = self.hazard {
+            if now < until {
+                return Verdict {
+                    stop: Some(r),
+                    silent,
+                };
+            }
+            self.hazard = None;
+        }
+        let stop = if silent {
+            Some(StopReason::DriveSilent)
+        } else {
+            match command_stamp_ns {
+                Some(t) if now.saturating_sub(t) > wd => Some(StopReason::Watchdog),
+                _ => None,
+            }
+        };
+        Verdict { stop, silent }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const WD: u64 = 200 * MS;
+
+    /// The drive speaking every 10 ms up to `until`, the command fresh at each step.
+    fn speaking(s: &mut Supervisor, from: u64, until: u64) {
+        let mut t = from;
+        while t <= until {
+            s.feedback(t);
+            s.status(t, false, None);
+            t += 10 * MS;
+        }
+    }
+
+    #[test]
+    fn a_fresh_command_drives_and_a_stale_one_stops() {
+        let mut s = Supervisor::new(WD, 0);
+        speaking(&mut s, 0, 1000 * MS);
+        let now = 1000 * MS;
+        assert_eq!(s.verdict(now, Some(now - WD)).stop, None);
+        assert_eq!(
+            s.verdict(now, Some(now - WD - 1)).stop,
+            Some(StopReason::Watchdog)
+        );
+        // No command yet is not a stop reason here: the bridge sends zero, disabled, anyway.
+        assert_eq!(s.verdict(now, None).stop, None);
+    }
+
+    #[test]
+    fn an_emergency_stop_or_a_fault_holds_for_a_watchdog_period_after_it_clears() {
+        let mut s = Supervisor::new(WD, 0);
+        speaking(&mut s, 0, 100 * MS);
+        s.status(100 * MS, true, None);
+        speaking(&mut s, 110 * MS, 500 * MS);
+        assert_eq!(
+            s.verdict(100 * MS + WD - 1, Some(100 * MS + WD - 1)).stop,
+            Some(StopReason::EmergencyStop)
+        );
+        assert_eq!(s.verdict(100 * MS + WD, Some(100 * MS + WD)).stop, None);
+        s.status(600 * MS, false, Some(7));
+        assert_eq!(
+            s.verdict(600 * MS, Some(600 * MS)).stop,
+            Some(StopReason::DriveFault { code: 7 })
+        );
+    }
+
+    #[test]
+    fn bus_off_holds_until_the_bus_is_back_and_a_watchdog_period_after() {
+        let mut s = Supervisor::new(WD, 0);
+        speaking(&mut s, 0, 3000 * MS);
+        s.bus_off_on_send();
+        // Off for a second: the verdict at each tick renews the hold.
+        for t in (1000..2000).step_by(50) {
+            let now = t * MS;
+            assert_eq!(s.verdict(now, Some(now)).stop, Some(StopReason::BusOff));
+        }
+        s.bus_restarted(2000 * MS);
+        assert_eq!(
+            s.verdict(2000 * MS + WD - 1, Some(2000 * MS + WD - 1)).stop,
+            Some(StopReason::BusOff)
+        );
+        assert_eq!(s.verdict(2000 * MS + WD, Some(2000 * MS + WD)).stop, None);
+    }
+
+    #[test]
+    fn a_silent_drive_stops_the_truck_and_restarts_the_counters() {
+        let mut s = Supervisor::new(WD, 0);
+        speaking(&mut s, 0, 100 * MS);
+        let v = s.verdict(100 * MS + WD, Some(100 * MS + WD));
+        assert_eq!(
+            v,
+            Verdict {
+                stop: None,
+                silent: false
+            }
+        );
+        let v = s.verdict(100 * MS + WD + 1, Some(100 * MS + WD + 1));
+        assert_eq!(
+            v,
+            Verdict {
+                stop: Some(StopReason::DriveSilent),
+                silent: true
+            }
+        );
+        // Wheels speaking but no status for 2.5 watchdog periods: silent as well.
+        let mut s = Supervisor::new(WD, 0);
+        for t in (0..=600).step_by(10) {
+            s.feedback(t * MS);
+        }
+        assert!(!s.verdict(500 * MS, Some(500 * MS)).silent);
+        assert_eq!(
+            s.verdict(500 * MS + 1, Some(500 * MS + 1)).stop,
+            Some(StopReason::DriveSilent)
+        );
+    }
+}
