@@ -121,6 +121,9 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
             dash(n.msgs_in),
             dash(n.msgs_out),
             dash(n.restarts.map(u64::from)),
+            dash(n.rejected),
+            dash(n.dropped),
+            dash(n.stops),
             n.last_error.clone().unwrap_or_default(),
         ])
         .style(style)
@@ -131,6 +134,9 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
         Constraint::Length(6),
         Constraint::Length(10),
         Constraint::Length(10),
+        Constraint::Length(8),
+        Constraint::Length(8),
+        Constraint::Length(8),
         Constraint::Length(8),
         Constraint::Min(10),
     ];
@@ -143,6 +149,9 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
                 "in",
                 "out",
                 "restarts",
+                "rejected",
+                "dropped",
+                "stops",
                 "last error",
             ])
             .style(Style::default().add_modifier(Modifier::BOLD)),
@@ -265,6 +274,8 @@ mod tests {
             bridge.contains("alive") && bridge.contains("1234") && bridge.contains("2345"),
             "{bridge}"
         );
+        let cells: Vec<&str> = bridge.split_whitespace().collect();
+        assert!(cells.windows(3).any(|w| w == ["3", "5", "41"]), "{bridge}");
         let planner = s
             .lines()
             .find(|l| l.contains("planner") && !l.contains("LOST:"))

@@ -106,7 +106,7 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
         for n in &r.nodes {
             let _ = writeln!(
                 s,
-                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} {}",
+                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} rejected {} dropped {} stops {} {}",
                 n.node,
                 n.machine.as_deref().unwrap_or("?"),
                 if n.alive { "alive" } else { "LOST" },
@@ -117,6 +117,9 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
                     .map(|x| x.to_string())
                     .unwrap_or_else(|| "-".into()),
                 n.restarts.unwrap_or(0),
+                n.rejected.unwrap_or(0),
+                n.dropped.unwrap_or(0),
+                n.stops.unwrap_or(0),
                 n.last_error.as_deref().unwrap_or("")
             );
         }
@@ -248,6 +251,9 @@ pub(crate) fn sample_robot() -> RobotView {
                 restarts: Some(0),
                 last_error: Some(String::new()),
                 pid: Some(7),
+                rejected: Some(3),
+                dropped: Some(5),
+                stops: Some(41),
             },
             NodeView {
                 node: "planner".into(),
@@ -298,5 +304,7 @@ mod tests {
             bridge.contains("alive") && bridge.contains("2345"),
             "{bridge}"
         );
+        // What the bridge dropped, refused and stopped for is on its line.
+        assert!(bridge.contains("rejected 3 dropped 5 stops 41"), "{bridge}");
     }
 }

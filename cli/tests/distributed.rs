@@ -583,6 +583,20 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     assert_eq!(r["machines"], serde_json::json!(["robot"]));
     assert!(r["pose"]["x"].as_f64().unwrap() > 0.4, "{r}");
     assert_eq!(r["lost_nodes"], serde_json::json!([]));
+    // Every node's counters come with its health (what it refused, dropped, stopped for).
+    let bridge_stops = |v: &serde_json::Value| -> Option<u64> {
+        v["robots"][0]["nodes"]
+            .as_array()?
+            .iter()
+            .find(|n| n["node"] == "bridge")?["stops"]
+            .as_u64()
+    };
+    for n in r["nodes"].as_array().unwrap() {
+        for k in ["rejected", "dropped", "stops"] {
+            assert!(n[k].is_u64(), "{k} of {n}");
+        }
+    }
+    let stops_before = bridge_stops(&v).unwrap();
     // The lidar dies (dataflow.yml restarts nothing): it is reported lost.
     let path = dataflow.to_string_lossy().into_owned();
     let lidar = pids_running(&["node", "lidar", "--dataflow", &path]);
@@ -597,6 +611,10 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
         .cloned()
         .unwrap();
     assert_eq!(lidar["alive"], false, "{v}");
+    // Without the lidar nothing downstream answers: the bridge's watchdog stops the forklift,
+    // and the monitor sees it counted.
+    let v = snapshot(&|v| bridge_stops(v).is_some_and(|s| s > stops_before));
+    assert!(bridge_stops(&v).unwrap() > stops_before, "{v}");
     drop(run);
 }
 

@@ -21,7 +21,7 @@ pub use descriptor::{
     is_key_safe,
 };
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
-pub use operator::{Finish, OpError, Operator, Outputs};
+pub use operator::{Counters, Finish, OpError, Operator, Outputs};
 pub use registry::{Factory, NodeContext, OperatorSpec, Port, Registry};
 
 pub use config::{Diagnostic, Diagnostics};

@@ -97,6 +97,20 @@ impl Outputs {
     }
 }
 
+/// What an operator counts about the messages it was given and what it did about them, since
+/// it was built: reported with the node's health, so that "dropped and counted" is visible to
+/// whoever watches the robot (`forkflow monitor`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Counters {
+    /// Inputs it could not use and refused (a malformed scan, a grid it cannot plan on, …).
+    pub rejected: u64,
+    /// Messages or frames it dropped on arrival (a bad checksum, a stale counter, …).
+    pub dropped: u64,
+    /// Cycles it stopped the forklift for safety's sake (a stale command, a predictive safety
+    /// stop, an emergency stop, …).
+    pub stops: u64,
+}
+
 /// A stage of the dataflow.
 ///
 /// An operator is built from its parameters (see [`crate::Registry`]), receives messages on
@@ -114,4 +128,9 @@ pub trait Operator: Send {
 
     /// The run is ending (normally or not): a bridge commands zero velocity here.
     fn on_stop(&mut self, _out: &mut Outputs) {}
+
+    /// What it counted so far ([`Counters`]); nothing by default.
+    fn counters(&self) -> Counters {
+        Counters::default()
+    }
 }

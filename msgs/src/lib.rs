@@ -468,6 +468,12 @@ pub struct Health {
     pub loop_p99_us: u32,
     /// How many loops those figures are over.
     pub loop_samples: u64,
+    /// Inputs its operator refused since start (`flow::Counters::rejected`).
+    pub rejected: u64,
+    /// Messages or frames its operator dropped on arrival since start.
+    pub dropped: u64,
+    /// Cycles its operator stopped the forklift for safety since start.
+    pub stops: u64,
 }
 
 macro_rules! messages {

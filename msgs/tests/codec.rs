@@ -172,6 +172,9 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 loop_p50_us: (k % 1000) as u32,
                 loop_p99_us: (k % 5000) as u32,
                 loop_samples: k / 3,
+                rejected: k % 7,
+                dropped: k % 11,
+                stops: k / 5,
             }
         )),
     ]

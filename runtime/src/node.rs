@@ -442,7 +442,7 @@ pub fn run_node(
         }
         if now >= next_health {
             if let Some(h) = &health {
-                h.publish(&stats);
+                h.publish(&stats, op.counters());
             }
             next_health = now + Duration::from_secs(1);
         }
@@ -553,7 +553,7 @@ impl Health {
         })
     }
 
-    fn publish(&self, s: &NodeStats) {
+    fn publish(&self, s: &NodeStats, c: flow::Counters) {
         let main = s.main_loop();
         let q = |p: f64| {
             main.and_then(|h| h.quantile_us(p))
@@ -571,6 +571,9 @@ impl Health {
             loop_p50_us: q(0.5),
             loop_p99_us: q(0.99),
             loop_samples: main.map_or(0, |h| h.count()),
+            rejected: c.rejected,
+            dropped: c.dropped,
+            stops: c.stops,
         };
         if let Ok(bytes) = msgs::codec::encode(&msgs::Msg::from(h)) {
             let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();

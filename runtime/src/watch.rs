@@ -270,6 +270,12 @@ pub struct NodeView {
     pub last_error: Option<String>,
     /// Its process id.
     pub pid: Option<u32>,
+    /// Inputs its operator refused.
+    pub rejected: Option<u64>,
+    /// Messages or frames its operator dropped on arrival.
+    pub dropped: Option<u64>,
+    /// Cycles its operator stopped the forklift for safety.
+    pub stops: Option<u64>,
 }
 
 /// The FSM's state in a [`RobotView`].
@@ -403,6 +409,9 @@ pub fn snapshot(
                         n.restarts = Some(h.restarts);
                         n.last_error = Some(h.last_error.as_str().to_string());
                         n.pid = Some(h.pid);
+                        n.rejected = Some(h.rejected);
+                        n.dropped = Some(h.dropped);
+                        n.stops = Some(h.stops);
                         // The loop as the node that sees most of them measures it (the bridge).
                         if h.loop_samples > 0 && h.loop_samples >= best_loop {
                             best_loop = h.loop_samples;

@@ -546,6 +546,15 @@ impl<P: Plant> CanBridge<P> {
 }
 
 impl<P: Plant> Operator for CanBridge<P> {
+    /// Frames dropped (checksum, length, counter) and ticks it commanded zero, for any reason.
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            dropped: self.stats.dropped(),
+            stops: self.stats.stop_ticks.total(),
+            ..flow::Counters::default()
+        }
+    }
+
     fn on_input(
         &mut self,
         input: &str,

@@ -461,6 +461,14 @@ impl SimBridge {
 }
 
 impl Operator for SimBridge {
+    /// Ticks its watchdog zeroed a stale command count as safety stops.
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            stops: self.watchdog_trips,
+            ..flow::Counters::default()
+        }
+    }
+
     fn on_input(
         &mut self,
         input: &str,

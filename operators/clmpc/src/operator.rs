@@ -59,6 +59,13 @@ struct ClmpcOp {
 }
 
 impl Operator for ClmpcOp {
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            stops: self.tracker.safety_stops(),
+            ..flow::Counters::default()
+        }
+    }
+
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
             ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),

@@ -181,6 +181,8 @@ pub struct Tracker {
     last_stamp_ns: Option<u64>,
     /// The last safety stop, in words.
     last_stop: Option<String>,
+    /// Cycles that ended in a predictive safety stop.
+    safety_stops: u64,
 }
 
 /// Free space along a ray through a cost grid: exact traversal to the first lethal cell (an
@@ -269,12 +271,18 @@ impl Tracker {
             applied: (false, params.cruise_mps),
             last_stamp_ns: None,
             last_stop: None,
+            safety_stops: 0,
         })
     }
 
     /// The tunables it was made with.
     pub fn node_params(&self) -> &NodeParams {
         &self.node
+    }
+
+    /// Cycles that ended in a predictive safety stop so far.
+    pub fn safety_stops(&self) -> u64 {
+        self.safety_stops
     }
 
     /// The last predictive safety stop, in words (for logs and tests).
@@ -404,6 +412,7 @@ impl Tracker {
             },
             Status::SafetyStop(why) => {
                 self.last_stop = Some(format!("{why:?}"));
+                self.safety_stops += 1;
                 TrackCommand::zero(DriveStatus::SafetyStop)
             }
             Status::EndOfPath => TrackCommand::zero(DriveStatus::Idle),
@@ -560,9 +569,11 @@ mod tests {
         assert!(matches!(alone.status, Status::SafetyStop(_)), "{alone:?}");
 
         let loaded = mission(0.84, true, MsgDirection::Forward);
+        assert_eq!(t.safety_stops(), 0);
         let c = once(&mut t, NavState::Move, &loaded, 0.0);
         assert_eq!(c, TrackCommand::zero(DriveStatus::SafetyStop));
         assert!(t.last_stop().is_some());
+        assert_eq!(t.safety_stops(), 1);
         // Set down again, the unloaded footprint is back.
         let c = once(&mut t, NavState::Move, &narrow, 0.0);
         assert_eq!(c.status, DriveStatus::Tracking);

@@ -45,6 +45,13 @@ struct CostmapOp {
 }
 
 impl Operator for CostmapOp {
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            rejected: self.rejected,
+            ..flow::Counters::default()
+        }
+    }
+
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
             ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),

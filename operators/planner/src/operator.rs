@@ -57,6 +57,15 @@ struct PlannerOp {
 }
 
 impl Operator for PlannerOp {
+    /// Plans that ended in an error (a grid it cannot plan on, a start outside it) count as
+    /// refused inputs.
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            rejected: self.planner.failures(),
+            ..flow::Counters::default()
+        }
+    }
+
     fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
             ("grid", MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
