@@ -35,6 +35,7 @@ pub mod geom;
 pub mod lidar;
 pub mod metrics;
 mod noise;
+pub mod params;
 pub mod render;
 pub mod robot;
 pub mod scenario;
