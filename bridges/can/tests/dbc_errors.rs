@@ -171,19 +171,7 @@ fn through_the_dataflow_file_the_errors_point_at_the_dbc_and_at_the_params() {
         scenario.display()
     );
     let src = config::Source::new(path.display().to_string(), text);
-    let mut loose = flow::Registry::new();
-    loose.register(
-        flow::OperatorSpec {
-            inputs: &[],
-            ..can_bridge::CAN_BRIDGE
-        },
-        |ctx| {
-            Ok(Box::new(can_bridge::build_truck(
-                ctx,
-                can_bridge::setup(ctx)?,
-            )?))
-        },
-    );
+    let loose = loose();
     let df =
         flow::Dataflow::from_source(src, dir.clone(), &loose).unwrap_or_else(|e| panic!("{e}"));
     let Err(e) = flow::InProcess::new(&df, &loose) else {
@@ -222,19 +210,7 @@ fn without_the_rehearsal_crate_the_virtual_bus_is_refused_where_it_is_asked_for(
     let path = dir.join("graph.yml");
     let text = "robot: t\nnodes:\n  - id: bridge\n    operator: can_bridge\n    params: { bus: virtual, scenario: x.yml }\n";
     let src = config::Source::new(path.display().to_string(), text);
-    let mut loose = flow::Registry::new();
-    loose.register(
-        flow::OperatorSpec {
-            inputs: &[],
-            ..can_bridge::CAN_BRIDGE
-        },
-        |ctx| {
-            Ok(Box::new(can_bridge::build_truck(
-                ctx,
-                can_bridge::setup(ctx)?,
-            )?))
-        },
-    );
+    let loose = loose();
     let df =
         flow::Dataflow::from_source(src, dir.clone(), &loose).unwrap_or_else(|e| panic!("{e}"));
     let Err(e) = flow::InProcess::new(&df, &loose) else {
@@ -246,4 +222,23 @@ fn without_the_rehearsal_crate_the_virtual_bus_is_refused_where_it_is_asked_for(
         "{shown}"
     );
     assert!(shown.contains("can_rehearsal::register"), "{shown}");
+}
+
+/// The registry's `can_bridge` (a truck's, `can_bridge::register`'s build) without inputs, so
+/// that a graph of this node alone is valid.
+fn loose() -> flow::Registry {
+    let mut r = flow::Registry::new();
+    r.register(
+        flow::OperatorSpec {
+            inputs: &[],
+            ..can_bridge::CAN_BRIDGE
+        },
+        |ctx| {
+            Ok(Box::new(can_bridge::build_truck(
+                ctx,
+                can_bridge::setup(ctx)?,
+            )?))
+        },
+    );
+    r
 }
