@@ -4,22 +4,39 @@ use msgs::{Msg, MsgRef};
 
 /// An operator failed; the executor stops the run and names the node.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct OpError(pub String);
+pub enum OpError {
+    /// A message of a kind the input does not take (the descriptor's type check makes this a
+    /// bug in the graph or the runtime, never a normal event), or on an input it does not have.
+    #[error("input `{input}` does not take `{kind}` messages")]
+    Unexpected {
+        /// The input.
+        input: String,
+        /// The message's kind.
+        kind: msgs::MsgKind,
+    },
+    /// The operator sent on an output its node does not declare (a bug in the operator).
+    #[error("sent on undeclared output `{output}`")]
+    UndeclaredOutput {
+        /// The output's name.
+        output: String,
+    },
+    /// The operator cannot go on, in words.
+    #[error("{0}")]
+    Failed(String),
+}
 
 impl OpError {
-    /// An error with a message.
+    /// An operator that cannot go on, saying why.
     pub fn new(msg: impl Into<String>) -> Self {
-        OpError(msg.into())
+        OpError::Failed(msg.into())
     }
 
-    /// A message of a kind the input does not take (the descriptor's type check makes this a
-    /// bug in the graph or the runtime, never a normal event).
+    /// `msg` arrived on `input`, which does not take it.
     pub fn unexpected(input: &str, msg: MsgRef<'_>) -> Self {
-        OpError(format!(
-            "input `{input}` does not take `{}` messages",
-            msg.kind()
-        ))
+        OpError::Unexpected {
+            input: input.to_string(),
+            kind: msg.kind(),
+        }
     }
 }
 
@@ -61,7 +78,9 @@ impl Outputs {
             Some(i) => self.sent.push((i, msg.into())),
             None => {
                 if self.error.is_none() {
-                    self.error = Some(OpError(format!("sent on undeclared output `{output}`")));
+                    self.error = Some(OpError::UndeclaredOutput {
+                        output: output.to_string(),
+                    });
                 }
             }
         }
@@ -132,5 +151,43 @@ pub trait Operator: Send {
     /// What it counted so far ([`Counters`]); nothing by default.
     fn counters(&self) -> Counters {
         Counters::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_operators_errors_are_typed_and_say_what_went_wrong() {
+        let mut out = Outputs::new(vec!["cmd".into()]);
+        out.send("path", msgs::DriveCmd::default());
+        let e = out.take_error().expect("an undeclared output is an error");
+        assert_eq!(
+            e,
+            OpError::UndeclaredOutput {
+                output: "path".into()
+            }
+        );
+        assert_eq!(e.to_string(), "sent on undeclared output `path`");
+        // Declared: sent, no error.
+        out.send("cmd", msgs::DriveCmd::default());
+        assert_eq!(out.take_error(), None);
+        assert_eq!(out.drain().count(), 1);
+
+        let m = msgs::Msg::from(msgs::DriveCmd::default());
+        let e = OpError::unexpected("scan", m.as_ref());
+        assert_eq!(
+            e,
+            OpError::Unexpected {
+                input: "scan".into(),
+                kind: msgs::MsgKind::DriveCmd
+            }
+        );
+        assert!(
+            e.to_string().starts_with("input `scan` does not take `"),
+            "{e}"
+        );
+        assert_eq!(OpError::new("no grid").to_string(), "no grid");
     }
 }
