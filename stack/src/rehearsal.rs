@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use can_bridge::BridgeStats;
-use flow::{Dataflow, Diagnostics, InProcess, NodeContext, NodeIndex, Observer, Operator, Outcome};
+use flow::{Dataflow, Diagnostics, InProcess, NodeContext, NodeIndex, Observer, Operator};
 use sim::{Report, World};
 
 use can_rehearsal::{DriveStats, build_bridge};
@@ -27,17 +27,6 @@ pub struct Rehearsal {
     pub drive: DriveStats,
 }
 
-impl Rehearsal {
-    /// Sim time over wall time.
-    pub fn real_time_factor(&self) -> f64 {
-        if self.report.wall_time_s > 0.0 {
-            self.report.sim_time_s / self.report.wall_time_s
-        } else {
-            f64::INFINITY
-        }
-    }
-}
-
 /// Runs the graph `df` — whose `can_bridge` node (exactly one) is on the virtual bus — until the
 /// bridge's world ends the run, every other node built from `registry`.
 pub fn run_rehearsal(
@@ -45,12 +34,7 @@ pub fn run_rehearsal(
     registry: &flow::Registry,
     observer: &mut dyn Observer,
 ) -> Result<Rehearsal, Diagnostics> {
-    let bridges: Vec<NodeIndex> = df
-        .order()
-        .iter()
-        .copied()
-        .filter(|&i| df.node(i).operator() == Some("can_bridge"))
-        .collect();
+    let bridges: Vec<NodeIndex> = crate::scenario::nodes_of(df, "can_bridge").collect();
     let [node] = bridges[..] else {
         return Err(df
             .source()
@@ -77,34 +61,18 @@ pub fn run_rehearsal(
     let mut bridge = build_bridge(&ctx, setup)?.with_stats(stats.clone());
     bridge.plant_mut().set_slot(slot.clone());
     bridge.plant_mut().set_stats(drive_stats.clone());
-    let time_limit_s = bridge.plant().drive().world().scenario().time_limit_s;
+    let scenario = bridge.plant().drive().world().scenario().clone();
     let overrides: Vec<(String, Box<dyn Operator>)> =
         vec![(df.node(node).id().to_string(), Box::new(bridge))];
     let mut ex = InProcess::with_overrides(df, registry, overrides)?;
-    let max_ticks = (time_limit_s / period_s).ceil() as u64 + 10;
+    let max_ticks = (scenario.time_limit_s / period_s).ceil() as u64 + 10;
     let started = Instant::now();
     let outcome = ex.run(max_ticks, observer);
     let wall = started.elapsed().as_secs_f64();
     let world = slot.lock().ok().and_then(|mut s| s.take());
     let stats = stats.lock().map(|s| *s).unwrap_or_default();
     let drive = drive_stats.lock().map(|s| *s).unwrap_or_default();
-    let (mut report, error) = match outcome {
-        Ok(Outcome::Finished(f)) => match f.report.map(serde_json::from_value::<Report>) {
-            Some(Ok(r)) => (r, None),
-            _ => (
-                fallback(world.as_ref(), "the bridge ended the run without a report"),
-                Some("no report".into()),
-            ),
-        },
-        Ok(Outcome::TickLimit(n)) => {
-            let why = format!("the run did not end within {n} ticks");
-            (fallback(world.as_ref(), &why), Some(why))
-        }
-        Err(e) => {
-            let why = e.to_string();
-            (fallback(world.as_ref(), &why), Some(why))
-        }
-    };
+    let (mut report, error) = crate::scenario::judged(outcome, &scenario, world.as_ref());
     report.wall_time_s = wall;
     Ok(Rehearsal {
         report,
@@ -114,34 +82,4 @@ pub fn run_rehearsal(
         stats,
         drive,
     })
-}
-
-/// The world's report for a run that did not end normally: never a success.
-fn fallback(world: Option<&World>, why: &str) -> Report {
-    let mut r = match world {
-        Some(w) => w.report(0.0),
-        None => Report {
-            scenario: String::new(),
-            success: false,
-            reason: String::new(),
-            collisions: 0,
-            corridor_violations: 0,
-            distance_m: 0.0,
-            avoid_distance_m: 0.0,
-            avoid_time_s: 0.0,
-            energy_j: 0.0,
-            cumulative_yaw_rad: 0.0,
-            min_clearance_m: None,
-            max_lateral_error_m: 0.0,
-            sim_time_s: 0.0,
-            wall_time_s: 0.0,
-            states: Vec::new(),
-            watchdog_stops: Vec::new(),
-            pickups: 0,
-            deliveries: 0,
-        },
-    };
-    r.success = false;
-    r.reason = format!("run stopped: {why}");
-    r
 }

@@ -33,7 +33,7 @@ impl ScenarioRun {
     }
 }
 
-fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item = NodeIndex> + 'a {
+pub(crate) fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item = NodeIndex> + 'a {
     df.order()
         .iter()
         .copied()
@@ -93,27 +93,7 @@ pub fn run_scenario(
     let outcome = ex.run(max_ticks, observer);
     let wall = started.elapsed().as_secs_f64();
     let world = slot.lock().ok().and_then(|mut s| s.take());
-    let (mut report, error) = match (outcome, &world) {
-        (Ok(Outcome::Finished(f)), _) => match f.report.map(serde_json::from_value::<Report>) {
-            Some(Ok(r)) => (r, None),
-            _ => (
-                fallback(
-                    scenario,
-                    world.as_ref(),
-                    "the bridge ended the run without a report",
-                ),
-                Some("no report".into()),
-            ),
-        },
-        (Ok(Outcome::TickLimit(n)), _) => {
-            let why = format!("the run did not end within {n} ticks");
-            (fallback(scenario, world.as_ref(), &why), Some(why))
-        }
-        (Err(e), _) => {
-            let why = e.to_string();
-            (fallback(scenario, world.as_ref(), &why), Some(why))
-        }
-    };
+    let (mut report, error) = judged(outcome, scenario, world.as_ref());
     report.wall_time_s = wall;
     Ok(ScenarioRun {
         report,
@@ -121,6 +101,28 @@ pub fn run_scenario(
         ticks: ex.ticks(),
         error,
     })
+}
+
+/// The simulator's judgement of a run that ended with `outcome`: the bridge's report when it
+/// ended the run with one; else the world's (or, without one, a fresh world's of `scenario`),
+/// never a success, with why the run stopped; and that reason as the run's error.
+pub(crate) fn judged(
+    outcome: Result<Outcome, flow::RunError>,
+    scenario: &Scenario,
+    world: Option<&World>,
+) -> (Report, Option<String>) {
+    let why = match outcome {
+        Ok(Outcome::Finished(f)) => match f.report.map(serde_json::from_value::<Report>) {
+            Some(Ok(r)) => return (r, None),
+            _ => {
+                let r = fallback(scenario, world, "the bridge ended the run without a report");
+                return (r, Some("no report".into()));
+            }
+        },
+        Ok(Outcome::TickLimit(n)) => format!("the run did not end within {n} ticks"),
+        Err(e) => e.to_string(),
+    };
+    (fallback(scenario, world, &why), Some(why))
 }
 
 /// The world's report for a run that did not end normally: never a success.

@@ -138,11 +138,6 @@ impl Supervisor {
         self.raise(StopReason::BusOff, now);
     }
 
-    /// Whether the bus is off now.
-    pub fn is_bus_off(&self) -> bool {
-        self.bus_off
-    }
-
     /// Valid wheel feedback at `now`.
     pub fn feedback(&mut self, now: u64) {
         self.last_feedback_ns = now;

@@ -275,11 +275,6 @@ impl Tracker {
         })
     }
 
-    /// The tunables it was made with.
-    pub fn node_params(&self) -> &NodeParams {
-        &self.node
-    }
-
     /// Cycles that ended in a predictive safety stop so far.
     pub fn safety_stops(&self) -> u64 {
         self.safety_stops

@@ -117,7 +117,7 @@ enum Phase {
     Forking {
         station: NodeIx,
         lift: bool,
-        since_ns: Option<u64>,
+        since_ns: u64,
     },
     /// Backing out of the station to the node before it.
     Undocking { mission: Box<Mission>, to: NodeIx },
@@ -321,9 +321,9 @@ impl Executive {
         if let Phase::Forking {
             station,
             lift,
-            since_ns: Some(since),
+            since_ns,
         } = self.phase
-            && self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S
+            && self.forks_overdue(since_ns)
         {
             self.forks_failed(station, lift);
             return self.take_actions();
@@ -371,8 +371,9 @@ impl Executive {
                 self.phase = Phase::Forking {
                     station,
                     lift,
-                    since_ns: Some(self.now_ns),
+                    since_ns: self.now_ns,
                 };
+                self.last_forks = None;
                 self.send(true);
             }
             (Phase::Undocking { .. }, NavState::Arrived) if cut => {}
@@ -408,18 +409,12 @@ impl Executive {
         let Phase::Forking {
             station,
             lift,
-            mut since_ns,
+            since_ns,
         } = self.phase
         else {
             return self.take_actions();
         };
         self.last_forks = Some(f);
-        let since = *since_ns.get_or_insert(self.now_ns);
-        self.phase = Phase::Forking {
-            station,
-            lift,
-            since_ns: Some(since),
-        };
         let what = if lift { "picked up" } else { "set down" };
         if f.lifted == lift && f.loaded == lift {
             self.log(format!("bin {what} at {}", self.label(station)));
@@ -429,10 +424,15 @@ impl Executive {
             }
             self.undock(station);
             self.send(true);
-        } else if self.now_ns.saturating_sub(since) as f64 * 1e-9 >= FORKS_TIMEOUT_S {
+        } else if self.forks_overdue(since_ns) {
             self.forks_failed(station, lift);
         }
         self.take_actions()
+    }
+
+    /// Whether forks told at `since_ns` have had their [`FORKS_TIMEOUT_S`].
+    fn forks_overdue(&self, since_ns: u64) -> bool {
+        self.now_ns.saturating_sub(since_ns) as f64 * 1e-9 >= FORKS_TIMEOUT_S
     }
 
     /// The forks did not do their work within [`FORKS_TIMEOUT_S`]: stopped at `station`, the rest
