@@ -17,8 +17,8 @@ fn three_forklifts_share_the_factory_and_deliver_two_bins_each_without_touching(
         time_limit_s: 1500.0,
         lose_manager_at_s: None,
     };
-    let run =
-        run_fleet(&graph("route"), &stack::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
+    let run = run_fleet(&graph("fleet_robot"), &stack::registry(), &cfg)
+        .unwrap_or_else(|e| panic!("{e}"));
     for f in &run.forklifts {
         let r = &f.report;
         eprintln!(
@@ -79,8 +79,8 @@ fn forklifts_that_lose_the_fleet_manager_stop_within_what_they_were_granted() {
         time_limit_s: 140.0,
         lose_manager_at_s: Some(60.0),
     };
-    let run =
-        run_fleet(&graph("route"), &stack::registry(), &cfg).unwrap_or_else(|e| panic!("{e}"));
+    let run = run_fleet(&graph("fleet_robot"), &stack::registry(), &cfg)
+        .unwrap_or_else(|e| panic!("{e}"));
     assert!(
         run.error.as_deref().is_some_and(|e| e.contains("lost")),
         "{:?}",

@@ -82,7 +82,7 @@ fn right_obstacle_on_the_virtual_can_bus_arrives_with_no_collision() {
     let Ok(Outcome::Finished(f)) = outcome else {
         panic!("{outcome:?}")
     };
-    let can: Report = serde_json::from_value(f.report.unwrap()).unwrap();
+    let can: Report = *f.report.expect("the bridge ends the run with its report");
     assert!(f.success && can.success, "{}", can.reason);
     assert_eq!(can.collisions, 0, "{can:#?}");
     assert_eq!(can.corridor_violations, 0, "{can:#?}");

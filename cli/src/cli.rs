@@ -169,8 +169,8 @@ pub enum Command {
         /// Scenario files (sim/scenarios/*.yml).
         #[arg(required_unless_present = "map", conflicts_with = "map")]
         scenarios: Vec<PathBuf>,
-        /// The graph to run (default: dataflow.yml; with --map: dataflows/route.yml, which has
-        /// the `route` node the fleet manager drives).
+        /// The graph to run (default: dataflow.yml; with --map: dataflows/fleet_robot.yml, whose
+        /// `route` node the fleet manager drives through its `fleet_link` node).
         #[arg(long)]
         dataflow: Option<PathBuf>,
         /// Instead of scenarios: a fleet of forklifts sharing this road map (GeoJSON), each its
@@ -430,7 +430,7 @@ pub fn run(cli: Cli) -> u8 {
             svg,
             ..
         } => crate::sim::fleet(
-            &dataflow.unwrap_or_else(|| PathBuf::from("dataflows/route.yml")),
+            &dataflow.unwrap_or_else(|| PathBuf::from("dataflows/fleet_robot.yml")),
             &stack::FleetSim {
                 map,
                 forklifts: fleet,

@@ -15,6 +15,7 @@ use msgs::Msg;
 
 use crate::descriptor::{Dataflow, NodeIndex, NodeKind};
 use crate::operator::{Finish, OpError, Operator, Outputs};
+use crate::port::{Binding, In};
 use crate::registry::{NodeContext, Registry};
 
 /// A run stopped because a node failed.
@@ -44,7 +45,8 @@ struct Slot {
     out: Outputs,
     /// (tick due, input index, message)
     pending: VecDeque<(u64, usize, Arc<Msg>)>,
-    input_names: Vec<String>,
+    /// For each linked input (the node's order): the operator's input.
+    inputs: Vec<In>,
     /// For each output: the (consumer node, its input index, delay) it feeds.
     routes: Vec<Vec<(usize, usize, u32)>>,
 }
@@ -134,15 +136,22 @@ impl InProcess {
                     }
                 }
             };
-            let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
+            let spec = node.operator().and_then(|o| registry.spec(o));
+            let binding = match Binding::resolve(spec, node) {
+                Ok(b) => b,
+                Err(e) => {
+                    errors.push(dataflow.error_at_node(NodeIndex(i), e));
+                    continue;
+                }
+            };
             if let Some(op) = op {
                 slots.push(Slot {
                     id: node.id().to_string(),
                     op,
-                    out: Outputs::new(names.clone()),
+                    out: binding.outputs(),
                     pending: VecDeque::new(),
-                    input_names: node.inputs.iter().map(|inp| inp.name.clone()).collect(),
-                    routes: vec![Vec::new(); names.len()],
+                    inputs: (0..node.inputs.len()).map(|k| binding.input(k)).collect(),
+                    routes: vec![Vec::new(); node.outputs.len()],
                 });
             }
         }
@@ -195,7 +204,7 @@ impl InProcess {
         let result = catch_unwind(AssertUnwindSafe(|| -> Result<(), OpError> {
             for (k, m) in &due {
                 slot.op
-                    .on_input(&slot.input_names[*k], m.as_ref().as_ref(), &mut slot.out)?;
+                    .on_input(slot.inputs[*k], m.as_ref().as_ref(), &mut slot.out)?;
             }
             slot.op.on_tick(&mut slot.out)
         }));

@@ -1,7 +1,8 @@
 //! The forkflow runtime core.
 //!
-//! - [`Operator`]: what every stage implements — messages in by input name, messages out by
-//!   output name, time only from the messages' headers.
+//! - [`Operator`]: what every stage implements — messages in on its inputs, out on its outputs
+//!   (typed indices resolved when a node is built, [`port`]), time only from the messages'
+//!   headers.
 //! - [`Registry`]: the built-in operators a dataflow file may name, with their typed ports.
 //! - [`Dataflow`]: `dataflow.yml`, parsed and validated before anything starts; every refusal
 //!   is located (`file:line:column`).
@@ -13,6 +14,7 @@
 pub mod descriptor;
 pub mod inprocess;
 pub mod operator;
+pub mod port;
 pub mod registry;
 pub mod supervisor;
 
@@ -22,6 +24,7 @@ pub use descriptor::{
 };
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Counters, Finish, OpError, Operator, Outputs};
+pub use port::{Binding, In, Out};
 pub use registry::{Factory, NodeContext, OperatorSpec, Port, Registry};
 
 pub use config::{Diagnostic, Diagnostics};

@@ -2,6 +2,8 @@
 
 use msgs::{Msg, MsgRef};
 
+use crate::port::{In, Out};
+
 /// An operator failed; the executor stops the run and names the node.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OpError {
@@ -48,47 +50,70 @@ pub struct Finish {
     /// Why it ended.
     pub reason: String,
     /// A machine-readable result (the simulator's metrics), if any.
-    pub report: Option<serde_json::Value>,
+    pub report: Option<Box<msgs::report::Report>>,
 }
 
 /// Where an operator puts what it produces during one call.
 ///
-/// Messages are delivered to the linked inputs by the executor after the call returns.
+/// Messages are delivered to the linked inputs by the executor after the call returns. Outputs
+/// are addressed by [`Out`] (the port's position in the operator's spec); the buffer maps each to
+/// the node's declared output, resolved once when the node was built ([`crate::Binding`]).
 #[derive(Debug, Default)]
 pub struct Outputs {
+    /// (the node's output index, message)
     pub(crate) sent: Vec<(usize, Msg)>,
+    /// The node's output names, in its order.
     pub(crate) names: Vec<String>,
+    /// For each [`Out`]: the node's output it is, if the node declares it.
+    slots: Vec<Option<usize>>,
+    /// For each [`Out`]: its name (for the error of an undeclared send).
+    port_names: Vec<String>,
     pub(crate) finish: Option<Finish>,
     pub(crate) error: Option<OpError>,
 }
 
 impl Outputs {
-    /// An output buffer for a node that declares `names`.
+    /// An output buffer for an operator without a spec whose node declares `names`:
+    /// `Out::at(i)` is the `i`-th of them.
     pub fn new(names: Vec<String>) -> Self {
+        Self::bound(names.clone(), (0..names.len()).map(Some).collect(), names)
+    }
+
+    pub(crate) fn bound(
+        names: Vec<String>,
+        slots: Vec<Option<usize>>,
+        port_names: Vec<String>,
+    ) -> Self {
         Self {
             names,
+            slots,
+            port_names,
             ..Default::default()
         }
     }
 
-    /// Sends `msg` on the output called `output`. Sending on an output the node does not declare
-    /// is an error the executor reports once the call returns.
-    pub fn send(&mut self, output: &str, msg: impl Into<Msg>) {
-        match self.names.iter().position(|n| n == output) {
+    /// Sends `msg` on `output`. Sending on an output the node does not declare is an error the
+    /// executor reports once the call returns.
+    pub fn send(&mut self, output: Out, msg: impl Into<Msg>) {
+        match self.slots.get(output.index()).copied().flatten() {
             Some(i) => self.sent.push((i, msg.into())),
             None => {
                 if self.error.is_none() {
                     self.error = Some(OpError::UndeclaredOutput {
-                        output: output.to_string(),
+                        output: self
+                            .port_names
+                            .get(output.index())
+                            .cloned()
+                            .unwrap_or_else(|| format!("#{}", output.index())),
                     });
                 }
             }
         }
     }
 
-    /// Whether the node declares an output called `output` (optional outputs can be skipped).
-    pub fn has(&self, output: &str) -> bool {
-        self.names.iter().any(|n| n == output)
+    /// Whether the node declares `output` (optional outputs can be skipped).
+    pub fn has(&self, output: Out) -> bool {
+        self.slots.get(output.index()).copied().flatten().is_some()
     }
 
     /// Ends the run after this tick with `finish`.
@@ -96,12 +121,23 @@ impl Outputs {
         self.finish.get_or_insert(finish);
     }
 
-    /// The messages sent during this call, in order (for tests and executors).
+    /// The messages sent during this call, in order, by the node's output name (for tests and
+    /// executors).
     pub fn drain(&mut self) -> impl Iterator<Item = (&str, Msg)> + '_ {
         let names = &self.names;
         self.sent
             .drain(..)
             .map(move |(i, m)| (names[i].as_str(), m))
+    }
+
+    /// The name of the node's `k`-th output.
+    pub fn name(&self, k: usize) -> &str {
+        &self.names[k]
+    }
+
+    /// The messages sent during this call, in order, by the index of the node's output.
+    pub fn drain_indexed(&mut self) -> impl Iterator<Item = (usize, Msg)> + '_ {
+        self.sent.drain(..)
     }
 
     /// The error of a send on an undeclared output, if one happened (executors check it after
@@ -132,12 +168,13 @@ pub struct Counters {
 
 /// A stage of the dataflow.
 ///
-/// An operator is built from its parameters (see [`crate::Registry`]), receives messages on
-/// named inputs and sends messages on named outputs. It reads time only from its inputs' headers,
+/// An operator is built from its parameters (see [`crate::Registry`]), receives messages on its
+/// inputs and sends messages on its outputs, both addressed by typed indices ([`In`], [`Out`]). It reads time only from its inputs' headers,
 /// never from a clock, so a lockstep run is deterministic and a replay exact.
 pub trait Operator: Send {
-    /// A message arrived on `input`.
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError>;
+    /// A message arrived on `input` (match it against the constants taken from the spec,
+    /// [`crate::OperatorSpec::input_id`]).
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError>;
 
     /// Called once per tick of the executor, after this tick's inputs were delivered. Sources
     /// (a bridge stepping the world, a mission source) produce here; most operators do nothing.
@@ -160,8 +197,12 @@ mod tests {
 
     #[test]
     fn an_operators_errors_are_typed_and_say_what_went_wrong() {
-        let mut out = Outputs::new(vec!["cmd".into()]);
-        out.send("path", msgs::DriveCmd::default());
+        let mut out = Outputs::bound(
+            vec!["cmd".into()],
+            vec![Some(0), None],
+            vec!["cmd".into(), "path".into()],
+        );
+        out.send(Out::at(1), msgs::DriveCmd::default());
         let e = out.take_error().expect("an undeclared output is an error");
         assert_eq!(
             e,
@@ -171,7 +212,7 @@ mod tests {
         );
         assert_eq!(e.to_string(), "sent on undeclared output `path`");
         // Declared: sent, no error.
-        out.send("cmd", msgs::DriveCmd::default());
+        out.send(Out::at(0), msgs::DriveCmd::default());
         assert_eq!(out.take_error(), None);
         assert_eq!(out.drain().count(), 1);
 

@@ -20,11 +20,12 @@ mod fixed;
 mod geometry;
 pub mod polyline;
 mod port;
+pub mod report;
 mod wire;
 
 pub use fixed::{CapacityError, FixedVec, Text};
 pub use geometry::{Point2, Pose2, Twist2, wrap_angle};
-pub use port::Port;
+pub use port::{In, Out, Port};
 
 use serde::{Deserialize, Serialize};
 

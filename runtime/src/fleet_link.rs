@@ -7,7 +7,7 @@
 //! It decides nothing: a forklift that stops hearing the manager keeps the last orders it had,
 //! and so stops at the end of what it was last granted.
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{MsgKind, MsgRef};
 use serde::Deserialize;
 use transport::LinkName;
@@ -20,6 +20,9 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     inputs: &[Port::required("progress", MsgKind::FleetProgress)],
     outputs: &[Port::required("orders", MsgKind::FleetOrders)],
 };
+
+const PROGRESS: In = SPEC.input_id("progress");
+const ORDERS: Out = SPEC.output_id("orders");
 
 /// Registers `fleet_link`.
 pub fn register(r: &mut Registry) {
@@ -105,18 +108,13 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
 }
 
 impl Operator for FleetLink {
-    fn on_input(
-        &mut self,
-        input: &str,
-        msg: MsgRef<'_>,
-        _out: &mut Outputs,
-    ) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("progress", m @ MsgRef::FleetProgress(_)) => {
+            (PROGRESS, m @ MsgRef::FleetProgress(_)) => {
                 // Nobody listening (the manager is gone) is not the forklift's failure.
                 let _ = self.progress.publish(m);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }
@@ -135,7 +133,7 @@ impl Operator for FleetLink {
             && (news || self.since >= RESEND_TICKS)
         {
             self.since = 0;
-            out.send("orders", m.clone());
+            out.send(ORDERS, m.clone());
         }
         Ok(())
     }

@@ -5,7 +5,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use flow::{Dataflow, Diagnostic, Finish, NodeContext, NodeKind, Outputs, Registry};
+use flow::{
+    Binding, Dataflow, Diagnostic, Finish, In, NodeContext, NodeIndex, NodeKind, Operator, Outputs,
+    Registry,
+};
+
+use crate::recording::TraceEvent;
 use transport::{
     LinkName, Local, LocalConfig, LocalPublisher, LocalQos, LocalSubscriber, Mode, RemoteConfig,
     RemotePublisher, RemoteSession, RemoteSubscriber, Waiter,
@@ -217,6 +222,43 @@ pub fn run_node(
     opts: &NodeOptions,
     stop: Arc<AtomicBool>,
 ) -> Result<NodeExit, NodeError> {
+    let (ni, mut op, binding) = build(df, registry, id)?;
+    let mut io = NodeIo::open(df, ni, opts, &binding)?;
+    let waiter = Waiter::new().map_err(|e| io.link_err(e))?;
+    let mut list = waiter.list();
+    for input in &io.inputs {
+        match &input.link {
+            InputPort::Local(s) => list.add_local(s),
+            InputPort::Remote(s) => list.add_remote(s),
+        }
+        .map_err(|e| io.link_err(e))?;
+    }
+    io.trace(TraceEvent::Start);
+    let mut out = binding.outputs();
+    let mut stats = NodeStats {
+        restarts: opts.restarts,
+        ..NodeStats::default()
+    };
+    let exit = drive(&mut *op, &io, &mut list, &mut out, &mut stats, opts, &stop)?;
+    drop(list);
+    if let NodeExit::Finished(f) = &exit {
+        write_report(opts, f, &stats);
+    }
+    io.trace(TraceEvent::Stop);
+    op.on_stop(&mut out);
+    io.flush(&mut out, &mut stats)?;
+    if let Some(t) = io.tracer.take() {
+        t.close().map_err(|e| io.link_err(e))?;
+    }
+    Ok(exit)
+}
+
+/// Node `id`'s operator, built from its parameters, and its ports resolved against its spec.
+fn build(
+    df: &Dataflow,
+    registry: &Registry,
+    id: &str,
+) -> Result<(NodeIndex, Box<dyn Operator>, Binding), NodeError> {
     let Some(ni) = df.find(id) else {
         return Err(NodeError::Config(
             df.source().error(format!("no node `{id}` in this graph")),
@@ -232,161 +274,223 @@ pub fn run_node(
     let factory = registry.factory(op_name).ok_or_else(|| {
         NodeError::Config(df.error_at_node(ni, format!("unknown operator `{op_name}`")))
     })?;
-    let mut op = factory(&NodeContext {
+    let binding = Binding::resolve(registry.spec(op_name), node)
+        .map_err(|e| NodeError::Config(df.error_at_node(ni, e)))?;
+    let op = factory(&NodeContext {
         dataflow: df,
         node: ni,
     })
     .map_err(NodeError::Config)?;
+    Ok((ni, op, binding))
+}
 
-    let link_err = |what: String| NodeError::Link {
-        node: id.to_string(),
-        what,
-    };
-    let machine = &df.machines()[node.machine.0].name;
-    let cfg = LocalConfig::new(&crate::namespace(df.robot(), machine))
-        .map_err(|e| link_err(e.to_string()))?;
-    let local = Local::open(&cfg, id).map_err(|e| link_err(e.to_string()))?;
-    let remote_inputs = node
-        .inputs
-        .iter()
-        .filter(|inp| df.node(inp.from).machine != node.machine)
-        .count();
-    let zenoh = match open_zenoh(df, node, opts) {
-        Ok(s) => Some(s),
-        Err(e) if remote_inputs > 0 => return Err(link_err(e)),
-        Err(e) => {
-            eprintln!("warning: {e}; this node runs without monitoring taps");
-            None
-        }
-    };
-    let qos = LocalQos::default();
-    let mut publishers: Vec<(String, LocalPublisher, Option<Tap>)> = Vec::new();
-    let mut watchers = None;
-    for (k, o) in node.outputs.iter().enumerate() {
-        let name = LinkName::new(df.robot(), id, &o.name).map_err(|e| link_err(e.to_string()))?;
-        let p = local
-            .publisher(&name, o.kind, &qos)
+/// One output of a node: its local link and its zenoh side, if any.
+struct Publisher {
+    local: LocalPublisher,
+    tap: Option<Tap>,
+}
+
+/// One linked input of a node: its name (for the statistics and the trace), the operator's
+/// port it is, and where it comes from.
+struct WiredInput {
+    name: String,
+    port: In,
+    link: InputPort,
+}
+
+/// Everything a node's loop talks to: its outputs (index = the node's output), its inputs, its
+/// health on zenoh and the trace of a recorded run.
+struct NodeIo {
+    node: String,
+    publishers: Vec<Publisher>,
+    inputs: Vec<WiredInput>,
+    watchers: Option<Watchers>,
+    health: Option<Health>,
+    tracer: Option<crate::recording::Tracer>,
+    /// Keeps the zenoh session of the taps and remote inputs open.
+    _zenoh: Option<RemoteSession>,
+}
+
+impl NodeIo {
+    fn open(
+        df: &Dataflow,
+        ni: NodeIndex,
+        opts: &NodeOptions,
+        binding: &Binding,
+    ) -> Result<Self, NodeError> {
+        let node = df.node(ni);
+        let id = node.id();
+        let link_err = |what: String| NodeError::Link {
+            node: id.to_string(),
+            what,
+        };
+        let machine = &df.machines()[node.machine.0].name;
+        let cfg = LocalConfig::new(&crate::namespace(df.robot(), machine))
             .map_err(|e| link_err(e.to_string()))?;
-        // The tap: the same output on zenoh, encoded only while a remote subscriber matches.
-        let tap = match &zenoh {
-            Some(z) => {
-                let r = z
-                    .publisher(&name, o.kind)
-                    .map_err(|e| link_err(e.to_string()))?;
-                // An output another machine's node reads is a link: put at once. One only
-                // watched (monitor, record, Foxglove) goes to the watchers' thread.
-                let feeds_remote = df.links().any(|(to, inp)| {
-                    inp.from == ni && inp.output == k && df.node(to).machine != node.machine
-                });
-                Some(if feeds_remote {
-                    Tap::Link(r)
-                } else {
-                    Tap::Watched(watchers.get_or_insert_with(Watchers::start).add(r))
-                })
+        let local = Local::open(&cfg, id).map_err(|e| link_err(e.to_string()))?;
+        let remote_inputs = node
+            .inputs
+            .iter()
+            .filter(|inp| df.node(inp.from).machine != node.machine)
+            .count();
+        let zenoh = match open_zenoh(df, node, opts) {
+            Ok(s) => Some(s),
+            Err(e) if remote_inputs > 0 => return Err(link_err(e)),
+            Err(e) => {
+                eprintln!("warning: {e}; this node runs without monitoring taps");
+                None
             }
+        };
+        let qos = LocalQos::default();
+        let mut publishers = Vec::new();
+        let mut watchers = None;
+        for (k, o) in node.outputs.iter().enumerate() {
+            let name =
+                LinkName::new(df.robot(), id, &o.name).map_err(|e| link_err(e.to_string()))?;
+            let p = local
+                .publisher(&name, o.kind, &qos)
+                .map_err(|e| link_err(e.to_string()))?;
+            // The tap: the same output on zenoh, encoded only while a remote subscriber matches.
+            let tap = match &zenoh {
+                Some(z) => {
+                    let r = z
+                        .publisher(&name, o.kind)
+                        .map_err(|e| link_err(e.to_string()))?;
+                    // An output another machine's node reads is a link: put at once. One only
+                    // watched (monitor, record, Foxglove) goes to the watchers' thread.
+                    let feeds_remote = df.links().any(|(to, inp)| {
+                        inp.from == ni && inp.output == k && df.node(to).machine != node.machine
+                    });
+                    Some(if feeds_remote {
+                        Tap::Link(r)
+                    } else {
+                        Tap::Watched(watchers.get_or_insert_with(Watchers::start).add(r))
+                    })
+                }
+                None => None,
+            };
+            publishers.push(Publisher { local: p, tap });
+        }
+        let mut inputs = Vec::new();
+        for (k, inp) in node.inputs.iter().enumerate() {
+            let src = df.node(inp.from);
+            let name = LinkName::new(df.robot(), src.id(), &src.outputs[inp.output].name)
+                .map_err(|e| link_err(e.to_string()))?;
+            let link = match &zenoh {
+                Some(z) if src.machine != node.machine => InputPort::Remote(
+                    z.subscriber(&name, inp.kind, REMOTE_DEPTH)
+                        .map_err(|e| link_err(e.to_string()))?,
+                ),
+                _ => InputPort::Local(Box::new(
+                    local
+                        .subscriber(&name, inp.kind, &qos)
+                        .map_err(|e| link_err(e.to_string()))?,
+                )),
+            };
+            inputs.push(WiredInput {
+                name: inp.name.clone(),
+                port: binding.input(k),
+                link,
+            });
+        }
+        let tracer = match &opts.trace {
+            Some(path) => Some(
+                crate::recording::Tracer::open(&crate::recording::life_file(path, opts.restarts))
+                    .map_err(link_err)?,
+            ),
             None => None,
         };
-        publishers.push((o.name.clone(), p, tap));
-    }
-    let mut inputs: Vec<(String, InputPort)> = Vec::new();
-    for inp in &node.inputs {
-        let src = df.node(inp.from);
-        let name = LinkName::new(df.robot(), src.id(), &src.outputs[inp.output].name)
-            .map_err(|e| link_err(e.to_string()))?;
-        let port = match &zenoh {
-            Some(z) if src.machine != node.machine => InputPort::Remote(
-                z.subscriber(&name, inp.kind, REMOTE_DEPTH)
-                    .map_err(|e| link_err(e.to_string()))?,
-            ),
-            _ => InputPort::Local(Box::new(
-                local
-                    .subscriber(&name, inp.kind, &qos)
-                    .map_err(|e| link_err(e.to_string()))?,
-            )),
+        let health = match &zenoh {
+            Some(z) => Some(Health::declare(z, df.robot(), id).map_err(link_err)?),
+            None => None,
         };
-        inputs.push((inp.name.clone(), port));
+        Ok(Self {
+            node: id.to_string(),
+            publishers,
+            inputs,
+            watchers,
+            health,
+            tracer,
+            _zenoh: zenoh,
+        })
     }
-    let waiter = Waiter::new().map_err(|e| link_err(e.to_string()))?;
-    let mut list = waiter.list();
-    for (_, port) in &inputs {
-        match port {
-            InputPort::Local(s) => list.add_local(s),
-            InputPort::Remote(s) => list.add_remote(s),
+
+    fn link_err(&self, what: impl ToString) -> NodeError {
+        NodeError::Link {
+            node: self.node.clone(),
+            what: what.to_string(),
         }
-        .map_err(|e| link_err(e.to_string()))?;
     }
-    let mut tracer = match &opts.trace {
-        Some(path) => Some(
-            crate::recording::Tracer::open(&crate::recording::life_file(path, opts.restarts))
-                .map_err(link_err)?,
-        ),
-        None => None,
-    };
-    let trace = |event: crate::recording::TraceEvent| {
-        if let Some(t) = &tracer {
+
+    fn trace(&self, event: TraceEvent) {
+        if let Some(t) = &self.tracer {
             t.event(event);
         }
-    };
-    trace(crate::recording::TraceEvent::Start);
-    let health = match &zenoh {
-        Some(z) => Some(Health::declare(z, df.robot(), id).map_err(link_err)?),
-        None => None,
-    };
+    }
 
-    let mut out = Outputs::new(node.outputs.iter().map(|o| o.name.clone()).collect());
-    let period = Duration::from_secs_f64(opts.tick.as_secs_f64() / opts.speed.max(1e-3));
-    let mut next_tick = Instant::now();
-    let mut next_health = Instant::now();
-    let mut stats = NodeStats {
-        restarts: opts.restarts,
-        ..NodeStats::default()
-    };
-    let fail = |error: flow::OpError| NodeError::Operator {
-        node: id.to_string(),
-        error,
-    };
-    let flush = |out: &mut Outputs, stats: &mut NodeStats| -> Result<(), NodeError> {
-        if let Some(e) = out.take_error() {
-            return Err(fail(e));
+    /// Sends what the operator put in `out`: every local reader first (the control loop never
+    /// waits for a tap's encoding), then the trace's copy, then the taps.
+    fn flush(&self, out: &mut Outputs, stats: &mut NodeStats) -> Result<(), NodeError> {
+        if let Some(error) = out.take_error() {
+            return Err(NodeError::Operator {
+                node: self.node.clone(),
+                error,
+            });
         }
         let now = Instant::now();
-        let sent: Vec<_> = out.drain().collect();
-        // Every local reader first: the control loop never waits for a tap's encoding.
-        for (name, msg) in &sent {
-            if let Some((_, p, _)) = publishers.iter().find(|(n, _, _)| n == name) {
-                // One copy into a loaned shared-memory block; readers use it in place.
-                p.send_copy(msg.as_ref())
-                    .map_err(|e| link_err(e.to_string()))?;
-                stats.sent(msg.header().stamp_ns, now);
+        let sent: Vec<(usize, msgs::Msg)> = out.drain_indexed().collect();
+        for (k, msg) in &sent {
+            // One copy into a loaned shared-memory block; readers use it in place.
+            self.publishers[*k]
+                .local
+                .send_copy(msg.as_ref())
+                .map_err(|e| self.link_err(e))?;
+            stats.sent(msg.header().stamp_ns, now);
+        }
+        if let Some(t) = &self.tracer {
+            for (k, msg) in &sent {
+                t.output(out.name(*k), msg.clone());
             }
         }
-        // Then the trace's copy (a run recorded for replay), then the taps.
-        if let Some(t) = &tracer {
-            for (name, msg) in &sent {
-                t.output(name, msg.clone());
-            }
-        }
-        for (name, msg) in sent {
-            let Some((_, _, Some(tap))) = publishers.iter().find(|(n, _, _)| n == name) else {
-                continue;
-            };
+        for (k, msg) in sent {
             // Monitoring and remote readers never stop the local loop.
-            match tap {
-                Tap::Link(r) => {
+            match &self.publishers[k].tap {
+                Some(Tap::Link(r)) => {
                     if let Err(e) = r.publish(msg.as_ref()) {
                         stats.error(format!("{}: {e}", r.key()));
                     }
                 }
-                Tap::Watched(w) => w.hand(msg),
+                Some(Tap::Watched(w)) => w.hand(msg),
+                None => {}
             }
         }
-        if let Some(w) = &watchers
+        if let Some(w) = &self.watchers
             && let Some(e) = w.last_error()
         {
             stats.error(e);
         }
         Ok(())
+    }
+}
+
+/// The node's loop: what arrives goes to the operator as it comes, a tick every period, health
+/// once a second; until the operator ends the run or `stop` is set.
+fn drive(
+    op: &mut dyn Operator,
+    io: &NodeIo,
+    list: &mut transport::WaitList<'_>,
+    out: &mut Outputs,
+    stats: &mut NodeStats,
+    opts: &NodeOptions,
+    stop: &AtomicBool,
+) -> Result<NodeExit, NodeError> {
+    let fail = |node: &str, error: flow::OpError| NodeError::Operator {
+        node: node.to_string(),
+        error,
     };
+    let period = Duration::from_secs_f64(opts.tick.as_secs_f64() / opts.speed.max(1e-3));
+    let mut next_tick = Instant::now();
+    let mut next_health = Instant::now();
     let mut ready: Vec<usize> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
         let timeout = next_tick
@@ -398,70 +502,66 @@ pub fn run_node(
                 ready.push(i); // an input can be signalled twice in one wait
             }
         })
-        .map_err(|e| link_err(e.to_string()))?;
+        .map_err(|e| io.link_err(e))?;
         for &i in &ready {
-            let (name, port) = &inputs[i];
-            match port {
-                InputPort::Local(sub) => {
-                    while let Ok(Some(sample)) = sub.receive() {
-                        stats.received(name, sample.msg().header().stamp_ns);
-                        if tracer.is_some() {
-                            trace(crate::recording::TraceEvent::Input {
-                                input: name.clone(),
-                                msg: sample.msg().to_owned(),
-                            });
+            let input = &io.inputs[i];
+            loop {
+                // Owned, so that the sample's block goes back before the operator's sends.
+                let msg = match &input.link {
+                    InputPort::Local(sub) => match sub.receive() {
+                        Ok(Some(sample)) => {
+                            let stamp = sample.msg().header().stamp_ns;
+                            stats.received(&input.name, stamp);
+                            if io.tracer.is_some() {
+                                io.trace(TraceEvent::Input {
+                                    input: input.name.clone(),
+                                    msg: sample.msg().to_owned(),
+                                });
+                            }
+                            op.on_input(input.port, sample.msg(), out)
+                                .map_err(|e| fail(&io.node, e))?;
+                            None
                         }
-                        op.on_input(name, sample.msg(), &mut out).map_err(fail)?;
-                        flush(&mut out, &mut stats)?;
+                        _ => break,
+                    },
+                    InputPort::Remote(sub) => match sub.try_recv() {
+                        Some(msg) => Some(msg),
+                        None => break,
+                    },
+                };
+                if let Some(msg) = msg {
+                    stats.received(&input.name, msg.header().stamp_ns);
+                    if io.tracer.is_some() {
+                        io.trace(TraceEvent::Input {
+                            input: input.name.clone(),
+                            msg: msg.clone(),
+                        });
                     }
+                    op.on_input(input.port, msg.as_ref(), out)
+                        .map_err(|e| fail(&io.node, e))?;
                 }
-                InputPort::Remote(sub) => {
-                    while let Some(msg) = sub.try_recv() {
-                        stats.received(name, msg.header().stamp_ns);
-                        if tracer.is_some() {
-                            trace(crate::recording::TraceEvent::Input {
-                                input: name.clone(),
-                                msg: msg.clone(),
-                            });
-                        }
-                        op.on_input(name, msg.as_ref(), &mut out).map_err(fail)?;
-                        flush(&mut out, &mut stats)?;
-                    }
-                }
+                io.flush(out, stats)?;
             }
         }
         let now = Instant::now();
         if now >= next_tick {
-            trace(crate::recording::TraceEvent::Tick);
-            op.on_tick(&mut out).map_err(fail)?;
-            flush(&mut out, &mut stats)?;
+            io.trace(TraceEvent::Tick);
+            op.on_tick(out).map_err(|e| fail(&io.node, e))?;
+            io.flush(out, stats)?;
             next_tick += period;
             if next_tick < now {
                 next_tick = now + period; // fell behind: do not burst to catch up
             }
         }
         if now >= next_health {
-            if let Some(h) = &health {
-                h.publish(&stats, op.counters());
+            if let Some(h) = &io.health {
+                h.publish(stats, op.counters());
             }
             next_health = now + Duration::from_secs(1);
         }
         if let Some(f) = out.take_finish() {
-            write_report(opts, &f, &stats);
-            trace(crate::recording::TraceEvent::Stop);
-            op.on_stop(&mut out);
-            flush(&mut out, &mut stats)?;
-            if let Some(t) = tracer.take() {
-                t.close().map_err(link_err)?;
-            }
             return Ok(NodeExit::Finished(f));
         }
-    }
-    trace(crate::recording::TraceEvent::Stop);
-    op.on_stop(&mut out);
-    flush(&mut out, &mut stats)?;
-    if let Some(t) = tracer.take() {
-        t.close().map_err(link_err)?;
     }
     Ok(NodeExit::Stopped)
 }

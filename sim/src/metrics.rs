@@ -1,7 +1,6 @@
 //! Ground-truth metrics, accumulated by the world from the true motion, and the run's report.
 
 use msgs::NavState;
-use serde::{Deserialize, Serialize};
 
 /// A change of the navigation state, as the caller reported it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,77 +89,7 @@ impl Metrics {
     }
 }
 
-/// A state change in a [`Report`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ReportState {
-    /// When, s of sim time.
-    pub t: f64,
-    /// The state's name ([`NavState::name`]).
-    pub state: String,
-}
-
-/// How a run went, judged from ground truth. Serialized with exactly these keys.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Report {
-    /// The scenario's name.
-    pub scenario: String,
-    /// Whether the run did what the scenario expects (see [`crate::World::report`]).
-    pub success: bool,
-    /// Why, in words.
-    pub reason: String,
-    /// Steps in collision.
-    pub collisions: u64,
-    /// Steps with a footprint corner outside the corridor.
-    pub corridor_violations: u64,
-    /// Distance driven, m.
-    pub distance_m: f64,
-    /// Distance driven in Avoid, m.
-    pub avoid_distance_m: f64,
-    /// Time in Avoid, s.
-    pub avoid_time_s: f64,
-    /// Energy (the paper's integral), J.
-    pub energy_j: f64,
-    /// Cumulative yaw, rad.
-    pub cumulative_yaw_rad: f64,
-    /// Smallest footprint clearance, m; `null` when there was nothing to measure against.
-    pub min_clearance_m: Option<f64>,
-    /// Largest lateral error, m.
-    pub max_lateral_error_m: f64,
-    /// Sim time at the report, s.
-    pub sim_time_s: f64,
-    /// Wall-clock time of the run, s, as the caller measured it.
-    pub wall_time_s: f64,
-    /// Every state change.
-    pub states: Vec<ReportState>,
-    /// Every stretch in which the bridge's watchdog held the drive at zero because no fresh
-    /// command came (a stage of the stack died or stalled), with the ground truth of the stop.
-    #[serde(default)]
-    pub watchdog_stops: Vec<WatchdogStop>,
-    /// Bins the forks took at pick stations.
-    #[serde(default)]
-    pub pickups: u32,
-    /// Bins set down at drop stations.
-    #[serde(default)]
-    pub deliveries: u32,
-}
-
-/// A stretch in which the bridge's watchdog held the drive at zero, judged from ground truth.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct WatchdogStop {
-    /// Stamp of the last fresh command, s of sim time.
-    pub last_command_s: f64,
-    /// When the watchdog zeroed the drive, s.
-    pub tripped_s: f64,
-    /// True speed then, m/s.
-    pub speed_at_trip_mps: f64,
-    /// When the forklift stood still (as the scenario's judgement means it), s; `null` if it
-    /// never did before commands came back.
-    pub standstill_s: Option<f64>,
-    /// When fresh commands came back, s; `null` if they never did.
-    pub resumed_s: Option<f64>,
-    /// True speed then, m/s.
-    pub speed_at_resume_mps: Option<f64>,
-}
+pub use msgs::report::{Report, ReportState, WatchdogStop};
 
 #[cfg(test)]
 mod tests {

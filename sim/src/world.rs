@@ -668,6 +668,10 @@ impl World {
             watchdog_stops: self.watchdog_stops.clone(),
             pickups: f.pickups,
             deliveries: f.deliveries,
+            // A bridge on a world shared with other forklifts adds these.
+            forklifts_seen: None,
+            world_messages_refused: None,
+            closest_forklift_m: None,
         }
     }
 }

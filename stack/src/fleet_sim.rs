@@ -1,20 +1,32 @@
 //! Several forklifts in one simulated world, each driven by its own whole stack, sharing the
 //! corridors of a road map under one fleet manager: what `forkflow sim --map … --fleet N` runs.
 //!
-//! Each forklift is its own in-process graph (the dataflow's nodes; its `sim_bridge` on a world
-//! of the whole map, its `route` node driven by the fleet manager), all stepped in lockstep, tick
-//! by tick. Every bridge posts its footprint on a shared board after its step and sees the
-//! others' before the next: each forklift's lidar sees the others, and touching one is a
-//! collision. The fleet manager ([`fleet::FleetManager`]) grants each forklift a timetable for
-//! its mission (home → pick station → drop station → home); [`fleet::Exec`] carries the
-//! timetables out in their order, telling each forklift how far it may drive now.
+//! Each forklift is its own in-process graph (the dataflow's nodes, `dataflows/fleet_robot.yml`
+//! by default: its `sim_bridge` on a world of the whole map, its `route` node driven by the fleet
+//! manager), all stepped in lockstep, tick by tick. Every bridge posts its footprint on a shared
+//! board after its step and sees the others' before the next: each forklift's lidar sees the
+//! others, and touching one is a collision. The fleet manager ([`fleet::FleetManager`]) grants
+//! each forklift a timetable for its mission (home → pick station → drop station → home);
+//! [`fleet::Exec`] carries the timetables out in their order, telling each forklift how far it may
+//! drive now.
+//!
+//! The orders and the progress travel as messages, on the same links as between processes: the
+//! graph's `fleet_link` node is taken over by an in-process link ([`ManagerLink`]) that hands the
+//! manager's orders to the `route` node on `orders` and the `route` node's `progress` to the
+//! manager. The `route` node is built from the graph, as in a process, with its `home` (the
+//! forklift's parking place) and `map` set; it never knows which executor runs it.
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use flow::{Dataflow, Diagnostics, InProcess, NodeIndex, Operator, Registry};
+use flow::{
+    Dataflow, Diagnostics, In, InProcess, NodeIndex, OpError, Operator, Out, Outputs, Overrides,
+    Registry,
+};
+use msgs::{Frame, Header, MsgRef};
 use roadmap::RoadMap;
-use route::{Exchange, Link};
+use roadmap::orders::Progress;
+use runtime::fleet_link::SPEC as LINK;
 use sim::{Report, Scenario, World};
 
 use sim_bridge::{Board, BridgeParams, SimBridge, WorldSlot, parked_scenario};
@@ -100,16 +112,56 @@ fn node_of(df: &Dataflow, op: &str) -> Result<NodeIndex, Diagnostics> {
     }
 }
 
+/// Both directions of one forklift's link to the in-process fleet manager, as messages.
+#[derive(Debug, Default)]
+struct Mailbox {
+    /// The manager's orders as they stand (none before its first grant).
+    orders: Option<Box<msgs::FleetOrders>>,
+    /// The forklift's last progress.
+    progress: Option<Progress>,
+}
+
+/// In place of a forklift's `fleet_link` node (its ports): each tick the manager's orders out on
+/// `orders`, as the manager puts them every period; what comes on `progress` back to it.
+pub struct ManagerLink {
+    mailbox: Arc<Mutex<Mailbox>>,
+}
+
+const LINK_PROGRESS: In = LINK.input_id("progress");
+const LINK_ORDERS: Out = LINK.output_id("orders");
+
+impl Operator for ManagerLink {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
+        match (input, msg) {
+            (LINK_PROGRESS, MsgRef::FleetProgress(p)) => {
+                if let Ok(mut m) = self.mailbox.lock() {
+                    m.progress = Some(Progress::from_msg(p));
+                }
+            }
+            (_, m) => return Err(LINK.unexpected(input, m)),
+        }
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        if let Some(o) = self.mailbox.lock().ok().and_then(|m| m.orders.clone()) {
+            out.send(LINK_ORDERS, o);
+        }
+        Ok(())
+    }
+}
+
 struct Forklift {
     id: String,
     ex: InProcess,
-    link: Link,
+    mailbox: Arc<Mutex<Mailbox>>,
     slot: WorldSlot,
     scenario: Scenario,
 }
 
-/// Runs the fleet: every forklift through the graph `df` (its `sim_bridge` and `route` nodes
-/// taken over, every other node built from `registry`).
+/// Runs the fleet: every forklift through the graph `df` (its `sim_bridge` and `fleet_link` nodes
+/// taken over, its `route` node given the forklift's `home` and the map, every node but those
+/// two built from `registry`).
 pub fn run_fleet(
     df: &Dataflow,
     registry: &Registry,
@@ -117,8 +169,8 @@ pub fn run_fleet(
 ) -> Result<FleetRun, Diagnostics> {
     let bridge = node_of(df, "sim_bridge")?;
     let route_node = node_of(df, "route")?;
+    let link_node = node_of(df, LINK.name)?;
     let bp: BridgeParams = df.params(bridge)?;
-    let rp: route::operator::RouteParams = df.params(route_node)?;
     let map = RoadMap::load(&cfg.map)?;
     let homes = map.parking_places();
     let whole = |msg: String| -> Diagnostics {
@@ -145,9 +197,28 @@ pub fn run_fleet(
     for (k, &home) in homes.iter().take(cfg.forklifts).enumerate() {
         let id = format!("forklift-{}", k + 1);
         let scenario = parked_scenario(&cfg.map, &map, home, &id, k, cfg.time_limit_s + 60.0)?;
-        let link: Link = Arc::new(Mutex::new(Exchange::default()));
+        let mailbox = Arc::new(Mutex::new(Mailbox::default()));
         let slot: WorldSlot = Arc::new(Mutex::new(None));
-        let op = route::operator::for_fleet(map.clone(), home, link.clone(), &rp)
+        // The route node as the fleet file sets it for a process: at home, on this map.
+        let map_file = std::path::absolute(&cfg.map).unwrap_or_else(|_| cfg.map.clone());
+        let mut graph = df.clone();
+        let route_id = graph.node(route_node).id().to_string();
+        graph
+            .apply(&Overrides {
+                sets: vec![
+                    (
+                        route_id.clone(),
+                        "home".into(),
+                        map.nodes[home].label().into(),
+                    ),
+                    (
+                        route_id,
+                        "map".into(),
+                        map_file.display().to_string().into(),
+                    ),
+                ],
+                ..Overrides::default()
+            })
             .map_err(|e| df.error_at_node(route_node, format!("{id}: {e}")))?;
         let overrides: Vec<(String, Box<dyn Operator>)> = vec![
             (
@@ -158,13 +229,18 @@ pub fn run_fleet(
                         .in_fleet(board.clone(), k),
                 ),
             ),
-            (df.node(route_node).id().to_string(), op),
+            (
+                df.node(link_node).id().to_string(),
+                Box::new(ManagerLink {
+                    mailbox: mailbox.clone(),
+                }),
+            ),
         ];
-        let ex = InProcess::with_overrides(df, registry, overrides)?;
+        let ex = InProcess::with_overrides(&graph, registry, overrides)?;
         forklifts.push(Forklift {
             id,
             ex,
-            link,
+            mailbox,
             slot,
             scenario,
         });
@@ -184,17 +260,22 @@ pub fn run_fleet(
         let now = tick as f64 * period_s;
         let manager_up = cfg.lose_manager_at_s.is_none_or(|t| now < t);
         if manager_up {
-            // Progress in, orders out, through each forklift's exchange.
-            let progress: Vec<Option<roadmap::orders::Progress>> = forklifts
+            // Progress in, orders out (as the manager process puts them: each period, once
+            // granted), through each forklift's link.
+            let progress: Vec<Option<Progress>> = forklifts
                 .iter()
-                .map(|f| f.link.lock().ok().map(|x| x.progress.clone()))
+                .map(|f| f.mailbox.lock().ok().and_then(|m| m.progress.clone()))
                 .collect();
             for line in fleet.step(now, &progress) {
                 eprintln!("fleet: {line}");
             }
+            let header = Header::new((now * 1e9) as u64, tick, Frame::Map);
             for (f, d) in forklifts.iter().zip(fleet.forklifts()) {
-                if let Ok(mut x) = f.link.lock() {
-                    x.orders = d.orders.clone();
+                if d.orders.grant == 0 {
+                    continue;
+                }
+                if let Ok(mut m) = f.mailbox.lock() {
+                    m.orders = d.orders.to_msg(header);
                 }
             }
         }
@@ -241,7 +322,12 @@ pub fn run_fleet(
     for (mut f, d) in forklifts.into_iter().zip(fleet.forklifts()) {
         f.ex.stop(&mut observer);
         let world = f.slot.lock().ok().and_then(|mut s| s.take());
-        let along_m = f.link.lock().map_or(0.0, |x| x.progress.along_m);
+        let along_m = f
+            .mailbox
+            .lock()
+            .ok()
+            .and_then(|m| m.progress.as_ref().map(|p| p.along_m))
+            .unwrap_or(0.0);
         let mut report = match &world {
             Some(w) => w.report(wall),
             None => World::new(&f.scenario).report(wall),

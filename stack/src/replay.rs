@@ -8,7 +8,9 @@
 
 use std::path::Path;
 
-use flow::{Dataflow, Diagnostics, Finish, InProcess, OpError, Operator, Outcome, Outputs};
+use flow::{
+    Binding, Dataflow, Diagnostics, Finish, In, InProcess, OpError, Operator, Out, Outcome, Outputs,
+};
 use msgs::{Msg, MsgRef};
 use runtime::recording::{RUN_METADATA, Recorded, read_recording};
 use runtime::watch::split_key;
@@ -42,20 +44,20 @@ impl std::fmt::Display for ReplayError {
 /// In place of the bridge: each tick sends the recorded outputs of the next recorded stamp (what
 /// the stack sends back is seen by the replay's observer, not here).
 struct ReplayBridge {
-    ticks: Vec<Vec<(String, Msg)>>,
+    ticks: Vec<Vec<(Out, Msg)>>,
     next: usize,
 }
 
 impl Operator for ReplayBridge {
-    fn on_input(&mut self, _: &str, _: MsgRef<'_>, _: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, _: In, _: MsgRef<'_>, _: &mut Outputs) -> Result<(), OpError> {
         Ok(())
     }
 
     fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
         match self.ticks.get(self.next) {
             Some(msgs) => {
-                for (name, m) in msgs {
-                    out.send(name, m.clone());
+                for (port, m) in msgs {
+                    out.send(*port, m.clone());
                 }
             }
             // Two ticks more for the last command to come back (its link is delayed one tick).
@@ -240,20 +242,27 @@ pub fn replay_file(
             recording.display()
         )));
     }
-    let ticks: Vec<Vec<(String, Msg)>> = by_stamp
+    // Each recorded output as the bridge operator's port (its node's own when it has no spec).
+    let registry = crate::registry();
+    let spec = node.operator().and_then(|o| registry.spec(o));
+    let port = |i: usize, name: &str| match spec {
+        Some(s) => Out::find(s.outputs, name)
+            .ok_or_else(|| bad(format!("operator `{}` has no output `{name}`", s.name))),
+        None => Ok(Out::at(i)),
+    };
+    let ticks: Vec<Vec<(Out, Msg)>> = by_stamp
         .into_values()
         .map(|mut v| {
             v.sort_by_key(|(i, _, _)| *i);
-            v.into_iter().map(|(_, n, m)| (n, m)).collect()
+            v.into_iter()
+                .map(|(i, n, m)| Ok((port(i, &n)?, m)))
+                .collect::<Result<Vec<_>, ReplayError>>()
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     let n_ticks = ticks.len();
     let op = ReplayBridge { ticks, next: 0 };
-    let mut ex = InProcess::with_overrides(
-        &df,
-        &crate::registry(),
-        vec![(bridge.to_string(), Box::new(op))],
-    )?;
+    let mut ex =
+        InProcess::with_overrides(&df, &registry, vec![(bridge.to_string(), Box::new(op))])?;
     // What the stack sends on the command's output, as it sends it (its last word on stop too).
     let (cmd_node, cmd_output) = match split_key(&cmd_key) {
         Some((_, n, o)) => (n.to_string(), o.to_string()),
@@ -357,6 +366,7 @@ struct Replaying<'a> {
     ni: flow::NodeIndex,
     names: Vec<String>,
     op: Option<Box<dyn Operator>>,
+    binding: Binding,
     out: Outputs,
     /// Where each of its lives starts in the file.
     starts: Vec<usize>,
@@ -435,13 +445,17 @@ fn replay_traced(
                         "{dataflow}: node `{id}` is not a built-in operator: it cannot be replayed"
                     )));
                 }
+                let binding =
+                    Binding::resolve(node.operator().and_then(|o| registry.spec(o)), node)
+                        .map_err(|e| bad(format!("{dataflow}: node `{id}`: {e}")))?;
                 let names: Vec<String> = node.outputs.iter().map(|o| o.name.clone()).collect();
                 let key_of = |o: &String| format!("forkflow/{robot}/{}/{o}", node.id());
                 nodes.push(Replaying {
                     id: node.id(),
                     ni,
                     is_cmd: names.iter().any(|o| key_of(o) == cmd_key),
-                    out: Outputs::new(names.clone()),
+                    out: binding.outputs(),
+                    binding,
                     names,
                     op: None,
                     starts: Vec::new(),
@@ -540,13 +554,21 @@ fn replay_traced(
         let (Some(o), Some(l)) = (n.op.as_mut(), n.life) else {
             continue;
         };
+        let (binding, node) = (&n.binding, df.node(n.ni));
+        let port_of = |input: &str| {
+            binding.input_named(node, input).ok_or_else(|| {
+                bad(format!(
+                    "the trace of `{id}` names input `{input}`, which {dataflow} does not link"
+                ))
+            })
+        };
         let r = match &t.event {
             TraceEvent::Input { input, msg } => {
                 fed_recorded += 1;
-                o.on_input(input, msg.as_ref(), &mut n.out)
+                o.on_input(port_of(input)?, msg.as_ref(), &mut n.out)
             }
             TraceEvent::InputFrom { input, .. } => match &referenced {
-                Some(m) => o.on_input(input, m.as_ref(), &mut n.out),
+                Some(m) => o.on_input(port_of(input)?, m.as_ref(), &mut n.out),
                 None => Ok(()),
             },
             TraceEvent::Tick => {

@@ -112,9 +112,9 @@ pub(crate) fn judged(
     world: Option<&World>,
 ) -> (Report, Option<String>) {
     let why = match outcome {
-        Ok(Outcome::Finished(f)) => match f.report.map(serde_json::from_value::<Report>) {
-            Some(Ok(r)) => return (r, None),
-            _ => {
+        Ok(Outcome::Finished(f)) => match f.report {
+            Some(r) => return (*r, None),
+            None => {
                 let r = fallback(scenario, world, "the bridge ended the run without a report");
                 return (r, Some("no report".into()));
             }

@@ -72,7 +72,10 @@ impl Plant for SimPlant {
     }
 
     fn send_pose(&mut self, out: &mut Outputs) -> bool {
-        out.send("pose", self.drive.world_mut().localization());
+        out.send(
+            forklift::bridge::POSE,
+            self.drive.world_mut().localization(),
+        );
         true
     }
 
@@ -80,12 +83,12 @@ impl Plant for SimPlant {
         let world = self.drive.world_mut();
         if world.scan_due() {
             world.fill_scan(&mut self.scan);
-            out.send("scan", msgs::boxed_copy(&*self.scan));
+            out.send(forklift::bridge::SCAN, msgs::boxed_copy(&*self.scan));
         }
     }
 
-    fn observe(&mut self, input: &str, msg: MsgRef<'_>) {
-        sim_bridge::observe(self.drive.world_mut(), input, msg);
+    fn observe(&mut self, msg: MsgRef<'_>) {
+        sim_bridge::observe(self.drive.world_mut(), msg);
     }
 
     fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError> {

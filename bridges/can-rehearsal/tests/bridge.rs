@@ -26,7 +26,7 @@ fn each_tick_is_one_period_of_the_drives_world_and_the_odometry_follows_the_whee
             let now = b.time_ns();
             // A gentle left arc: 0.6 m/s, 0.2 rad/s.
             b.on_input(
-                "cmd",
+                forklift::bridge::CMD,
                 MsgRef::DriveCmd(&common::cmd(now, 0.6, 0.2)),
                 &mut out,
             )
@@ -47,6 +47,8 @@ fn each_tick_is_one_period_of_the_drives_world_and_the_odometry_follows_the_whee
                     assert_eq!(s.ranges.len(), 1081);
                     scans += 1;
                 }
+                // The forks' state, once the drive has reported one: not this test's subject.
+                ("forks", MsgRef::Forks(_)) => {}
                 (n, m) => panic!("unexpected {n}: {:?}", m.kind()),
             }
         }

@@ -31,7 +31,11 @@ fn the_drive_stops_the_wheels_by_itself_when_the_bridge_goes_silent() {
     for _ in 0..80 {
         let now = bridge.time_ns();
         bridge
-            .on_input("cmd", MsgRef::DriveCmd(&cmd(now, 0.8, 0.0)), &mut out)
+            .on_input(
+                forklift::bridge::CMD,
+                MsgRef::DriveCmd(&cmd(now, 0.8, 0.0)),
+                &mut out,
+            )
             .unwrap();
         bridge.on_tick(&mut out).unwrap();
         let _ = out.drain().count();

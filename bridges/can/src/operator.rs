@@ -25,7 +25,8 @@
 
 use std::sync::{Arc, Mutex};
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
+use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, STATE};
 use forklift::forks;
 use msgs::{DriveCmd, Frame, Header, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
@@ -202,7 +203,7 @@ pub trait Plant: Send {
     /// Sends a scan, if one is due.
     fn send_scan(&mut self, out: &mut Outputs);
     /// Hears what the graph sent the bridge's `state` and `path` inputs.
-    fn observe(&mut self, input: &str, msg: MsgRef<'_>);
+    fn observe(&mut self, msg: MsgRef<'_>);
     /// Whether the run is over (its end then sent on `out`).
     fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError>;
     /// The run stops before the plant ended it.
@@ -222,7 +223,7 @@ impl Plant for Truck {
         false
     }
     fn send_scan(&mut self, _out: &mut Outputs) {}
-    fn observe(&mut self, _input: &str, _msg: MsgRef<'_>) {}
+    fn observe(&mut self, _msg: MsgRef<'_>) {}
     fn finish(&mut self, _out: &mut Outputs) -> Result<bool, OpError> {
         Ok(false)
     }
@@ -516,7 +517,7 @@ impl<P: Plant> CanBridge<P> {
         let now = self.time_ns();
         if let Some(st) = self.stats.fork_status {
             out.send(
-                "forks",
+                FORKS,
                 msgs::Forks {
                     header: Header::new(now, self.odom_seq, Frame::Base),
                     lifted: (st.height_m >= forks::CARRY_HEIGHT_M - FORK_HEIGHT_TOLERANCE_M).into(),
@@ -530,9 +531,9 @@ impl<P: Plant> CanBridge<P> {
             // No localization yet on the truck: the wheel odometry stands in for it.
             let pose = self.odometry_msg(now, self.pose_seq, Frame::Map);
             self.pose_seq += 1;
-            out.send("pose", pose);
+            out.send(POSE, pose);
         }
-        out.send("odom", odom);
+        out.send(ODOM, odom);
         self.plant.send_scan(out);
     }
 
@@ -555,20 +556,13 @@ impl<P: Plant> Operator for CanBridge<P> {
         }
     }
 
-    fn on_input(
-        &mut self,
-        input: &str,
-        msg: MsgRef<'_>,
-        _out: &mut Outputs,
-    ) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            ("forks", MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
+            (CMD, MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            (FORKS_CMD, MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
-            ("state", MsgRef::FsmState(_)) | ("path", MsgRef::Path(_)) => {
-                self.plant.observe(input, msg)
-            }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (STATE, MsgRef::FsmState(_)) | (PATH, MsgRef::Path(_)) => self.plant.observe(msg),
+            (_, m) => return Err(CAN_BRIDGE.unexpected(input, m)),
         }
         Ok(())
     }

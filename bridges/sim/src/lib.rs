@@ -16,7 +16,10 @@ mod parked;
 pub mod shared;
 pub use parked::parked_scenario;
 
-use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{
+    Finish, In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry,
+};
+use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SCAN, STATE};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
 use serde::Deserialize;
 use sim::{Scenario, World};
@@ -37,6 +40,11 @@ pub const MISSION_SOURCE: OperatorSpec = OperatorSpec {
     inputs: &[Port::optional("pose", MsgKind::Odometry)],
     outputs: &[Port::required("mission", MsgKind::Mission)],
 };
+
+/// The mission source's input: the pose it stamps the mission by.
+const SOURCE_POSE: In = MISSION_SOURCE.input_id("pose");
+/// The mission source's output.
+const MISSION: Out = MISSION_SOURCE.output_id("mission");
 
 /// Registers both operators.
 pub fn register(r: &mut Registry) {
@@ -243,38 +251,22 @@ fn finish_with(
     slot: Option<&WorldSlot>,
     out: &mut Outputs,
 ) -> Result<(), OpError> {
-    finish_with_extra(report, serde_json::Map::new(), world, slot, out)
-}
-
-/// [`finish_with`], with `extra` keys added to the report.
-fn finish_with_extra(
-    report: sim::Report,
-    extra: serde_json::Map<String, serde_json::Value>,
-    world: &World,
-    slot: Option<&WorldSlot>,
-    out: &mut Outputs,
-) -> Result<(), OpError> {
-    let mut value =
-        serde_json::to_value(&report).map_err(|e| OpError::new(format!("report: {e}")))?;
-    if let Some(m) = value.as_object_mut() {
-        m.extend(extra);
-    }
     hand_over(world, slot);
     out.finish(Finish {
         success: report.success,
         reason: report.reason.clone(),
-        report: Some(value),
+        report: Some(Box::new(report)),
     });
     Ok(())
 }
 
 /// Records what the stack says that a simulated world keeps for its judgement and its picture:
-/// the FSM's state (time and distance in Avoid) and the planner's paths. `false` for any other
-/// input.
-pub fn observe(world: &mut World, input: &str, msg: MsgRef<'_>) -> bool {
-    match (input, msg) {
-        ("state", MsgRef::FsmState(s)) => world.set_nav_state(s.state),
-        ("path", MsgRef::Path(p)) => {
+/// the FSM's state (time and distance in Avoid) and the planner's paths, as they come on a
+/// bridge's `state` and `path` inputs. `false` for any other message.
+pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
+    match msg {
+        MsgRef::FsmState(s) => world.set_nav_state(s.state),
+        MsgRef::Path(p) => {
             if !p.points.is_empty() {
                 world.push_path(&p.points);
             }
@@ -404,18 +396,18 @@ impl SimBridge {
         let pose = self.world.localization();
         let (lifted, loaded) = self.world.forks();
         out.send(
-            "forks",
+            FORKS,
             msgs::Forks {
                 header: pose.header,
                 lifted: lifted.into(),
                 loaded: loaded.into(),
             },
         );
-        out.send("pose", pose);
-        out.send("odom", self.world.odometry());
+        out.send(POSE, pose);
+        out.send(ODOM, self.world.odometry());
         if self.world.scan_due() {
             self.world.fill_scan(&mut self.scan);
-            out.send("scan", msgs::boxed_copy(&*self.scan));
+            out.send(SCAN, msgs::boxed_copy(&*self.scan));
         }
     }
 
@@ -469,17 +461,12 @@ impl Operator for SimBridge {
         }
     }
 
-    fn on_input(
-        &mut self,
-        input: &str,
-        msg: MsgRef<'_>,
-        _out: &mut Outputs,
-    ) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            ("forks", MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
-            (_, m) if observe(&mut self.world, input, m) => {}
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (CMD, MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            (FORKS_CMD, MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
+            (STATE | PATH, m) if observe(&mut self.world, m) => {}
+            (_, m) => return Err(SIM_BRIDGE.unexpected(input, m)),
         }
         Ok(())
     }
@@ -523,23 +510,14 @@ impl Operator for SimBridge {
                     "under a fleet manager: {} bin(s) picked up, {} delivered; {} collision steps, {} corridor violations",
                     r.pickups, r.deliveries, r.collisions, r.corridor_violations
                 );
-                let mut extra = serde_json::Map::new();
                 if let Some(Seat::Shared(w)) = &self.seat {
-                    extra.insert("forklifts_seen".into(), w.seen().into());
-                    extra.insert("world_messages_refused".into(), w.refused().into());
+                    r.forklifts_seen = Some(w.seen());
+                    r.world_messages_refused = Some(w.refused());
                 }
-                if self.seat.is_some() {
-                    let c = self.closest_forklift_m;
-                    extra.insert(
-                        "closest_forklift_m".into(),
-                        if c.is_finite() {
-                            c.into()
-                        } else {
-                            serde_json::Value::Null
-                        },
-                    );
+                if self.seat.is_some() && self.closest_forklift_m.is_finite() {
+                    r.closest_forklift_m = Some(self.closest_forklift_m);
                 }
-                finish_with_extra(r, extra, &self.world, self.slot.as_ref(), out)?;
+                finish_with(r, &self.world, self.slot.as_ref(), out)?;
             }
         }
         Ok(())
@@ -585,19 +563,19 @@ impl MissionSource {
             m.header = Header::new(stamp_ns, self.seq, Frame::Map);
             self.seq += 1;
             self.last_sent_ns = Some(stamp_ns);
-            out.send("mission", m);
+            out.send(MISSION, m);
         }
     }
 }
 
 impl Operator for MissionSource {
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => {
+            (SOURCE_POSE, MsgRef::Odometry(o)) => {
                 self.has_pose_input = true;
                 self.send_at(o.header.stamp_ns, out);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(MISSION_SOURCE.unexpected(input, m)),
         }
         Ok(())
     }

@@ -12,7 +12,8 @@ fn scenario() -> Scenario {
 }
 
 fn outputs() -> Outputs {
-    Outputs::new(vec!["pose".into(), "odom".into(), "scan".into()])
+    // Every bridge output declared (the forks' state too).
+    sim_bridge::SIM_BRIDGE.outputs()
 }
 
 fn cmd(stamp_ns: u64, v: f64) -> DriveCmd {
@@ -43,6 +44,8 @@ fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans(
                     scans += 1;
                 }
                 ("odom", MsgRef::Odometry(o)) => assert_eq!(o.header.frame, Frame::Odom),
+                // Empty forks, down, every tick.
+                ("forks", MsgRef::Forks(f)) => assert_eq!((f.lifted, f.loaded), (0, 0)),
                 (n, m) => panic!("unexpected {n}: {:?}", m.kind()),
             }
         }
@@ -63,8 +66,12 @@ fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
     // Drive at 0.5 m/s, re-commanded every tick, for 2 s.
     for _ in 0..40 {
         let now = b.world().time_ns();
-        b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, 0.5)), &mut out)
-            .unwrap();
+        b.on_input(
+            forklift::bridge::CMD,
+            MsgRef::DriveCmd(&cmd(now, 0.5)),
+            &mut out,
+        )
+        .unwrap();
         b.on_tick(&mut out).unwrap();
     }
     assert!(
@@ -106,8 +113,12 @@ fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
     assert_eq!(w.resumed_s, None);
     // A fresh command closes it.
     let now = b.world().time_ns();
-    b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, 0.5)), &mut out)
-        .unwrap();
+    b.on_input(
+        forklift::bridge::CMD,
+        MsgRef::DriveCmd(&cmd(now, 0.5)),
+        &mut out,
+    )
+    .unwrap();
     b.on_tick(&mut out).unwrap();
     let w = b.world().report(0.0).watchdog_stops[0].clone();
     // The tick that applies it, at the command's own time.
@@ -123,15 +134,19 @@ fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
 fn the_mission_source_sends_the_scenarios_corridor_once_a_second() {
     let s = scenario();
     let mut m = MissionSource::new(&s, 1.0);
-    let mut out = Outputs::new(vec!["mission".into()]);
+    let mut out = sim_bridge::MISSION_SOURCE.outputs();
     let mut sent = Vec::new();
     for k in 0..41u64 {
         let pose = msgs::Odometry {
             header: Header::new(k * 50_000_000, k, Frame::Map),
             ..Default::default()
         };
-        m.on_input("pose", MsgRef::Odometry(&pose), &mut out)
-            .unwrap();
+        m.on_input(
+            sim_bridge::MISSION_SOURCE.input_id("pose"),
+            MsgRef::Odometry(&pose),
+            &mut out,
+        )
+        .unwrap();
         for (_, msg) in out.drain() {
             let Msg::Mission(mission) = msg else { panic!() };
             sent.push((

@@ -1,7 +1,7 @@
 //! A small registry of test operators: a source, a transform, a sink, and one that fails.
 #![allow(dead_code)]
 
-use flow::{Finish, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{Finish, In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{Frame, Header, MsgKind, MsgRef, Odometry, Pose2};
 use serde::Deserialize;
 
@@ -19,7 +19,7 @@ pub struct SourceParams {
 }
 
 impl Operator for Source {
-    fn on_input(&mut self, _: &str, _: MsgRef<'_>, _: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, _: In, _: MsgRef<'_>, _: &mut Outputs) -> Result<(), OpError> {
         Ok(())
     }
     fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
@@ -33,7 +33,7 @@ impl Operator for Source {
         }
         let h = Header::new(self.n * self.p.step_ns, self.n, Frame::Odom);
         out.send(
-            "odom",
+            SOURCE.output_id("odom"),
             Odometry {
                 header: h,
                 pose: Pose2::new(self.n as f64, 0.0, 0.0),
@@ -62,10 +62,10 @@ pub struct ScaleParams {
 }
 
 impl Operator for Scale {
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         let MsgRef::Odometry(o) = msg else {
             return Err(OpError::new(format!(
-                "unexpected {} on {input}",
+                "unexpected {} on {input:?}",
                 msg.kind()
             )));
         };
@@ -79,7 +79,7 @@ impl Operator for Scale {
         m.header.seq = self.seq;
         self.seq += 1;
         m.pose.x *= self.p.gain;
-        out.send("odom", m);
+        out.send(SCALE.output_id("odom"), m);
         Ok(())
     }
 }
@@ -92,16 +92,17 @@ pub struct Sink {
 }
 
 impl Operator for Sink {
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         let MsgRef::Odometry(o) = msg else {
             return Ok(());
         };
+        // The sink's spec serves the grid user too: its `grid` is input 0, like `odom`.
         match input {
-            "feedback" => self.feedback = o.pose.x,
+            i if i == SINK.input_id("feedback") => self.feedback = o.pose.x,
             _ => {
                 self.sum += o.pose.x + self.feedback;
                 out.send(
-                    "total",
+                    SINK.output_id("total"),
                     Odometry {
                         header: o.header,
                         pose: Pose2::new(self.sum, 0.0, 0.0),

@@ -2,7 +2,7 @@
 //! message of each cycle). It keeps the latest pose, mission, state and grid and hands them to
 //! the [`Tracker`], which decides (see [`crate::tracker`]).
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{CostGrid, DriveCmd, DriveStatus, FsmState, Header, Mission, MsgKind, MsgRef, Odometry};
 
 use crate::ReferencePath;
@@ -22,6 +22,13 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[Port::required("cmd", MsgKind::DriveCmd)],
 };
+
+const POSE: In = SPEC.input_id("pose");
+const MISSION: In = SPEC.input_id("mission");
+const STATE: In = SPEC.input_id("state");
+const PATH: In = SPEC.input_id("path");
+const GRID: In = SPEC.input_id("grid");
+const CMD: Out = SPEC.output_id("cmd");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -66,10 +73,10 @@ impl Operator for ClmpcOp {
         }
     }
 
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
-            ("mission", MsgRef::Mission(m)) => {
+            (POSE, MsgRef::Odometry(o)) => self.pose = Some(*o),
+            (MISSION, MsgRef::Mission(m)) => {
                 let changed = self.mission.is_none_or(|old| {
                     old.id != m.id || old.goal != m.goal || old.corridor != m.corridor
                 });
@@ -78,9 +85,9 @@ impl Operator for ClmpcOp {
                     self.centre = centre_to_goal(m);
                 }
             }
-            ("state", MsgRef::FsmState(s)) => self.state = Some(*s),
-            ("grid", MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
-            ("path", MsgRef::Path(p)) => {
+            (STATE, MsgRef::FsmState(s)) => self.state = Some(*s),
+            (GRID, MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
+            (PATH, MsgRef::Path(p)) => {
                 let now = Situation {
                     state: self.state,
                     pose: self.pose,
@@ -100,9 +107,9 @@ impl Operator for ClmpcOp {
                     status: c.status,
                 };
                 self.seq += 1;
-                out.send("cmd", cmd);
+                out.send(CMD, cmd);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }
@@ -110,7 +117,7 @@ impl Operator for ClmpcOp {
     fn on_stop(&mut self, out: &mut Outputs) {
         let stamp = self.pose.map(|o| o.header.stamp_ns).unwrap_or(0);
         out.send(
-            "cmd",
+            CMD,
             DriveCmd {
                 header: Header::new(stamp, self.seq, msgs::Frame::Base),
                 v_mps: 0.0,

@@ -2,7 +2,7 @@
 //! latest `pose`, with the mission's corridor as virtual walls and its load state choosing the
 //! inflation radius.
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{CostGrid, Mission, MsgKind, MsgRef, Odometry, zeroed_box};
 
 use crate::{Costmap, CostmapParams, UpdateInput};
@@ -18,6 +18,11 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[Port::required("grid", MsgKind::Grid)],
 };
+
+const POINTS: In = SPEC.input_id("points");
+const POSE: In = SPEC.input_id("pose");
+const MISSION: In = SPEC.input_id("mission");
+const GRID: Out = SPEC.output_id("grid");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -52,11 +57,11 @@ impl Operator for CostmapOp {
         }
     }
 
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
-            ("mission", MsgRef::Mission(m)) => self.mission = Some(*m),
-            ("points", MsgRef::Points(p)) => {
+            (POSE, MsgRef::Odometry(o)) => self.pose = Some(*o),
+            (MISSION, MsgRef::Mission(m)) => self.mission = Some(*m),
+            (POINTS, MsgRef::Points(p)) => {
                 let Some(pose) = self.pose else { return Ok(()) };
                 let corridor = self.mission.as_ref().map(|m| &m.corridor);
                 let loaded = self.mission.is_some_and(|m| m.loaded);
@@ -67,9 +72,9 @@ impl Operator for CostmapOp {
                 }
                 let mut grid: Box<CostGrid> = zeroed_box();
                 self.costmap.write_grid(&mut grid);
-                out.send("grid", grid);
+                out.send(GRID, grid);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }

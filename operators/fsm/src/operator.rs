@@ -1,7 +1,7 @@
 //! The state machine as a dataflow operator. It steps once per costmap `grid` (the freshest
 //! view of the way ahead) and sends one `state` per step.
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{DriveStatus, Mission, MsgKind, MsgRef, Odometry, PlanStatus};
 
 use crate::{Fsm, FsmInput, FsmParams, Stamped, path_ahead};
@@ -20,6 +20,14 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[Port::required("state", MsgKind::FsmState)],
 };
+
+const POSE: In = SPEC.input_id("pose");
+const MISSION: In = SPEC.input_id("mission");
+const GRID: In = SPEC.input_id("grid");
+const PATH: In = SPEC.input_id("path");
+const CMD: In = SPEC.input_id("cmd");
+const FORKS: In = SPEC.input_id("forks");
+const STATE: Out = SPEC.output_id("state");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -51,22 +59,22 @@ struct FsmOp {
 }
 
 impl Operator for FsmOp {
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
-            ("mission", MsgRef::Mission(m)) => self.mission = Some(*m),
-            ("path", MsgRef::Path(p)) => {
+            (POSE, MsgRef::Odometry(o)) => self.pose = Some(*o),
+            (MISSION, MsgRef::Mission(m)) => self.mission = Some(*m),
+            (PATH, MsgRef::Path(p)) => {
                 if p.status != PlanStatus::Idle {
                     self.plan = Some(Stamped::new(p.status, p.header.stamp_ns));
                 }
             }
-            ("cmd", MsgRef::DriveCmd(c)) => {
+            (CMD, MsgRef::DriveCmd(c)) => {
                 self.drive = Some(Stamped::new(c.status, c.header.stamp_ns))
             }
-            ("forks", MsgRef::Forks(f)) => {
+            (FORKS, MsgRef::Forks(f)) => {
                 self.forks = Some(Stamped::new(f.lifted == 1, f.header.stamp_ns))
             }
-            ("grid", MsgRef::Grid(grid)) => {
+            (GRID, MsgRef::Grid(grid)) => {
                 let Some(pose) = self.pose else { return Ok(()) };
                 let ahead = match &self.mission {
                     Some(m) => path_ahead(grid, m, pose.pose.position(), self.fsm.params()),
@@ -87,9 +95,9 @@ impl Operator for FsmOp {
                 // The message carries the stamp of the step that produced it; `since` is in the cause.
                 state.header.stamp_ns = input.stamp_ns;
                 self.seq += 1;
-                out.send("state", state);
+                out.send(STATE, state);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }

@@ -1,7 +1,7 @@
 //! The lidar stage as a dataflow operator: `scan` + `pose` (+ `mission` for the load state)
 //! → `points`.
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{MsgKind, MsgRef, ObstaclePoints, Odometry, zeroed_box};
 
 use crate::{LidarIngest, LidarParams, Load, ScanContext, pose_at};
@@ -17,6 +17,11 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[Port::required("points", MsgKind::Points)],
 };
+
+const SCAN: In = SPEC.input_id("scan");
+const POSE: In = SPEC.input_id("pose");
+const MISSION: In = SPEC.input_id("mission");
+const POINTS: Out = SPEC.output_id("points");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -50,11 +55,11 @@ impl Operator for LidarOp {
         }
     }
 
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
-            ("mission", MsgRef::Mission(m)) => self.loaded = m.loaded,
-            ("scan", MsgRef::Scan(scan)) => {
+            (POSE, MsgRef::Odometry(o)) => self.pose = Some(*o),
+            (MISSION, MsgRef::Mission(m)) => self.loaded = m.loaded,
+            (SCAN, MsgRef::Scan(scan)) => {
                 // Without a pose the scan cannot be placed: skip it (the costmap keeps its last grid).
                 let Some(pose) = &self.pose else {
                     return Ok(());
@@ -66,12 +71,12 @@ impl Operator for LidarOp {
                 };
                 let mut points: Box<ObstaclePoints> = zeroed_box();
                 match self.ingest.step(scan, &ctx, &mut points) {
-                    Ok(_) => out.send("points", points),
+                    Ok(_) => out.send(POINTS, points),
                     // A malformed scan is dropped and counted, never trusted.
                     Err(_) => self.rejected += 1,
                 }
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }
@@ -90,7 +95,7 @@ mod tests {
             loaded: false,
             rejected: 0,
         };
-        let mut out = Outputs::new(vec!["points".into()]);
+        let mut out = SPEC.outputs();
         let mut scan: Box<LaserScan> = zeroed_box();
         scan.header = Header::new(1_000, 0, Frame::Laser);
         scan.mount = Pose2::new(0.4, 0.0, 0.0);
@@ -100,16 +105,16 @@ mod tests {
         scan.range_max = 20.0;
         scan.ranges.push(2.0).unwrap();
         // No pose yet: nothing.
-        op.on_input("scan", MsgRef::Scan(&scan), &mut out).unwrap();
+        op.on_input(SCAN, MsgRef::Scan(&scan), &mut out).unwrap();
         assert_eq!(out.drain().count(), 0);
         let pose = Odometry {
             header: Header::new(1_000, 0, Frame::Map),
             pose: Pose2::new(5.0, 1.0, std::f64::consts::FRAC_PI_2),
             ..Default::default()
         };
-        op.on_input("pose", MsgRef::Odometry(&pose), &mut out)
+        op.on_input(POSE, MsgRef::Odometry(&pose), &mut out)
             .unwrap();
-        op.on_input("scan", MsgRef::Scan(&scan), &mut out).unwrap();
+        op.on_input(SCAN, MsgRef::Scan(&scan), &mut out).unwrap();
         let sent: Vec<_> = out.drain().collect();
         assert_eq!(sent.len(), 1);
         let MsgRef::Points(p) = sent[0].1.as_ref() else {

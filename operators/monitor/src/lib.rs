@@ -4,7 +4,7 @@
 //! (`dataflows/split.yml`), its inputs come over zenoh from the robot.
 #![warn(missing_docs)]
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
 use msgs::{DriveCmd, FsmState, MsgKind, MsgRef, NavState, Odometry};
 use serde::Deserialize;
 
@@ -19,6 +19,10 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[],
 };
+
+const POSE: In = SPEC.input_id("pose");
+const STATE: In = SPEC.input_id("state");
+const CMD: In = SPEC.input_id("cmd");
 
 /// Parameters of `monitor`.
 #[derive(Debug, Clone, Deserialize)]
@@ -100,14 +104,9 @@ impl Monitor {
 }
 
 impl Operator for Monitor {
-    fn on_input(
-        &mut self,
-        input: &str,
-        msg: MsgRef<'_>,
-        _out: &mut Outputs,
-    ) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => {
+            (POSE, MsgRef::Odometry(o)) => {
                 let due = self
                     .last_line_ns
                     .is_none_or(|t| o.header.stamp_ns.saturating_sub(t) >= self.every_ns);
@@ -117,7 +116,7 @@ impl Operator for Monitor {
                     self.print(line);
                 }
             }
-            ("state", MsgRef::FsmState(s)) => {
+            (STATE, MsgRef::FsmState(s)) => {
                 let changed = self.state.is_none_or(|old| old.state != s.state);
                 self.state = Some(*s);
                 if changed {
@@ -130,8 +129,8 @@ impl Operator for Monitor {
                     ));
                 }
             }
-            ("cmd", MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (CMD, MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }
@@ -157,10 +156,10 @@ mod tests {
     #[test]
     fn one_line_per_period_of_graph_time_and_one_per_state_change() {
         let mut m = Monitor::new(1.0);
-        let mut out = Outputs::new(vec![]);
+        let mut out = SPEC.outputs();
         for k in 0..=40 {
             let t = k as f64 * 0.05; // 2 s of 20 Hz poses
-            m.on_input("pose", MsgRef::Odometry(&pose(t, t)), &mut out)
+            m.on_input(POSE, MsgRef::Odometry(&pose(t, t)), &mut out)
                 .unwrap();
         }
         assert_eq!(m.lines().len(), 3, "{:?}", m.lines()); // t = 0, 1, 2
@@ -173,15 +172,15 @@ mod tests {
             mission_id: 1,
             rotate_rps: 0.0,
         };
-        m.on_input("state", MsgRef::FsmState(&s), &mut out).unwrap();
-        m.on_input("state", MsgRef::FsmState(&s), &mut out).unwrap();
+        m.on_input(STATE, MsgRef::FsmState(&s), &mut out).unwrap();
+        m.on_input(STATE, MsgRef::FsmState(&s), &mut out).unwrap();
         assert_eq!(m.lines().len(), 4);
         assert!(
             m.lines()[3].contains("Move → Avoid: obstacle ahead"),
             "{}",
             m.lines()[3]
         );
-        m.on_input("pose", MsgRef::Odometry(&pose(3.0, 3.0)), &mut out)
+        m.on_input(POSE, MsgRef::Odometry(&pose(3.0, 3.0)), &mut out)
             .unwrap();
         assert!(m.lines()[4].contains("state=Avoid"), "{}", m.lines()[4]);
     }

@@ -11,7 +11,7 @@
 //! lead-in along the robot's heading ([`LEAD_IN_M`]), so it leaves the robot tangent to where it
 //! is going.
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{CostGrid, Frame, Header, Mission, MsgKind, MsgRef, Odometry, Path, zeroed_box};
 
 use crate::replan::{Known, LocalPlanner, ReplanPolicy};
@@ -29,6 +29,12 @@ pub const SPEC: OperatorSpec = OperatorSpec {
     ],
     outputs: &[Port::required("path", MsgKind::Path)],
 };
+
+const GRID: In = SPEC.input_id("grid");
+const POSE: In = SPEC.input_id("pose");
+const MISSION: In = SPEC.input_id("mission");
+const STATE: In = SPEC.input_id("state");
+const PATH: Out = SPEC.output_id("path");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -66,12 +72,12 @@ impl Operator for PlannerOp {
         }
     }
 
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("grid", MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
-            ("pose", MsgRef::Odometry(o)) => self.pose = Some(*o),
-            ("mission", MsgRef::Mission(m)) => self.mission = Some(*m),
-            ("state", MsgRef::FsmState(s)) => {
+            (GRID, MsgRef::Grid(g)) => msgs::keep_latest(&mut self.grid, g),
+            (POSE, MsgRef::Odometry(o)) => self.pose = Some(*o),
+            (MISSION, MsgRef::Mission(m)) => self.mission = Some(*m),
+            (STATE, MsgRef::FsmState(s)) => {
                 let mut path: Box<Path> = zeroed_box();
                 path.header = Header::new(s.header.stamp_ns, self.seq, Frame::Map);
                 self.seq += 1;
@@ -81,9 +87,9 @@ impl Operator for PlannerOp {
                     mission: self.mission.as_ref(),
                 };
                 self.planner.on_state(s.state, &known, &mut path);
-                out.send("path", path);
+                out.send(PATH, path);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }

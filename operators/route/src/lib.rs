@@ -17,5 +17,4 @@ mod params;
 mod testmap;
 
 pub use executive::{Action, Executive, ForksReport, FsmReport, Pose};
-pub use operator::{Exchange, Link};
 pub use params::RouteParams;

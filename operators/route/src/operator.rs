@@ -3,14 +3,14 @@
 //! actions out as messages (`mission`, `forks`, `progress`) and log lines on stderr. Every
 //! decision is the executive's; see [`Executive`] for what it does.
 //!
-//! Under a fleet manager in the same process the orders and the progress go through a shared
-//! [`Exchange`] instead ([`for_fleet`]); orders that come as messages are put into one too.
+//! Under a fleet manager its orders come on `orders` and its progress goes out on `progress`,
+//! whoever carries them (a `fleet_link` node over zenoh, or the in-process fleet's link).
 
-use flow::{NodeContext, OpError, Operator, OperatorSpec, Outputs, Port, Registry};
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{MsgKind, MsgRef};
 
 use roadmap::RoadMap;
-use roadmap::orders::{Orders, Progress};
+use roadmap::orders::Orders;
 
 use crate::{Action, Executive, ForksReport, FsmReport, Pose};
 
@@ -34,6 +34,14 @@ pub const SPEC: OperatorSpec = OperatorSpec {
         Port::optional("progress", MsgKind::FleetProgress),
     ],
 };
+
+const POSE: In = SPEC.input_id("pose");
+const STATE: In = SPEC.input_id("state");
+const FORKS: In = SPEC.input_id("forks");
+const ORDERS: In = SPEC.input_id("orders");
+const MISSION: Out = SPEC.output_id("mission");
+const FORKS_OUT: Out = SPEC.output_id("forks");
+const PROGRESS: Out = SPEC.output_id("progress");
 
 /// Registers the operator.
 pub fn register(r: &mut Registry) {
@@ -77,74 +85,40 @@ pub fn for_route(
     to: &str,
     p: &RouteParams,
 ) -> Result<Box<dyn Operator>, String> {
-    Ok(Box::new(RouteOp::new(
-        Executive::for_route(map, from, to, p)?,
-        None,
-    )))
+    Ok(Box::new(RouteOp::new(Executive::for_route(
+        map, from, to, p,
+    )?)))
 }
-
-/// The operator of a forklift that a fleet manager drives through `link` (see
-/// [`roadmap::orders`]), standing at node `at` of `map`; the tunables of `p` (its `map`, `from`,
-/// `to`, `pick` and `drop` are not used). No corridor is ever taken as closed: a forklift
-/// stopped behind another waits (see [`Executive::for_fleet`]).
-pub fn for_fleet(
-    map: RoadMap,
-    at: usize,
-    link: Link,
-    p: &RouteParams,
-) -> Result<Box<dyn Operator>, String> {
-    Ok(Box::new(RouteOp::new(
-        Executive::for_fleet(map, at, p)?,
-        Some(link),
-    )))
-}
-
-/// Both directions of one forklift's link to the fleet manager.
-#[derive(Debug, Clone, Default)]
-pub struct Exchange {
-    /// Written by the fleet manager.
-    pub orders: Orders,
-    /// Written by the forklift.
-    pub progress: Progress,
-}
-
-/// A shared [`Exchange`]: in process, the fleet manager and a forklift's `route` node hold one
-/// each.
-pub type Link = std::sync::Arc<std::sync::Mutex<Exchange>>;
 
 struct RouteOp {
     exec: Executive,
-    /// Driven by a fleet manager: its orders, and this forklift's progress back (shared with an
-    /// in-process manager, or filled from the `orders` input).
-    link: Option<Link>,
+    /// Driven by a fleet manager: its orders as they last came.
+    orders: Option<Orders>,
 }
 
 impl RouteOp {
     /// The operator around `exec`; what building it logged goes to stderr now (building
     /// decides nothing else).
-    fn new(mut exec: Executive, link: Option<Link>) -> RouteOp {
+    fn new(mut exec: Executive) -> RouteOp {
         for a in exec.take_actions() {
             if let Action::Log(line) = a {
                 eprintln!("route: {line}");
             }
         }
-        RouteOp { exec, link }
+        RouteOp { exec, orders: None }
     }
 }
 
-/// Carries `actions` out in their order: messages on `out`, the progress also into the
-/// `exchange`, log lines on stderr.
-fn act(actions: Vec<Action>, mut exchange: Option<&mut Exchange>, out: &mut Outputs) {
+/// Carries `actions` out in their order: messages on `out`, log lines on stderr.
+fn act(actions: Vec<Action>, out: &mut Outputs) {
     for a in actions {
         match a {
-            Action::Mission(m) => out.send("mission", *m),
-            Action::Forks(f) => out.send("forks", f),
+            Action::Mission(m) => out.send(MISSION, *m),
+            Action::Forks(f) => out.send(FORKS_OUT, f),
             Action::Progress { progress, header } => {
-                let msg = progress.to_msg(header);
-                if let Some(x) = exchange.as_deref_mut() {
-                    x.progress = progress;
+                if out.has(PROGRESS) {
+                    out.send(PROGRESS, progress.to_msg(header));
                 }
-                out.send("progress", msg);
             }
             Action::Log(line) => eprintln!("route: {line}"),
         }
@@ -152,50 +126,40 @@ fn act(actions: Vec<Action>, mut exchange: Option<&mut Exchange>, out: &mut Outp
 }
 
 impl Operator for RouteOp {
-    fn on_input(&mut self, input: &str, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            ("pose", MsgRef::Odometry(o)) => {
+            (POSE, MsgRef::Odometry(o)) => {
                 let pose = Pose {
                     stamp_ns: o.header.stamp_ns,
                     position: o.pose.position(),
                     yaw: o.pose.yaw,
                     speed_mps: o.twist.v,
                 };
-                // The orders are read, and the progress written, under the exchange's lock.
-                match self.link.as_ref().map(|l| l.lock()) {
-                    Some(Ok(mut x)) => {
-                        let actions = self.exec.on_pose(pose, Some(&x.orders));
-                        act(actions, Some(&mut *x), out);
-                    }
-                    _ => act(self.exec.on_pose(pose, None), None, out),
-                }
+                act(self.exec.on_pose(pose, self.orders.as_ref()), out);
             }
-            ("state", MsgRef::FsmState(s)) => {
+            (STATE, MsgRef::FsmState(s)) => {
                 let report = FsmReport {
                     stamp_ns: s.header.stamp_ns,
                     mission_id: s.mission_id,
                     state: s.state,
                 };
-                act(self.exec.on_state(report), None, out);
+                act(self.exec.on_state(report), out);
             }
-            ("orders", MsgRef::FleetOrders(o)) => match Orders::from_msg(self.exec.map(), o) {
-                // Orders by message go into the same exchange an in-process manager shares.
+            (ORDERS, MsgRef::FleetOrders(o)) => match Orders::from_msg(self.exec.map(), o) {
                 Ok(o) => {
                     self.exec.under_manager();
-                    if let Ok(mut x) = self.link.get_or_insert_with(Default::default).lock() {
-                        x.orders = o;
-                    }
+                    self.orders = Some(o);
                 }
                 Err(e) => eprintln!("route: orders refused: {e}"),
             },
-            ("forks", MsgRef::Forks(f)) => {
+            (FORKS, MsgRef::Forks(f)) => {
                 let report = ForksReport {
                     lifted: f.lifted == 1,
                     loaded: f.loaded == 1,
                 };
-                act(self.exec.on_forks(report), None, out);
+                act(self.exec.on_forks(report), out);
             }
-            (_, m) => return Err(OpError::unexpected(input, m)),
+            (_, m) => return Err(SPEC.unexpected(input, m)),
         }
         Ok(())
     }

@@ -75,16 +75,16 @@ fn orders_that_do_not_fit_the_map_are_refused() {
 /// as a mission cut at the limit, and its progress comes back on `progress`.
 #[test]
 fn a_route_node_drives_orders_that_come_as_messages() {
-    use flow::Outputs;
     use msgs::{Frame, MsgRef, Odometry, Pose2};
+    use route::operator::SPEC;
     let map = factory();
     let o = orders(&map);
     let p: route::operator::RouteParams =
         serde_json::from_value(serde_json::json!({ "home": "store_x" })).expect("params");
     let mut op = route::operator::for_route(map.clone(), "store_x", "store_x", &p).expect("op");
-    let mut out = Outputs::new(vec!["mission".into(), "forks".into(), "progress".into()]);
+    let mut out = SPEC.outputs();
     let m = o.to_msg(Header::default()).expect("fits");
-    op.on_input("orders", MsgRef::FleetOrders(&m), &mut out)
+    op.on_input(SPEC.input_id("orders"), MsgRef::FleetOrders(&m), &mut out)
         .expect("orders");
     let here = map.nodes[o.nodes[0]].position;
     let pose = Odometry {
@@ -92,7 +92,7 @@ fn a_route_node_drives_orders_that_come_as_messages() {
         pose: Pose2::new(here.x, here.y, std::f64::consts::PI),
         ..Default::default()
     };
-    op.on_input("pose", MsgRef::Odometry(&pose), &mut out)
+    op.on_input(SPEC.input_id("pose"), MsgRef::Odometry(&pose), &mut out)
         .expect("pose");
     let sent: Vec<(String, msgs::Msg)> = out.drain().map(|(k, m)| (k.to_string(), m)).collect();
     let mission = sent
@@ -118,9 +118,9 @@ fn a_route_node_drives_orders_that_come_as_messages() {
     // mission id), 1.5 m short of the station.
     let mut m2 = m.clone();
     m2.limit_m = 2.5;
-    op.on_input("orders", MsgRef::FleetOrders(&m2), &mut out)
+    op.on_input(SPEC.input_id("orders"), MsgRef::FleetOrders(&m2), &mut out)
         .expect("orders");
-    op.on_input("pose", MsgRef::Odometry(&pose), &mut out)
+    op.on_input(SPEC.input_id("pose"), MsgRef::Odometry(&pose), &mut out)
         .expect("pose");
     let cut = out
         .drain()

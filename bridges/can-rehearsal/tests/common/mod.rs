@@ -21,7 +21,8 @@ pub fn can() -> ForkliftCan {
 }
 
 pub fn outputs() -> Outputs {
-    Outputs::new(vec!["pose".into(), "odom".into(), "scan".into()])
+    // Every bridge output declared (the forks' state too).
+    can_bridge::CAN_BRIDGE.outputs()
 }
 
 pub fn cmd(stamp_ns: u64, v: f64, omega: f64) -> DriveCmd {
@@ -45,8 +46,12 @@ pub fn rehearsal(name: &str) -> (RehearsalBridge, Outputs) {
 /// One tick with a fresh command `v`, `omega` (as the tracker would send every cycle).
 pub fn drive_tick(b: &mut RehearsalBridge, out: &mut Outputs, v: f64, omega: f64) {
     let now = b.time_ns();
-    b.on_input("cmd", MsgRef::DriveCmd(&cmd(now, v, omega)), out)
-        .unwrap();
+    b.on_input(
+        forklift::bridge::CMD,
+        MsgRef::DriveCmd(&cmd(now, v, omega)),
+        out,
+    )
+    .unwrap();
     b.on_tick(out).unwrap();
     let _ = out.drain().count();
 }
