@@ -326,8 +326,8 @@ pub enum BenchWhat {
 pub fn run(cli: Cli) -> u8 {
     match cli.command {
         Command::Check { dataflow, json } => check(&dataflow, json),
-        Command::Graph { dataflow } if crate::fleet_file::is_fleet_file(&dataflow) => {
-            match crate::fleet_file::mermaid(&dataflow) {
+        Command::Graph { dataflow } if stack::fleet_file::is_fleet_file(&dataflow) => {
+            match stack::fleet_file::mermaid(&dataflow) {
                 Ok(m) => {
                     print!("{m}");
                     exit::OK
@@ -505,7 +505,7 @@ pub fn run(cli: Cli) -> u8 {
 }
 
 fn check(path: &Path, json: bool) -> u8 {
-    if crate::fleet_file::is_fleet_file(path) {
+    if stack::fleet_file::is_fleet_file(path) {
         return crate::fleet_file::check(path);
     }
     let df = match graph::load(path) {

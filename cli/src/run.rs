@@ -31,7 +31,7 @@ pub fn run(
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
     }
-    if crate::fleet_file::is_fleet_file(dataflow) {
+    if stack::fleet_file::is_fleet_file(dataflow) {
         if record.is_some() {
             eprintln!(
                 "error: {}: --record records the graph of one robot, not a fleet file",

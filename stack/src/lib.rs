@@ -4,10 +4,12 @@
 //!
 //! The in-process harness is here too: one scenario through a graph ([`run_scenario`]), a
 //! fleet of forklifts in one world under the fleet manager ([`run_fleet`]), a graph on the
-//! virtual CAN bus ([`run_rehearsal`]); and the replay executor ([`replay`]).
+//! virtual CAN bus ([`run_rehearsal`]); the replay executor ([`replay`]); and the fleet-file
+//! launcher ([`fleet_file`]: the manager and every forklift as its own processes).
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod fleet_file;
 pub mod fleet_manager;
 pub mod fleet_sim;
 pub mod rehearsal;
