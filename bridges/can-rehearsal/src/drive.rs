@@ -144,6 +144,8 @@ pub struct SimDrive {
     heartbeat_lost: bool,
     estop: EStopButton,
     fault: Option<u8>,
+    /// A wheel whose feedback frames are not sent (a rehearsed fault).
+    silent_wheel: Option<usize>,
     encoder_ticks: [f64; 2],
     tx: [CounterGen; 6],
     next_feedback_ns: u64,
@@ -172,6 +174,7 @@ impl SimDrive {
             heartbeat_lost: true,
             estop: EStopButton::default(),
             fault: None,
+            silent_wheel: None,
             encoder_ticks: [start, start],
             tx: [CounterGen::default(); 6],
             next_feedback_ns: t0,
@@ -206,6 +209,20 @@ impl SimDrive {
     /// Raises (`Some(code)`) or clears (`None`) a drive fault.
     pub fn set_fault(&mut self, code: Option<u8>) {
         self.fault = code;
+    }
+
+    /// Stops (`Some(0)` left, `Some(1)` right) or resumes (`None`) sending one wheel's feedback
+    /// frames: a rehearsed cable or encoder fault.
+    pub fn silence_wheel(&mut self, wheel: Option<usize>) {
+        self.silent_wheel = wheel;
+    }
+
+    /// Adds `ticks` to one wheel's encoder count at once (0 left, 1 right): a rehearsed encoder
+    /// glitch.
+    pub fn jump_encoder(&mut self, wheel: usize, ticks: f64) {
+        if let Some(t) = self.encoder_ticks.get_mut(wheel) {
+            *t += ticks;
+        }
     }
 
     /// What the drive saw and did.
@@ -414,21 +431,16 @@ impl SimDrive {
     fn send_feedback(&mut self, twist: Twist2) {
         let w = self.cfg.kinematics.wheel_rates(twist);
         let (l, r) = self.encoder_ticks();
-        self.send(Payload::Wheel(
-            Wheel::Left,
-            WheelFeedback {
-                speed_radps: w.left_radps,
-                ticks: l,
-            },
-        ));
-        self.send(Payload::Wheel(
-            Wheel::Right,
-            WheelFeedback {
-                speed_radps: w.right_radps,
-                ticks: r,
-            },
-        ));
-        self.stats.feedback_sent += 2;
+        for (k, wheel, speed_radps, ticks) in [
+            (0, Wheel::Left, w.left_radps, l),
+            (1, Wheel::Right, w.right_radps, r),
+        ] {
+            if self.silent_wheel == Some(k) {
+                continue;
+            }
+            self.send(Payload::Wheel(wheel, WheelFeedback { speed_radps, ticks }));
+            self.stats.feedback_sent += 1;
+        }
     }
 
     fn send_status(&mut self, twist: Twist2) {

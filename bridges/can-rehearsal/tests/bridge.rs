@@ -274,3 +274,72 @@ fn forged_feedback_is_dropped_counted_and_never_moves_the_odometry() {
     // No stop: a frame dropped is not a fault; the next ones were good.
     assert_eq!(s.reason, None);
 }
+
+#[test]
+fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
+    let (mut b, mut out) = rehearsal("lateral_offset");
+    for _ in 0..40 {
+        drive_tick(&mut b, &mut out, 0.5, 0.0);
+    }
+    // One command stamped u64::MAX, then nothing: before the gate, it never went stale.
+    let far = common::cmd(u64::MAX, 0.5, 0.0);
+    b.on_input(forklift::bridge::CMD, MsgRef::DriveCmd(&far), &mut out)
+        .unwrap();
+    for _ in 0..40 {
+        silent_tick(&mut b, &mut out);
+    }
+    let s = b.stats();
+    assert_eq!(s.refused_commands, 1);
+    assert_eq!(s.stop_ticks.watchdog, 40 - 4);
+    assert!(truth_v(&b).abs() < 0.01, "{}", truth_v(&b));
+    assert_eq!(Operator::counters(&b).rejected, 1);
+}
+
+#[test]
+fn a_turn_keeps_its_curvature_when_the_wheels_saturate() {
+    let (mut b, mut out) = rehearsal("lateral_offset");
+    let mut sniffer = b.plant().bus().endpoint();
+    // 3 m/s and 2 rad/s: 26 and 34 rad/s at the wheels (r = 0.10 m, track 0.60 m), over the
+    // DBC's 16 rad/s.
+    drive_tick(&mut b, &mut out, 3.0, 2.0);
+    let heard = heard_commands(&mut sniffer, &can());
+    let c = heard.last().expect("a command");
+    assert!((c.right_radps - 16.0).abs() < 0.01, "{c:?}");
+    // ω/v = (R − L)·r/track ÷ (R + L)·r/2 = 2/3 as asked, within the signals' resolution.
+    let k = 2.0 * (c.right_radps - c.left_radps) / (0.60 * (c.right_radps + c.left_radps));
+    assert!((k - 2.0 / 3.0).abs() < 0.01, "curvature {k}, {c:?}");
+}
+
+#[test]
+fn one_wheel_silent_stops_the_truck_and_a_tick_jump_is_refused() {
+    let (mut b, mut out) = rehearsal("lateral_offset");
+    for _ in 0..40 {
+        drive_tick(&mut b, &mut out, 0.5, 0.0);
+    }
+    let before = b.odometry_pose();
+    b.plant_mut().drive_mut().jump_encoder(0, 40_000.0);
+    drive_tick(&mut b, &mut out, 0.5, 0.0);
+    drive_tick(&mut b, &mut out, 0.5, 0.0);
+    let s = b.stats();
+    assert_eq!(s.implausible_ticks, 1);
+    // 40 000 ticks are 6.1 m of wheel: the pose went on by what the truck drove, not jumped.
+    let moved = (b.odometry_pose().x - before.x).hypot(b.odometry_pose().y - before.y);
+    assert!(moved < 0.2, "{moved}");
+
+    b.plant_mut().drive_mut().silence_wheel(Some(1));
+    let mut stopped_after = None;
+    for k in 1..=40 {
+        drive_tick(&mut b, &mut out, 0.5, 0.0);
+        if stopped_after.is_none() && b.stats().reason.is_some() {
+            stopped_after = Some(k);
+        }
+    }
+    assert_eq!(
+        b.stats().reason,
+        Some(StopReason::FeedbackLost { wheel: 1 })
+    );
+    // The watchdog period (200 ms, 4 ticks of 50 ms) after the last right frame, which came
+    // within the tick before the silence; the verdict is given once a tick.
+    assert!(matches!(stopped_after, Some(5 | 6)), "{stopped_after:?}");
+    assert!(truth_v(&b).abs() < 0.01, "{}", truth_v(&b));
+}

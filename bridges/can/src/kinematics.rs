@@ -144,6 +144,17 @@ impl TickOdometry {
         self.last = None;
     }
 
+    /// The counts' change since the last update, as signed steps (across the counter's wrap);
+    /// `None` before the first counts.
+    pub fn steps(&self, left: u32, right: u32) -> Option<(i64, i64)> {
+        self.last.map(|(l0, r0)| {
+            (
+                i64::from(left.wrapping_sub(l0) as i32),
+                i64::from(right.wrapping_sub(r0) as i32),
+            )
+        })
+    }
+
     /// Integrates the counts `left`, `right`; returns the new pose.
     pub fn update(&mut self, left: u32, right: u32) -> Pose2 {
         if let Some((l0, r0)) = self.last {

@@ -161,6 +161,11 @@ pub struct BridgeStats {
     pub dropped_counter: u64,
     /// Frames with an id the bridge does not listen to (or commands of another node).
     pub ignored: u64,
+    /// Wheel count pairs refused: a change the wheels cannot make in the time since the last.
+    pub implausible_ticks: u64,
+    /// Drive commands from the graph refused: stamped in the future beyond the tolerance, or
+    /// before the last one taken ([`forklift::bridge::CommandGate`]).
+    pub refused_commands: u64,
     /// Error frames seen.
     pub error_frames: u64,
     /// Bus-off events.
@@ -244,8 +249,11 @@ pub struct CanBridge<P: Plant = Truck> {
     counters: Counters,
     odom: TickOdometry,
     pending: [Option<(WheelFeedback, u8)>; 2],
+    /// When the last pair of wheel counts was integrated, ns.
+    last_pair_ns: Option<u64>,
     twist: Twist2,
     supervisor: Supervisor,
+    gate: forklift::bridge::CommandGate,
     stats: BridgeStats,
     stats_handle: Option<StatsHandle>,
     odom_seq: u64,
@@ -286,8 +294,10 @@ impl<P: Plant> CanBridge<P> {
             counters: Counters::default(),
             odom: TickOdometry::new(cfg.kinematics, start),
             pending: [None, None],
+            last_pair_ns: None,
             twist: Twist2::default(),
             supervisor: Supervisor::new(cfg.watchdog_ms * 1_000_000, clock_ns),
+            gate: forklift::bridge::CommandGate::new(cfg.watchdog_ms * 1_000_000),
             stats: BridgeStats::default(),
             stats_handle: None,
             odom_seq: 0,
@@ -339,9 +349,7 @@ impl<P: Plant> CanBridge<P> {
 
     /// Why the command must be zero at `now`, if it must.
     fn stop_reason(&mut self, now: u64) -> Option<StopReason> {
-        let v = self
-            .supervisor
-            .verdict(now, self.cmd.map(|c| c.header.stamp_ns));
+        let v = self.supervisor.verdict(now, self.gate.counts_from());
         if v.silent {
             // Whoever speaks next starts new counter sequences.
             for k in [
@@ -367,10 +375,16 @@ impl<P: Plant> CanBridge<P> {
         }
         match self.cmd {
             Some(c) if c.v_mps.is_finite() && c.omega_rps.is_finite() => {
-                let w = self.cfg.kinematics.wheel_rates(Twist2 {
-                    v: c.v_mps,
-                    omega: c.omega_rps,
-                });
+                // Both wheels scaled together to the DBC's range: the curvature is kept (the
+                // signals' own clamp, one by one, would straighten a turn).
+                let w = self
+                    .cfg
+                    .kinematics
+                    .wheel_rates(Twist2 {
+                        v: c.v_mps,
+                        omega: c.omega_rps,
+                    })
+                    .limited(self.can.max_wheel_command_radps());
                 DriveCommand {
                     left_radps: w.left_radps,
                     right_radps: w.right_radps,
@@ -469,11 +483,25 @@ impl<P: Plant> CanBridge<P> {
         }
     }
 
+    /// Whether the counts' change since the last pair is one the wheels can make: at most twice
+    /// the largest commandable wheel speed over the time since then (at least a period), plus
+    /// two ticks.
+    fn plausible(&self, left: u32, right: u32, now: u64) -> bool {
+        let (Some((dl, dr)), Some(t0)) = (self.odom.steps(left, right), self.last_pair_ns) else {
+            return true;
+        };
+        let dt_s = now.saturating_sub(t0).max(self.period_ns()) as f64 * 1e-9;
+        let k = self.cfg.kinematics;
+        let max_radps = self.can.max_wheel_command_radps().min(1e6);
+        let bound = 2.0 * k.m_to_ticks(max_radps * k.wheel_radius_m * dt_s) + 2.0;
+        (dl.abs() as f64) <= bound && (dr.abs() as f64) <= bound
+    }
+
     fn receive(&mut self, payload: Payload, ctr: u8, now: u64) {
         match payload {
             Payload::Wheel(w, fb) => {
                 self.stats.frames_used += 1;
-                self.supervisor.feedback(now);
+                self.supervisor.feedback(w as usize, now);
                 self.pending[w as usize] = Some((fb, ctr));
                 // The two wheels of one sample carry the same counter: a pair is integrated only
                 // when they match (a lost frame must not pair one wheel with the other's
@@ -481,12 +509,21 @@ impl<P: Plant> CanBridge<P> {
                 if let [Some((l, cl)), Some((r, cr))] = self.pending
                     && cl == cr
                 {
+                    self.pending = [None, None];
+                    if !self.plausible(l.ticks, r.ticks, now) {
+                        // An encoder glitch: refused, counted; the next pair sets the
+                        // reference again (that step's motion is lost, not jumped over).
+                        self.stats.implausible_ticks += 1;
+                        self.odom.reset_reference();
+                        self.last_pair_ns = None;
+                        return;
+                    }
+                    self.last_pair_ns = Some(now);
                     self.odom.update(l.ticks, r.ticks);
                     self.twist = self.cfg.kinematics.twist(WheelRates {
                         left_radps: l.speed_radps,
                         right_radps: r.speed_radps,
                     });
-                    self.pending = [None, None];
                 }
             }
             Payload::Status(s) => {
@@ -550,15 +587,22 @@ impl<P: Plant> Operator for CanBridge<P> {
     /// Frames dropped (checksum, length, counter) and ticks it commanded zero, for any reason.
     fn counters(&self) -> flow::Counters {
         flow::Counters {
+            rejected: self.stats.refused_commands,
             dropped: self.stats.dropped(),
             stops: self.stats.stop_ticks.total(),
-            ..flow::Counters::default()
         }
     }
 
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            (CMD, MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            (CMD, MsgRef::DriveCmd(c)) => {
+                // Timed by the bridge's clock; a refused command is dropped and counted, the
+                // last one taken ages on.
+                match self.gate.offer(c.header.stamp_ns, self.time_ns()) {
+                    Ok(()) => self.cmd = Some(*c),
+                    Err(_) => self.stats.refused_commands += 1,
+                }
+            }
             (FORKS_CMD, MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
             (STATE, MsgRef::FsmState(_)) | (PATH, MsgRef::Path(_)) => self.plant.observe(msg),

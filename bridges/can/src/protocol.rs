@@ -562,6 +562,19 @@ impl ForkliftCan {
         ForkliftCan::new(&Database::shipped()?)
     }
 
+    /// The largest wheel speed a drive command can carry in either direction, rad/s (the DBC's
+    /// range of the two wheel setpoints; infinite without one).
+    pub fn max_wheel_command_radps(&self) -> f64 {
+        let reach = |s: &SignalLayout| {
+            if s.min < s.max {
+                s.min.abs().min(s.max.abs())
+            } else {
+                f64::INFINITY
+            }
+        };
+        reach(&self.drive_cmd.left).min(reach(&self.drive_cmd.right))
+    }
+
     /// The layout of one message.
     pub fn message(&self, kind: MessageKind) -> &MessageLayout {
         &self.messages[kind as usize].msg

@@ -7,7 +7,12 @@
 //! - while the drive reports an emergency stop or a fault, and for a watchdog period after;
 //! - while the bus is off, or after an error frame, for a watchdog period;
 //! - when no valid wheel feedback arrived within the watchdog period (or no status within 2.5 ×
-//!   that): the drive is silent.
+//!   that): the drive is silent;
+//! - when one wheel's feedback has been missing for a watchdog period while the other's comes:
+//!   the odometry needs both, so the pose would freeze while the truck moves.
+//!
+//! A command's freshness is timed by the bridge's clock ([`forklift::bridge::CommandGate`]):
+//! the verdict is given the time the latest command counts from.
 
 /// Why the bridge commands zero.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -28,6 +33,11 @@ pub enum StopReason {
     ErrorFrames,
     /// No valid feedback or status from the drive in time.
     DriveSilent,
+    /// One wheel's feedback is missing (the other's comes): no odometry.
+    FeedbackLost {
+        /// 0 left, 1 right.
+        wheel: u8,
+    },
 }
 
 impl std::fmt::Display for StopReason {
@@ -39,6 +49,11 @@ impl std::fmt::Display for StopReason {
             StopReason::BusOff => write!(f, "the CAN controller is bus-off"),
             StopReason::ErrorFrames => write!(f, "error frames on the CAN bus"),
             StopReason::DriveSilent => write!(f, "no valid feedback from the drive"),
+            StopReason::FeedbackLost { wheel } => write!(
+                f,
+                "no feedback from the {} wheel",
+                if *wheel == 0 { "left" } else { "right" }
+            ),
         }
     }
 }
@@ -58,6 +73,8 @@ pub struct StopTicks {
     pub error_frames: u64,
     /// [`StopReason::DriveSilent`].
     pub drive_silent: u64,
+    /// [`StopReason::FeedbackLost`].
+    pub feedback_lost: u64,
 }
 
 impl StopTicks {
@@ -70,6 +87,7 @@ impl StopTicks {
             StopReason::BusOff => self.bus_off += 1,
             StopReason::ErrorFrames => self.error_frames += 1,
             StopReason::DriveSilent => self.drive_silent += 1,
+            StopReason::FeedbackLost { .. } => self.feedback_lost += 1,
         }
     }
 
@@ -81,6 +99,7 @@ impl StopTicks {
             + self.bus_off
             + self.error_frames
             + self.drive_silent
+            + self.feedback_lost
     }
 }
 
@@ -91,7 +110,8 @@ pub struct Supervisor {
     /// The latest hazard and until when it holds, ns.
     hazard: Option<(StopReason, u64)>,
     bus_off: bool,
-    last_feedback_ns: u64,
+    /// When each wheel's feedback last came (left, right).
+    last_feedback_ns: [u64; 2],
     last_status_ns: u64,
 }
 
@@ -111,7 +131,7 @@ impl Supervisor {
             watchdog_ns,
             hazard: None,
             bus_off: false,
-            last_feedback_ns: now,
+            last_feedback_ns: [now, now],
             last_status_ns: now,
         }
     }
@@ -138,9 +158,11 @@ impl Supervisor {
         self.raise(StopReason::BusOff, now);
     }
 
-    /// Valid wheel feedback at `now`.
-    pub fn feedback(&mut self, now: u64) {
-        self.last_feedback_ns = now;
+    /// Valid feedback of `wheel` (0 left, 1 right) at `now`.
+    pub fn feedback(&mut self, wheel: usize, now: u64) {
+        if let Some(t) = self.last_feedback_ns.get_mut(wheel) {
+            *t = now;
+        }
     }
 
     /// A valid drive status at `now`: an emergency stop or a fault in it is a hazard.
@@ -153,11 +175,12 @@ impl Supervisor {
         }
     }
 
-    /// Why the command must be zero at `now`, given the stamp of the latest command (if any).
-    pub fn verdict(&mut self, now: u64, command_stamp_ns: Option<u64>) -> Verdict {
+    /// Why the command must be zero at `now`, given when the latest command counts from (if
+    /// one was taken; [`forklift::bridge::CommandGate::counts_from`]).
+    pub fn verdict(&mut self, now: u64, command_from_ns: Option<u64>) -> Verdict {
         let wd = self.watchdog_ns;
-        let silent = now.saturating_sub(self.last_feedback_ns) > wd
-            || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
+        let quiet = self.last_feedback_ns.map(|t| now.saturating_sub(t) > wd);
+        let silent = quiet == [true, true] || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
         if self.bus_off {
             self.raise(StopReason::BusOff, now);
         }
@@ -172,8 +195,10 @@ impl Supervisor {
         }
         let stop = if silent {
             Some(StopReason::DriveSilent)
+        } else if let Some(wheel) = quiet.iter().position(|&q| q) {
+            Some(StopReason::FeedbackLost { wheel: wheel as u8 })
         } else {
-            match command_stamp_ns {
+            match command_from_ns {
                 Some(t) if now.saturating_sub(t) > wd => Some(StopReason::Watchdog),
                 _ => None,
             }
@@ -193,7 +218,8 @@ mod tests {
     fn speaking(s: &mut Supervisor, from: u64, until: u64) {
         let mut t = from;
         while t <= until {
-            s.feedback(t);
+            s.feedback(0, t);
+            s.feedback(1, t);
             s.status(t, false, None);
             t += 10 * MS;
         }
@@ -272,12 +298,34 @@ mod tests {
         // Wheels speaking but no status for 2.5 watchdog periods: silent as well.
         let mut s = Supervisor::new(WD, 0);
         for t in (0..=600).step_by(10) {
-            s.feedback(t * MS);
+            s.feedback(0, t * MS);
+            s.feedback(1, t * MS);
         }
         assert!(!s.verdict(500 * MS, Some(500 * MS)).silent);
         assert_eq!(
             s.verdict(500 * MS + 1, Some(500 * MS + 1)).stop,
             Some(StopReason::DriveSilent)
+        );
+    }
+
+    #[test]
+    fn one_wheel_silent_for_a_watchdog_period_stops_the_truck_and_names_the_wheel() {
+        let mut s = Supervisor::new(WD, 0);
+        speaking(&mut s, 0, 100 * MS);
+        // From 100 ms on only the left wheel (and the status) speak.
+        let mut t = 110 * MS;
+        while t <= 400 * MS {
+            s.feedback(0, t);
+            s.status(t, false, None);
+            t += 10 * MS;
+        }
+        assert_eq!(s.verdict(100 * MS + WD, Some(100 * MS + WD)).stop, None);
+        let v = s.verdict(100 * MS + WD + 1, Some(100 * MS + WD));
+        assert_eq!(v.stop, Some(StopReason::FeedbackLost { wheel: 1 }));
+        assert!(!v.silent, "the drive still speaks: its counters go on");
+        assert_eq!(
+            StopReason::FeedbackLost { wheel: 1 }.to_string(),
+            "no feedback from the right wheel"
         );
     }
 }

@@ -280,7 +280,8 @@ pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
 pub struct SimBridge {
     world: World,
     period_s: f64,
-    watchdog_ns: u64,
+    /// Takes the drive commands and says whether the latest is fresh, by the world's clock.
+    gate: forklift::bridge::CommandGate,
     cmd: Option<DriveCmd>,
     started: bool,
     done: bool,
@@ -326,7 +327,7 @@ impl SimBridge {
             forks_up: lifted,
             world,
             period_s: period_ms as f64 * 1e-3,
-            watchdog_ns: watchdog_ms * 1_000_000,
+            gate: forklift::bridge::CommandGate::new(watchdog_ms * 1_000_000),
             cmd: None,
             started: false,
             done: false,
@@ -431,11 +432,12 @@ impl SimBridge {
         }
     }
 
-    /// The command to apply now: the latest, if fresh; else zero (the watchdog).
+    /// The command to apply now: the latest taken, if fresh by the world's clock
+    /// ([`forklift::bridge::CommandGate`]); else zero (the watchdog).
     fn command(&mut self) -> Twist2 {
         let now = self.world.time_ns();
         match self.cmd {
-            Some(c) if now.saturating_sub(c.header.stamp_ns) <= self.watchdog_ns => {
+            Some(c) if self.gate.fresh(now) => {
                 self.world.command_fresh();
                 Twist2 {
                     v: c.v_mps,
@@ -453,17 +455,28 @@ impl SimBridge {
 }
 
 impl Operator for SimBridge {
-    /// Ticks its watchdog zeroed a stale command count as safety stops.
+    /// Ticks its watchdog zeroed a stale command count as safety stops; commands it refused
+    /// (stamped in the future, or before the last one) as rejected.
     fn counters(&self) -> flow::Counters {
         flow::Counters {
             stops: self.watchdog_trips,
+            rejected: self.gate.refused(),
             ..flow::Counters::default()
         }
     }
 
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
-            (CMD, MsgRef::DriveCmd(c)) => self.cmd = Some(*c),
+            (CMD, MsgRef::DriveCmd(c)) => {
+                // A refused command is dropped and counted; the last one taken ages on.
+                if self
+                    .gate
+                    .offer(c.header.stamp_ns, self.world.time_ns())
+                    .is_ok()
+                {
+                    self.cmd = Some(*c);
+                }
+            }
             (FORKS_CMD, MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
             (STATE | PATH, m) if observe(&mut self.world, m) => {}
             (_, m) => return Err(SIM_BRIDGE.unexpected(input, m)),

@@ -59,6 +59,38 @@ fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans(
 }
 
 #[test]
+fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
+    let mut b = SimBridge::new(&scenario(), 50, 200);
+    let mut out = outputs();
+    b.on_tick(&mut out).unwrap();
+    for _ in 0..40 {
+        let now = b.world().time_ns();
+        b.on_input(
+            forklift::bridge::CMD,
+            MsgRef::DriveCmd(&cmd(now, 0.5)),
+            &mut out,
+        )
+        .unwrap();
+        b.on_tick(&mut out).unwrap();
+    }
+    // One command stamped u64::MAX, one a second ahead, then nothing: both refused.
+    for stamp in [u64::MAX, b.world().time_ns() + 1_000_000_000] {
+        b.on_input(
+            forklift::bridge::CMD,
+            MsgRef::DriveCmd(&cmd(stamp, 0.5)),
+            &mut out,
+        )
+        .unwrap();
+    }
+    for _ in 0..40 {
+        b.on_tick(&mut out).unwrap();
+    }
+    assert_eq!(b.counters().rejected, 2);
+    assert_eq!(b.watchdog_trips, 40 - 4);
+    assert!(b.world().truth_twist().v.abs() < 0.01);
+}
+
+#[test]
 fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
     let mut b = SimBridge::new(&scenario(), 50, 200);
     let mut out = outputs();
