@@ -444,6 +444,74 @@ pub struct FleetProgress {
     pub tasks_done: u32,
 }
 
+/// What the safety layer did with a drive command.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafetyAction {
+    /// Passed on unchanged.
+    #[default]
+    Pass = 0,
+    /// Passed on slower (or turning slower).
+    Capped = 1,
+    /// Replaced by zero.
+    Stopped = 2,
+}
+
+// SAFETY: discriminant 0 is a valid value.
+unsafe impl bytemuck::Zeroable for SafetyAction {}
+
+/// Why the safety layer changed a drive command.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SafetyReason {
+    /// Nothing: the command was within every limit and every field clear.
+    #[default]
+    None = 0,
+    /// A scan return inside the protective field: the truck could not stop before it.
+    ProtectiveField = 1,
+    /// A scan return inside the warning field: the speed is capped.
+    WarningField = 2,
+    /// A limit of the truck (speed, yaw rate, or how fast either may grow).
+    Limit = 3,
+    /// The command, or the latest scan or odometry, is too old.
+    Stale = 4,
+    /// A protective stop holds until the field has been clear for the hold time.
+    Latched = 5,
+    /// Driving where the scanner does not see (reversing behind a front scanner): slow.
+    Blind = 6,
+}
+
+// SAFETY: discriminant 0 is a valid value.
+unsafe impl bytemuck::Zeroable for SafetyReason {}
+
+/// The safety layer's word on the last drive command: what it did and why, and its counts.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct SafetyStatus {
+    /// Stamp of the command (or scan) decided on.
+    pub header: Header,
+    /// What was done.
+    pub action: SafetyAction,
+    /// Why.
+    pub reason: SafetyReason,
+    /// The command as asked, m/s and rad/s.
+    pub v_in_mps: f64,
+    /// The command as asked, rad/s.
+    pub omega_in_rps: f64,
+    /// The command as passed on, m/s.
+    pub v_out_mps: f64,
+    /// The command as passed on, rad/s.
+    pub omega_out_rps: f64,
+    /// How far the protective field reaches beyond the footprint in the direction of travel, m.
+    pub field_m: f64,
+    /// Decisions that stopped the truck, since the start.
+    pub stops: u64,
+    /// Decisions that capped a command, since the start.
+    pub caps: u64,
+}
+
 /// How a node is doing, published by every node once a second.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, bytemuck::Zeroable)]
@@ -606,6 +674,8 @@ messages! {
     FleetOrders(FleetOrders) = "fleet_orders",
     /// [`FleetProgress`].
     FleetProgress(FleetProgress) = "fleet_progress",
+    /// [`SafetyStatus`].
+    Safety(SafetyStatus) = "safety_status",
 }
 
 impl std::fmt::Display for MsgKind {

@@ -29,7 +29,8 @@ small!(
     Health,
     Forks,
     FleetOrders,
-    FleetProgress
+    FleetProgress,
+    SafetyStatus
 );
 
 fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(

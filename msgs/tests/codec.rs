@@ -54,6 +54,20 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 tasks_done: 2,
             })
         }),
+        (header(), f64s(), f64s(), any::<u64>()).prop_map(|(h, v, w, n)| {
+            Msg::from(msgs::SafetyStatus {
+                header: h,
+                action: msgs::SafetyAction::Capped,
+                reason: msgs::SafetyReason::WarningField,
+                v_in_mps: v,
+                omega_in_rps: w,
+                v_out_mps: v * 0.5,
+                omega_out_rps: w * 0.5,
+                field_m: 1.25,
+                stops: n,
+                caps: n / 2,
+            })
+        }),
         (header(), any::<bool>(), any::<bool>()).prop_map(|(h, up, bin)| Msg::from(msgs::Forks {
             header: h,
             lifted: up.into(),
@@ -204,7 +218,7 @@ fn every_kind_is_covered_by_a_name() {
     for k in MsgKind::ALL {
         assert_eq!(MsgKind::from_name(k.name()), Some(*k));
     }
-    assert_eq!(MsgKind::ALL.len(), 12);
+    assert_eq!(MsgKind::ALL.len(), 13);
 }
 
 #[test]

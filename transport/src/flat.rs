@@ -6,7 +6,7 @@ use std::mem::{align_of, offset_of, size_of};
 
 use msgs::{
     CostGrid, DriveCmd, FleetOrders, FleetProgress, Forks, FsmState, Health, LaserScan, Mission,
-    MsgKind, MsgRef, ObstaclePoints, Odometry, Path,
+    MsgKind, MsgRef, ObstaclePoints, Odometry, Path, SafetyStatus,
 };
 use serde::{Serialize, Serializer};
 
@@ -47,18 +47,39 @@ fn enum_ok(bytes: &[u8], offset: usize, max: u32, what: &'static str) -> Result<
 
 /// The largest discriminant of each `#[repr(u32)]` enum of `msgs`.
 mod max {
-    use msgs::{Direction, DriveStatus, Frame, NavState, PlanStatus};
+    use msgs::{Direction, DriveStatus, Frame, NavState, PlanStatus, SafetyAction, SafetyReason};
 
     pub const FRAME: u32 = Frame::Laser as u32;
     pub const PLAN_STATUS: u32 = PlanStatus::StartBlocked as u32;
     pub const DIRECTION: u32 = Direction::Reverse as u32;
     pub const DRIVE_STATUS: u32 = DriveStatus::Stopped as u32;
     pub const NAV_STATE: u32 = NavState::Forks as u32;
+    pub const SAFETY_ACTION: u32 = SafetyAction::Stopped as u32;
+    pub const SAFETY_REASON: u32 = SafetyReason::Blind as u32;
 
     /// Stops the build when `msgs` adds a variant, so that the maxima above are looked at again
     /// (a missed one would drop valid messages as malformed).
     #[allow(dead_code)]
-    fn exhaustive(f: Frame, p: PlanStatus, d: Direction, s: DriveStatus, n: NavState) {
+    fn exhaustive(
+        f: Frame,
+        p: PlanStatus,
+        d: Direction,
+        s: DriveStatus,
+        n: NavState,
+        (a, r): (SafetyAction, SafetyReason),
+    ) {
+        match a {
+            SafetyAction::Pass | SafetyAction::Capped | SafetyAction::Stopped => {}
+        }
+        match r {
+            SafetyReason::None
+            | SafetyReason::ProtectiveField
+            | SafetyReason::WarningField
+            | SafetyReason::Limit
+            | SafetyReason::Stale
+            | SafetyReason::Latched
+            | SafetyReason::Blind => {}
+        }
         match f {
             Frame::Map | Frame::Odom | Frame::Base | Frame::Laser => {}
         }
@@ -171,6 +192,10 @@ flat! {
     FleetProgress => FleetProgress, |b| {
         enum_ok(b, offset_of!(FleetProgress, done), 1, "bad `done` flag")?;
     }
+    SafetyStatus => Safety, |b| {
+        enum_ok(b, offset_of!(SafetyStatus, action), max::SAFETY_ACTION, "bad safety action")?;
+        enum_ok(b, offset_of!(SafetyStatus, reason), max::SAFETY_REASON, "bad safety reason")?;
+    }
 }
 
 /// `bytes` as a `&T`, after checking size, alignment and the fields with invalid bit patterns.
@@ -219,6 +244,7 @@ impl Serialize for WireMsg<'_> {
             MsgRef::Forks(m) => s.serialize_newtype_variant("Msg", 9, "Forks", m),
             MsgRef::FleetOrders(m) => s.serialize_newtype_variant("Msg", 10, "FleetOrders", m),
             MsgRef::FleetProgress(m) => s.serialize_newtype_variant("Msg", 11, "FleetProgress", m),
+            MsgRef::Safety(m) => s.serialize_newtype_variant("Msg", 12, "Safety", m),
         }
     }
 }
@@ -275,6 +301,14 @@ pub(crate) mod tests {
                 done: 1,
                 ..Default::default()
             }),
+            Msg::from(msgs::SafetyStatus {
+                action: msgs::SafetyAction::Stopped,
+                reason: msgs::SafetyReason::Blind,
+                v_in_mps: 1.0,
+                field_m: 1.4,
+                stops: 2,
+                ..Default::default()
+            }),
         ]
     }
 
@@ -308,6 +342,7 @@ pub(crate) mod tests {
             MsgRef::Forks(x) => (x as *const Forks).cast(),
             MsgRef::FleetOrders(x) => (x as *const msgs::FleetOrders).cast(),
             MsgRef::FleetProgress(x) => (x as *const msgs::FleetProgress).cast(),
+            MsgRef::Safety(x) => (x as *const msgs::SafetyStatus).cast(),
         };
         // SAFETY: reads `n` bytes of a live message (padding included, into u64 storage that is
         // only compared, never interpreted as a message with invalid fields).
@@ -357,6 +392,7 @@ pub(crate) mod tests {
                 MsgKind::Forks => offset_of!(Forks, header.frame),
                 MsgKind::FleetOrders => offset_of!(msgs::FleetOrders, header.frame),
                 MsgKind::FleetProgress => offset_of!(msgs::FleetProgress, header.frame),
+                MsgKind::Safety => offset_of!(msgs::SafetyStatus, header.frame),
             };
             // SAFETY: `off + 4 <= bytes.len()`; writes a u32 into the u64 storage.
             unsafe {

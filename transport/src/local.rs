@@ -643,7 +643,8 @@ impl LocalPublisher {
             Health,
             Forks,
             FleetOrders,
-            FleetProgress
+            FleetProgress,
+            Safety
         )
     }
 
