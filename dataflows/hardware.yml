@@ -44,7 +44,8 @@ nodes:
       ticks_per_rev: 4096
       watchdog_ms: 200
     inputs:
-      cmd: { from: clmpc/cmd, delay: 1 }   # the command of tick k is sent at tick k+1
+      cmd: { from: safety/cmd, delay: 1 }   # the command of tick k is sent at tick k+1
+      safety: { from: safety/status, delay: 1 }   # its interventions, for the report
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
 
@@ -102,3 +103,14 @@ nodes:
       state: fsm/state
       path: planner/path
       grid: costmap/grid
+
+  # The safety layer, which trusts none of the stages above: the raw scan and the odometry against
+  # the tracker's command (protective and warning fields, the truck's limits, a latched stop).
+  # The bridge drives what it passes on.
+  - id: safety
+    operator: safety
+    inputs:
+      odom: bridge/odom
+      scan: bridge/scan
+      forks: bridge/forks
+      tracker: clmpc/cmd

@@ -22,7 +22,8 @@ nodes:
     operator: sim_bridge
     params: { scenario: ../sim/scenarios/routes/hall_to_press.yml }
     inputs:
-      cmd: { from: clmpc/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
+      cmd: { from: safety/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
+      safety: { from: safety/status, delay: 1 }   # its interventions, for the report
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
       forks: { from: mission/forks, delay: 1 } # lift / lower, for a mission with a bin
@@ -84,3 +85,14 @@ nodes:
       state: fsm/state
       path: planner/path
       grid: costmap/grid
+
+  # The safety layer, which trusts none of the stages above: the raw scan and the odometry against
+  # the tracker's command (protective and warning fields, the truck's limits, a latched stop).
+  # The bridge drives what it passes on.
+  - id: safety
+    operator: safety
+    inputs:
+      odom: bridge/odom
+      scan: bridge/scan
+      forks: bridge/forks
+      tracker: clmpc/cmd

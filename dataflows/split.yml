@@ -35,7 +35,8 @@ nodes:
     operator: sim_bridge
     params: { scenario: ../sim/scenarios/right_obstacle.yml }
     inputs:
-      cmd: { from: clmpc/cmd, delay: 1 }
+      cmd: { from: safety/cmd, delay: 1 }   # what the safety layer passes on, a tick later
+      safety: { from: safety/status, delay: 1 }   # its interventions, for the report
       state: { from: fsm/state, delay: 1 }
       path: { from: planner/path, delay: 1 }
 
@@ -101,3 +102,15 @@ nodes:
       state: fsm/state
       path: planner/path
       grid: costmap/grid
+
+  # The safety layer, which trusts none of the stages above: the raw scan and the odometry against
+  # the tracker's command (protective and warning fields, the truck's limits, a latched stop).
+  # The bridge drives what it passes on.
+  - id: safety
+    machine: robot
+    operator: safety
+    inputs:
+      odom: bridge/odom
+      scan: bridge/scan
+      forks: bridge/forks
+      tracker: clmpc/cmd

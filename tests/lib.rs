@@ -47,8 +47,8 @@ pub fn graph_with_command_lag(ticks: u32) -> Dataflow {
     graph_variant(
         "dataflow.yml",
         &[(
-            "cmd: { from: clmpc/cmd, delay: 1 }",
-            format!("cmd: {{ from: clmpc/cmd, delay: {ticks} }}"),
+            "cmd: { from: safety/cmd, delay: 1 }",
+            format!("cmd: {{ from: safety/cmd, delay: {ticks} }}"),
         )],
     )
 }

@@ -17,6 +17,8 @@ fn assert_safe(r: &Report) {
         r.scenario
     );
     assert!(r.success, "{}: {}\n{r:#?}", r.scenario, r.reason);
+    // The safety layer never had to stop the stack while it drove safely.
+    assert_eq!(r.safety_stops, 0, "{}: safety stops\n{r:#?}", r.scenario);
 }
 
 #[test]

@@ -206,6 +206,9 @@ pub fn table(runs: &[ScenarioRun]) -> String {
             r.report.corridor_violations.to_string()
         }),
         ("min clearance (m)", |r| opt(r.report.min_clearance_m)),
+        ("safety stops / caps", |r| {
+            format!("{} / {}", r.report.safety_stops, r.report.safety_caps)
+        }),
         ("max lateral error (m)", |r| {
             format!("{:.3}", r.report.max_lateral_error_m)
         }),

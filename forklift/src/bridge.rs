@@ -10,6 +10,7 @@ pub const INPUTS: &[Port] = &[
     Port::optional("state", MsgKind::FsmState),
     Port::optional("path", MsgKind::Path),
     Port::optional("forks", MsgKind::Forks),
+    Port::optional("safety", MsgKind::Safety),
 ];
 
 /// What a bridge gives: the localized pose, the odometry, the scan (all required), and the
@@ -29,6 +30,8 @@ pub const STATE: In = In::of(INPUTS, "state");
 pub const PATH: In = In::of(INPUTS, "path");
 /// Input: the fork command.
 pub const FORKS_CMD: In = In::of(INPUTS, "forks");
+/// Input: the safety layer's status (the simulator counts its interventions).
+pub const SAFETY: In = In::of(INPUTS, "safety");
 /// Output: the localized pose.
 pub const POSE: Out = Out::of(OUTPUTS, "pose");
 /// Output: the odometry.

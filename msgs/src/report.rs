@@ -56,6 +56,13 @@ pub struct Report {
     /// Bins set down at drop stations.
     #[serde(default)]
     pub deliveries: u32,
+    /// Decisions of the safety layer that stopped the truck (its latest status's count; 0
+    /// without a safety layer in the graph).
+    #[serde(default)]
+    pub safety_stops: u64,
+    /// Decisions of the safety layer that slowed a command.
+    #[serde(default)]
+    pub safety_caps: u64,
     /// On a world shared with other forklifts (a fleet): the robot ids of the others it saw;
     /// absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -31,6 +31,7 @@
 #![warn(missing_docs)]
 
 pub mod corridor;
+pub mod generate;
 pub mod geom;
 pub mod lidar;
 pub mod metrics;

@@ -70,6 +70,8 @@ pub struct World {
     last_clearance_m: f64,
     last_lateral_m: f64,
     watchdog_stops: Vec<WatchdogStop>,
+    /// The safety layer's counts of stops and caps, as it last reported them.
+    safety: (u64, u64),
     forks: Forks,
     /// The other forklifts' footprints (a world shared by a fleet): seen and collided with.
     others: Vec<Rect>,
@@ -142,6 +144,7 @@ impl World {
             last_clearance_m: f64::INFINITY,
             last_lateral_m: 0.0,
             watchdog_stops: Vec::new(),
+            safety: (0, 0),
             forks: Forks {
                 lifted: scenario.robot.loaded,
                 loaded: scenario.robot.loaded,
@@ -261,6 +264,11 @@ impl World {
             w.resumed_s = Some(self.time_ns as f64 * 1e-9);
             w.speed_at_resume_mps = Some(self.drive.v);
         }
+    }
+
+    /// Tells the world what the safety layer reported: its counts of stops and caps so far.
+    pub fn set_safety_counts(&mut self, stops: u64, caps: u64) {
+        self.safety = (stops, caps);
     }
 
     /// Tells the world the FSM's current state (it only records it: time and distance in Avoid,
@@ -668,6 +676,8 @@ impl World {
             watchdog_stops: self.watchdog_stops.clone(),
             pickups: f.pickups,
             deliveries: f.deliveries,
+            safety_stops: self.safety.0,
+            safety_caps: self.safety.1,
             // A bridge on a world shared with other forklifts adds these.
             forklifts_seen: None,
             world_messages_refused: None,

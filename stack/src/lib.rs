@@ -31,6 +31,8 @@ pub fn registry() -> Registry {
     clmpc::operator::register(&mut r);
     fsm::operator::register(&mut r);
     monitor::register(&mut r);
+    safety::operator::register(&mut r);
+    safety::rogue::register(&mut r);
     route::operator::register(&mut r);
     sim_bridge::register(&mut r);
     can_rehearsal::register(&mut r);

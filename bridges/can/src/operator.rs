@@ -26,7 +26,7 @@
 use std::sync::{Arc, Mutex};
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
-use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, STATE};
+use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, STATE};
 use forklift::forks;
 use msgs::{DriveCmd, Frame, Header, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
@@ -207,7 +207,7 @@ pub trait Plant: Send {
     fn send_pose(&mut self, out: &mut Outputs) -> bool;
     /// Sends a scan, if one is due.
     fn send_scan(&mut self, out: &mut Outputs);
-    /// Hears what the graph sent the bridge's `state` and `path` inputs.
+    /// Hears what the graph sent the bridge's `state`, `path` and `safety` inputs.
     fn observe(&mut self, msg: MsgRef<'_>);
     /// Whether the run is over (its end then sent on `out`).
     fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError>;
@@ -605,7 +605,9 @@ impl<P: Plant> Operator for CanBridge<P> {
             }
             (FORKS_CMD, MsgRef::Forks(f)) => self.forks_target = Some(f.lifted == 1),
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
-            (STATE, MsgRef::FsmState(_)) | (PATH, MsgRef::Path(_)) => self.plant.observe(msg),
+            (STATE, MsgRef::FsmState(_))
+            | (PATH, MsgRef::Path(_))
+            | (SAFETY, MsgRef::Safety(_)) => self.plant.observe(msg),
             (_, m) => return Err(CAN_BRIDGE.unexpected(input, m)),
         }
         Ok(())

@@ -19,7 +19,7 @@ pub use parked::parked_scenario;
 use flow::{
     Finish, In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry,
 };
-use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SCAN, STATE};
+use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, SCAN, STATE};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
 use serde::Deserialize;
 use sim::{Scenario, World};
@@ -261,11 +261,13 @@ fn finish_with(
 }
 
 /// Records what the stack says that a simulated world keeps for its judgement and its picture:
-/// the FSM's state (time and distance in Avoid) and the planner's paths, as they come on a
-/// bridge's `state` and `path` inputs. `false` for any other message.
+/// the FSM's state (time and distance in Avoid), the planner's paths and the safety layer's
+/// counts, as they come on a bridge's `state`, `path` and `safety` inputs. `false` for any other
+/// message.
 pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
     match msg {
         MsgRef::FsmState(s) => world.set_nav_state(s.state),
+        MsgRef::Safety(s) => world.set_safety_counts(s.stops, s.caps),
         MsgRef::Path(p) => {
             if !p.points.is_empty() {
                 world.push_path(&p.points);
@@ -478,7 +480,7 @@ impl Operator for SimBridge {
                 }
             }
             (FORKS_CMD, MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
-            (STATE | PATH, m) if observe(&mut self.world, m) => {}
+            (STATE | PATH | SAFETY, m) if observe(&mut self.world, m) => {}
             (_, m) => return Err(SIM_BRIDGE.unexpected(input, m)),
         }
         Ok(())

@@ -1,0 +1,87 @@
+# Fault injection: the default graph (dataflow.yml) with its tracker replaced by `constant_cmd`,
+# which drives 1 m/s straight ahead whatever is there. Only the safety layer stands between it and
+# the obstacles: it must stop the truck before each of them.
+#
+#   forkflow sim --dataflow dataflows/rogue.yml sim/scenarios/right_obstacle.yml
+#
+# `forkflow check` validates it, `forkflow graph` draws it (Mermaid).
+robot: forklift-1
+
+machines:
+  - name: robot
+    zenoh: { listen: [tcp/127.0.0.1:7447] }   # loopback only; multicast scouting is always off
+
+nodes:
+  # The world: the simulated forklift (the CAN bridge takes its place on a real truck).
+  - id: bridge
+    operator: sim_bridge
+    params: { scenario: ../sim/scenarios/right_obstacle.yml }
+    inputs:
+      cmd: { from: safety/cmd, delay: 1 }   # the command of tick k drives the world at tick k+1
+      safety: { from: safety/status, delay: 1 }   # its interventions, for the report
+      state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
+      path: { from: planner/path, delay: 1 }   # for the picture
+
+  # The corridor and goal to drive to, from a scenario file (dataflows/route.yml takes them from
+  # the road map instead: the `route` operator).
+  - id: mission
+    operator: mission_source
+    params: { scenario: ../sim/scenarios/right_obstacle.yml }
+    inputs:
+      pose: bridge/pose
+
+  # Section 2.1: lidar beams → obstacle points in the map frame.
+  - id: lidar
+    operator: lidar
+    inputs:
+      scan: bridge/scan
+      pose: bridge/pose
+      mission: mission/mission   # loaded or not: which body box to filter out
+
+  # Section 2.1: obstacle, corridor and inflation layers (eq. 1).
+  - id: costmap
+    operator: costmap
+    inputs:
+      points: lidar/points
+      pose: bridge/pose
+      mission: mission/mission
+
+  # Section 4.2.3: Rotate / Move / Avoid / Stop.
+  - id: fsm
+    operator: fsm
+    inputs:
+      pose: bridge/pose
+      mission: mission/mission
+      grid: costmap/grid
+      path: { from: planner/path, delay: 1 }
+      cmd: { from: rogue/cmd, delay: 1 }
+
+  # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
+  - id: planner
+    operator: planner
+    # A 2 m box blur keeps the A* path's bends within what the tracker can follow: with the
+    # planner's default 1 m, the S-bend after the dynamic block asks for more than 2 rad/m.
+    params: { smoothing_window_m: 2.0 }
+    inputs:
+      grid: costmap/grid
+      pose: bridge/pose
+      mission: mission/mission
+      state: fsm/state
+
+  # In the tracker's place: a command of 1 m/s straight ahead on every pose, blind to all else.
+  - id: rogue
+    operator: constant_cmd
+    params: { v_mps: 1.0, omega_rps: 0.0 }
+    inputs:
+      pose: bridge/pose
+
+  # The safety layer, which trusts none of the stages above: the raw scan and the odometry against
+  # the tracker's command (protective and warning fields, the truck's limits, a latched stop).
+  # The bridge drives what it passes on.
+  - id: safety
+    operator: safety
+    inputs:
+      odom: bridge/odom
+      scan: bridge/scan
+      forks: bridge/forks
+      tracker: rogue/cmd
