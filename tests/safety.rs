@@ -48,13 +48,14 @@ fn a_rogue_tracker_touches_nothing_with_the_layer_and_hits_obstacles_without_it(
             with.collisions, with.safety_stops, with.safety_caps, with.distance_m
         );
         assert_eq!(with.collisions, 0, "{name}: {with:#?}");
-        assert!(with.safety_stops > 0, "{name}: the layer never stopped it");
         let without = run(&off, &s);
         eprintln!(
             "{name}: without {} collision steps, {:.2} m driven",
             without.collisions, without.distance_m
         );
         if without.collisions > 0 {
+            // Where it hits without the layer, the layer stopped it.
+            assert!(with.safety_stops > 0, "{name}: the layer never stopped it");
             hit_without.push(name);
         }
     }

@@ -9,7 +9,7 @@ fn check_accepts_the_default_graph_and_lists_it() {
     let (code, out, err) = forkflow(&["check", "dataflow.yml"]);
     assert_eq!(code, 0, "{err}");
     assert!(
-        out.contains("robot `forklift-1`: 7 node(s) on 1 machine(s)"),
+        out.contains("robot `forklift-1`: 8 node(s) on 1 machine(s)"),
         "{out}"
     );
     assert!(
@@ -17,7 +17,11 @@ fn check_accepts_the_default_graph_and_lists_it() {
         "{out}"
     );
     assert!(
-        out.contains("clmpc/cmd -> bridge/cmd  [drive_cmd]  (delay 1)"),
+        out.contains("safety/cmd -> bridge/cmd  [drive_cmd]  (delay 1)"),
+        "{out}"
+    );
+    assert!(
+        out.contains("clmpc/cmd -> safety/tracker  [drive_cmd]"),
         "{out}"
     );
     assert!(
@@ -38,14 +42,16 @@ fn check_json_names_every_node_and_link() {
         .iter()
         .map(|n| n["id"].as_str().unwrap())
         .collect();
-    // Dependency order: the bridge and the mission first, the tracker last.
+    // Dependency order: the bridge and the mission first, the tracker, then the safety layer
+    // last.
     assert_eq!(
         ids,
         [
-            "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc"
+            "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety"
         ]
     );
-    assert_eq!(v["links"].as_array().unwrap().len(), 24);
+    // The 24 of the stack, the safety layer's 4 inputs and its status to the bridge.
+    assert_eq!(v["links"].as_array().unwrap().len(), 29);
 }
 
 /// Position (line, column) of `value` on the `nth` line (from 0) of `fixture` that contains
@@ -119,7 +125,7 @@ fn graph_prints_a_mermaid_flowchart() {
         "{out}"
     );
     assert!(
-        out.contains("  clmpc -.->|\"cmd: drive_cmd (delay 1)\"| bridge\n"),
+        out.contains("  safety -.->|\"cmd: drive_cmd (delay 1)\"| bridge\n"),
         "{out}"
     );
     let (code, _, _) = forkflow(&["graph", "tests/fixtures/cycle.yml"]);

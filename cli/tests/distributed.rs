@@ -576,7 +576,7 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
         v["robots"][0]["fsm"]["state"] == "Move"
             && v["robots"][0]["nodes"]
                 .as_array()
-                .is_some_and(|n| n.len() == 7 && n.iter().all(|n| n["alive"] == true))
+                .is_some_and(|n| n.len() == 8 && n.iter().all(|n| n["alive"] == true))
     });
     let r = &v["robots"][0];
     assert_eq!(r["robot"], robot.as_str());
@@ -683,7 +683,7 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
     let (code, out, err) = forkflow(&["run", &df_s, "--speed", "5", "--json", "--record", &rec_s]);
     assert_clean_success("run", code, &out, &err);
     assert!(
-        err.contains(&format!("recorded {rec_s}: ")) && err.contains("the traces of 7 node(s)"),
+        err.contains(&format!("recorded {rec_s}: ")) && err.contains("the traces of 8 node(s)"),
         "{err}"
     );
     assert!(!err.contains("does not reach its stop"), "{err}");
@@ -699,17 +699,19 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
     assert_eq!(r["identical"].as_u64(), Some(cmds), "{r}");
     assert_eq!(r["replayed"].as_u64(), Some(cmds), "{r}");
     assert!(r["ticks"].as_u64().unwrap() > 400, "{r}");
-    // Most inputs came from the replayed stack itself; the rest are the bridge's outputs.
+    // Inputs came from the replayed stack itself (over 3000 in 500 ticks) and, as recorded, from
+    // the bridge (its pose, scan, odometry and forks: about as many, now that the safety layer
+    // reads three of them).
     let (from_stack, as_recorded) = (
         r["fed_replayed"].as_u64().unwrap(),
         r["fed_recorded"].as_u64().unwrap(),
     );
-    assert!(from_stack > 3000 && from_stack > as_recorded, "{r}");
+    assert!(from_stack > 3000 && as_recorded > 1000, "{r}");
     let nodes = r["nodes"].as_array().unwrap();
     let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
     assert_eq!(
         names,
-        ["clmpc", "costmap", "fsm", "lidar", "mission", "planner"],
+        ["clmpc", "costmap", "fsm", "lidar", "mission", "planner", "safety"],
         "{r}"
     );
     for n in nodes {

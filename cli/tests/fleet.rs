@@ -78,7 +78,7 @@ fn three_forklifts_as_processes_share_the_factory_under_the_manager() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("forkflow run");
-    // While they work, the offboard machine's router shows all three robots, each with its eight
+    // While they work, the offboard machine's router shows all three robots, each with its nine
     // nodes alive.
     let deadline = Instant::now() + Duration::from_secs(60);
     let seen = loop {
@@ -96,7 +96,7 @@ fn three_forklifts_as_processes_share_the_factory_under_the_manager() {
                     a.iter()
                         .filter(|r| {
                             r["nodes"].as_array().is_some_and(|n| {
-                                n.len() == 8 && n.iter().all(|n| n["alive"] == true)
+                                n.len() == 9 && n.iter().all(|n| n["alive"] == true)
                             })
                         })
                         .filter_map(|r| r["robot"].as_str().map(String::from))

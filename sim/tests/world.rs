@@ -448,6 +448,8 @@ fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
         "watchdog_stops",
         "pickups",
         "deliveries",
+        "safety_stops",
+        "safety_caps",
     ];
     want.sort_unstable();
     assert_eq!(keys, want);

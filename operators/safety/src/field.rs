@@ -183,12 +183,12 @@ mod tests {
         assert!((f.reach_m() - 1.3).abs() < 1e-9);
         assert!(f.contains(Point2::new(0.45 + 1.2 + 0.1 - 0.01, 0.0)));
         assert!(!f.contains(Point2::new(0.45 + 1.2 + 0.1 + 0.01, 0.0)));
-        // Sides: the half width and the 2 cm side margin.
-        assert!(f.contains(Point2::new(1.0, 0.415)));
-        assert!(!f.contains(Point2::new(1.0, 0.425)));
+        // Sides: the half width and the 1 cm side margin.
+        assert!(f.contains(Point2::new(1.0, 0.405)));
+        assert!(!f.contains(Point2::new(1.0, 0.415)));
         // Behind: the side margin only.
-        assert!(f.contains(Point2::new(-0.935, 0.0)));
-        assert!(!f.contains(Point2::new(-0.945, 0.0)));
+        assert!(f.contains(Point2::new(-0.925, 0.0)));
+        assert!(!f.contains(Point2::new(-0.935, 0.0)));
     }
 
     #[test]

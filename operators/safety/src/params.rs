@@ -49,8 +49,9 @@ pub struct SafetyParams {
     /// Added to the field in the direction of travel, m. Default 0.10.
     pub margin_m: f64,
     /// Added to the field at each side (and behind it, going forward), m: at least
-    /// [`crate::field::MIN_SIDE_MARGIN_M`], the sampled sweep's slivers. Default 0.02 (the stack
-    /// passes boxes with 6–9 cm to spare; the scan's range noise is 1–2 cm).
+    /// [`crate::field::MIN_SIDE_MARGIN_M`], the sampled sweep's slivers. Default 0.01: the stack
+    /// swerves past boxes with 4–9 cm to spare, and a wider side margin stopped it there (see
+    /// `docs/safety.md`).
     pub side_margin_m: f64,
     /// The warning field is the protective one driven this much longer at the current speed, s.
     /// Default 1.0.
@@ -90,7 +91,7 @@ impl Default for SafetyParams {
             brake_mps2: 0.5,
             yaw_brake_rps2: 2.0,
             margin_m: 0.10,
-            side_margin_m: 0.02,
+            side_margin_m: 0.01,
             warning_s: 1.0,
             warning_mps: 0.3,
             blind_mps: 0.5,
