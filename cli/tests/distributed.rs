@@ -711,7 +711,9 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
     let names: Vec<&str> = nodes.iter().map(|n| n["node"].as_str().unwrap()).collect();
     assert_eq!(
         names,
-        ["clmpc", "costmap", "fsm", "lidar", "mission", "planner", "safety"],
+        [
+            "clmpc", "costmap", "fsm", "lidar", "mission", "planner", "safety"
+        ],
         "{r}"
     );
     for n in nodes {
