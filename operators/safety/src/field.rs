@@ -26,6 +26,10 @@ pub const MIN_SIDE_MARGIN_M: f64 = 0.005;
 pub struct Field {
     /// Sampled poses, each with its side growth, m.
     poses: Vec<(Pose2, f64)>,
+    /// (sin, cos) of each sampled pose's heading.
+    trig: Vec<(f64, f64)>,
+    /// The box around every sampled box: min x, max x, min y, max y.
+    bounds: [f64; 4],
     footprint: Footprint,
     /// Growth of each sampled box ahead and behind (the margin in the direction of travel, the
     /// side growth the other way), m.
@@ -85,11 +89,40 @@ impl Field {
         }
         let reverse = v < 0.0;
         let moving = v != 0.0;
+        let front_m = if moving && !reverse { p.margin_m } else { 0.0 };
+        let rear_m = if reverse { p.margin_m } else { 0.0 };
+        // Each sampled box's heading once, and the box around them all: most returns of a scan
+        // are outside it and cost one comparison.
+        let trig: Vec<(f64, f64)> = poses.iter().map(|(q, _)| q.yaw.sin_cos()).collect();
+        let mut bounds = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for ((q, side), (sin, cos)) in poses.iter().zip(&trig) {
+            let (xa, xb) = (
+                footprint.front_m + front_m.max(*side),
+                -(footprint.rear_m + rear_m.max(*side)),
+            );
+            let w = footprint.half_width_m() + side;
+            for (bx, by) in [(xa, w), (xa, -w), (xb, w), (xb, -w)] {
+                let (x, y) = (q.x + cos * bx - sin * by, q.y + sin * bx + cos * by);
+                bounds = [
+                    bounds[0].min(x),
+                    bounds[1].max(x),
+                    bounds[2].min(y),
+                    bounds[3].max(y),
+                ];
+            }
+        }
         Field {
             poses,
+            trig,
+            bounds,
             footprint,
-            front_m: if moving && !reverse { p.margin_m } else { 0.0 },
-            rear_m: if reverse { p.margin_m } else { 0.0 },
+            front_m,
+            rear_m,
             reach_m: s.abs() + if moving { p.margin_m } else { 0.0 },
             reverse,
         }
@@ -97,15 +130,21 @@ impl Field {
 
     /// Whether `point` (body frame) lies in the field.
     pub fn contains(&self, point: Point2) -> bool {
+        let b = &self.bounds;
+        if point.x < b[0] || point.x > b[1] || point.y < b[2] || point.y > b[3] {
+            return false;
+        }
         let fp = &self.footprint;
-        self.poses.iter().any(|(q, side)| {
-            let (dx, dy) = (point.x - q.x, point.y - q.y);
-            let (sin, cos) = q.yaw.sin_cos();
-            let (x, y) = (cos * dx + sin * dy, -sin * dx + cos * dy);
-            x <= fp.front_m + self.front_m.max(*side)
-                && x >= -(fp.rear_m + self.rear_m.max(*side))
-                && y.abs() <= fp.half_width_m() + side
-        })
+        self.poses
+            .iter()
+            .zip(&self.trig)
+            .any(|((q, side), (sin, cos))| {
+                let (dx, dy) = (point.x - q.x, point.y - q.y);
+                let (x, y) = (cos * dx + sin * dy, -sin * dx + cos * dy);
+                x <= fp.front_m + self.front_m.max(*side)
+                    && x >= -(fp.rear_m + self.rear_m.max(*side))
+                    && y.abs() <= fp.half_width_m() + side
+            })
     }
 
     /// How far the field reaches beyond the footprint in the direction of travel, m.

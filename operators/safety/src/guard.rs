@@ -96,6 +96,8 @@ impl Guard {
         });
         let mut reach: f64 = 0.0;
         let mut hit = false;
+        // The measured motion's field only where it differs from the command's.
+        let measured = measured.filter(|m| *m != cmd);
         for m in [Some(cmd), measured].into_iter().flatten() {
             let f = Field::protective(fp, m.v, m.omega, &self.p);
             reach = reach.max(f.reach_m());
