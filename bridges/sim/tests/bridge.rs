@@ -58,8 +58,9 @@ fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans(
     assert_eq!(scans, 5);
 }
 
-#[test]
-fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
+/// A bridge (50 ms ticks, 200 ms watchdog) after its start and 2 s at 0.5 m/s, re-commanded
+/// every tick.
+fn driving_for_two_seconds() -> (SimBridge, Outputs) {
     let mut b = SimBridge::new(&scenario(), 50, 200);
     let mut out = outputs();
     b.on_tick(&mut out).unwrap();
@@ -73,6 +74,12 @@ fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
         .unwrap();
         b.on_tick(&mut out).unwrap();
     }
+    (b, out)
+}
+
+#[test]
+fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
+    let (mut b, mut out) = driving_for_two_seconds();
     // One command stamped u64::MAX, one a second ahead, then nothing: both refused.
     for stamp in [u64::MAX, b.world().time_ns() + 1_000_000_000] {
         b.on_input(
@@ -92,20 +99,7 @@ fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
 
 #[test]
 fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
-    let mut b = SimBridge::new(&scenario(), 50, 200);
-    let mut out = outputs();
-    b.on_tick(&mut out).unwrap();
-    // Drive at 0.5 m/s, re-commanded every tick, for 2 s.
-    for _ in 0..40 {
-        let now = b.world().time_ns();
-        b.on_input(
-            forklift::bridge::CMD,
-            MsgRef::DriveCmd(&cmd(now, 0.5)),
-            &mut out,
-        )
-        .unwrap();
-        b.on_tick(&mut out).unwrap();
-    }
+    let (mut b, mut out) = driving_for_two_seconds();
     assert!(
         b.world().truth_twist().v > 0.45,
         "{:?}",
