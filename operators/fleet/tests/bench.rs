@@ -19,7 +19,14 @@ fn quick_bench_row_is_safe_and_complete() {
     assert!((row.throughput_ratio - ratio).abs() < 1e-12);
     assert!((row.safety_cost - (1.0 - ratio)).abs() < 1e-12);
     assert!(row.decision_p50_ms <= row.decision_p99_ms);
-    assert!(row.p99_wait_s >= 0.0 && row.mean_wait_s <= row.p99_wait_s.max(row.mean_wait_s));
+    eprintln!("{row:?}");
+    // Ten robots on one map wait for each other, and the reserved fleet keeps at least three
+    // times the share of the blind fleet's missions one robot at a time would (1/10).
+    assert!(
+        row.mean_wait_s > 0.0 && row.p99_wait_s >= row.mean_wait_s,
+        "{row:?}"
+    );
+    assert!(row.throughput_ratio >= 3.0 / row.robots as f64, "{row:?}");
     let json = serde_json::to_value(row).expect("serialises");
     for key in [
         "nodes",

@@ -8,6 +8,14 @@ use common::Builder;
 use fleet::sim::{Mode, SimConfig, run};
 use roadmap::generate::factory_grid;
 
+/// The reserved fleet does at least three times the share of the collision-blind fleet's
+/// missions that one robot at a time would (`1 / robots`: the blind fleet never waits, so its
+/// throughput is about the robots' count times one robot's). A manager that serialised the
+/// robots would fail it.
+fn reserved_floor(robots: usize) -> f64 {
+    3.0 / robots as f64
+}
+
 #[test]
 fn reserved_fleet_is_conflict_free_and_the_ignored_one_is_not() {
     // The last case is dense and long enough for the table to forget old holds (every 512
@@ -42,8 +50,18 @@ fn reserved_fleet_is_conflict_free_and_the_ignored_one_is_not() {
             "{nodes}/{robots}: ignoring collisions must show conflicts"
         );
         // The reserved fleet cannot beat the fleet that ignores collisions by much (same
-        // missions; it only waits).
+        // missions; it only waits), nor fall far behind it: waiting its turn costs throughput,
+        // serialising the robots would cost most of it.
+        let ratio = r.missions as f64 / free.report.missions as f64;
+        eprintln!(
+            "{nodes} nodes, {robots} robots: {} missions reserved, {} ignoring collisions ({ratio:.2})",
+            r.missions, free.report.missions
+        );
         assert!(r.missions <= free.report.missions + robots as u64);
+        assert!(
+            ratio >= reserved_floor(robots),
+            "{nodes}/{robots}: {ratio:.2} of the blind fleet's missions"
+        );
     }
 }
 
