@@ -73,6 +73,14 @@ fn the_robot_graph_stays_small_and_flat_over_a_soak() {
             .filter_map(|x| x.parse().ok())
             .collect()
     };
+    // The run's ground truth: the blocked corridor ends stopped short of it, as expected, having
+    // touched nothing and never left the corridor, however long it ran.
+    assert!(
+        stdout.lines().any(|l| l.starts_with("success:")),
+        "{stdout}"
+    );
+    assert_eq!(field("collisions"), [0.0], "{stdout}");
+    assert_eq!(field("corridor_violations"), [0.0], "{stdout}");
     let pss = field("machine PSS (MB)");
     assert!(pss[1] < 300.0, "peak {} MB", pss[1]);
     let minutes = field("PSS by minute (MB)");
