@@ -473,6 +473,29 @@ impl NodeIo {
     }
 }
 
+/// `msg`, arrived on `input`: counted, traced for a recorded run, handed to the operator.
+fn deliver(
+    op: &mut dyn Operator,
+    io: &NodeIo,
+    input: &WiredInput,
+    msg: msgs::MsgRef<'_>,
+    out: &mut Outputs,
+    stats: &mut NodeStats,
+) -> Result<(), NodeError> {
+    stats.received(&input.name, msg.header().stamp_ns);
+    if io.tracer.is_some() {
+        io.trace(TraceEvent::Input {
+            input: input.name.clone(),
+            msg: msg.to_owned(),
+        });
+    }
+    op.on_input(input.port, msg, out)
+        .map_err(|error| NodeError::Operator {
+            node: io.node.clone(),
+            error,
+        })
+}
+
 /// The node's loop: what arrives goes to the operator as it comes, a tick every period, health
 /// once a second; until the operator ends the run or `stop` is set.
 fn drive(
@@ -506,39 +529,16 @@ fn drive(
         for &i in &ready {
             let input = &io.inputs[i];
             loop {
-                // Owned, so that the sample's block goes back before the operator's sends.
-                let msg = match &input.link {
+                match &input.link {
                     InputPort::Local(sub) => match sub.receive() {
-                        Ok(Some(sample)) => {
-                            let stamp = sample.msg().header().stamp_ns;
-                            stats.received(&input.name, stamp);
-                            if io.tracer.is_some() {
-                                io.trace(TraceEvent::Input {
-                                    input: input.name.clone(),
-                                    msg: sample.msg().to_owned(),
-                                });
-                            }
-                            op.on_input(input.port, sample.msg(), out)
-                                .map_err(|e| fail(&io.node, e))?;
-                            None
-                        }
+                        // Read in place from its shared-memory block.
+                        Ok(Some(sample)) => deliver(op, io, input, sample.msg(), out, stats)?,
                         _ => break,
                     },
                     InputPort::Remote(sub) => match sub.try_recv() {
-                        Some(msg) => Some(msg),
+                        Some(msg) => deliver(op, io, input, msg.as_ref(), out, stats)?,
                         None => break,
                     },
-                };
-                if let Some(msg) = msg {
-                    stats.received(&input.name, msg.header().stamp_ns);
-                    if io.tracer.is_some() {
-                        io.trace(TraceEvent::Input {
-                            input: input.name.clone(),
-                            msg: msg.clone(),
-                        });
-                    }
-                    op.on_input(input.port, msg.as_ref(), out)
-                        .map_err(|e| fail(&io.node, e))?;
                 }
                 io.flush(out, stats)?;
             }

@@ -58,6 +58,16 @@ fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans(
     assert_eq!(scans, 5);
 }
 
+/// A command of 0.5 m/s stamped `stamp_ns`, on the bridge's `cmd`.
+fn command(b: &mut SimBridge, out: &mut Outputs, stamp_ns: u64) {
+    b.on_input(
+        forklift::bridge::CMD,
+        MsgRef::DriveCmd(&cmd(stamp_ns, 0.5)),
+        out,
+    )
+    .unwrap();
+}
+
 /// A bridge (50 ms ticks, 200 ms watchdog) after its start and 2 s at 0.5 m/s, re-commanded
 /// every tick.
 fn driving_for_two_seconds() -> (SimBridge, Outputs) {
@@ -66,12 +76,7 @@ fn driving_for_two_seconds() -> (SimBridge, Outputs) {
     b.on_tick(&mut out).unwrap();
     for _ in 0..40 {
         let now = b.world().time_ns();
-        b.on_input(
-            forklift::bridge::CMD,
-            MsgRef::DriveCmd(&cmd(now, 0.5)),
-            &mut out,
-        )
-        .unwrap();
+        command(&mut b, &mut out, now);
         b.on_tick(&mut out).unwrap();
     }
     (b, out)
@@ -82,12 +87,7 @@ fn a_command_stamped_in_the_future_is_refused_and_the_last_one_goes_stale() {
     let (mut b, mut out) = driving_for_two_seconds();
     // One command stamped u64::MAX, one a second ahead, then nothing: both refused.
     for stamp in [u64::MAX, b.world().time_ns() + 1_000_000_000] {
-        b.on_input(
-            forklift::bridge::CMD,
-            MsgRef::DriveCmd(&cmd(stamp, 0.5)),
-            &mut out,
-        )
-        .unwrap();
+        command(&mut b, &mut out, stamp);
     }
     for _ in 0..40 {
         b.on_tick(&mut out).unwrap();
@@ -139,12 +139,7 @@ fn without_a_fresh_command_the_watchdog_stops_the_forklift() {
     assert_eq!(w.resumed_s, None);
     // A fresh command closes it.
     let now = b.world().time_ns();
-    b.on_input(
-        forklift::bridge::CMD,
-        MsgRef::DriveCmd(&cmd(now, 0.5)),
-        &mut out,
-    )
-    .unwrap();
+    command(&mut b, &mut out, now);
     b.on_tick(&mut out).unwrap();
     let w = b.world().report(0.0).watchdog_stops[0].clone();
     // The tick that applies it, at the command's own time.

@@ -24,17 +24,17 @@ pub const MIN_SIDE_MARGIN_M: f64 = 0.005;
 /// sweep, grown by margins.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
-    /// Sampled poses, each with its side growth, m.
-    poses: Vec<(Pose2, f64)>,
+    /// Sampled poses of the control point.
+    poses: Vec<Pose2>,
     /// (sin, cos) of each sampled pose's heading.
     trig: Vec<(f64, f64)>,
     /// The box around every sampled box: min x, max x, min y, max y.
     bounds: [f64; 4],
-    footprint: Footprint,
-    /// Growth of each sampled box ahead and behind (the margin in the direction of travel, the
-    /// side growth the other way), m.
-    front_m: f64,
-    rear_m: f64,
+    /// Each sampled box, around its pose: how far ahead, behind and to each side it reaches (the
+    /// footprint grown by the margin in the direction of travel, the side margin elsewhere), m.
+    ahead_m: f64,
+    behind_m: f64,
+    half_width_m: f64,
     /// How far the field reaches beyond the footprint in the direction of travel, m.
     reach_m: f64,
     /// Whether the travel is reverse.
@@ -66,7 +66,7 @@ impl Field {
             x0.signum() * (x0.abs() - slow).max(0.0)
         };
         let s = v * t_const + v * v.abs() / (2.0 * p.brake_mps2);
-        let mut poses = vec![(Pose2::new(0.0, 0.0, 0.0), p.side_margin_m)];
+        let mut poses = vec![Pose2::new(0.0, 0.0, 0.0)];
         let (mut q, mut last) = (Pose2::new(0.0, 0.0, 0.0), Pose2::new(0.0, 0.0, 0.0));
         let steps = ((t_end / INTEGRATION_S).ceil() as usize).max(1);
         let dt = t_end / steps as f64;
@@ -83,30 +83,37 @@ impl Field {
             if (moved >= STEP_M || (q.yaw - last.yaw).abs() >= STEP_RAD || k + 1 == steps)
                 && poses.len() < MAX_SAMPLES
             {
-                poses.push((q, p.side_margin_m));
+                poses.push(q);
                 last = q;
             }
         }
         let reverse = v < 0.0;
         let moving = v != 0.0;
-        let front_m = if moving && !reverse { p.margin_m } else { 0.0 };
-        let rear_m = if reverse { p.margin_m } else { 0.0 };
+        let side = p.side_margin_m;
+        let ahead_m = footprint.front_m
+            + if moving && !reverse {
+                p.margin_m.max(side)
+            } else {
+                side
+            };
+        let behind_m = footprint.rear_m + if reverse { p.margin_m.max(side) } else { side };
+        let half_width_m = footprint.half_width_m() + side;
         // Each sampled box's heading once, and the box around them all: most returns of a scan
         // are outside it and cost one comparison.
-        let trig: Vec<(f64, f64)> = poses.iter().map(|(q, _)| q.yaw.sin_cos()).collect();
+        let trig: Vec<(f64, f64)> = poses.iter().map(|q| q.yaw.sin_cos()).collect();
         let mut bounds = [
             f64::INFINITY,
             f64::NEG_INFINITY,
             f64::INFINITY,
             f64::NEG_INFINITY,
         ];
-        for ((q, side), (sin, cos)) in poses.iter().zip(&trig) {
-            let (xa, xb) = (
-                footprint.front_m + front_m.max(*side),
-                -(footprint.rear_m + rear_m.max(*side)),
-            );
-            let w = footprint.half_width_m() + side;
-            for (bx, by) in [(xa, w), (xa, -w), (xb, w), (xb, -w)] {
+        for (q, (sin, cos)) in poses.iter().zip(&trig) {
+            for (bx, by) in [
+                (ahead_m, half_width_m),
+                (ahead_m, -half_width_m),
+                (-behind_m, half_width_m),
+                (-behind_m, -half_width_m),
+            ] {
                 let (x, y) = (q.x + cos * bx - sin * by, q.y + sin * bx + cos * by);
                 bounds = [
                     bounds[0].min(x),
@@ -120,9 +127,9 @@ impl Field {
             poses,
             trig,
             bounds,
-            footprint,
-            front_m,
-            rear_m,
+            ahead_m,
+            behind_m,
+            half_width_m,
             reach_m: s.abs() + if moving { p.margin_m } else { 0.0 },
             reverse,
         }
@@ -134,17 +141,11 @@ impl Field {
         if point.x < b[0] || point.x > b[1] || point.y < b[2] || point.y > b[3] {
             return false;
         }
-        let fp = &self.footprint;
-        self.poses
-            .iter()
-            .zip(&self.trig)
-            .any(|((q, side), (sin, cos))| {
-                let (dx, dy) = (point.x - q.x, point.y - q.y);
-                let (x, y) = (cos * dx + sin * dy, -sin * dx + cos * dy);
-                x <= fp.front_m + self.front_m.max(*side)
-                    && x >= -(fp.rear_m + self.rear_m.max(*side))
-                    && y.abs() <= fp.half_width_m() + side
-            })
+        self.poses.iter().zip(&self.trig).any(|(q, (sin, cos))| {
+            let (dx, dy) = (point.x - q.x, point.y - q.y);
+            let (x, y) = (cos * dx + sin * dy, -sin * dx + cos * dy);
+            x <= self.ahead_m && x >= -self.behind_m && y.abs() <= self.half_width_m
+        })
     }
 
     /// How far the field reaches beyond the footprint in the direction of travel, m.
@@ -155,14 +156,13 @@ impl Field {
     /// The two corners of the field's leading edge (the far end's, ahead or behind as the truck
     /// travels), body frame: what a scanner must see for the field to be watched.
     pub fn leading_corners(&self) -> [Point2; 2] {
-        let (q, side) = self.poses[self.poses.len() - 1];
-        let fp = &self.footprint;
+        let q = self.poses[self.poses.len() - 1];
         let x = if self.reverse {
-            -(fp.rear_m + self.rear_m.max(side))
+            -self.behind_m
         } else {
-            fp.front_m + self.front_m.max(side)
+            self.ahead_m
         };
-        let w = fp.half_width_m() + side;
+        let w = self.half_width_m;
         let (sin, cos) = q.yaw.sin_cos();
         [w, -w].map(|y| Point2::new(q.x + cos * x - sin * y, q.y + sin * x + cos * y))
     }
