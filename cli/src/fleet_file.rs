@@ -105,8 +105,10 @@ pub fn run(path: &Path, machine: Option<&str>, speed: f64, tick_ms: u64, json: b
             }
             Some(r) => {
                 let m = |k: &str| r[k].as_f64().map_or("—".to_string(), |x| format!("{x:.3}"));
+                let pace = runtime::pace::describe(&r["pacing"])
+                    .map_or(String::new(), |p| format!("; pace {p}"));
                 println!(
-                    "{id}: {} — {done}/{} missions; {} collision steps, {} corridor violations, {:.1} m driven, min clearance {} m, closest forklift {} m",
+                    "{id}: {} — {done}/{} missions; {} collision steps, {} corridor violations, {:.1} m driven, min clearance {} m, closest forklift {} m{pace}",
                     if ok { "success" } else { "FAILED" },
                     file.manager.missions,
                     r["collisions"],

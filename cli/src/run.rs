@@ -139,7 +139,12 @@ pub fn run_graph_file(
         Ok(RunEnd::Finished(v)) => {
             let success = v["success"].as_bool().unwrap_or(false);
             if json {
-                println!("{}", v["report"]);
+                // The world's report, and how the run was paced.
+                let mut r = v["report"].clone();
+                if let Some(o) = r.as_object_mut() {
+                    o.insert("pacing".into(), v["pacing"].clone());
+                }
+                println!("{r}");
             } else {
                 println!(
                     "{}: {}",
@@ -216,6 +221,9 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
 /// The figures only a run as processes has: the control loop's latency (the bridge's output to
 /// the command that answers it) and the machine's memory.
 fn print_process_figures(v: &serde_json::Value) {
+    if let Some(line) = runtime::pace::describe(&v["pacing"]) {
+        println!("  pace                 {line}");
+    }
     if let Some(loops) = v["loop_latency_us"].as_object() {
         for (input, h) in loops {
             println!(

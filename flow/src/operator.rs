@@ -189,6 +189,19 @@ pub trait Operator: Send {
     fn counters(&self) -> Counters {
         Counters::default()
     }
+
+    /// Whether this source's next tick should wait for the graph's answer to its last one, and
+    /// for at most how long of wall time; `None` (the default): tick when due.
+    ///
+    /// Asked only by an executor paced by the wall clock and running faster than it
+    /// (`forkflow run --speed` above 1): a simulated world answers here so that it never outruns
+    /// a stack that a slow computer cannot keep at the pace asked (see
+    /// `forklift::bridge::Pacer`). The executor ticks anyway when the bound has passed, so a
+    /// dead or hung stage still shows as it would on the truck. The in-process executor, whose
+    /// lockstep delivers every answer before the next tick, never asks.
+    fn awaiting(&self) -> Option<std::time::Duration> {
+        None
+    }
 }
 
 #[cfg(test)]

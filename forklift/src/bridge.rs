@@ -142,6 +142,74 @@ impl CommandGate {
     }
 }
 
+/// How a simulated world keeps pace with the stack when a rehearsal runs faster than real time
+/// (`forkflow run --speed` above 1), so that a computer slower than the pace asked makes the run
+/// slower, never the truck's behaviour worse.
+///
+/// The stack's loop runs from a scan to a command: everything after the lidar works on the scan's
+/// data, and the tracker stamps its command with the pose it was computed from. After a tick that
+/// sent a scan, the world's next step waits (through the executor:
+/// `flow::Operator::awaiting`) for a command stamped no earlier than that scan, for at most the
+/// watchdog's period of wall time: at 1× the command would have been stale by then anyway. A
+/// wait that runs out means the stack is not answering (a stage dead, hung or restarting): the
+/// world stops waiting and runs at the pace asked, so its watchdog trips in graph time as it
+/// would on the truck, until a command comes again. Before the first command nothing waits
+/// either (the stack is still starting).
+///
+/// It changes only when the world steps, never what it computes: a paced run replays bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pacer {
+    bound: std::time::Duration,
+    /// The stamp of the scan whose answer is awaited.
+    asked_ns: Option<u64>,
+    /// A command came since the last wait that ran out.
+    live: bool,
+}
+
+impl Pacer {
+    /// A pacer that waits at most `watchdog_ns` of wall time for an answer.
+    pub const fn new(watchdog_ns: u64) -> Self {
+        Self {
+            bound: std::time::Duration::from_nanos(watchdog_ns),
+            asked_ns: None,
+            live: false,
+        }
+    }
+
+    /// A scan stamped `stamp_ns` went out: the next step waits for its answer.
+    pub fn asked(&mut self, stamp_ns: u64) {
+        self.asked_ns = Some(stamp_ns);
+    }
+
+    /// A command stamped `stamp_ns` was taken: the stack is answering, and this answers the scan
+    /// awaited if it is stamped no earlier.
+    pub fn answered(&mut self, stamp_ns: u64) {
+        self.live = true;
+        if self.asked_ns.is_some_and(|asked| stamp_ns >= asked) {
+            self.asked_ns = None;
+        }
+    }
+
+    /// How long the next step may still wait: the bound while a scan is unanswered by a stack
+    /// that answers; else `None`.
+    pub fn awaiting(&self) -> Option<std::time::Duration> {
+        (self.live && self.asked_ns.is_some()).then_some(self.bound)
+    }
+
+    /// The most it waits, wall time.
+    pub fn bound(&self) -> std::time::Duration {
+        self.bound
+    }
+
+    /// The world steps now. An answer still missing means the wait ran out (or nothing waited,
+    /// at real time): no more waiting until a command comes.
+    pub fn stepping(&mut self) {
+        if self.asked_ns.take().is_some() {
+            self.live = false;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,5 +254,37 @@ mod tests {
         assert_eq!(g.offer(600 * MS, 750 * MS), Ok(()));
         assert!(g.fresh(800 * MS));
         assert!(!g.fresh(800 * MS + 1));
+    }
+
+    #[test]
+    fn the_world_waits_for_the_answer_to_its_scan_and_not_for_a_stack_that_stopped_answering() {
+        use std::time::Duration;
+        let mut p = Pacer::new(200 * MS);
+        // Starting: no command yet, nothing waits.
+        p.asked(0);
+        assert_eq!(p.awaiting(), None);
+        p.stepping();
+        // The stack answers: from now on a scan's answer is awaited, for at most 200 ms.
+        p.answered(0);
+        p.asked(50 * MS);
+        assert_eq!(p.awaiting(), Some(Duration::from_millis(200)));
+        // A late command answering an earlier scan is not the answer.
+        p.answered(0);
+        assert_eq!(p.awaiting(), Some(Duration::from_millis(200)));
+        p.answered(50 * MS);
+        assert_eq!(p.awaiting(), None);
+        p.stepping();
+        // A tick without a scan awaits nothing.
+        assert_eq!(p.awaiting(), None);
+        p.stepping();
+        // The wait runs out (the world steps unanswered): no more waiting, even for a new scan,
+        // until a command comes again.
+        p.asked(150 * MS);
+        assert!(p.awaiting().is_some());
+        p.stepping();
+        p.asked(200 * MS);
+        assert_eq!(p.awaiting(), None);
+        p.answered(150 * MS);
+        assert_eq!(p.awaiting(), Some(Duration::from_millis(200)));
     }
 }

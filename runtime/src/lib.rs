@@ -6,7 +6,8 @@
 //! - [`node::run_node`]: one node's loop — wait on every input at once, hand each message to the
 //!   operator (in place, a [`msgs::MsgRef`] into the shared-memory sample, for a local input),
 //!   publish what it sends, and tick it every `tick / speed` of wall time (sources: the bridge
-//!   steps its world there). Every output is also a zenoh *tap*: encoded and put on
+//!   steps its world there; above real time it may hold its tick for the stack's answer,
+//!   [`pace`]). Every output is also a zenoh *tap*: encoded and put on
 //!   `forkflow/<robot>/<node>/<output>` only while a remote subscriber matches — which is also how
 //!   an input on another machine is fed. Each node holds a liveliness token and puts a
 //!   [`msgs::Health`] once a second on `forkflow/<robot>/@health/<node>`.
@@ -22,6 +23,7 @@ pub mod fleet_link;
 pub mod graph;
 pub mod latency;
 pub mod node;
+pub mod pace;
 pub mod recording;
 pub mod watch;
 

@@ -239,10 +239,13 @@ pub fn run_node(
         restarts: opts.restarts,
         ..NodeStats::default()
     };
-    let exit = drive(&mut *op, &io, &mut list, &mut out, &mut stats, opts, &stop)?;
+    let mut pace = crate::pace::Pace::new(opts.speed, opts.tick);
+    let exit = drive(
+        &mut *op, &io, &mut list, &mut out, &mut stats, &mut pace, opts, &stop,
+    )?;
     drop(list);
     if let NodeExit::Finished(f) = &exit {
-        write_report(opts, f, &stats);
+        write_report(opts, f, &stats, &pace);
     }
     io.trace(TraceEvent::Stop);
     op.on_stop(&mut out);
@@ -497,13 +500,16 @@ fn deliver(
 }
 
 /// The node's loop: what arrives goes to the operator as it comes, a tick every period, health
-/// once a second; until the operator ends the run or `stop` is set.
+/// once a second; until the operator ends the run or `stop` is set. Above real time a tick the
+/// operator holds ([`Operator::awaiting`]) waits for what it awaits, up to the bound it gives.
+#[allow(clippy::too_many_arguments)]
 fn drive(
     op: &mut dyn Operator,
     io: &NodeIo,
     list: &mut transport::WaitList<'_>,
     out: &mut Outputs,
     stats: &mut NodeStats,
+    pace: &mut crate::pace::Pace,
     opts: &NodeOptions,
     stop: &AtomicBool,
 ) -> Result<NodeExit, NodeError> {
@@ -514,9 +520,12 @@ fn drive(
     let period = Duration::from_secs_f64(opts.tick.as_secs_f64() / opts.speed.max(1e-3));
     let mut next_tick = Instant::now();
     let mut next_health = Instant::now();
+    // While the due tick is held for the operator's answer: until when at the latest.
+    let mut held_until: Option<Instant> = None;
     let mut ready: Vec<usize> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
-        let timeout = next_tick
+        let timeout = held_until
+            .unwrap_or(next_tick)
             .saturating_duration_since(Instant::now())
             .min(Duration::from_millis(100));
         ready.clear();
@@ -544,18 +553,33 @@ fn drive(
             }
         }
         let now = Instant::now();
-        if now >= next_tick {
+        let hold = match op.awaiting() {
+            Some(bound) if pace.waits() && now >= next_tick => {
+                let until = *held_until.get_or_insert(next_tick + bound);
+                now < until
+            }
+            _ => false,
+        };
+        if now >= next_tick && !hold {
+            let waited = match held_until.take() {
+                Some(_) => now - next_tick,
+                None => Duration::ZERO,
+            };
+            pace.tick(now, waited);
             io.trace(TraceEvent::Tick);
             op.on_tick(out).map_err(|e| fail(&io.node, e))?;
             io.flush(out, stats)?;
             next_tick += period;
             if next_tick < now {
-                next_tick = now + period; // fell behind: do not burst to catch up
+                next_tick = now + period; // fell behind (or waited): do not burst to catch up
             }
         }
         if now >= next_health {
             if let Some(h) = &io.health {
                 h.publish(stats, op.counters());
+            }
+            if let Some(line) = pace.slow_line(now) {
+                eprintln!("{line}");
             }
             next_health = now + Duration::from_secs(1);
         }
@@ -681,13 +705,14 @@ impl Health {
     }
 }
 
-fn write_report(opts: &NodeOptions, f: &Finish, stats: &NodeStats) {
+fn write_report(opts: &NodeOptions, f: &Finish, stats: &NodeStats, pace: &crate::pace::Pace) {
     let Some(path) = &opts.report else { return };
     let v = serde_json::json!({
         "success": f.success,
         "reason": f.reason,
         "report": f.report,
         "loop_latency_us": stats.loops_json(),
+        "pacing": pace.json(),
     });
     let _ = std::fs::write(path, v.to_string());
 }

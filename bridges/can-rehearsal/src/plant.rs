@@ -79,16 +79,26 @@ impl Plant for SimPlant {
         true
     }
 
-    fn send_scan(&mut self, out: &mut Outputs) {
+    fn send_scan(&mut self, out: &mut Outputs) -> Option<u64> {
         let world = self.drive.world_mut();
-        if world.scan_due() {
-            world.fill_scan(&mut self.scan);
-            out.send(forklift::bridge::SCAN, msgs::boxed_copy(&*self.scan));
+        if !world.scan_due() {
+            return None;
         }
+        world.fill_scan(&mut self.scan);
+        out.send(forklift::bridge::SCAN, msgs::boxed_copy(&*self.scan));
+        Some(self.scan.header.stamp_ns)
     }
 
     fn observe(&mut self, msg: MsgRef<'_>) {
         sim_bridge::observe(self.drive.world_mut(), msg);
+    }
+
+    fn watchdog_tripped(&mut self, last_command_ns: u64) {
+        self.drive.world_mut().watchdog_tripped(last_command_ns);
+    }
+
+    fn command_fresh(&mut self) {
+        self.drive.world_mut().command_fresh();
     }
 
     fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError> {

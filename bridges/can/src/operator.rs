@@ -205,14 +205,20 @@ pub trait Plant: Send {
     fn step(&mut self, period_ns: u64);
     /// Sends the pose on the map, if the plant has one; `false`: the bridge sends its odometry.
     fn send_pose(&mut self, out: &mut Outputs) -> bool;
-    /// Sends a scan, if one is due.
-    fn send_scan(&mut self, out: &mut Outputs);
+    /// Sends a scan, if one is due, and says its stamp (the stack's answer to it paces a
+    /// rehearsal above real time: [`forklift::bridge::Pacer`]).
+    fn send_scan(&mut self, out: &mut Outputs) -> Option<u64>;
     /// Hears what the graph sent the bridge's `state`, `path` and `safety` inputs.
     fn observe(&mut self, msg: MsgRef<'_>);
     /// Whether the run is over (its end then sent on `out`).
     fn finish(&mut self, out: &mut Outputs) -> Result<bool, OpError>;
     /// The run stops before the plant ended it.
     fn abandon(&mut self);
+    /// The bridge's watchdog zeroed the drive this tick: the last command taken counted from
+    /// `last_command_ns` (a simulated world keeps it for its report).
+    fn watchdog_tripped(&mut self, _last_command_ns: u64) {}
+    /// The bridge drives a fresh command this tick.
+    fn command_fresh(&mut self) {}
 }
 
 /// A real truck: nothing but the drive on the bus.
@@ -227,7 +233,9 @@ impl Plant for Truck {
     fn send_pose(&mut self, _out: &mut Outputs) -> bool {
         false
     }
-    fn send_scan(&mut self, _out: &mut Outputs) {}
+    fn send_scan(&mut self, _out: &mut Outputs) -> Option<u64> {
+        None
+    }
     fn observe(&mut self, _msg: MsgRef<'_>) {}
     fn finish(&mut self, _out: &mut Outputs) -> Result<bool, OpError> {
         Ok(false)
@@ -254,6 +262,9 @@ pub struct CanBridge<P: Plant = Truck> {
     twist: Twist2,
     supervisor: Supervisor,
     gate: forklift::bridge::CommandGate,
+    /// In a rehearsal above real time, the plant's step waits for the answer to its scan (a
+    /// truck sends no scan of its own, so it never waits).
+    pacer: forklift::bridge::Pacer,
     stats: BridgeStats,
     stats_handle: Option<StatsHandle>,
     odom_seq: u64,
@@ -298,6 +309,7 @@ impl<P: Plant> CanBridge<P> {
             twist: Twist2::default(),
             supervisor: Supervisor::new(cfg.watchdog_ms * 1_000_000, clock_ns),
             gate: forklift::bridge::CommandGate::new(cfg.watchdog_ms * 1_000_000),
+            pacer: forklift::bridge::Pacer::new(cfg.watchdog_ms * 1_000_000),
             stats: BridgeStats::default(),
             stats_handle: None,
             odom_seq: 0,
@@ -371,7 +383,13 @@ impl<P: Plant> CanBridge<P> {
         if let Some(r) = reason {
             self.stats.stop_ticks.count(r);
             self.stats.last_reason = Some((r, now));
+            if let (StopReason::Watchdog, Some(from)) = (r, self.gate.counts_from()) {
+                self.plant.watchdog_tripped(from);
+            }
             return DriveCommand::default();
+        }
+        if self.cmd.is_some() {
+            self.plant.command_fresh();
         }
         match self.cmd {
             Some(c) if c.v_mps.is_finite() && c.omega_rps.is_finite() => {
@@ -571,7 +589,9 @@ impl<P: Plant> CanBridge<P> {
             out.send(POSE, pose);
         }
         out.send(ODOM, odom);
-        self.plant.send_scan(out);
+        if let Some(stamp) = self.plant.send_scan(out) {
+            self.pacer.asked(stamp);
+        }
     }
 
     fn share_stats(&self) {
@@ -593,13 +613,25 @@ impl<P: Plant> Operator for CanBridge<P> {
         }
     }
 
+    /// In a rehearsal above real time, the step after a scan waits for the command that
+    /// answers it ([`forklift::bridge::Pacer`]); on a truck, never.
+    fn awaiting(&self) -> Option<std::time::Duration> {
+        if self.done {
+            return None;
+        }
+        self.pacer.awaiting()
+    }
+
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
             (CMD, MsgRef::DriveCmd(c)) => {
                 // Timed by the bridge's clock; a refused command is dropped and counted, the
                 // last one taken ages on.
                 match self.gate.offer(c.header.stamp_ns, self.time_ns()) {
-                    Ok(()) => self.cmd = Some(*c),
+                    Ok(()) => {
+                        self.pacer.answered(c.header.stamp_ns);
+                        self.cmd = Some(*c);
+                    }
                     Err(_) => self.stats.refused_commands += 1,
                 }
             }
@@ -618,6 +650,7 @@ impl<P: Plant> Operator for CanBridge<P> {
             return Ok(());
         }
         if self.started {
+            self.pacer.stepping();
             let now = self.time_ns();
             let cmd = self.command(now);
             self.send_command(cmd);

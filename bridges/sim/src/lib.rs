@@ -284,6 +284,8 @@ pub struct SimBridge {
     period_s: f64,
     /// Takes the drive commands and says whether the latest is fresh, by the world's clock.
     gate: forklift::bridge::CommandGate,
+    /// Above real time, the world's step waits for the stack's answer to its scan.
+    pacer: forklift::bridge::Pacer,
     cmd: Option<DriveCmd>,
     started: bool,
     done: bool,
@@ -330,6 +332,7 @@ impl SimBridge {
             world,
             period_s: period_ms as f64 * 1e-3,
             gate: forklift::bridge::CommandGate::new(watchdog_ms * 1_000_000),
+            pacer: forklift::bridge::Pacer::new(watchdog_ms * 1_000_000),
             cmd: None,
             started: false,
             done: false,
@@ -364,7 +367,7 @@ impl SimBridge {
                     b[*index] = Some(self.world.footprint());
                 }
             }
-            Some(Seat::Shared(w)) => w.post(&self.world.footprint()),
+            Some(Seat::Shared(w)) => w.post(&self.world.footprint(), self.world.time_ns()),
             None => {}
         }
     }
@@ -410,6 +413,7 @@ impl SimBridge {
         out.send(ODOM, self.world.odometry());
         if self.world.scan_due() {
             self.world.fill_scan(&mut self.scan);
+            self.pacer.asked(self.scan.header.stamp_ns);
             out.send(SCAN, msgs::boxed_copy(&*self.scan));
         }
     }
@@ -432,6 +436,14 @@ impl SimBridge {
         } else if lifted && self.fork_height_m <= 0.0 {
             self.world.set_forks(false);
         }
+    }
+
+    /// The world time the other forklifts of a shared world should have reached before this one
+    /// steps: a tick behind its own.
+    fn others_due_ns(&self) -> u64 {
+        self.world
+            .time_ns()
+            .saturating_sub((self.period_s * 1e9).round() as u64)
     }
 
     /// The command to apply now: the latest taken, if fresh by the world's clock
@@ -467,6 +479,20 @@ impl Operator for SimBridge {
         }
     }
 
+    /// Above real time, the step after a scan waits for the command that answers it
+    /// ([`forklift::bridge::Pacer`]).
+    /// In a world shared over zenoh, also while another forklift that keeps moving is more
+    /// than a tick behind this one ([`shared::SharedWorld::lagging`]), for as long.
+    fn awaiting(&self) -> Option<std::time::Duration> {
+        if self.done {
+            return None;
+        }
+        self.pacer.awaiting().or_else(|| match &self.seat {
+            Some(Seat::Shared(w)) if w.lagging(self.others_due_ns()) => Some(self.pacer.bound()),
+            _ => None,
+        })
+    }
+
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
         match (input, msg) {
             (CMD, MsgRef::DriveCmd(c)) => {
@@ -476,6 +502,7 @@ impl Operator for SimBridge {
                     .offer(c.header.stamp_ns, self.world.time_ns())
                     .is_ok()
                 {
+                    self.pacer.answered(c.header.stamp_ns);
                     self.cmd = Some(*c);
                 }
             }
@@ -494,6 +521,10 @@ impl Operator for SimBridge {
             self.world.set_others(&others);
         }
         if self.started {
+            self.pacer.stepping();
+            if let Some(Seat::Shared(w)) = &self.seat {
+                w.stepping(self.others_due_ns());
+            }
             let cmd = self.command();
             self.world.step(self.period_s, cmd);
             self.move_forks();

@@ -31,3 +31,37 @@ pub fn json_line(out: &str) -> serde_json::Value {
         .unwrap_or_else(|| panic!("no JSON line in:\n{out}"));
     serde_json::from_str(line).unwrap()
 }
+
+/// A copy of the shipped dataflow `src` as robot `robot`, scenario paths made absolute, with
+/// `edits` (from, to) applied; written under the test's temporary directory.
+pub fn variant(src: &str, robot: &str, edits: &[(&str, String)]) -> PathBuf {
+    let text = std::fs::read_to_string(root().join(src)).unwrap();
+    let scenarios = root().join("sim/scenarios/");
+    let scenarios = scenarios.to_string_lossy();
+    let mut text = text
+        .replace("robot: forklift-1", &format!("robot: {robot}"))
+        .replace(
+            "scenario: ../sim/scenarios/",
+            &format!("scenario: {scenarios}"),
+        )
+        .replace(
+            "scenario: sim/scenarios/",
+            &format!("scenario: {scenarios}"),
+        );
+    for (from, to) in edits {
+        assert!(text.contains(from), "`{from}` not in {src}");
+        text = text.replace(from, to);
+    }
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.yml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A TCP port of 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}

@@ -1,5 +1,7 @@
-//! Fault injection for the safety layer: `constant_cmd`, a "tracker" that drives a fixed v, ω
-//! whatever it sees (`dataflows/rogue.yml` puts it in the tracker's place).
+//! Fault injection: `constant_cmd`, a "tracker" that drives a fixed v, ω whatever it sees
+//! (`dataflows/rogue.yml` puts it in the tracker's place, for the safety layer), and
+//! `slow_relay`, a stage that passes drive commands on late by the wall clock (a computer slower
+//! than the pace a rehearsal asks, for the pacing of `forkflow run --speed`).
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{DriveCmd, DriveStatus, Header, MsgKind, MsgRef};
@@ -41,9 +43,62 @@ impl Default for ConstantCmdParams {
     }
 }
 
-/// Registers the operator.
+/// Registers both operators.
 pub fn register(r: &mut Registry) {
     r.register(SPEC, build);
+    r.register(SLOW_RELAY, build_relay);
+}
+
+/// Ports of the `slow_relay` operator.
+pub const SLOW_RELAY: OperatorSpec = OperatorSpec {
+    name: "slow_relay",
+    summary: "fault injection: passes drive commands on unchanged, each after a wall-clock delay",
+    inputs: &[Port::required("cmd", MsgKind::DriveCmd)],
+    outputs: &[Port::required("cmd", MsgKind::DriveCmd)],
+};
+
+const RELAY_IN: In = SLOW_RELAY.input_id("cmd");
+const RELAY_OUT: Out = SLOW_RELAY.output_id("cmd");
+
+/// How late it passes commands on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlowRelayParams {
+    /// Wall time it holds each command before sending it on, ms (at most 10 000).
+    pub delay_ms: u64,
+}
+
+fn build_relay(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let p: SlowRelayParams = ctx.params()?;
+    if p.delay_ms > 10_000 {
+        return Err(ctx.error(format!(
+            "node `{}`: delay_ms must be at most 10000 (10 s), not {}",
+            ctx.id(),
+            p.delay_ms
+        )));
+    }
+    Ok(Box::new(SlowRelay {
+        delay: std::time::Duration::from_millis(p.delay_ms),
+    }))
+}
+
+/// Sleeps on every command, then sends it on: what it sends is what it got, only later by the
+/// wall clock (never by the graph's), so a lockstep run with it is the run without it, slower.
+struct SlowRelay {
+    delay: std::time::Duration,
+}
+
+impl Operator for SlowRelay {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, out: &mut Outputs) -> Result<(), OpError> {
+        match (input, msg) {
+            (RELAY_IN, MsgRef::DriveCmd(c)) => {
+                std::thread::sleep(self.delay);
+                out.send(RELAY_OUT, *c);
+            }
+            (_, m) => return Err(SLOW_RELAY.unexpected(input, m)),
+        }
+        Ok(())
+    }
 }
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
