@@ -123,7 +123,8 @@ fn forklifts_that_lose_the_fleet_manager_stop_within_what_they_were_granted() {
 }
 
 /// One forklift's whole stack in process, its `fleet_link` connected over zenoh (loopback) to the
-/// fleet manager of `forkflow fleet` (a thread here), which gives up after `for_s` of wall time.
+/// fleet manager of `forkflow fleet` (a thread here), which gives up after `for_s` of the fleet's
+/// time (the forklift's: its progress's stamps).
 /// Ticks the forklift for at most `sim_s` of sim time (about 25× real time), or until the
 /// manager is done and then `after_s` more. Its world at the end, and what the manager said.
 fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet_manager::Served) {
@@ -217,7 +218,7 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet
 /// zenoh: the forklift does its mission, and the manager says it is done.
 #[test]
 fn a_forklift_does_its_mission_under_the_fleet_manager_over_zenoh() {
-    let (world, served) = over_zenoh(120.0, 900.0, 1.0);
+    let (world, served) = over_zenoh(900.0, 900.0, 1.0);
     let r = world.report(0.0);
     assert!(served.done, "{served:?}");
     assert_eq!(served.missions_done, vec![1]);
@@ -230,11 +231,11 @@ fn a_forklift_does_its_mission_under_the_fleet_manager_over_zenoh() {
     );
 }
 
-/// The manager gives up 3 s (wall) into the mission: the forklift goes on only as far as it was
-/// granted, then stands still, its bin not delivered.
+/// The manager gives up 50 s into the mission (of the forklift's time; its timetable is 195 s):
+/// the forklift goes on only as far as it was granted, then stands still, its bin not delivered.
 #[test]
 fn a_forklift_that_loses_the_fleet_manager_over_zenoh_stops_within_its_grant() {
-    let (world, served) = over_zenoh(3.0, 900.0, 60.0);
+    let (world, served) = over_zenoh(50.0, 900.0, 60.0);
     let r = world.report(0.0);
     assert!(!served.done, "{served:?}");
     assert_eq!(r.deliveries, 0, "{}", r.reason);

@@ -226,8 +226,9 @@ pub enum Command {
         /// Give up after this long, s of the fleet's time.
         #[arg(long = "for")]
         for_s: Option<f64>,
-        /// The forklifts' graphs run this many times faster than real time (their `forkflow run
-        /// --speed`); the manager's clock keeps pace with them.
+        /// The pace the forklifts' graphs were asked for (their `forkflow run --speed`): the
+        /// manager's clock is theirs (their progress's stamps); this paces only the give-up of
+        /// `--for` while they do not report.
         #[arg(long, default_value_t = 1.0)]
         speed: f64,
     },

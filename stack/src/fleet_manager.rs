@@ -16,6 +16,50 @@ use transport::remote::{RemoteConfig, RemoteSession};
 /// The manager's period.
 pub const PERIOD: Duration = Duration::from_millis(50);
 
+/// The fleet's time, s: the forklifts' own, as their progress is stamped.
+///
+/// A forklift's graph time runs at the pace its computer keeps (above real time a simulated world
+/// waits for its stack), which need not be the pace asked: the manager's timetables, waits and
+/// pins are on the forklifts' clock, not the wall's. It is the latest stamp heard from any
+/// forklift (never going back; 0 before the first). Only to give up does the wall clock, at the
+/// pace asked, stand in for the time since the last report: a fleet that stopped reporting
+/// still ends.
+#[derive(Debug, Clone, Copy)]
+pub struct FleetClock {
+    speed: f64,
+    /// (latest stamp, s; when it was heard), or when the clock started.
+    last: (f64, Instant),
+}
+
+impl FleetClock {
+    /// A clock at 0, at `start`, for forklifts asked to run `speed` times faster than real time.
+    pub fn new(speed: f64, start: Instant) -> Self {
+        Self {
+            speed,
+            last: (0.0, start),
+        }
+    }
+
+    /// A forklift's progress stamped `stamp_ns` arrived `at`.
+    pub fn heard(&mut self, stamp_ns: u64, at: Instant) {
+        let t = stamp_ns as f64 * 1e-9;
+        if t > self.last.0 {
+            self.last = (t, at);
+        }
+    }
+
+    /// The fleet's time, s.
+    pub fn now(&self) -> f64 {
+        self.last.0
+    }
+
+    /// The time to judge a give-up by at `at`: the fleet's, plus the wall time since it last
+    /// moved at the pace asked.
+    pub fn give_up_time(&self, at: Instant) -> f64 {
+        self.last.0 + at.saturating_duration_since(self.last.1).as_secs_f64() * self.speed
+    }
+}
+
 /// What `forkflow fleet` was asked.
 #[derive(Debug, Clone)]
 pub struct FleetArgs {
@@ -31,7 +75,9 @@ pub struct FleetArgs {
     pub listen: String,
     /// Give up after this long, s of the fleet's time.
     pub for_s: Option<f64>,
-    /// The forklifts' pace: the fleet's time is wall time × `speed`.
+    /// The pace the forklifts were asked for (their `forkflow run --speed`): the fleet's time is
+    /// theirs, as their progress is stamped ([`FleetClock`]); wall time × `speed` stands in for it
+    /// only to give up (`for_s`) when they stop reporting.
     pub speed: f64,
 }
 
@@ -98,20 +144,25 @@ pub fn serve(
     )
     .map_err(|e| e.to_string())?;
     ready(session.listen_port());
-    let t0 = Instant::now();
+    let mut clock = FleetClock::new(args.speed, Instant::now());
     let mut latest: Vec<Option<roadmap::orders::Progress>> = vec![None; args.robots.len()];
     let mut seq = 0u64;
     let done = loop {
-        let now = t0.elapsed().as_secs_f64() * args.speed;
-        if stop.load(Ordering::Relaxed) || args.for_s.is_some_and(|t| now > t) {
-            break false;
-        }
         for (l, s) in latest.iter_mut().zip(&subs) {
             while let Some(m) = s.try_recv() {
                 if let MsgRef::FleetProgress(p) = m.as_ref() {
+                    clock.heard(p.header.stamp_ns, Instant::now());
                     *l = Some(roadmap::orders::Progress::from_msg(p));
                 }
             }
+        }
+        let now = clock.now();
+        if stop.load(Ordering::Relaxed)
+            || args
+                .for_s
+                .is_some_and(|t| clock.give_up_time(Instant::now()) > t)
+        {
+            break false;
         }
         for line in d.step(now, &latest) {
             log(&line);
@@ -136,4 +187,27 @@ pub fn serve(
         missions_done: d.forklifts().iter().map(|f| f.done).collect(),
         granted_m: d.forklifts().iter().map(|f| f.orders.limit_m).collect(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fleets_time_is_the_forklifts_and_the_wall_stands_in_only_to_give_up() {
+        let t0 = Instant::now();
+        let mut c = FleetClock::new(5.0, t0);
+        assert_eq!(c.now(), 0.0);
+        // Nobody reports for 2 s of wall time: give up after 10 s at 5×, yet no time passed.
+        let at = t0 + Duration::from_secs(2);
+        assert_eq!(c.give_up_time(at), 10.0);
+        assert_eq!(c.now(), 0.0);
+        // The forklifts report 3.0 s and 2.5 s (a late one): the fleet's time is 3.0 s, whatever
+        // the wall clock says; it never goes back.
+        c.heard(3_000_000_000, at);
+        c.heard(2_500_000_000, at + Duration::from_millis(100));
+        assert_eq!(c.now(), 3.0);
+        assert_eq!(c.give_up_time(at), 3.0);
+        assert_eq!(c.give_up_time(at + Duration::from_secs(1)), 8.0);
+    }
 }
