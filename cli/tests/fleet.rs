@@ -26,8 +26,9 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
             "forklift-1",
             "--missions",
             "1",
+            // Of the fleet's time: the forklift's (its mission's timetable is 195 s).
             "--for",
-            "240",
+            "600",
         ])
         .current_dir(root())
         .stdout(Stdio::null())
