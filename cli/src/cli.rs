@@ -167,8 +167,25 @@ pub enum Command {
     /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
     Sim {
         /// Scenario files (sim/scenarios/*.yml).
-        #[arg(required_unless_present = "map", conflicts_with = "map")]
+        #[arg(required_unless_present_any = ["map", "random"], conflicts_with = "map")]
         scenarios: Vec<PathBuf>,
+        /// Generate and run this many corridors of a seeded family (`--seed`): straight, bending
+        /// and L-shaped, loaded or not, boxes leaving gaps from `--min-gap`, some moving, one in
+        /// ten closed (expected to stop safely); a summary by narrowest gap instead of the table.
+        #[arg(long, conflicts_with = "map", value_name = "N")]
+        random: Option<usize>,
+        /// With --random: the narrowest gap a feasible case leaves beside a box, m (from 1.2,
+        /// the unloaded truck with 0.20 m a side; loaded cases at least 1.3).
+        #[arg(long = "min-gap", default_value_t = sim::generate::FEASIBLE_GAP_M, requires = "random", allow_negative_numbers = true)]
+        min_gap: f64,
+        /// With --random: write the generated scenario files into this folder first, to rerun a
+        /// case by name.
+        #[arg(long, requires = "random", value_name = "DIR")]
+        save: Option<PathBuf>,
+        /// Scenarios run at once (default: the computer's cores); the results are the same as
+        /// one at a time, printed in the same order.
+        #[arg(long, conflicts_with = "map")]
+        jobs: Option<usize>,
         /// The graph to run (default: dataflow.yml; with --map: dataflows/fleet_robot.yml, whose
         /// `route` node the fleet manager drives through its `fleet_link` node).
         #[arg(long)]
@@ -183,8 +200,8 @@ pub enum Command {
         /// With --map: missions per forklift (pick a bin, set it down, back home).
         #[arg(long, default_value_t = 1, requires = "map")]
         missions: usize,
-        /// With --map: chooses the missions' stations.
-        #[arg(long, default_value_t = 7, requires = "map")]
+        /// With --map: chooses the missions' stations; with --random: the family of corridors.
+        #[arg(long, default_value_t = 7)]
         seed: u64,
         /// With --map: the sim time limit, s.
         #[arg(long = "time-limit", default_value_t = 1800.0, requires = "map")]
@@ -445,20 +462,44 @@ pub fn run(cli: Cli) -> u8 {
         ),
         Command::Sim {
             scenarios,
+            random,
+            min_gap,
+            save,
+            jobs,
+            seed,
             dataflow,
             json,
             svg,
             csv,
             record,
             ..
-        } => crate::sim::run(&crate::sim::SimArgs {
-            scenarios,
-            dataflow: dataflow.unwrap_or_else(|| PathBuf::from("dataflow.yml")),
-            json,
-            svg,
-            csv,
-            record,
-        }),
+        } => {
+            let random = match random.map(|n| (n, sim::generate::Family::new(seed, min_gap))) {
+                None => None,
+                Some((0, _)) => {
+                    eprintln!("error: --random must be at least 1 (how many corridors to generate)");
+                    return crate::exit::BAD_INPUT;
+                }
+                Some((n, Ok(f))) => Some((n, f)),
+                Some((_, Err(e))) => {
+                    eprintln!("error: {e}");
+                    return crate::exit::BAD_INPUT;
+                }
+            };
+            crate::sim::run(&crate::sim::SimArgs {
+                scenarios,
+                random,
+                save,
+                jobs: jobs.unwrap_or_else(|| {
+                    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+                }),
+                dataflow: dataflow.unwrap_or_else(|| PathBuf::from("dataflow.yml")),
+                json,
+                svg,
+                csv,
+                record,
+            })
+        }
         Command::Fleet {
             map,
             robots,

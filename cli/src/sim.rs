@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use config::Diagnostics;
 use flow::Dataflow;
+use sim::generate::{Case, Family, Shape};
 use sim::{Report, Scenario};
 use stack::{ScenarioRun, run_scenario};
 
@@ -16,6 +17,12 @@ use crate::exit;
 pub struct SimArgs {
     /// Scenario files.
     pub scenarios: Vec<PathBuf>,
+    /// Instead of files (or besides them): this many cases of a generated family.
+    pub random: Option<(usize, Family)>,
+    /// With `random`: write each generated case's file into this folder first.
+    pub save: Option<PathBuf>,
+    /// Scenarios run at once (the results are the same, printed in order).
+    pub jobs: usize,
     /// The graph.
     pub dataflow: PathBuf,
     /// One JSON object per scenario on stdout instead of the table.
@@ -44,14 +51,34 @@ fn per_scenario(path: &Path, name: &str, several: bool) -> PathBuf {
     path.with_file_name(format!("{stem}-{name}{ext}"))
 }
 
+/// One scenario to run: from a file, or a generated case.
+struct Job {
+    scenario: Scenario,
+    case: Option<Case>,
+}
+
+/// How one scenario's run went, ready to be reported in order.
+struct Done {
+    run: ScenarioRun,
+    /// Lines for stderr, in order (its error, the picture written).
+    notes: Vec<String>,
+}
+
 /// Runs the command; returns the exit code.
 pub fn run(args: &SimArgs) -> u8 {
+    if args.jobs == 0 {
+        eprintln!("error: --jobs must be at least 1");
+        return exit::BAD_INPUT;
+    }
     // Everything is checked before anything runs.
     let mut errors = Vec::new();
-    let mut scenarios = Vec::new();
+    let mut jobs = Vec::new();
     for p in &args.scenarios {
         match Scenario::load(p) {
-            Ok(s) => scenarios.push(s),
+            Ok(scenario) => jobs.push(Job {
+                scenario,
+                case: None,
+            }),
             Err(Diagnostics(d)) => errors.extend(d),
         }
     }
@@ -66,78 +93,108 @@ pub fn run(args: &SimArgs) -> u8 {
     let (Some(df), true) = (df, errors.is_empty()) else {
         return crate::exit::report(&Diagnostics(errors));
     };
+    if let Some((n, family)) = &args.random {
+        for k in 0..*n as u64 {
+            let case = family.case(k);
+            jobs.push(Job {
+                scenario: family.scenario(k),
+                case: Some(case),
+            });
+        }
+        if let Some(dir) = &args.save
+            && let Err(e) = save_cases(dir, &jobs)
+        {
+            eprintln!("error: --save {}: {e}", dir.display());
+            return exit::BAD_INPUT;
+        }
+    }
 
-    let several = scenarios.len() > 1;
+    let several = jobs.len() > 1;
     let bar = (several && std::io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new(scenarios.len() as u64);
+        let b = indicatif::ProgressBar::new(jobs.len() as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
     });
+    let workers = args.jobs.min(jobs.len()).max(1);
     let mut runs: Vec<ScenarioRun> = Vec::new();
-    for s in &scenarios {
-        if let Some(b) = &bar {
-            b.set_message(s.name.clone());
-        } else if several && !args.json {
-            eprintln!("running {} …", s.name);
-        }
-        let mut recorder = match &args.record {
-            Some(p) => match crate::record::SimRecorder::create(
-                &per_scenario(p, &s.name, several),
-                df.robot(),
-            ) {
-                Ok(r) => Some(r),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return exit::BAD_INPUT;
+    let mut failed = 0usize;
+    // Each scenario in its own lockstep run (deterministic: the same whatever runs beside it),
+    // on `workers` threads; reported in the order given as each one's turn comes.
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<Done, u8>)>();
+    let code = std::thread::scope(|scope| {
+        for _ in 0..workers {
+            let (tx, next, stop, jobs, df, registry) = (tx.clone(), &next, &stop, &jobs, &df, &registry);
+            scope.spawn(move || {
+                use std::sync::atomic::Ordering::Relaxed;
+                while !stop.load(Relaxed) {
+                    let k = next.fetch_add(1, Relaxed);
+                    let Some(job) = jobs.get(k) else { break };
+                    if tx.send((k, run_one(args, df, registry, &job.scenario, several))).is_err() {
+                        break;
+                    }
                 }
-            },
-            None => None,
-        };
-        let run = match &mut recorder {
-            Some(r) => run_scenario(&df, &registry, s, r),
-            None => run_scenario(
-                &df,
-                &registry,
-                s,
-                &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
-            ),
-        };
-        let run = match run {
-            Ok(r) => r,
-            Err(e) => return crate::exit::report(&e),
-        };
-        if let Some(r) = recorder
-            && let Err(e) = r.finish()
-        {
-            eprintln!("error: {e}");
-            return exit::FAILED;
+            });
         }
-        if let Some(e) = &run.error {
-            eprintln!("{}: {e}", s.name);
-        }
-        if let Err(e) = write_outputs(args, s, &run, several) {
-            eprintln!("error: {e}");
-            return exit::FAILED;
-        }
-        if args.json {
-            match serde_json::to_string(&run.report) {
-                Ok(line) => println!("{line}"),
-                Err(e) => eprintln!("error: {e}"),
+        drop(tx);
+        let mut waiting: std::collections::BTreeMap<usize, Result<Done, u8>> = Default::default();
+        let mut turn = 0;
+        for (k, done) in rx {
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            waiting.insert(k, done);
+            while let Some(done) = waiting.remove(&turn) {
+                let job = &jobs[turn];
+                turn += 1;
+                let done = match done {
+                    Ok(d) => d,
+                    Err(code) => {
+                        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                        return Some(code);
+                    }
+                };
+                for line in &done.notes {
+                    match &bar {
+                        Some(b) => b.println(line),
+                        None => eprintln!("{line}"),
+                    }
+                }
+                if !done.run.report.success {
+                    failed += 1;
+                }
+                if let Some(b) = &bar {
+                    b.set_message(if failed > 0 {
+                        format!("{failed} failed so far")
+                    } else {
+                        String::new()
+                    });
+                } else if several && !args.json && args.random.is_none() {
+                    eprintln!("ran {} …", job.scenario.name);
+                }
+                if args.json {
+                    json_line(&done.run.report, job.case.as_ref());
+                }
+                runs.push(done.run);
             }
         }
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-        runs.push(run);
-    }
+        None
+    });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    if let Some(code) = code {
+        return code;
+    }
     if !args.json {
-        print!("{}", table(&runs));
+        match &args.random {
+            Some((_, family)) => print!("{}", random_summary(family, &jobs, &runs, args)),
+            None => print!("{}", table(&runs)),
+        }
     }
     if runs.iter().all(|r| r.report.success) {
         exit::OK
@@ -146,29 +203,114 @@ pub fn run(args: &SimArgs) -> u8 {
     }
 }
 
+/// One scenario through the graph, its picture, trace and recording written: what to report,
+/// or the exit code that ends the command (said why on stderr).
+fn run_one(
+    args: &SimArgs,
+    df: &Dataflow,
+    registry: &flow::Registry,
+    s: &Scenario,
+    several: bool,
+) -> Result<Done, u8> {
+    let mut recorder = match &args.record {
+        Some(p) => {
+            match crate::record::SimRecorder::create(&per_scenario(p, &s.name, several), df.robot())
+            {
+                Ok(r) => Some(r),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return Err(exit::BAD_INPUT);
+                }
+            }
+        }
+        None => None,
+    };
+    let run = match &mut recorder {
+        Some(r) => run_scenario(df, registry, s, r),
+        None => run_scenario(
+            df,
+            registry,
+            s,
+            &mut |_: u64, _: &str, _: &str, _: &msgs::Msg| {},
+        ),
+    };
+    let run = match run {
+        Ok(r) => r,
+        Err(e) => return Err(crate::exit::report(&e)),
+    };
+    if let Some(r) = recorder
+        && let Err(e) = r.finish()
+    {
+        eprintln!("error: {e}");
+        return Err(exit::FAILED);
+    }
+    let mut notes = Vec::new();
+    if let Some(e) = &run.error {
+        notes.push(format!("{}: {e}", s.name));
+    }
+    match write_outputs(args, s, &run, several) {
+        Ok(Some(picture)) if !args.json => notes.push(format!("picture: {}", picture.display())),
+        Ok(_) => {}
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Err(exit::FAILED);
+        }
+    }
+    Ok(Done { run, notes })
+}
+
+/// A scenario's JSON line: its report, and for a generated case what it was drawn to test
+/// (`"generated": {"name", "narrowest_gap_m", "closed", "loaded", "shape", "moving_box"}`).
+fn json_line(report: &Report, case: Option<&Case>) {
+    let mut v = match serde_json::to_value(report) {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return;
+        }
+    };
+    if let (Some(o), Some(c)) = (v.as_object_mut(), case) {
+        o.insert(
+            "generated".into(),
+            serde_json::to_value(c).unwrap_or_default(),
+        );
+    }
+    println!("{v}");
+}
+
+/// Writes each generated case's scenario file into `dir` (made if missing), before anything runs.
+fn save_cases(dir: &Path, jobs: &[Job]) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    for c in jobs.iter().filter_map(|j| j.case.as_ref()) {
+        let p = dir.join(format!("{}.yml", c.name));
+        std::fs::write(&p, &c.yaml).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// Writes the picture and the trace asked for; the picture's path, if one was written.
 fn write_outputs(
     args: &SimArgs,
     s: &Scenario,
     run: &ScenarioRun,
     several: bool,
-) -> Result<(), String> {
+) -> Result<Option<PathBuf>, String> {
     let Some(world) = &run.world else {
-        return Ok(());
+        return Ok(None);
     };
+    let mut picture = None;
     if let Some(p) = &args.svg {
         let p = per_scenario(p, &s.name, several);
         std::fs::write(&p, sim::render_svg(s, world.trace()))
             .map_err(|e| format!("{}: {e}", p.display()))?;
-        if !args.json {
-            eprintln!("picture: {}", p.display());
-        }
+        picture = Some(p);
     }
     if let Some(p) = &args.csv {
         let p = per_scenario(p, &s.name, several);
         std::fs::write(&p, sim::write_csv(world.trace()))
             .map_err(|e| format!("{}: {e}", p.display()))?;
     }
-    Ok(())
+    Ok(picture)
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -247,6 +389,107 @@ pub fn table(runs: &[ScenarioRun]) -> String {
     }
     for run in runs {
         s += &format!("{}: {}\n", run.report.scenario, run.report.reason);
+    }
+    s
+}
+
+/// The buckets of the narrowest gap a generated case leaves, m: from each lower bound up to the
+/// next.
+const GAP_BUCKETS: &[(f64, &str)] = &[
+    (1.2, "1.2 m"),
+    (1.3, "1.3 m"),
+    (1.4, "1.4 m"),
+    (1.5, "1.5 m"),
+    (1.6, "1.6–1.7 m"),
+    (1.8, "≥ 1.8 m"),
+];
+
+/// What `forkflow sim --random` prints instead of the table: the runs by narrowest gap (the
+/// closed cases apart), by kind, and the failed ones by name with how to rerun them.
+fn random_summary(family: &Family, jobs: &[Job], runs: &[ScenarioRun], args: &SimArgs) -> String {
+    let cases: Vec<(&Case, &Report)> = jobs
+        .iter()
+        .zip(runs)
+        .filter_map(|(j, r)| j.case.as_ref().map(|c| (c, &r.report)))
+        .collect();
+    let count = |f: &dyn Fn(&Case, &Report) -> bool| cases.iter().filter(|(c, r)| f(c, r)).count();
+    let feasible = count(&|c, _| !c.closed);
+    let reached = count(&|c, r| !c.closed && r.success);
+    let closed = cases.len() - feasible;
+    let stopped = count(&|c, r| c.closed && r.success);
+    let collisions: u64 = cases.iter().map(|(_, r)| r.collisions).sum();
+    let violations: u64 = cases.iter().map(|(_, r)| r.corridor_violations).sum();
+    let pct = |a: usize, b: usize| {
+        if b == 0 {
+            "—".to_string()
+        } else {
+            format!("{:.1} %", 100.0 * a as f64 / b as f64)
+        }
+    };
+    let mut s = format!(
+        "{} generated corridors (family seed {}, narrowest gap from {:.2} m): {reached} of {feasible} feasible reached the goal ({}), {stopped} of {closed} closed stopped safely; {collisions} collision steps, {violations} corridor violations\n\n",
+        cases.len(),
+        family.seed,
+        family.min_gap_m,
+        pct(reached, feasible),
+    );
+    s += "narrowest gap   cases   reached   failed\n";
+    for (i, (lo, label)) in GAP_BUCKETS.iter().enumerate() {
+        let hi = GAP_BUCKETS.get(i + 1).map_or(f64::INFINITY, |b| b.0);
+        let inside = |c: &Case| !c.closed && c.narrowest_gap_m >= lo - 1e-9 && c.narrowest_gap_m < hi - 1e-9;
+        let n = count(&|c, _| inside(c));
+        if n == 0 {
+            continue;
+        }
+        let ok = count(&|c, r| inside(c) && r.success);
+        s += &format!("{label:<14} {n:>6} {ok:>9} {:>8}\n", n - ok);
+    }
+    if closed > 0 {
+        s += &format!(
+            "{:<14} {closed:>6} {stopped:>9} {:>8}\n",
+            "closed",
+            closed - stopped
+        );
+    }
+    let kinds: [(&str, &dyn Fn(&Case) -> bool); 5] = [
+        ("straight", &|c| c.shape == Shape::Straight),
+        ("bend", &|c| c.shape == Shape::Bend),
+        ("L-shaped", &|c| c.shape == Shape::L),
+        ("loaded", &|c| c.loaded),
+        ("moving box", &|c| c.moving_box),
+    ];
+    let by: Vec<String> = kinds
+        .iter()
+        .map(|(name, f)| {
+            let n = count(&|c, _| f(c));
+            let bad = count(&|c, r| f(c) && !r.success);
+            format!("{name} {n} ({bad} failed)")
+        })
+        .collect();
+    s += &format!("\nby kind: {}\n", by.join(", "));
+    if closed > 0 {
+        s += "closed: a gap narrower than the truck; stopping safely short of it is the success\n";
+    }
+    let failures: Vec<&(&Case, &Report)> = cases.iter().filter(|(_, r)| !r.success).collect();
+    if !failures.is_empty() {
+        s += "\nfailed:\n";
+        for (c, r) in &failures {
+            s += &format!(
+                "  {} ({:?}{}, narrowest gap {:.2} m): {}\n",
+                c.name,
+                c.shape,
+                if c.loaded { ", loaded" } else { "" },
+                c.narrowest_gap_m,
+                r.reason
+            );
+        }
+        s += &match &args.save {
+            Some(d) => format!(
+                "rerun one by name: forkflow sim {}/<name>.yml --svg run.svg\n",
+                d.display()
+            ),
+            None => "rerun one by name: add --save DIR to write their files, then forkflow sim DIR/<name>.yml --svg run.svg\n".to_string(),
+        };
     }
     s
 }

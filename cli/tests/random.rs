@@ -1,0 +1,113 @@
+//! `forkflow sim --random N --seed S`: generated corridors run as a batch, `--jobs` in
+//! parallel with the same results in the same order, `--save` to rerun a case by name, and the
+//! bad flags refused before anything runs.
+
+mod common;
+
+use common::{forkflow, root};
+
+/// The JSON lines of `out`, each without its wall time (the one figure a run on another thread
+/// may change).
+fn lines_without_wall_time(out: &str) -> Vec<serde_json::Value> {
+    out.lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).expect("JSON");
+            v.as_object_mut().expect("an object").remove("wall_time_s");
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn a_batch_on_two_threads_is_the_batch_on_one_in_the_same_order_and_a_saved_case_reruns_by_name() {
+    let args = ["sim", "--random", "4", "--seed", "3", "--json"];
+    let (code1, one, err1) = forkflow(&[&args[..], &["--jobs", "1"]].concat());
+    let (code2, two, err2) = forkflow(&[&args[..], &["--jobs", "2"]].concat());
+    assert!(code1 <= 1 && code2 <= 1, "{err1}\n{err2}");
+    assert_eq!(code1, code2);
+    let (a, b) = (lines_without_wall_time(&one), lines_without_wall_time(&two));
+    assert_eq!(a.len(), 4, "{one}");
+    assert_eq!(a, b, "two threads changed a result");
+    let names: Vec<&str> = a
+        .iter()
+        .map(|v| v["scenario"].as_str().expect("a name"))
+        .collect();
+    assert_eq!(names, ["random_3_0", "random_3_1", "random_3_2", "random_3_3"]);
+    for v in &a {
+        let g = &v["generated"];
+        assert_eq!(g["name"], v["scenario"], "{v}");
+        assert!(g["narrowest_gap_m"].as_f64().is_some(), "{v}");
+    }
+    // Saved, the second case reruns by name with the same result.
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("random-{}", std::process::id()));
+    let dir_s = dir.to_string_lossy().into_owned();
+    let (code, _, err) = forkflow(&["sim", "--random", "2", "--seed", "3", "--save", &dir_s, "--json"]);
+    assert!(code <= 1, "{err}");
+    let file = dir.join("random_3_1.yml");
+    let text = std::fs::read_to_string(&file).expect("the case's file");
+    assert!(text.starts_with("# Generated: `forkflow sim --random` family seed 3, case 1."), "{text}");
+    let (_, again, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
+    let mut again = lines_without_wall_time(&again);
+    assert_eq!(again.len(), 1, "{err}");
+    let mut batch = a[1].clone();
+    batch.as_object_mut().unwrap().remove("generated");
+    assert_eq!(again.remove(0), batch);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_summary_counts_the_batch_by_narrowest_gap() {
+    let (code, out, err) = forkflow(&["sim", "--random", "3", "--seed", "11"]);
+    assert!(code <= 1, "{err}");
+    assert!(
+        out.starts_with("3 generated corridors (family seed 11, narrowest gap from 1.20 m): "),
+        "{out}"
+    );
+    assert!(out.contains("narrowest gap   cases   reached   failed"), "{out}");
+    // The rows' cases add up to the batch.
+    let cases: usize = out
+        .lines()
+        .skip_while(|l| !l.starts_with("narrowest gap"))
+        .skip(1)
+        .take_while(|l| !l.is_empty())
+        .filter_map(|l| l.split_whitespace().rev().nth(2)?.parse::<usize>().ok())
+        .sum();
+    assert_eq!(cases, 3, "{out}");
+}
+
+#[test]
+fn bad_batch_flags_are_refused_before_anything_runs() {
+    for (args, said) in [
+        (&["sim", "--random", "0"][..], "--random must be at least 1"),
+        (
+            &["sim", "--random", "3", "--min-gap", "-1"][..],
+            "--min-gap must be a number of metres from 1.2",
+        ),
+        (
+            &["sim", "--random", "3", "--min-gap", "1.0"][..],
+            "--min-gap must be a number of metres from 1.2",
+        ),
+        (
+            &["sim", "sim/scenarios/blocked.yml", "--jobs", "0"][..],
+            "--jobs must be at least 1",
+        ),
+        (&["sim", "sim/scenarios/blocked.yml", "--min-gap", "1.5"][..], "--random"),
+    ] {
+        let (code, out, err) = forkflow(args);
+        assert_eq!(code, 2, "{args:?}: {out}{err}");
+        assert!(out.is_empty(), "{args:?} ran something: {out}");
+        assert!(err.contains(said), "{args:?}: {err}");
+    }
+    // Nothing saved either, when the family is refused.
+    let dir = root().join("target").join(format!("never-{}", std::process::id()));
+    let (code, _, _) = forkflow(&[
+        "sim",
+        "--random",
+        "0",
+        "--save",
+        &dir.to_string_lossy(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(!dir.exists());
+}
