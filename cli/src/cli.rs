@@ -477,7 +477,9 @@ pub fn run(cli: Cli) -> u8 {
             let random = match random.map(|n| (n, sim::generate::Family::new(seed, min_gap))) {
                 None => None,
                 Some((0, _)) => {
-                    eprintln!("error: --random must be at least 1 (how many corridors to generate)");
+                    eprintln!(
+                        "error: --random must be at least 1 (how many corridors to generate)"
+                    );
                     return crate::exit::BAD_INPUT;
                 }
                 Some((n, Ok(f))) => Some((n, f)),

@@ -128,13 +128,17 @@ pub fn run(args: &SimArgs) -> u8 {
     let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<Done, u8>)>();
     let code = std::thread::scope(|scope| {
         for _ in 0..workers {
-            let (tx, next, stop, jobs, df, registry) = (tx.clone(), &next, &stop, &jobs, &df, &registry);
+            let (tx, next, stop, jobs, df, registry) =
+                (tx.clone(), &next, &stop, &jobs, &df, &registry);
             scope.spawn(move || {
                 use std::sync::atomic::Ordering::Relaxed;
                 while !stop.load(Relaxed) {
                     let k = next.fetch_add(1, Relaxed);
                     let Some(job) = jobs.get(k) else { break };
-                    if tx.send((k, run_one(args, df, registry, &job.scenario, several))).is_err() {
+                    if tx
+                        .send((k, run_one(args, df, registry, &job.scenario, several)))
+                        .is_err()
+                    {
                         break;
                     }
                 }
@@ -436,7 +440,8 @@ fn random_summary(family: &Family, jobs: &[Job], runs: &[ScenarioRun], args: &Si
     s += "narrowest gap   cases   reached   failed\n";
     for (i, (lo, label)) in GAP_BUCKETS.iter().enumerate() {
         let hi = GAP_BUCKETS.get(i + 1).map_or(f64::INFINITY, |b| b.0);
-        let inside = |c: &Case| !c.closed && c.narrowest_gap_m >= lo - 1e-9 && c.narrowest_gap_m < hi - 1e-9;
+        let inside =
+            |c: &Case| !c.closed && c.narrowest_gap_m >= lo - 1e-9 && c.narrowest_gap_m < hi - 1e-9;
         let n = count(&|c, _| inside(c));
         if n == 0 {
             continue;
@@ -451,12 +456,13 @@ fn random_summary(family: &Family, jobs: &[Job], runs: &[ScenarioRun], args: &Si
             closed - stopped
         );
     }
-    let kinds: [(&str, &dyn Fn(&Case) -> bool); 5] = [
-        ("straight", &|c| c.shape == Shape::Straight),
-        ("bend", &|c| c.shape == Shape::Bend),
-        ("L-shaped", &|c| c.shape == Shape::L),
-        ("loaded", &|c| c.loaded),
-        ("moving box", &|c| c.moving_box),
+    type Kind = (&'static str, fn(&Case) -> bool);
+    let kinds: [Kind; 5] = [
+        ("straight", |c| c.shape == Shape::Straight),
+        ("bend", |c| c.shape == Shape::Bend),
+        ("L-shaped", |c| c.shape == Shape::L),
+        ("loaded", |c| c.loaded),
+        ("moving box", |c| c.moving_box),
     ];
     let by: Vec<String> = kinds
         .iter()
@@ -470,12 +476,23 @@ fn random_summary(family: &Family, jobs: &[Job], runs: &[ScenarioRun], args: &Si
     if closed > 0 {
         s += "closed: a gap narrower than the truck; stopping safely short of it is the success\n";
     }
+    let touched = |r: &Report| r.collisions > 0 || r.corridor_violations > 0;
     let failures: Vec<&(&Case, &Report)> = cases.iter().filter(|(_, r)| !r.success).collect();
     if !failures.is_empty() {
-        s += "\nfailed:\n";
-        for (c, r) in &failures {
+        s += "\nfailed (those that touched something first):\n";
+        let mut ordered = failures.clone();
+        ordered.sort_by_key(|(_, r)| !touched(r));
+        for (c, r) in ordered {
+            let marks = if touched(r) {
+                format!(
+                    "; {} collision steps, {} corridor violations",
+                    r.collisions, r.corridor_violations
+                )
+            } else {
+                String::new()
+            };
             s += &format!(
-                "  {} ({:?}{}, narrowest gap {:.2} m): {}\n",
+                "  {} ({:?}{}, narrowest gap {:.2} m): {}{marks}\n",
                 c.name,
                 c.shape,
                 if c.loaded { ", loaded" } else { "" },

@@ -33,20 +33,29 @@ fn a_batch_on_two_threads_is_the_batch_on_one_in_the_same_order_and_a_saved_case
         .iter()
         .map(|v| v["scenario"].as_str().expect("a name"))
         .collect();
-    assert_eq!(names, ["random_3_0", "random_3_1", "random_3_2", "random_3_3"]);
+    assert_eq!(
+        names,
+        ["random_3_0", "random_3_1", "random_3_2", "random_3_3"]
+    );
     for v in &a {
         let g = &v["generated"];
         assert_eq!(g["name"], v["scenario"], "{v}");
         assert!(g["narrowest_gap_m"].as_f64().is_some(), "{v}");
     }
     // Saved, the second case reruns by name with the same result.
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("random-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("random-{}", std::process::id()));
     let dir_s = dir.to_string_lossy().into_owned();
-    let (code, _, err) = forkflow(&["sim", "--random", "2", "--seed", "3", "--save", &dir_s, "--json"]);
+    let (code, _, err) = forkflow(&[
+        "sim", "--random", "2", "--seed", "3", "--save", &dir_s, "--json",
+    ]);
     assert!(code <= 1, "{err}");
     let file = dir.join("random_3_1.yml");
     let text = std::fs::read_to_string(&file).expect("the case's file");
-    assert!(text.starts_with("# Generated: `forkflow sim --random` family seed 3, case 1."), "{text}");
+    assert!(
+        text.starts_with("# Generated: `forkflow sim --random` family seed 3, case 1."),
+        "{text}"
+    );
     let (_, again, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
     let mut again = lines_without_wall_time(&again);
     assert_eq!(again.len(), 1, "{err}");
@@ -64,7 +73,10 @@ fn the_summary_counts_the_batch_by_narrowest_gap() {
         out.starts_with("3 generated corridors (family seed 11, narrowest gap from 1.20 m): "),
         "{out}"
     );
-    assert!(out.contains("narrowest gap   cases   reached   failed"), "{out}");
+    assert!(
+        out.contains("narrowest gap   cases   reached   failed"),
+        "{out}"
+    );
     // The rows' cases add up to the batch.
     let cases: usize = out
         .lines()
@@ -92,7 +104,10 @@ fn bad_batch_flags_are_refused_before_anything_runs() {
             &["sim", "sim/scenarios/blocked.yml", "--jobs", "0"][..],
             "--jobs must be at least 1",
         ),
-        (&["sim", "sim/scenarios/blocked.yml", "--min-gap", "1.5"][..], "--random"),
+        (
+            &["sim", "sim/scenarios/blocked.yml", "--min-gap", "1.5"][..],
+            "--random",
+        ),
     ] {
         let (code, out, err) = forkflow(args);
         assert_eq!(code, 2, "{args:?}: {out}{err}");
@@ -100,14 +115,10 @@ fn bad_batch_flags_are_refused_before_anything_runs() {
         assert!(err.contains(said), "{args:?}: {err}");
     }
     // Nothing saved either, when the family is refused.
-    let dir = root().join("target").join(format!("never-{}", std::process::id()));
-    let (code, _, _) = forkflow(&[
-        "sim",
-        "--random",
-        "0",
-        "--save",
-        &dir.to_string_lossy(),
-    ]);
+    let dir = root()
+        .join("target")
+        .join(format!("never-{}", std::process::id()));
+    let (code, _, _) = forkflow(&["sim", "--random", "0", "--save", &dir.to_string_lossy()]);
     assert_eq!(code, 2);
     assert!(!dir.exists());
 }

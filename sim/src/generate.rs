@@ -11,7 +11,7 @@
 //! family's seed and their own index: straight, bending (15–40°) and L-shaped corridors, a
 //! quarter of them loaded, one to three boxes each leaving a gap from the minimum (1.2 m, 1.3 m
 //! loaded: the truck's width and 0.20 m a side) to 0.8 m more, on straight ones sometimes a box
-//! that drives in, parks beside the way and drives off, and one case in ten closed (a gap
+//! that drives in and parks beside the way, and one case in ten closed (a gap
 //! narrower than the truck: `expect: failure`). [`Case`] says what each was drawn to test.
 
 use config::Source;
@@ -187,7 +187,7 @@ pub struct Case {
     pub loaded: bool,
     /// The corridor's shape.
     pub shape: Shape,
-    /// A box drives in, parks beside the way for a while, and drives off.
+    /// A box drives in while the truck approaches and parks beside the way.
     pub moving_box: bool,
 }
 
@@ -195,8 +195,7 @@ impl Family {
     /// The family, checked.
     pub fn new(seed: u64, min_gap_m: f64) -> Result<Self, FamilyError> {
         // 0.80 + 2 × 0.20 is 1.2000000000000002 in floating point: 1.2 as typed is taken.
-        if !(min_gap_m.is_finite()
-            && (FEASIBLE_GAP_M - 1e-9..=MAX_MIN_GAP_M).contains(&min_gap_m))
+        if !(min_gap_m.is_finite() && (FEASIBLE_GAP_M - 1e-9..=MAX_MIN_GAP_M).contains(&min_gap_m))
         {
             return Err(FamilyError::MinGap(min_gap_m));
         }
@@ -247,8 +246,8 @@ fn generate_case(f: &Family, index: u64) -> Case {
         6 | 7 => Shape::Bend,
         _ => Shape::L,
     };
-    let loaded = r.next() % 4 == 0;
-    let closed = r.next() % 10 == 0;
+    let loaded = r.next().is_multiple_of(4);
+    let closed = r.next().is_multiple_of(10);
     let width = r.uniform(2.6, 3.5);
     let speed = if loaded {
         r.uniform(0.5, 0.8)
@@ -265,14 +264,22 @@ fn generate_case(f: &Family, index: u64) -> Case {
     let (lens, turn) = match shape {
         Shape::Straight => (vec![r.uniform(20.0, 30.0)], 0.0),
         Shape::Bend => {
-            let sign = if r.next().is_multiple_of(2) { 1.0 } else { -1.0 };
+            let sign = if r.next().is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            };
             (
                 vec![r.uniform(10.0, 16.0), r.uniform(10.0, 16.0)],
                 sign * r.uniform(15.0, 40.0).to_radians(),
             )
         }
         Shape::L => {
-            let sign = if r.next().is_multiple_of(2) { 1.0 } else { -1.0 };
+            let sign = if r.next().is_multiple_of(2) {
+                1.0
+            } else {
+                -1.0
+            };
             (
                 vec![r.uniform(10.0, 16.0), r.uniform(10.0, 16.0)],
                 sign * std::f64::consts::FRAC_PI_2,
@@ -350,9 +357,10 @@ fn generate_case(f: &Family, index: u64) -> Case {
     boxes.sort_by(|a, b| arc(&lens, &a.0).total_cmp(&arc(&lens, &b.0)));
     let mut narrowest = boxes.iter().map(|(_, g)| *g).fold(width, f64::min);
     // A moving box, on straight open corridors only: down the lane from beyond the far end, it
-    // parks against a wall leaving at least the minimum gap, waits, and drives back out.
+    // parks against a wall leaving at least the minimum gap, and stays (driving off again along
+    // the lane could run into a truck that has passed it).
     let mut moving = None;
-    if shape == Shape::Straight && !closed && r.next() % 5 == 0 {
+    if shape == Shape::Straight && !closed && r.next().is_multiple_of(5) {
         let l = lens[0];
         let len = 0.8;
         let x = r.uniform(12.0_f64.min(l - 4.0), l - 4.0);
@@ -366,16 +374,15 @@ fn generate_case(f: &Family, index: u64) -> Case {
             -half + off + wid / 2.0
         };
         // The way from its parking place to the far end is clear of the static boxes.
-        let free = boxes.iter().all(|(o, _)| arc(&lens, o) + o.len / 2.0 < x - len / 2.0 - 4.0);
+        let free = boxes
+            .iter()
+            .all(|(o, _)| arc(&lens, o) + o.len / 2.0 < x - len / 2.0 - 4.0);
         if free && wid >= 0.4 {
             // Parked while the truck is still 4 m short of it even at cruise from the start.
             let arrive = (0.8 * (x - len / 2.0 - 5.6) / speed).max(1.0);
-            let dwell = r.uniform(2.0, 6.0);
             let away = l + 2.0;
-            let leave = arrive + dwell;
-            let gone = leave + (away - x) / 2.5;
             moving = Some(format!(
-                "  - box: [{away:.3}, {y:.3}, {len:.3}, {wid:.3}]\n    moves: [[0, {away:.3}, {y:.3}], [{arrive:.3}, {x:.3}, {y:.3}], [{leave:.3}, {x:.3}, {y:.3}], [{gone:.3}, {away:.3}, {y:.3}]]\n"
+                "  - box: [{away:.3}, {y:.3}, {len:.3}, {wid:.3}]\n    moves: [[0, {away:.3}, {y:.3}], [{arrive:.3}, {x:.3}, {y:.3}]]\n"
             ));
             narrowest = narrowest.min(gap);
         }
@@ -403,7 +410,7 @@ fn generate_case(f: &Family, index: u64) -> Case {
         if loaded { "loaded, " } else { "" },
         if closed { " (closed)" } else { "" },
         if moving.is_some() {
-            ", a box that parks beside the way"
+            ", a box that drives in and parks beside the way"
         } else {
             ""
         },
@@ -418,10 +425,7 @@ fn generate_case(f: &Family, index: u64) -> Case {
     s += "obstacles:\n";
     for (b, _) in &boxes {
         let (cx, cy, yaw) = place(&points, &headings, b);
-        s += &format!(
-            "  - box: [{cx:.3}, {cy:.3}, {:.3}, {:.3}]\n",
-            b.len, b.wid
-        );
+        s += &format!("  - box: [{cx:.3}, {cy:.3}, {:.3}, {:.3}]\n", b.len, b.wid);
         if yaw.abs() > 1e-9 {
             s += &format!("    yaw: {yaw:.6}\n");
         }
@@ -541,15 +545,31 @@ mod tests {
                 };
                 let (a, b) = gaps_beside(&s, o, t);
                 let (way, other) = (a.max(b), a.min(b));
-                assert!(other < truck - 0.05 + 1e-6, "{}: {other} m behind\n{}", c.name, c.yaml);
+                assert!(
+                    other < truck - 0.05 + 1e-6,
+                    "{}: {other} m behind\n{}",
+                    c.name,
+                    c.yaml
+                );
                 least = least.min(way);
             }
-            assert!((least - c.narrowest_gap_m).abs() < 2e-3, "{}: {least} vs {}\n{}", c.name, c.narrowest_gap_m, c.yaml);
+            assert!(
+                (least - c.narrowest_gap_m).abs() < 2e-3,
+                "{}: {least} vs {}\n{}",
+                c.name,
+                c.narrowest_gap_m,
+                c.yaml
+            );
             if c.closed {
                 closed += 1;
                 assert!(least < truck, "{}: closed with {least}", c.name);
             } else {
-                assert!(least >= need - 1e-3, "{}: {least} < {need}\n{}", c.name, c.yaml);
+                assert!(
+                    least >= need - 1e-3,
+                    "{}: {least} < {need}\n{}",
+                    c.name,
+                    c.yaml
+                );
                 narrowest_open = narrowest_open.min(least);
             }
             loaded += usize::from(c.loaded);
@@ -564,14 +584,23 @@ mod tests {
         // Another seed, another family; a wider minimum is kept.
         assert_ne!(Family::new(6, 1.2).unwrap().case(0).yaml, f.case(0).yaml);
         let wide = Family::new(5, 1.6).unwrap();
-        assert!((0..200).map(|k| wide.case(k)).filter(|c| !c.closed).all(|c| c.narrowest_gap_m >= 1.6 - 1e-3));
+        assert!(
+            (0..200)
+                .map(|k| wide.case(k))
+                .filter(|c| !c.closed)
+                .all(|c| c.narrowest_gap_m >= 1.6 - 1e-3)
+        );
     }
 
     #[test]
     fn a_minimum_gap_the_truck_does_not_fit_with_its_clearance_is_refused() {
         for bad in [1.1, -1.0, 0.0, f64::NAN, 2.1] {
             let e = Family::new(1, bad).expect_err("refused");
-            assert!(e.to_string().starts_with("--min-gap must be a number of metres from 1.2"), "{e}");
+            assert!(
+                e.to_string()
+                    .starts_with("--min-gap must be a number of metres from 1.2"),
+                "{e}"
+            );
         }
         assert!(Family::new(1, 1.2).is_ok());
         assert!((FEASIBLE_GAP_M - 1.2).abs() < 1e-12);
