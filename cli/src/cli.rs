@@ -165,6 +165,7 @@ pub enum Command {
     },
     /// Run scenarios through the whole graph in process, in lockstep with the simulator, and
     /// print the paper's metrics (exit 0 when every scenario went as expected, 1 otherwise).
+    #[command(group = clap::ArgGroup::new("seeded").args(["map", "random"]))]
     Sim {
         /// Scenario files (sim/scenarios/*.yml).
         #[arg(required_unless_present_any = ["map", "random"], conflicts_with = "map")]
@@ -201,7 +202,7 @@ pub enum Command {
         #[arg(long, default_value_t = 1, requires = "map")]
         missions: usize,
         /// With --map: chooses the missions' stations; with --random: the family of corridors.
-        #[arg(long, default_value_t = 7)]
+        #[arg(long, default_value_t = 7, requires = "seeded")]
         seed: u64,
         /// With --map: the sim time limit, s.
         #[arg(long = "time-limit", default_value_t = 1800.0, requires = "map")]
