@@ -219,8 +219,8 @@ impl SharedWorld {
 mod tests {
     use super::*;
 
-    #[test]
-    fn forklifts_see_each_other_through_a_router_and_not_themselves() {
+    /// A router on a free loopback port and two forklifts' seats through it.
+    fn two_forklifts() -> (RemoteSession, SharedWorld, SharedWorld) {
         let router = RemoteSession::open(&RemoteConfig {
             listen: vec!["tcp/127.0.0.1:0".into()],
             mode: transport::Mode::Router,
@@ -230,6 +230,12 @@ mod tests {
         let at = format!("tcp/127.0.0.1:{}", router.listen_port().expect("port"));
         let a = SharedWorld::open("forklift-a", &at).expect("a");
         let b = SharedWorld::open("forklift-b", &at).expect("b");
+        (router, a, b)
+    }
+
+    #[test]
+    fn forklifts_see_each_other_through_a_router_and_not_themselves() {
+        let (router, a, b) = two_forklifts();
         let ra = Rect::new(Point2::new(1.0, 2.0), 2.2, 1.1, 0.5);
         let rb = Rect::new(Point2::new(5.0, 2.0), 2.2, 1.1, -0.5);
         let t0 = std::time::Instant::now();
@@ -321,15 +327,7 @@ mod tests {
 
     #[test]
     fn a_world_waits_for_one_that_lags_and_keeps_moving_not_for_one_that_stopped() {
-        let router = RemoteSession::open(&RemoteConfig {
-            listen: vec!["tcp/127.0.0.1:0".into()],
-            mode: transport::Mode::Router,
-            ..RemoteConfig::default()
-        })
-        .expect("router");
-        let at = format!("tcp/127.0.0.1:{}", router.listen_port().expect("port"));
-        let a = SharedWorld::open("forklift-a", &at).expect("a");
-        let b = SharedWorld::open("forklift-b", &at).expect("b");
+        let (_router, a, b) = two_forklifts();
         let rb = Rect::new(Point2::new(5.0, 2.0), 2.2, 1.1, -0.5);
         const MS: u64 = 1_000_000;
         // Until a has heard of b at b's time t.
