@@ -97,7 +97,7 @@ pub fn run(args: &SimArgs) -> u8 {
         for k in 0..*n as u64 {
             let case = family.case(k);
             jobs.push(Job {
-                scenario: family.scenario(k),
+                scenario: case.scenario(),
                 case: Some(case),
             });
         }
@@ -260,6 +260,9 @@ fn run_one(
             return Err(exit::FAILED);
         }
     }
+    // The world (its whole trace) is not needed past its picture and trace: a batch of a
+    // thousand keeps only the reports.
+    let run = ScenarioRun { world: None, ..run };
     Ok(Done { run, notes })
 }
 

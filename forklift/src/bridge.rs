@@ -84,13 +84,15 @@ impl std::fmt::Display for Refused {
 /// that waited in a queue is as old as its stamp says, one stamped in the future (a clock ahead on
 /// another machine, or `u64::MAX`) is no younger than its arrival, so it goes stale like any
 /// other. Commands stamped beyond [`FUTURE_TOLERANCE_NS`] ahead, or before the last one taken,
-/// are refused.
+/// are refused. Every command taken also answers the gate's [`Pacer`], which a simulated world
+/// asks above real time whether its next step should wait.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CommandGate {
     watchdog_ns: u64,
     /// (stamp, counts from) of the last command taken.
     last: Option<(u64, u64)>,
     refused: u64,
+    pacer: Pacer,
 }
 
 impl CommandGate {
@@ -100,6 +102,7 @@ impl CommandGate {
             watchdog_ns,
             last: None,
             refused: 0,
+            pacer: Pacer::new(watchdog_ns),
         }
     }
 
@@ -119,10 +122,29 @@ impl CommandGate {
             }
         };
         match verdict {
-            Ok(()) => self.last = Some((stamp_ns, stamp_ns.min(now_ns))),
+            Ok(()) => {
+                self.last = Some((stamp_ns, stamp_ns.min(now_ns)));
+                self.pacer.answered(stamp_ns);
+            }
             Err(_) => self.refused += 1,
         }
         verdict
+    }
+
+    /// The pacing of a simulated world by the commands this gate takes ([`Pacer`]): tell it of
+    /// each scan sent and of each step, ask it whether the next step should wait.
+    pub fn pacer(&mut self) -> &mut Pacer {
+        &mut self.pacer
+    }
+
+    /// How long a simulated world's next step may still wait for the stack ([`Pacer::awaiting`]).
+    pub fn awaiting(&self) -> Option<std::time::Duration> {
+        self.pacer.awaiting()
+    }
+
+    /// The most a simulated world's step waits, wall time ([`Pacer::bound`]).
+    pub fn pacing_bound(&self) -> std::time::Duration {
+        self.pacer.bound()
     }
 
     /// Whether a command was taken and is still fresh at `now_ns`.
@@ -181,8 +203,8 @@ impl Pacer {
         self.asked_ns = Some(stamp_ns);
     }
 
-    /// A command stamped `stamp_ns` was taken: the stack is answering, and this answers the scan
-    /// awaited if it is stamped no earlier.
+    /// A command stamped `stamp_ns` was taken ([`CommandGate::offer`] says so): the stack is
+    /// answering, and this answers the scan awaited if it is stamped no earlier.
     pub fn answered(&mut self, stamp_ns: u64) {
         self.live = true;
         if self.asked_ns.is_some_and(|asked| stamp_ns >= asked) {

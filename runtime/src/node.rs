@@ -553,13 +553,11 @@ fn drive(
             }
         }
         let now = Instant::now();
-        let hold = match op.awaiting() {
-            Some(bound) if pace.waits() && now >= next_tick => {
-                let until = *held_until.get_or_insert(next_tick + bound);
-                now < until
-            }
-            _ => false,
-        };
+        // Asked only of a due tick, and only above real time.
+        let awaits = (now >= next_tick && pace.waits())
+            .then(|| op.awaiting())
+            .flatten();
+        let hold = awaits.is_some_and(|bound| now < *held_until.get_or_insert(next_tick + bound));
         if now >= next_tick && !hold {
             let waited = match held_until.take() {
                 Some(_) => now - next_tick,

@@ -206,11 +206,12 @@ impl Family {
     pub fn case(&self, index: u64) -> Case {
         generate_case(self, index)
     }
+}
 
-    /// Case `index`'s scenario.
-    pub fn scenario(&self, index: u64) -> Scenario {
-        let c = self.case(index);
-        parse_generated(&c.name, &c.yaml)
+impl Case {
+    /// The case's scenario, parsed from its text.
+    pub fn scenario(&self) -> Scenario {
+        parse_generated(&self.name, &self.yaml)
     }
 }
 
@@ -523,7 +524,7 @@ mod tests {
         let mut narrowest_open = f64::INFINITY;
         for k in 0..n {
             let c = f.case(k);
-            let s = parse_generated(&c.name, &c.yaml);
+            let s = c.scenario();
             assert_eq!(s.name, c.name);
             assert_eq!(c, f.case(k), "the same index, the same case");
             assert_eq!(s.robot.loaded, c.loaded, "{}", c.yaml);

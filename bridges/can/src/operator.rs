@@ -261,10 +261,9 @@ pub struct CanBridge<P: Plant = Truck> {
     last_pair_ns: Option<u64>,
     twist: Twist2,
     supervisor: Supervisor,
+    /// Takes the drive commands; in a rehearsal above real time, says whether the plant's step
+    /// waits for the answer to its scan (a truck sends no scan of its own, so it never waits).
     gate: forklift::bridge::CommandGate,
-    /// In a rehearsal above real time, the plant's step waits for the answer to its scan (a
-    /// truck sends no scan of its own, so it never waits).
-    pacer: forklift::bridge::Pacer,
     stats: BridgeStats,
     stats_handle: Option<StatsHandle>,
     odom_seq: u64,
@@ -309,7 +308,6 @@ impl<P: Plant> CanBridge<P> {
             twist: Twist2::default(),
             supervisor: Supervisor::new(cfg.watchdog_ms * 1_000_000, clock_ns),
             gate: forklift::bridge::CommandGate::new(cfg.watchdog_ms * 1_000_000),
-            pacer: forklift::bridge::Pacer::new(cfg.watchdog_ms * 1_000_000),
             stats: BridgeStats::default(),
             stats_handle: None,
             odom_seq: 0,
@@ -590,7 +588,7 @@ impl<P: Plant> CanBridge<P> {
         }
         out.send(ODOM, odom);
         if let Some(stamp) = self.plant.send_scan(out) {
-            self.pacer.asked(stamp);
+            self.gate.pacer().asked(stamp);
         }
     }
 
@@ -619,7 +617,7 @@ impl<P: Plant> Operator for CanBridge<P> {
         if self.done {
             return None;
         }
-        self.pacer.awaiting()
+        self.gate.awaiting()
     }
 
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
@@ -628,10 +626,7 @@ impl<P: Plant> Operator for CanBridge<P> {
                 // Timed by the bridge's clock; a refused command is dropped and counted, the
                 // last one taken ages on.
                 match self.gate.offer(c.header.stamp_ns, self.time_ns()) {
-                    Ok(()) => {
-                        self.pacer.answered(c.header.stamp_ns);
-                        self.cmd = Some(*c);
-                    }
+                    Ok(()) => self.cmd = Some(*c),
                     Err(_) => self.stats.refused_commands += 1,
                 }
             }
@@ -650,7 +645,7 @@ impl<P: Plant> Operator for CanBridge<P> {
             return Ok(());
         }
         if self.started {
-            self.pacer.stepping();
+            self.gate.pacer().stepping();
             let now = self.time_ns();
             let cmd = self.command(now);
             self.send_command(cmd);

@@ -282,10 +282,9 @@ pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
 pub struct SimBridge {
     world: World,
     period_s: f64,
-    /// Takes the drive commands and says whether the latest is fresh, by the world's clock.
+    /// Takes the drive commands and says whether the latest is fresh, by the world's clock;
+    /// above real time, whether the world's step waits for the stack's answer to its scan.
     gate: forklift::bridge::CommandGate,
-    /// Above real time, the world's step waits for the stack's answer to its scan.
-    pacer: forklift::bridge::Pacer,
     cmd: Option<DriveCmd>,
     started: bool,
     done: bool,
@@ -332,7 +331,6 @@ impl SimBridge {
             world,
             period_s: period_ms as f64 * 1e-3,
             gate: forklift::bridge::CommandGate::new(watchdog_ms * 1_000_000),
-            pacer: forklift::bridge::Pacer::new(watchdog_ms * 1_000_000),
             cmd: None,
             started: false,
             done: false,
@@ -413,7 +411,7 @@ impl SimBridge {
         out.send(ODOM, self.world.odometry());
         if self.world.scan_due() {
             self.world.fill_scan(&mut self.scan);
-            self.pacer.asked(self.scan.header.stamp_ns);
+            self.gate.pacer().asked(self.scan.header.stamp_ns);
             out.send(SCAN, msgs::boxed_copy(&*self.scan));
         }
     }
@@ -487,8 +485,10 @@ impl Operator for SimBridge {
         if self.done {
             return None;
         }
-        self.pacer.awaiting().or_else(|| match &self.seat {
-            Some(Seat::Shared(w)) if w.lagging(self.others_due_ns()) => Some(self.pacer.bound()),
+        self.gate.awaiting().or_else(|| match &self.seat {
+            Some(Seat::Shared(w)) if w.lagging(self.others_due_ns()) => {
+                Some(self.gate.pacing_bound())
+            }
             _ => None,
         })
     }
@@ -502,7 +502,6 @@ impl Operator for SimBridge {
                     .offer(c.header.stamp_ns, self.world.time_ns())
                     .is_ok()
                 {
-                    self.pacer.answered(c.header.stamp_ns);
                     self.cmd = Some(*c);
                 }
             }
@@ -521,7 +520,7 @@ impl Operator for SimBridge {
             self.world.set_others(&others);
         }
         if self.started {
-            self.pacer.stepping();
+            self.gate.pacer().stepping();
             if let Some(Seat::Shared(w)) = &self.seat {
                 w.stepping(self.others_due_ns());
             }
