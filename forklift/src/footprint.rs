@@ -3,6 +3,10 @@
 use msgs::Point2;
 use serde::{Deserialize, Serialize};
 
+/// Relative enlargement of the footprint's sizes where a linear model places its corners: the
+/// "≈ 4 %" the paper adds after eq. (4), the tracker's default and the planner's path test.
+pub const CORNER_ENLARGE: f64 = 0.04;
+
 /// A rectangle around the control point, in the body frame (x forward, y left), m.
 ///
 /// This is the footprint of section 2.2 / Figure 6 of the paper and the `D_f`, `D_r`, `W` of

@@ -6,6 +6,9 @@
 //!   eq. 4). The lidar filters it out of its scans, the costmap inflates by half its width, the
 //!   tracker keeps its corners in the corridor, the simulator collides it and the road map sizes
 //!   its corridors by the loaded one.
+//! - [`side_clearance`]: the free space beside the straight body on a line through a cost grid
+//!   (or any free-distance function) — what the tracker holds the corners to and what the
+//!   planner asks of a path before it sends it.
 //! - [`forks`]: how high the forks carry a bin and how fast they travel, for the drive controller
 //!   and the simulated forklift alike.
 //! - [`bridge`]: the ports every bridge (the simulated forklift, the CAN drive) offers, so a
@@ -18,9 +21,11 @@
 #![warn(missing_docs)]
 
 pub mod bridge;
+mod clearance;
 mod footprint;
 pub mod forks;
 pub mod raytrace;
 
-pub use footprint::Footprint;
+pub use clearance::{SideClearance, side_clearance};
+pub use footprint::{CORNER_ENLARGE, Footprint};
 pub use raytrace::{free_distance, free_distance_until};

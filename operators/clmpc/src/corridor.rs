@@ -2,6 +2,8 @@
 //! Figure 9).
 
 use crate::footprint::Arms;
+use msgs::Point2;
+
 use crate::path::ReferencePath;
 
 /// Free space around the path, as the costmap sees it. The adapter implements it by walking
@@ -33,12 +35,14 @@ pub enum Corridor<'a> {
         /// δ_r: free space right of the path, metres.
         right_m: f64,
     },
-    /// Probe the free space along the path normal (Avoid: the dynamic corridor of Figure 9).
-    /// For the state at abscissa s_k the tolerances are the smallest free distances found over
-    /// each half of the footprint's extent, `[s_k, s_k + D_f]` and `[s_k − D_r, s_k]`
-    /// ([`Tolerances`]), less `margin_m`: the long sides also clear an obstacle between the
-    /// corners' abscissae, and an end is not held to an obstacle that only the other end
-    /// meets.
+    /// Probe the free space in the costmap (Avoid: the dynamic corridor of Figure 9). For the
+    /// state at abscissa s_k the tolerances are the smallest free distances across the path's
+    /// tangent line there, probed every `probe_spacing_m` over each part of the footprint's
+    /// extent along that line, `[0, D_f]` and `[−D_r, 0]` ([`forklift::side_clearance`]), less
+    /// `margin_m`: the long sides also clear an obstacle between the corners, an end is not held
+    /// to an obstacle that only the other end meets, and where the path bends within a
+    /// footprint's length the straight body's ends are probed where they are (the tail swings
+    /// out of a turn), not where the path goes.
     FreeSpace(&'a dyn FreeSpace),
 }
 
@@ -55,48 +59,11 @@ impl std::fmt::Debug for Corridor<'_> {
     }
 }
 
-/// Tolerances of one predicted state: free space left and right of the path (δ_l, δ_r),
-/// metres, over the leading half `[s_k, s_k + D_f]` and over the trailing half
-/// `[s_k − D_r, s_k]` of the footprint's extent along the path. With a constant corridor all
-/// four are equal.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Tolerances {
-    /// δ_l along the leading half.
-    pub left_lead_m: f64,
-    /// δ_l along the trailing half.
-    pub left_trail_m: f64,
-    /// δ_r along the leading half.
-    pub right_lead_m: f64,
-    /// δ_r along the trailing half.
-    pub right_trail_m: f64,
-}
-
-impl Tolerances {
-    /// The same tolerance everywhere.
-    pub fn uniform(left_m: f64, right_m: f64) -> Self {
-        Self {
-            left_lead_m: left_m,
-            left_trail_m: left_m,
-            right_lead_m: right_m,
-            right_trail_m: right_m,
-        }
-    }
-    /// δ_l over the whole footprint.
-    pub fn left_m(&self) -> f64 {
-        self.left_lead_m.min(self.left_trail_m)
-    }
-    /// δ_r over the whole footprint.
-    pub fn right_m(&self) -> f64 {
-        self.right_lead_m.min(self.right_trail_m)
-    }
-    /// The narrowest free width the footprint meets (per half, and the cross-section at the
-    /// control point, which meets the narrowest of both sides).
-    pub fn min_width_m(&self) -> f64 {
-        (self.left_lead_m + self.right_lead_m)
-            .min(self.left_trail_m + self.right_trail_m)
-            .min(self.left_m() + self.right_m())
-    }
-}
+/// Tolerances of one predicted state: free space left and right of the state's tangent line
+/// (δ_l, δ_r), metres, over the leading part `[0, D_f]` and over the trailing part `[−D_r, 0]`
+/// of the footprint's extent along it ([`forklift::SideClearance`], one definition for the
+/// tracker and the planner). With a constant corridor all four are equal.
+pub type Tolerances = forklift::SideClearance;
 
 /// Settings of the tolerance computation.
 pub(crate) struct ToleranceSpec {
@@ -107,8 +74,7 @@ pub(crate) struct ToleranceSpec {
 
 /// Fills `out` (n values, for the states k = 1..n at `s0 + kΔs`) from `corridor`.
 /// Beyond the end of the path the robot stops at the end, so the steps past it take the
-/// tolerance at the end. `probes` is scratch space.
-#[allow(clippy::too_many_arguments)]
+/// tolerance at the end.
 pub(crate) fn tolerances(
     corridor: Corridor<'_>,
     path: &ReferencePath,
@@ -116,10 +82,8 @@ pub(crate) fn tolerances(
     ds: f64,
     arms: &Arms,
     spec: &ToleranceSpec,
-    probes: &mut Vec<(f64, f64)>,
     out: &mut [Tolerances],
 ) {
-    let n = out.len();
     match corridor {
         Corridor::Constant { left_m, right_m } => {
             out.fill(Tolerances::uniform(
@@ -129,52 +93,22 @@ pub(crate) fn tolerances(
         }
         Corridor::FreeSpace(space) => {
             let end = path.length_m();
-            let s_at = |k: usize| (s0 + (k as f64) * ds).min(end);
-            let lo = s_at(1) - arms.trail_m;
-            let hi = s_at(n) + arms.lead_m;
-            let count = (((hi - lo) / spec.probe_spacing_m).ceil() as usize).max(1);
-            let h = (hi - lo) / count as f64;
-            probes.clear();
-            for i in 0..=count {
-                let s = lo + h * i as f64;
-                let (p, t) = path.frame_at(s);
-                let nrm = (-t.1, t.0);
-                // A probe that answers nonsense (NaN, negative) counts as blocked.
-                let clean = |d: f64| {
-                    if d.is_finite() {
-                        d.clamp(0.0, spec.probe_max_m)
-                    } else {
-                        0.0
-                    }
-                };
-                let l = clean(space.free_distance(p, nrm, spec.probe_max_m));
-                let r = clean(space.free_distance(p, (-nrm.0, -nrm.1), spec.probe_max_m));
-                probes.push((l, r));
-            }
-            let idx = |s: f64, up: bool| {
-                let f = (s - lo) / h;
-                let i = if up { f.ceil() } else { f.floor() };
-                (i.max(0.0) as usize).min(count)
-            };
-            let min_over = |a: usize, b: usize| {
-                probes[a..=b]
-                    .iter()
-                    .fold((f64::INFINITY, f64::INFINITY), |(l, r), &(pl, pr)| {
-                        (l.min(pl), r.min(pr))
-                    })
+            let free = |from: Point2, dir: Point2, max_m: f64| {
+                space.free_distance((from.x, from.y), (dir.x, dir.y), max_m)
             };
             for (k, tol) in out.iter_mut().enumerate() {
-                let s = s_at(k + 1);
-                let mid_lo = idx(s, false);
-                let mid_hi = idx(s, true);
-                let (ll, rl) = min_over(mid_lo, idx(s + arms.lead_m, true));
-                let (lt, rt) = min_over(idx(s - arms.trail_m, false), mid_hi);
-                *tol = Tolerances {
-                    left_lead_m: ll - spec.margin_m,
-                    left_trail_m: lt - spec.margin_m,
-                    right_lead_m: rl - spec.margin_m,
-                    right_trail_m: rt - spec.margin_m,
-                };
+                let s = (s0 + ((k + 1) as f64) * ds).min(end);
+                let ((px, py), (tx, ty)) = path.frame_at(s);
+                *tol = forklift::side_clearance(
+                    free,
+                    Point2::new(px, py),
+                    Point2::new(tx, ty),
+                    arms.lead_m,
+                    arms.trail_m,
+                    spec.probe_spacing_m,
+                    spec.probe_max_m,
+                )
+                .less(spec.margin_m);
             }
         }
     }
@@ -210,7 +144,6 @@ mod tests {
             probe_max_m: 3.0,
         };
         let mut out = vec![Tolerances::default(); 20];
-        let mut probes = Vec::new();
         let f = space;
         tolerances(
             Corridor::FreeSpace(&f),
@@ -219,7 +152,6 @@ mod tests {
             0.1,
             &arms,
             &spec,
-            &mut probes,
             &mut out,
         );
         let (mut lead_hits, mut trail_hits) = (0, 0);
@@ -257,5 +189,65 @@ mod tests {
         // after the obstacle the leading half is free again while the forks still pass it
         assert!((out[15].left_lead_m - 1.45).abs() < 0.006);
         assert!((out[15].left_trail_m - 0.55).abs() < 0.006);
+    }
+
+    #[test]
+    fn on_a_bend_the_straight_body_swings_out_towards_the_outer_wall() {
+        // A left arc of radius R = 2 m (centre (0, 2)) between concentric walls 1 m either side.
+        let r = 2.0_f64;
+        let pts: Vec<(f64, f64)> = (0..=150)
+            .map(|i| {
+                let a = -0.75 + 0.01 * f64::from(i);
+                (r * a.sin(), r - r * a.cos())
+            })
+            .collect();
+        let path = ReferencePath::new(&pts).unwrap();
+        let space = |from: (f64, f64), dir: (f64, f64), max_m: f64| {
+            let mut d = 0.0;
+            while d < max_m {
+                let (x, y) = (from.0 + d * dir.0, from.1 + d * dir.1);
+                let rho = x.hypot(y - r);
+                if !(r - 1.0..=r + 1.0).contains(&rho) {
+                    return d;
+                }
+                d += 0.0005;
+            }
+            max_m
+        };
+        let arms = Footprint::new(0.45, 0.92, 0.8).arms(Direction::Forward, 0.04);
+        let spec = ToleranceSpec {
+            margin_m: 0.0,
+            probe_spacing_m: 0.05,
+            probe_max_m: 3.0,
+        };
+        let mut out = vec![Tolerances::default(); 5];
+        // The state k = 1 lies at s = 1.4 (the arc's angle 0: the point (0, 0), tangent +x).
+        let s0 = 0.75 * r - 0.1;
+        tolerances(
+            Corridor::FreeSpace(&space),
+            &path,
+            s0,
+            0.1,
+            &arms,
+            &spec,
+            &mut out,
+        );
+        let t = out[0];
+        // By hand: the tangent line y = 0, probed straight down from (ξ, 0), meets the outer
+        // wall x² + (y − 2)² = 3² at depth √(9 − ξ²) − 2; the farther from the control point,
+        // the nearer. The ends: ξ = −D_r = −0.9568 and ξ = D_f = 0.468.
+        // (The polyline's tangent there is its next chord's, 0.005 rad off: up to 5 mm at the
+        // tail.)
+        let outer = |xi: f64| (9.0 - xi * xi).sqrt() - 2.0;
+        assert!(
+            (t.right_trail_m - outer(arms.trail_m)).abs() < 0.006,
+            "{t:?}"
+        );
+        assert!((t.right_lead_m - outer(arms.lead_m)).abs() < 0.006, "{t:?}");
+        // 0.843 m at the tail, not the path's 1 m: probing along the path's normals would miss
+        // the tail swing by 0.157 m.
+        assert!(t.right_trail_m < 0.85);
+        // Up from (ξ, 0) to the inner wall x² + (y − 2)² = 1: 2 − √(1 − ξ²), least at ξ = 0.
+        assert!((t.left_lead_m - 1.0).abs() < 0.003 && (t.left_trail_m - 1.0).abs() < 0.003);
     }
 }

@@ -240,7 +240,6 @@ pub struct Clmpc<B: QpBackend = ClarabelBackend> {
     last_u0: f64,
     curv: Vec<f64>,
     tol: Vec<Tolerances>,
-    probes: Vec<(f64, f64)>,
 }
 
 impl<B: QpBackend> std::fmt::Debug for Clmpc<B> {
@@ -287,7 +286,6 @@ impl<B: QpBackend> Clmpc<B> {
             last_u0: 0.0,
             curv: vec![0.0; n],
             tol: vec![Tolerances::default(); n],
-            probes: Vec::new(),
         })
     }
 
@@ -397,7 +395,6 @@ impl<B: QpBackend> Clmpc<B> {
                 probe_spacing_m: p.probe_spacing_m,
                 probe_max_m: p.probe_max_m,
             },
-            &mut self.probes,
             &mut self.tol,
         );
         // Speed first: the yaw-rate limit bounds the curvature through it.

@@ -98,7 +98,7 @@ impl Default for ClmpcParams {
             front_m: Footprint::UNLOADED.front_m,
             rear_m: Footprint::UNLOADED.rear_m,
             width_m: Footprint::UNLOADED.width_m,
-            enlarge: 0.04,
+            enlarge: forklift::CORNER_ENLARGE,
             theta_max_rad: 0.30,
             margin_m: 0.0,
             max_curvature_per_m: 2.0,
