@@ -244,6 +244,7 @@ impl Views {
                     msgs::NavState::Avoid => (0.95, 0.7, 0.1),
                     msgs::NavState::Arrived => (0.1, 0.8, 0.2),
                     msgs::NavState::Forks => (0.55, 0.34, 0.29),
+                    msgs::NavState::Recover => (0.89, 0.47, 0.76),
                     _ => (0.2, 0.5, 0.9),
                 };
                 let ch = self

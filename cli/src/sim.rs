@@ -358,6 +358,7 @@ pub fn table(runs: &[ScenarioRun]) -> String {
         ("safety stops / caps", |r| {
             format!("{} / {}", r.report.safety_stops, r.report.safety_caps)
         }),
+        ("back-outs", |r| r.report.recoveries.len().to_string()),
         ("max lateral error (m)", |r| {
             format!("{:.3}", r.report.max_lateral_error_m)
         }),

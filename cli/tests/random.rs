@@ -122,3 +122,38 @@ fn bad_batch_flags_are_refused_before_anything_runs() {
     assert_eq!(code, 2);
     assert!(!dir.exists());
 }
+
+/// The CI family: 80 generated corridors (seeds 4 and 6, 40 cases each: straight, bending and
+/// L-shaped, loaded and not, gaps from 1.20 m unloaded and 1.31 m loaded, seven closed, moving
+/// boxes), each reaching its goal — or, closed, stopping safely short of the box — with no
+/// collision and no corridor violation.
+#[test]
+fn the_generated_family_reaches_every_goal_through_gaps_down_to_the_minimum() {
+    let mut narrowest: f64 = f64::INFINITY;
+    let mut narrowest_loaded: f64 = f64::INFINITY;
+    let mut closed = 0;
+    for seed in ["4", "6"] {
+        let (code, out, err) = forkflow(&["sim", "--random", "40", "--seed", seed, "--json"]);
+        let lines = lines_without_wall_time(&out);
+        assert_eq!(lines.len(), 40, "{err}");
+        for v in &lines {
+            let g = &v["generated"];
+            assert_eq!(v["success"], true, "{}: {}", v["scenario"], v["reason"]);
+            assert_eq!(v["collisions"], 0, "{v}");
+            assert_eq!(v["corridor_violations"], 0, "{v}");
+            let gap = g["narrowest_gap_m"].as_f64().expect("a gap");
+            if g["closed"] == true {
+                closed += 1;
+            } else if g["loaded"] == true {
+                narrowest_loaded = narrowest_loaded.min(gap);
+            } else {
+                narrowest = narrowest.min(gap);
+            }
+        }
+        assert_eq!(code, 0, "{err}");
+    }
+    // The family reaches down to its minimum gaps: 1.2 m unloaded, 1.3 m loaded.
+    assert!(narrowest < 1.22, "{narrowest}");
+    assert!(narrowest_loaded < 1.32, "{narrowest_loaded}");
+    assert!(closed >= 5, "{closed}");
+}

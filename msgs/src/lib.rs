@@ -351,6 +351,9 @@ pub enum NavState {
     /// Standing still while the forks lift or lower (a mission step at a station): nothing
     /// drives until the fork work is done.
     Forks = 6,
+    /// Backing out along the driven path, forks first, to try again from there (stuck in front
+    /// of a gap, or too close to something to plan).
+    Recover = 7,
 }
 
 // SAFETY: discriminant 0 is a valid value.
@@ -367,6 +370,7 @@ impl NavState {
             NavState::Stop => "stop",
             NavState::Arrived => "arrived",
             NavState::Forks => "forks",
+            NavState::Recover => "recover",
         }
     }
 }

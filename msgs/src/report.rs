@@ -11,6 +11,25 @@ pub struct ReportState {
     pub t: f64,
     /// The state's name ([`crate::NavState::name`]).
     pub state: String,
+    /// Why the FSM entered it ([`crate::FsmState::cause`]); empty where nothing said.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub cause: String,
+}
+
+/// A back-out in a [`Report`] (the FSM's Recover state), measured from ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReportRecovery {
+    /// When it started, s of sim time.
+    pub started_s: f64,
+    /// Why (the FSM's cause for entering Recover).
+    pub why: String,
+    /// When it ended, s; `null` if it had not when the run ended.
+    pub ended_s: Option<f64>,
+    /// How far the control point came back, m (straight line, ground truth); `null` if it had
+    /// not ended.
+    pub backed_m: Option<f64>,
+    /// How it ended (the FSM's cause for leaving Recover); empty if it had not.
+    pub outcome: String,
 }
 
 /// How a run went, judged from ground truth. Serialized with exactly these keys.
@@ -46,6 +65,9 @@ pub struct Report {
     pub wall_time_s: f64,
     /// Every state change.
     pub states: Vec<ReportState>,
+    /// Every back-out (the FSM's Recover): when, why, how far and how it ended.
+    #[serde(default)]
+    pub recoveries: Vec<ReportRecovery>,
     /// Every stretch in which the bridge's watchdog held the drive at zero because no fresh
     /// command came (a stage of the stack died or stalled), with the ground truth of the stop.
     #[serde(default)]

@@ -218,7 +218,7 @@ fn main() {
                     },
                 )
             };
-            world.set_nav_state(state);
+            world.set_nav_state(state, "oracle");
             if state == NavState::Avoid && k.is_multiple_of(50) {
                 let path: Vec<Point2> = (0..=20)
                     .map(|i| p.x + 0.25 * i as f64)

@@ -45,7 +45,7 @@ pub mod world;
 
 pub use corridor::CorridorGeometry;
 pub use lidar::Lidar;
-pub use metrics::{Metrics, Report, ReportState, StateChange, WatchdogStop};
+pub use metrics::{Metrics, Report, ReportRecovery, ReportState, StateChange, WatchdogStop};
 pub use render::render_svg;
 pub use scenario::{
     CorridorSpec, Expect, LidarParams, LocalizationNoise, Motion, Obstacle, OdometryNoise,

@@ -3,12 +3,14 @@
 use msgs::NavState;
 
 /// A change of the navigation state, as the caller reported it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StateChange {
     /// When, s of sim time.
     pub t_s: f64,
     /// The state entered.
     pub state: NavState,
+    /// Why (the FSM's cause sentence); empty where nothing said.
+    pub cause: String,
 }
 
 /// What the world has measured so far.
@@ -89,7 +91,7 @@ impl Metrics {
     }
 }
 
-pub use msgs::report::{Report, ReportState, WatchdogStop};
+pub use msgs::report::{Report, ReportRecovery, ReportState, WatchdogStop};
 
 #[cfg(test)]
 mod tests {

@@ -36,6 +36,7 @@ fn state_colour(s: NavState) -> RGBColor {
         NavState::Stop => RGBColor(214, 39, 40),
         NavState::Arrived => RGBColor(44, 160, 44),
         NavState::Forks => RGBColor(140, 86, 75),
+        NavState::Recover => RGBColor(227, 119, 194),
     }
 }
 

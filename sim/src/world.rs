@@ -5,7 +5,9 @@ use msgs::{Frame, Header, LaserScan, NavState, Odometry, Point2, Pose2, Twist2};
 use crate::corridor::CorridorGeometry;
 use crate::geom::{Rect, Segment};
 use crate::lidar::Lidar;
-use crate::metrics::{Metrics, MotionStep, Report, ReportState, StateChange, WatchdogStop};
+use crate::metrics::{
+    Metrics, MotionStep, Report, ReportRecovery, ReportState, StateChange, WatchdogStop,
+};
 use crate::noise::Gaussian;
 use crate::robot::{Drive, WheelOdometry, unicycle};
 use crate::scenario::{Expect, Scenario};
@@ -70,6 +72,9 @@ pub struct World {
     last_clearance_m: f64,
     last_lateral_m: f64,
     watchdog_stops: Vec<WatchdogStop>,
+    /// The back-outs so far, and where the open one started (ground truth).
+    recoveries: Vec<ReportRecovery>,
+    recover_from: Option<Point2>,
     /// The safety layer's counts of stops and caps, as it last reported them.
     safety: (u64, u64),
     forks: Forks,
@@ -144,6 +149,8 @@ impl World {
             last_clearance_m: f64::INFINITY,
             last_lateral_m: 0.0,
             watchdog_stops: Vec::new(),
+            recoveries: Vec::new(),
+            recover_from: None,
             safety: (0, 0),
             forks: Forks {
                 lifted: scenario.robot.loaded,
@@ -271,13 +278,33 @@ impl World {
         self.safety = (stops, caps);
     }
 
-    /// Tells the world the FSM's current state (it only records it: time and distance in Avoid,
-    /// the list of transitions, the colours of the trace).
-    pub fn set_nav_state(&mut self, state: NavState) {
+    /// Tells the world the FSM's current state and why it is in it (it only records them: time
+    /// and distance in Avoid, the list of transitions, the colours of the trace).
+    pub fn set_nav_state(&mut self, state: NavState, cause: &str) {
+        let was = self.nav_state;
+        let here = self.pose.position();
+        if state == NavState::Recover && was != NavState::Recover {
+            self.recoveries.push(ReportRecovery {
+                started_s: self.time_s(),
+                why: cause.to_string(),
+                ended_s: None,
+                backed_m: None,
+                outcome: String::new(),
+            });
+            self.recover_from = Some(here);
+        } else if was == NavState::Recover
+            && state != NavState::Recover
+            && let (Some(r), Some(from)) = (self.recoveries.last_mut(), self.recover_from.take())
+        {
+            r.ended_s = Some(self.time_ns as f64 * 1e-9);
+            r.backed_m = Some(from.dist(here));
+            r.outcome = cause.to_string();
+        }
         if self.metrics.states.last().map(|s| s.state) != Some(state) {
             self.metrics.states.push(StateChange {
                 t_s: self.time_s(),
                 state,
+                cause: cause.to_string(),
             });
         }
         self.nav_state = state;
@@ -671,9 +698,11 @@ impl World {
                 .map(|s| ReportState {
                     t: s.t_s,
                     state: s.state.name().to_string(),
+                    cause: s.cause.clone(),
                 })
                 .collect(),
             watchdog_stops: self.watchdog_stops.clone(),
+            recoveries: self.recoveries.clone(),
             pickups: f.pickups,
             deliveries: f.deliveries,
             safety_stops: self.safety.0,

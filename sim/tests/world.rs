@@ -387,12 +387,12 @@ fn scans_are_due_at_the_lidar_rate() {
 fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
     let s = scenario(STRAIGHT);
     let mut w = World::new(&s);
-    w.set_nav_state(NavState::Move);
+    w.set_nav_state(NavState::Move, "");
     let mut k = 0;
     while w.finished().is_none() {
         match k {
-            500 => w.set_nav_state(NavState::Avoid),
-            800 => w.set_nav_state(NavState::Move),
+            500 => w.set_nav_state(NavState::Avoid, ""),
+            800 => w.set_nav_state(NavState::Move, ""),
             _ => {}
         }
         w.step(0.01, centre_driver(&w, 19.0));
@@ -402,7 +402,7 @@ fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
         panic!("{:?}", w.finished())
     };
     assert!(t_s > 18.0 && t_s < 40.0, "{t_s}");
-    w.set_nav_state(NavState::Arrived);
+    w.set_nav_state(NavState::Arrived, "");
     let r = w.report(1.5);
     assert!(r.success, "{}", r.reason);
     assert!(r.reason.contains("reached the goal"), "{}", r.reason);
@@ -507,10 +507,10 @@ fn blocked_succeeds_only_by_stopping_short_without_touching() {
 fn trace_renders_to_svg_and_csv() {
     let s = shipped("dynamic_block");
     let mut w = World::new(&s);
-    w.set_nav_state(NavState::Move);
+    w.set_nav_state(NavState::Move, "");
     while w.time_s() < 6.0 {
         if w.time_ns() == 3_000_000_000 {
-            w.set_nav_state(NavState::Avoid);
+            w.set_nav_state(NavState::Avoid, "");
             let p = w.truth();
             w.push_path(&[p.position(), Point2::new(9.0, -0.6), Point2::new(12.0, 0.0)]);
         }

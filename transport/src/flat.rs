@@ -53,7 +53,7 @@ mod max {
     pub const PLAN_STATUS: u32 = PlanStatus::StartBlocked as u32;
     pub const DIRECTION: u32 = Direction::Reverse as u32;
     pub const DRIVE_STATUS: u32 = DriveStatus::Stopped as u32;
-    pub const NAV_STATE: u32 = NavState::Forks as u32;
+    pub const NAV_STATE: u32 = NavState::Recover as u32;
     pub const SAFETY_ACTION: u32 = SafetyAction::Stopped as u32;
     pub const SAFETY_REASON: u32 = SafetyReason::Blind as u32;
 
@@ -107,7 +107,8 @@ mod max {
             | NavState::Avoid
             | NavState::Stop
             | NavState::Arrived
-            | NavState::Forks => {}
+            | NavState::Forks
+            | NavState::Recover => {}
         }
     }
 }

@@ -266,7 +266,7 @@ fn finish_with(
 /// message.
 pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
     match msg {
-        MsgRef::FsmState(s) => world.set_nav_state(s.state),
+        MsgRef::FsmState(s) => world.set_nav_state(s.state, s.cause.as_str()),
         MsgRef::Safety(s) => world.set_safety_counts(s.stops, s.caps),
         MsgRef::Path(p) => {
             if !p.points.is_empty() {

@@ -5,7 +5,10 @@
 //! - Rotate: turn in place at the FSM's yaw rate;
 //! - Move: track the corridor centre line, cut at the goal, within half the corridor's width;
 //! - Avoid: track the planner's path within the dynamic corridor (Figure 9): the free space
-//!   along the path normal, walked through the cost grid to the first lethal cell;
+//!   across the straight body on the path's tangent, walked through the cost grid to the first
+//!   lethal cell;
+//! - Recover: the same on the planner's back-out path, the other way round (forks first for a
+//!   mission driven forwards), at most [`NodeParams::backout_mps`];
 //! - Stop, Forks, Idle, Arrived: zero. A predictive safety stop (eq. 5 infeasible over the
 //!   horizon) is zero too, with status `safety_stop` so that the FSM goes to Stop.
 //!
@@ -56,7 +59,12 @@ pub struct NodeParams {
     pub loaded_rear_m: f64,
     /// See `loaded_rear_m`.
     pub loaded_width_m: f64,
+    /// Cruise speed when backing out (Recover), m/s (the mission's, if lower).
+    pub backout_mps: f64,
 }
+
+/// [`NodeParams::backout_mps`]'s default, m/s: a creep, forks first.
+pub const BACKOUT_MPS: f64 = 0.3;
 
 impl Default for NodeParams {
     fn default() -> Self {
@@ -76,6 +84,7 @@ impl Default for NodeParams {
             width_m: d.width_m,
             loaded_rear_m: Footprint::LOADED.rear_m,
             loaded_width_m: Footprint::LOADED.width_m,
+            backout_mps: BACKOUT_MPS,
         }
     }
 }
@@ -295,7 +304,10 @@ impl Tracker {
             .map(|t| pose.header.stamp_ns.saturating_sub(t) as f64 * 1e-9)
             .unwrap_or(0.0);
         self.last_stamp_ns = Some(pose.header.stamp_ns);
-        let tracking = matches!(state.state, NavState::Move | NavState::Avoid);
+        let tracking = matches!(
+            state.state,
+            NavState::Move | NavState::Avoid | NavState::Recover
+        );
         if !tracking {
             self.clmpc.reset();
             self.fallback.reset();
@@ -310,9 +322,15 @@ impl Tracker {
                     status: DriveStatus::Rotating,
                 };
             }
-            NavState::Move | NavState::Avoid => {}
+            NavState::Move | NavState::Avoid | NavState::Recover => {}
         }
-        let want = (mission.loaded, mission.cruise_mps);
+        let backing = state.state == NavState::Recover;
+        let cruise_mps = if backing {
+            mission.cruise_mps.min(self.node.backout_mps)
+        } else {
+            mission.cruise_mps
+        };
+        let want = (mission.loaded, cruise_mps);
         if want != self.applied {
             let p = self.node.params(want.0, want.1);
             if self.clmpc.set_params(p).is_err()
@@ -325,9 +343,10 @@ impl Tracker {
             }
             self.applied = want;
         }
-        let direction = match mission.direction {
-            MsgDirection::Forward => Direction::Forward,
-            MsgDirection::Reverse => Direction::Reverse,
+        // Backing out drives the mission's direction the other way round.
+        let direction = match (mission.direction, backing) {
+            (MsgDirection::Forward, false) | (MsgDirection::Reverse, true) => Direction::Forward,
+            (MsgDirection::Reverse, false) | (MsgDirection::Forward, true) => Direction::Reverse,
         };
         let p = pose.pose;
         let input_pose = Pose {
@@ -339,7 +358,13 @@ impl Tracker {
         let avoid_path;
         let (reference, corridor, pts): (Option<&ReferencePath>, Corridor<'_>, Vec<(f64, f64)>) =
             match state.state {
-                NavState::Avoid => {
+                NavState::Avoid | NavState::Recover => {
+                    // A back-out drives only the path planned for it: until the planner has
+                    // answered this Recover (its paths carry the stamp of the state they answer),
+                    // the forward plan it still holds is not driven backwards.
+                    if backing && path.header.stamp_ns < state.header.stamp_ns {
+                        return TrackCommand::zero(DriveStatus::Stopped);
+                    }
                     let usable = matches!(path.status, PlanStatus::Found | PlanStatus::SubTarget)
                         && path.points.len() >= 2;
                     let pts: Vec<(f64, f64)> = path.points.iter().map(|q| (q.x, q.y)).collect();

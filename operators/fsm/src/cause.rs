@@ -105,6 +105,61 @@ pub enum Cause {
         /// How long it waited, s.
         waited_s: f64,
     },
+    /// The tracker safety-stopped again and again at one place: backing out (Recover).
+    Stuck {
+        /// Safety stops in a row there.
+        stalls: u32,
+        /// Which back-out of the mission this is (from 1).
+        attempt: u32,
+    },
+    /// The planner could not plan from where the forklift stands: backing out (Recover).
+    Wedged {
+        /// How long it said "start cell blocked", s.
+        waited_s: f64,
+        /// Which back-out of the mission this is (from 1).
+        attempt: u32,
+    },
+    /// A back-out ended (Recover → Stop); the planner is asked again from here.
+    BackedOut {
+        /// Which back-out of the mission it was.
+        attempt: u32,
+        /// How far the forklift came back, m.
+        backed_m: f64,
+        /// How it ended.
+        outcome: Backout,
+    },
+    /// Stuck again with every back-out used: the forklift stays stopped and keeps asking the
+    /// planner (a way may open: something moves); [`crate::FsmParams::give_up_after_s`] gives
+    /// the mission up.
+    StillStuck {
+        /// Back-outs tried.
+        attempts: u32,
+    },
+}
+
+/// How a back-out ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backout {
+    /// It reached the end of its path.
+    Done,
+    /// The tracker safety-stopped: something behind.
+    Blocked,
+    /// The planner had no driven path to back along.
+    NoWayBack,
+    /// It took longer than [`crate::FsmParams::recover_timeout_s`].
+    TimedOut,
+}
+
+impl Backout {
+    /// The outcome in words, as in the cause and the reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backout::Done => "done",
+            Backout::Blocked => "way back blocked",
+            Backout::NoWayBack => "no driven path to back along",
+            Backout::TimedOut => "timed out",
+        }
+    }
 }
 
 impl fmt::Display for Cause {
@@ -159,6 +214,29 @@ impl fmt::Display for Cause {
                 write!(f, "forks {}", if lift { "lifted" } else { "lowered" })
             }
             Cause::GaveUp { waited_s } => write!(f, "gave up after {waited_s:.1} s stopped"),
+            Cause::Stuck { stalls, attempt } => write!(
+                f,
+                "stuck: {stalls} safety stops here; backing out (attempt {attempt})"
+            ),
+            Cause::Wedged { waited_s, attempt } => write!(
+                f,
+                "start blocked for {waited_s:.1} s; backing out (attempt {attempt})"
+            ),
+            Cause::BackedOut {
+                attempt,
+                backed_m,
+                outcome,
+            } => write!(
+                f,
+                "backed out {backed_m:.2} m (attempt {attempt}): {}",
+                outcome.name()
+            ),
+            Cause::StillStuck { attempts } => {
+                write!(
+                    f,
+                    "still stuck after {attempts} back-outs; waiting for a way"
+                )
+            }
         }
     }
 }

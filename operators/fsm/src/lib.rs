@@ -21,7 +21,7 @@ pub mod operator;
 mod params;
 
 pub use ahead::path_ahead;
-pub use cause::{Cause, MissionError, Transition};
+pub use cause::{Backout, Cause, MissionError, Transition};
 pub use input::{FsmInput, PathAhead, Stamped};
 pub use machine::{Command, Fsm, FsmOutput, InputError, Reference, RotateCmd};
 pub use params::{FsmParams, ParamsError};

@@ -5,7 +5,7 @@ use msgs::{
     wrap_angle,
 };
 
-use crate::cause::{Cause, Transition};
+use crate::cause::{Backout, Cause, Transition};
 use crate::corridor;
 use crate::input::{FsmInput, Stamped};
 use crate::params::{FsmParams, ParamsError};
@@ -18,6 +18,9 @@ pub enum Reference {
     CorridorCentre,
     /// The planner's smoothed A* path inside the dynamic corridor (Avoid, Figure 9).
     PlannerPath,
+    /// The planner's back-out path (the driven path, from the forklift back along it), driven
+    /// in reverse, forks first, inside the dynamic corridor (Recover).
+    BackOut,
 }
 
 /// A turn in place, for the tracker or the drive (Rotate).
@@ -123,7 +126,8 @@ fn secs(from_ns: u64, to_ns: u64) -> f64 {
     to_ns.saturating_sub(from_ns) as f64 * 1e-9
 }
 
-/// The navigation state machine of section 4.2.3: Idle, Rotate, Move, Avoid, Stop, Arrived.
+/// The navigation state machine of section 4.2.3: Idle, Rotate, Move, Avoid, Stop, Arrived; and
+/// ours: Forks and Recover.
 ///
 /// - **Idle** → a new mission: Rotate if the heading error to the corridor exceeds
 ///   [`FsmParams::rotate_above_rad`], else Move (Arrived if already at the goal).
@@ -138,6 +142,14 @@ fn secs(from_ns: u64, to_ns: u64) -> f64 {
 /// - **Stop**: stand still, keep the planner running; → Move once the centre is clear (as
 ///   above), → Avoid once the planner has reported a path for [`FsmParams::resume_hold_s`]
 ///   (Figure 15); optionally gives up after [`FsmParams::give_up_after_s`].
+/// - **Recover** (not in the paper): from Stop, once the tracker has safety-stopped
+///   [`FsmParams::recover_after_stalls`] times in a row at one place (the planner has a path,
+///   the QP has no solution from where the forklift stands), or the planner has said "start cell
+///   blocked" for [`FsmParams::recover_after_s`]: the tracker backs out along the planner's
+///   back-out path (the driven path, the other way round); → Stop when it reaches its end, the
+///   tracker safety-stops, the planner has no driven path to back along, or
+///   [`FsmParams::recover_timeout_s`] passes. At most [`FsmParams::max_recoveries`] per
+///   mission; then the forklift stays in Stop, says it is still stuck, and waits for a path.
 /// - **Arrived**: the control point within [`FsmParams::goal_tolerance_m`] of the goal, from
 ///   any moving state. Terminal: only a new mission (or fork work) leaves it.
 /// - **Forks**: from any state, while the mission source's fork command is fresh
@@ -164,6 +176,15 @@ pub struct Fsm {
     /// Stamp of the step that took the current mission: fork commands from before it (the last
     /// of the previous leg's) do not count.
     mission_since_ns: u64,
+    /// Safety stops in a row at one place, and where the first of them was.
+    stalls: u32,
+    stall_at: Option<Point2>,
+    /// Back-outs of the current mission.
+    recoveries: u32,
+    /// Where the current back-out started.
+    recover_from: Option<Point2>,
+    /// Since when the planner has said "start cell blocked" (in Stop).
+    wedged_since_ns: Option<u64>,
 }
 
 impl Fsm {
@@ -182,6 +203,11 @@ impl Fsm {
             clear: None,
             found_since_ns: None,
             mission_since_ns: 0,
+            stalls: 0,
+            stall_at: None,
+            recoveries: 0,
+            recover_from: None,
+            wedged_since_ns: None,
         })
     }
 
@@ -212,13 +238,18 @@ impl Fsm {
         self.last = Some((now, position));
         self.track_clear(input, moved_m);
 
-        let transition = self
-            .decide(input)
-            .map(|(to, cause)| self.enter(to, cause, now));
+        let transition = self.decide(input).map(|(to, cause)| {
+            self.count_stall(to, cause, position);
+            self.enter(to, cause, now)
+        });
+        if self.state == NavState::Recover && self.recover_from.is_none() {
+            self.recover_from = Some(position);
+        }
         let command = match (self.state, input.mission) {
             (NavState::Rotate, Some(m)) => Command::Rotate(self.rotate_cmd(m, input.pose)),
             (NavState::Move, _) => Command::Track(Reference::CorridorCentre),
             (NavState::Avoid, _) => Command::Track(Reference::PlannerPath),
+            (NavState::Recover, _) => Command::Track(Reference::BackOut),
             _ => Command::Hold,
         };
         self.output(transition, command, None)
@@ -253,7 +284,7 @@ impl Fsm {
             mission_id: self.mission_id,
             gave_up: self.gave_up,
             command,
-            run_planner: self.state == NavState::Avoid
+            run_planner: matches!(self.state, NavState::Avoid | NavState::Recover)
                 || (self.state == NavState::Stop && !self.gave_up),
             input_error,
         }
@@ -273,7 +304,29 @@ impl Fsm {
         self.gave_up = matches!(cause, Cause::GaveUp { .. });
         self.clear = None;
         self.found_since_ns = None;
+        self.wedged_since_ns = None;
+        if t.from == NavState::Recover && to != NavState::Recover {
+            // A fresh start from where the back-out ended.
+            self.recover_from = None;
+            self.stalls = 0;
+            self.stall_at = None;
+        }
         t
+    }
+
+    /// Counts a safety stop towards being stuck: one more in a row if it is within
+    /// [`FsmParams::stall_radius_m`] of the first of the row, else the first of a new row.
+    fn count_stall(&mut self, to: NavState, cause: Cause, at: Point2) {
+        if to != NavState::Stop || cause != Cause::SafetyStop {
+            return;
+        }
+        match self.stall_at {
+            Some(first) if first.dist(at) <= self.params.stall_radius_m => self.stalls += 1,
+            _ => {
+                self.stalls = 1;
+                self.stall_at = Some(at);
+            }
+        }
     }
 
     /// Extends or breaks the clear streak with this input's measure.
@@ -395,7 +448,7 @@ impl Fsm {
         let active = match self.state {
             NavState::Idle | NavState::Arrived | NavState::Forks => false,
             NavState::Stop => !self.gave_up,
-            NavState::Rotate | NavState::Move | NavState::Avoid => true,
+            NavState::Rotate | NavState::Move | NavState::Avoid | NavState::Recover => true,
         };
         if !active {
             return None;
@@ -408,6 +461,7 @@ impl Fsm {
             NavState::Move => self.moving(input),
             NavState::Avoid => self.avoiding(input),
             NavState::Stop => self.stopped(input),
+            NavState::Recover => self.recovering(input),
             NavState::Idle | NavState::Arrived | NavState::Forks => None,
         }
     }
@@ -416,6 +470,9 @@ impl Fsm {
         let id = mission.id;
         self.mission_id = Some(id);
         self.mission_since_ns = input.stamp_ns;
+        self.recoveries = 0;
+        self.stalls = 0;
+        self.stall_at = None;
         if let Err(reason) = corridor::validate(mission) {
             return (NavState::Idle, Cause::MissionRejected { id, reason });
         }
@@ -497,7 +554,30 @@ impl Fsm {
         if let Some(cause) = self.clear_held(now) {
             return Some((NavState::Move, cause));
         }
+        let p = &self.params;
+        // Once every back-out is used, being stuck is said once per stop, and waited out.
+        let standing =
+            input.speed_mps.abs() < STANDING_MPS && !matches!(self.cause, Cause::StillStuck { .. });
+        if self.stalls >= p.recover_after_stalls && standing {
+            let stalls = self.stalls;
+            return Some(self.back_out(Cause::Stuck {
+                stalls,
+                attempt: self.recoveries + 1,
+            }));
+        }
         let plan = self.fresh(input.plan)?;
+        if plan.value == PlanStatus::StartBlocked {
+            let since = *self.wedged_since_ns.get_or_insert(plan.stamp_ns);
+            let waited_s = secs(since, now);
+            if waited_s >= p.recover_after_s && standing {
+                return Some(self.back_out(Cause::Wedged {
+                    waited_s,
+                    attempt: self.recoveries + 1,
+                }));
+            }
+        } else {
+            self.wedged_since_ns = None;
+        }
         match plan.value {
             PlanStatus::Found | PlanStatus::SubTarget => {
                 let since = *self.found_since_ns.get_or_insert(now);
@@ -517,4 +597,60 @@ impl Fsm {
             PlanStatus::Idle => None,
         }
     }
+
+    /// Recover for `cause` if a back-out is left, else stay stopped and say so.
+    fn back_out(&mut self, cause: Cause) -> (NavState, Cause) {
+        if self.recoveries >= self.params.max_recoveries {
+            return (
+                NavState::Stop,
+                Cause::StillStuck {
+                    attempts: self.recoveries,
+                },
+            );
+        }
+        self.recoveries += 1;
+        (NavState::Recover, cause)
+    }
+
+    /// Recover: back out until the tracker reaches the end of the back-out path, or it
+    /// safety-stops, or the planner has no path to back along, or it takes too long; then Stop,
+    /// and the planner is asked again from there.
+    fn recovering(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let outcome = if self.safety_stop(input) {
+            Backout::Blocked
+        } else if self
+            .fresh(input.plan)
+            .is_some_and(|p| matches!(p.value, PlanStatus::NoPath | PlanStatus::StartBlocked))
+        {
+            Backout::NoWayBack
+        } else if self
+            .fresh(input.drive)
+            .is_some_and(|d| d.value == DriveStatus::Idle)
+        {
+            Backout::Done
+        } else if secs(self.since_ns, input.stamp_ns) >= self.params.recover_timeout_s {
+            Backout::TimedOut
+        } else {
+            return None;
+        };
+        let backed_m = self
+            .recover_from
+            .map_or(0.0, |from| from.dist(input.pose.position()));
+        Some((
+            NavState::Stop,
+            Cause::BackedOut {
+                attempt: self.recoveries,
+                backed_m,
+                outcome,
+            },
+        ))
+    }
+
+    /// Back-outs of the current mission so far.
+    pub fn recoveries(&self) -> u32 {
+        self.recoveries
+    }
 }
+
+/// Below this speed the forklift counts as standing for a back-out to start, m/s.
+const STANDING_MPS: f64 = 0.05;

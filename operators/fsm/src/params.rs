@@ -64,6 +64,25 @@ pub struct FsmParams {
     /// long after its stamp, s: the mission source repeats it every tick while the forks work.
     /// Default 0.25 s (5 ticks at 20 Hz).
     pub forks_hold_s: f64,
+    /// Backing out (Recover) starts once the tracker has safety-stopped this many times in a
+    /// row within [`FsmParams::stall_radius_m`] of one place: each time the planner had a path
+    /// and the forklift could not start along it (the QP has no solution from where it
+    /// stands). Default 2.
+    pub recover_after_stalls: u32,
+    /// Safety stops this close to the first of a row count as one place, m. Default 0.3 m.
+    pub stall_radius_m: f64,
+    /// Backing out also starts once the planner has said "start cell blocked" (the forklift
+    /// is too close to something to plan from where it stands) for this long in Stop, s.
+    /// Default 2.0 s. A planner that finds no way ahead (the aisle is closed) is waited out,
+    /// not backed out of (Figure 15).
+    pub recover_after_s: f64,
+    /// A back-out that has not ended by then ends, s. Default 20 s.
+    pub recover_timeout_s: f64,
+    /// Back-outs per mission; once they are used up, the next time the forklift is stuck it
+    /// stays stopped, says so, and waits for the planner to find a way (set
+    /// [`FsmParams::give_up_after_s`] to give the mission up instead). 0 turns backing out
+    /// off. Default 3.
+    pub max_recoveries: u32,
 }
 
 impl Default for FsmParams {
@@ -86,6 +105,11 @@ impl Default for FsmParams {
             give_up_after_s: None,
             blocking_cost: cost::INSCRIBED,
             forks_hold_s: 0.25,
+            recover_after_stalls: 2,
+            stall_radius_m: 0.3,
+            recover_after_s: 2.0,
+            recover_timeout_s: 20.0,
+            max_recoveries: 3,
         }
     }
 }
@@ -117,6 +141,9 @@ impl FsmParams {
             ("resume_hold_s", self.resume_hold_s),
             ("plan_timeout_s", self.plan_timeout_s),
             ("forks_hold_s", self.forks_hold_s),
+            ("stall_radius_m", self.stall_radius_m),
+            ("recover_after_s", self.recover_after_s),
+            ("recover_timeout_s", self.recover_timeout_s),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -149,6 +176,9 @@ impl FsmParams {
         }
         if self.clear_look_ahead_m < self.look_ahead_m {
             return err("clear_look_ahead_m", "at least look_ahead_m");
+        }
+        if self.recover_after_stalls == 0 {
+            return err("recover_after_stalls", "at least 1");
         }
         if self.blocking_cost == 0 {
             return err("blocking_cost", "above 0 (free space cannot block)");

@@ -367,8 +367,11 @@ fn move_stop_on_a_safety_stop_then_resume_when_the_way_is_clear() {
         (NavState::Stop, NavState::Move, "way clear for 1.0 s".into())
     );
     assert_eq!(out.command, Command::Track(Reference::CorridorCentre));
-    // The stale report, stamped before Move was re-entered, does not stop it again.
+    // The stale report, stamped before Move was re-entered, does not stop it again. (It drives
+    // on 0.5 m: the next safety stop is at another place, not a second one in a row here.)
+    w.speed_mps = 1.0;
     w.quiet(10);
+    w.speed_mps = 0.0;
     // A fresh one does.
     w.drive(DriveStatus::SafetyStop);
     assert_eq!(w.tick().state, NavState::Stop);
@@ -998,4 +1001,124 @@ fn a_new_mission_ends_the_fork_work_at_once() {
     w.forks = None;
     let out = w.quiet(8);
     assert_eq!(out.state, NavState::Move);
+}
+
+/// Stuck in front of a gap: the planner keeps finding a path and the tracker keeps
+/// safety-stopping from standstill. The second stop at the same place backs out (Recover, the
+/// back-out path driven in reverse); the back-out ends at its path's end (the tracker goes
+/// idle), and the planner is asked again from there. With every back-out used, the forklift
+/// stays stopped, says so once, and still resumes when a path holds.
+#[test]
+fn stuck_twice_at_one_place_backs_out_a_bounded_number_of_times() {
+    let params = FsmParams {
+        max_recoveries: 2,
+        ..FsmParams::default()
+    };
+    let mut w = World::with(params, Pose2::new(0.5, 0.0, 0.0));
+    w.mission = Some(straight(1));
+    w.tick();
+    w.ahead = PathAhead::ahead(1.8);
+    assert_eq!(w.tick().state, NavState::Avoid);
+    w.answer = Some(PlanStatus::Found);
+    // One stall: Avoid → Stop → (a path held 1 s) → Avoid, from standstill.
+    let stall = |w: &mut World| {
+        w.speed_mps = 0.0;
+        w.drive(DriveStatus::SafetyStop);
+        let out = w.tick();
+        assert_eq!(
+            transition_of(&out),
+            (
+                NavState::Avoid,
+                NavState::Stop,
+                "safety stop: tracker QP infeasible over its horizon".into()
+            )
+        );
+        w.until_transition(40)
+    };
+    let out = stall(&mut w);
+    assert_eq!(out.state, NavState::Avoid, "{:?}", w.log);
+    let out = stall(&mut w);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Recover,
+            "stuck: 2 safety stops here; backing out (attempt 1)".into()
+        )
+    );
+    assert_eq!(out.command, Command::Track(Reference::BackOut));
+    assert!(out.run_planner, "the planner sends the back-out path");
+    assert_eq!(w.fsm.recoveries(), 1);
+    // Backing out at 0.3 m/s, forks first (the world moves the pose along −heading).
+    w.speed_mps = -0.3;
+    w.quiet(20);
+    w.drive(DriveStatus::Idle);
+    let out = w.tick();
+    let (from, to, cause) = transition_of(&out);
+    assert_eq!((from, to), (NavState::Recover, NavState::Stop));
+    // 21 ticks at 0.3 m/s: 0.315 m back.
+    assert_eq!(cause, "backed out 0.32 m (attempt 1): done");
+    w.speed_mps = 0.0;
+    // From there: a path again, and the count of stalls starts afresh.
+    assert_eq!(w.until_transition(40).state, NavState::Avoid);
+    let out = stall(&mut w);
+    assert_eq!(out.state, NavState::Avoid);
+    let out = stall(&mut w);
+    assert_eq!(out.state, NavState::Recover);
+    // The way back is blocked: the tracker safety-stops in reverse.
+    w.drive(DriveStatus::SafetyStop);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out).2,
+        "backed out 0.00 m (attempt 2): way back blocked"
+    );
+    assert_eq!(w.until_transition(40).state, NavState::Avoid);
+    stall(&mut w);
+    let out = stall(&mut w);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Stop,
+            "still stuck after 2 back-outs; waiting for a way".into()
+        )
+    );
+    assert!(!out.gave_up && out.run_planner);
+    // Said once: the planner's path held for 1 s still resumes Avoid.
+    let out = w.until_transition(40);
+    assert_eq!(out.state, NavState::Avoid, "{:?}", w.log);
+    assert_eq!(w.fsm.recoveries(), 2);
+}
+
+/// Too close to something to plan from ("start cell blocked" for 2 s in Stop): back out; the
+/// planner has no driven path to back along (status no_path in Recover): the back-out ends at
+/// once and says so. A planner that finds no way ahead is waited out, never backed out of.
+#[test]
+fn a_blocked_start_backs_out_and_a_closed_way_is_waited_out() {
+    let mut w = World::avoiding();
+    w.speed_mps = 0.0;
+    w.answer = Some(PlanStatus::NoPath);
+    assert_eq!(w.tick().state, NavState::Stop);
+    // No path for 10 s: still waiting.
+    w.quiet(200);
+    w.answer = Some(PlanStatus::StartBlocked);
+    let out = w.until_transition(60);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Recover,
+            "start blocked for 2.0 s; backing out (attempt 1)".into()
+        )
+    );
+    w.answer = Some(PlanStatus::NoPath);
+    let out = w.until_transition(5);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Recover,
+            NavState::Stop,
+            "backed out 0.00 m (attempt 1): no driven path to back along".into()
+        )
+    );
 }

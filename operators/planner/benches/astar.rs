@@ -129,12 +129,57 @@ fn bench(c: &mut Criterion) {
     }
 }
 
+/// The search over poses beside the cell search, on the window of `tests/footprint.rs`: a 3 m
+/// corridor with a box leaving a 1.25 m gap, from (3.5, 0) heading +x to (7.5, 0).
+fn bench_pose(c: &mut Criterion) {
+    use msgs::cost::{INSCRIBED, Inflation};
+    use planner::pose::{FootprintCheck, PoseRequest, PoseSearch};
+    use planner::{PlanResult, Traversability};
+    let law = Inflation::paper(0.40);
+    let grid = inflated(200, 68, RES, Point2::new(0.0, -1.7), &law, |p| {
+        p.y.abs() > 1.5 || ((5.0..=5.8).contains(&p.x) && p.y <= 0.25)
+    });
+    let paper = PlannerParams::default();
+    let mut cells = Planner::new(paper).unwrap();
+    let request = PlanRequest {
+        start: Point2::new(3.5, 0.0),
+        goal: Point2::new(7.5, 0.0),
+        direction: DIR,
+        lead_in_from: None,
+    };
+    let check = FootprintCheck::new(&forklift::Footprint::UNLOADED, &law);
+    let pose_request = PoseRequest {
+        start: msgs::Pose2::new(3.5, 0.0, 0.0),
+        goal: Point2::new(7.5, 0.0),
+        direction: DIR,
+        goal_tolerance_m: paper.goal_tolerance_m,
+        rule: Traversability {
+            threshold: INSCRIBED - 1,
+            allow_unknown: false,
+        },
+        neutral_cost: paper.neutral_cost,
+        max_expansions: planner::replan::POSE_EXPANSIONS,
+    };
+    let mut poses = PoseSearch::default();
+    let mut out = PlanResult::default();
+    assert!(poses.search(&grid, &check, &pose_request, &mut out));
+    println!("gap_1.25: pose search expanded {} poses", out.expansions);
+    let mut group = c.benchmark_group("gap_1.25");
+    group.bench_function("ours_astar", |b| {
+        b.iter(|| black_box(cells.plan(black_box(&grid), &request).map(|r| r.expansions)))
+    });
+    group.bench_function("pose_search", |b| {
+        b.iter(|| black_box(poses.search(black_box(&grid), &check, &pose_request, &mut out)))
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .sample_size(30)
         .warm_up_time(std::time::Duration::from_millis(500))
         .measurement_time(std::time::Duration::from_secs(2));
-    targets = bench
+    targets = bench, bench_pose
 }
 criterion_main!(benches);

@@ -21,6 +21,7 @@ pub mod operator;
 mod params;
 mod path;
 mod planner;
+pub mod pose;
 pub mod replan;
 mod smooth;
 mod space;

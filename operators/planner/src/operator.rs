@@ -1,5 +1,7 @@
 //! The planner as a dataflow operator. One `path` per FSM `state`: in Avoid (and in Stop, to
-//! see when a way opens) it plans from the robot to the mission's goal on the latest grid; in
+//! see when a way opens) it plans from the robot to the mission's goal on the latest grid —
+//! with the forklift's footprint where the cell path cannot be followed ([`crate::pose`]); in
+//! Recover it sends the back-out path (the driven path, from the robot back along it); in
 //! every other state it sends an empty path with status `idle`, so the tracker downstream always
 //! gets exactly one path per state and never acts on a stale one.
 //!
@@ -20,7 +22,7 @@ use crate::{Planner, PlannerParams};
 /// Ports of the `planner` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
     name: "planner",
-    summary: "A* on the costmap (eq. 2, section 2.3) toward the goal, in Avoid and Stop; one path per state",
+    summary: "A* on the costmap (eq. 2, section 2.3) toward the goal, footprint-checked, in Avoid and Stop; the back-out path in Recover; one path per state",
     inputs: &[
         Port::required("grid", MsgKind::Grid),
         Port::required("pose", MsgKind::Odometry),

@@ -3,7 +3,7 @@
 use msgs::{CostGrid, PlanStatus, Point2, cost};
 
 use crate::params::{ParamsError, PlannerParams, Traversability};
-use crate::smooth::{SmoothBuffers, segment_clear, smooth_into};
+use crate::smooth::{RELAX_ROUNDS, SmoothBuffers, relax, segment_clear, smooth_into};
 use crate::space::{CellIndex, SearchSpace};
 
 /// What to plan: from where, to where, in which direction.
@@ -314,6 +314,9 @@ impl Planner {
             &mut self.smooth,
             &mut r.path,
         );
+        if half > 0 {
+            relax(&mut r.path, RELAX_ROUNDS, clear, &mut self.smooth.relaxed);
+        }
         Ok(&self.result)
     }
 

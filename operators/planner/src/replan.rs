@@ -11,11 +11,21 @@
 //!
 //! Pure: the caller keeps the latest grid, pose and mission and hands them over as [`Known`].
 
+use msgs::cost;
 use msgs::{
     CostGrid, Mission, NavState, Odometry, Path, PlanStatus, Point2, boxed_copy, zeroed_box,
 };
 
-use crate::{DEFAULT_PATH_SPACING_M, PlanRequest, Planner, fill_path};
+use forklift::Footprint;
+
+use crate::pose::{FootprintCheck, PoseRequest, PoseSearch};
+use crate::{DEFAULT_PATH_SPACING_M, PlanRequest, PlanResult, Planner, Traversability, fill_path};
+
+/// Path points either side of a point whose chord gives the heading the footprint is checked at
+/// (0.10 m either side at the 0.05 m cells).
+const MISFIT_HALF: usize = 2;
+/// Most poses the search over poses expands in one plan.
+pub const POSE_EXPANSIONS: u32 = 40_000;
 
 /// [`ReplanPolicy::hold_deviation_m`]'s default, m.
 pub const HOLD_DEVIATION_M: f64 = 0.25;
@@ -29,6 +39,15 @@ pub const WAYPOINT_AHEAD_M: f64 = 4.0;
 pub const STANDOFF_M: f64 = 1.0;
 /// [`ReplanPolicy::min_progress_m`]'s default, m.
 pub const MIN_PROGRESS_M: f64 = 0.3;
+/// [`ReplanPolicy::backout_m`]'s default, m: a footprint's length and a little, so that the
+/// forklift comes back to where its whole body stood a moment before.
+pub const BACKOUT_M: f64 = 1.5;
+/// A back-out path's first leg is at least this long, m.
+const BACKOUT_LEAVE_M: f64 = 0.2;
+/// Spacing of the driven path the planner keeps for backing out, m.
+pub const TRAIL_SPACING_M: f64 = 0.05;
+/// Points of the driven path kept (10 m at [`TRAIL_SPACING_M`]).
+pub const TRAIL_POINTS: usize = 200;
 
 /// When to plan again, and where a plan starts and ends.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +70,8 @@ pub struct ReplanPolicy {
     /// A sub-target path shorter than this after the standoff means the way ahead is blocked
     /// here: reported as `no_path`, so that the FSM stops and waits, m.
     pub min_progress_m: f64,
+    /// How far a back-out (Recover) goes back along the driven path, m.
+    pub backout_m: f64,
 }
 
 impl Default for ReplanPolicy {
@@ -62,6 +83,7 @@ impl Default for ReplanPolicy {
             waypoint_ahead_m: WAYPOINT_AHEAD_M,
             standoff_m: STANDOFF_M,
             min_progress_m: MIN_PROGRESS_M,
+            backout_m: BACKOUT_M,
         }
     }
 }
@@ -85,6 +107,19 @@ pub struct LocalPlanner {
     held: Option<Box<Path>>,
     /// Plans that ended in an error (bad grid, start outside it): sent as `no_path`.
     failures: u64,
+    /// The search over poses, for where the cell path does not fit the footprint.
+    poses: PoseSearch,
+    /// Its last path.
+    posed: PlanResult,
+    /// Plans whose path came from the search over poses.
+    pose_paths: u64,
+    /// The driven path, oldest first ([`LocalPlanner::record`]).
+    trail: Vec<Point2>,
+    /// The back-out path of the current Recover.
+    backout: Option<Box<Path>>,
+    /// The cell rule of the last plan's path (a path over poses may pass closer to obstacles
+    /// than the cell search's threshold: its footprint was checked instead).
+    last_rule: Option<Traversability>,
 }
 
 impl LocalPlanner {
@@ -95,7 +130,19 @@ impl LocalPlanner {
             policy,
             held: None,
             failures: 0,
+            poses: PoseSearch::default(),
+            posed: PlanResult::default(),
+            pose_paths: 0,
+            trail: Vec::with_capacity(TRAIL_POINTS),
+            backout: None,
+            last_rule: None,
         }
+    }
+
+    /// Plans whose path came from the search over poses (the cell path did not fit the
+    /// footprint) so far.
+    pub fn pose_paths(&self) -> u64 {
+        self.pose_paths
     }
 
     /// Plans that ended in an error so far.
@@ -112,8 +159,24 @@ impl LocalPlanner {
 impl LocalPlanner {
     /// The path for the FSM's state `state` into `path` (its header left to the caller): in
     /// Avoid and Stop the held path while it stays good, else a new plan (kept if it reaches the
-    /// waypoint); in any other state an empty `idle` path, and nothing held.
+    /// waypoint); in Recover the back-out path, made once when Recover begins
+    /// ([`ReplanPolicy::backout_m`] of the driven path); in any other state an empty `idle`
+    /// path, and nothing held. The driven path is recorded from every state's pose.
     pub fn on_state(&mut self, state: NavState, known: &Known<'_>, path: &mut Path) {
+        self.record(state, known);
+        if state == NavState::Recover {
+            self.held = None;
+            if self.backout.is_none() {
+                self.backout = Some(self.back_out_path(known));
+            }
+            if let Some(b) = &self.backout {
+                let header = path.header;
+                msgs::copy_into(path, b);
+                path.header = header;
+            }
+            return;
+        }
+        self.backout = None;
         if matches!(state, NavState::Avoid | NavState::Stop) {
             match self.held.take().filter(|h| self.hold_ok(known, h)) {
                 Some(h) => {
@@ -136,6 +199,80 @@ impl LocalPlanner {
         }
     }
 
+    /// Keeps the driven path: the forklift's positions [`TRAIL_SPACING_M`] apart, the last
+    /// [`TRAIL_POINTS`] of them. Backing out (Recover) takes back the points it passes, so the
+    /// trail ends where the forklift is.
+    fn record(&mut self, state: NavState, known: &Known<'_>) {
+        let Some(pose) = known.pose else {
+            return;
+        };
+        let here = pose.pose.position();
+        if state == NavState::Recover {
+            while self.trail.len() >= 2 {
+                let n = self.trail.len();
+                if here.dist(self.trail[n - 2]) < here.dist(self.trail[n - 1]) {
+                    self.trail.pop();
+                } else {
+                    break;
+                }
+            }
+            return;
+        }
+        if self
+            .trail
+            .last()
+            .is_none_or(|last| last.dist(here) >= TRAIL_SPACING_M)
+        {
+            if self.trail.len() == TRAIL_POINTS {
+                self.trail.remove(0);
+            }
+            self.trail.push(here);
+        }
+    }
+
+    /// The back-out path: from the forklift back along the driven path, up to
+    /// [`ReplanPolicy::backout_m`]; status `found`, or `no_path` when less than
+    /// [`ReplanPolicy::min_progress_m`] of driven path is known.
+    fn back_out_path(&self, known: &Known<'_>) -> Box<Path> {
+        let mut out: Box<Path> = zeroed_box();
+        out.status = PlanStatus::NoPath;
+        let Some(pose) = known.pose else {
+            return out;
+        };
+        let here = pose.pose.position();
+        let mut last = here;
+        let mut length = 0.0;
+        let _ = out.points.push(here);
+        for &p in self.trail.iter().rev() {
+            let step = last.dist(p);
+            // The last few points of the trail may scatter around a forklift that crept or
+            // stood (its position's noise): the path leaves along where it came from.
+            if step < 1e-6 || (length == 0.0 && step < BACKOUT_LEAVE_M) {
+                continue;
+            }
+            if length + step >= self.policy.backout_m {
+                let t = (self.policy.backout_m - length) / step;
+                let end = Point2::new(last.x + t * (p.x - last.x), last.y + t * (p.y - last.y));
+                if out.points.push(end).is_ok() {
+                    length = self.policy.backout_m;
+                }
+                break;
+            }
+            if out.points.push(p).is_err() {
+                break;
+            }
+            length += step;
+            last = p;
+        }
+        if length >= self.policy.min_progress_m {
+            out.status = PlanStatus::Found;
+            out.target = *out.points.last().unwrap_or(&here);
+        } else {
+            out.points.clear();
+        }
+        out
+    }
+
     /// Whether the held path can be followed on: the robot near it, the rest of it free and long
     /// enough.
     fn hold_ok(&self, known: &Known<'_>, held: &Path) -> bool {
@@ -149,7 +286,9 @@ impl LocalPlanner {
         if proj.lateral_m.abs() > self.policy.hold_deviation_m {
             return false;
         }
-        let rule = self.planner.params().traversability(&grid.inflation);
+        let rule = self
+            .last_rule
+            .unwrap_or_else(|| self.planner.params().traversability(&grid.inflation));
         let mut s = 0.0;
         let mut left = 0.0;
         for w in held.points.windows(2) {
@@ -212,8 +351,63 @@ impl LocalPlanner {
             direction,
             lead_in_from: lead_in.then_some(here),
         };
+        let neutral_cost = self.planner.params().neutral_cost;
+        let goal_tolerance_m = self.planner.params().goal_tolerance_m;
         match self.planner.plan(grid, &request) {
-            Ok(result) => {
+            Ok(cells) => {
+                // The cell path where the forklift can follow it as it is; else, and where the
+                // cell search could not reach the waypoint, a path over poses from the robot to
+                // the waypoint (or where the cell path ends), if there is one.
+                let check =
+                    FootprintCheck::new(&Footprint::for_load(mission.loaded), &grid.inflation);
+                let mut result = cells;
+                let blocked = cells.status == PlanStatus::SubTarget;
+                let unfit = matches!(cells.status, PlanStatus::Found | PlanStatus::SubTarget)
+                    && check
+                        .misfit(grid, &cells.path, pose.pose.yaw, MISFIT_HALF)
+                        .is_some();
+                if blocked || unfit || cells.status == PlanStatus::NoPath {
+                    let unit = direction.x.hypot(direction.y);
+                    let along = if unit > 1e-9 {
+                        Point2::new(direction.x / unit, direction.y / unit)
+                    } else {
+                        Point2::new(pose.pose.yaw.cos(), pose.pose.yaw.sin())
+                    };
+                    let mut pose_request = PoseRequest {
+                        start: pose.pose,
+                        goal: waypoint,
+                        direction: along,
+                        goal_tolerance_m,
+                        rule: Traversability {
+                            threshold: cost::INSCRIBED - 1,
+                            allow_unknown: cells.rule.allow_unknown,
+                        },
+                        neutral_cost,
+                        max_expansions: POSE_EXPANSIONS,
+                    };
+                    // Only a waypoint on a cell the cell search may enter is worth a search
+                    // over poses: one in an obstacle's inflation is what sub-targets are for.
+                    let reachable = grid.cost_at(waypoint).is_some_and(|c| cells.rule.allows(c));
+                    let found = (reachable
+                        && self
+                            .poses
+                            .search(grid, &check, &pose_request, &mut self.posed))
+                        || (unfit && {
+                            pose_request.goal = cells.target;
+                            self.poses
+                                .search(grid, &check, &pose_request, &mut self.posed)
+                        });
+                    if found {
+                        if self.posed.target.dist(waypoint) <= goal_tolerance_m {
+                            self.posed.status = PlanStatus::Found;
+                        } else {
+                            self.posed.status = cells.status;
+                        }
+                        self.pose_paths += 1;
+                        result = &self.posed;
+                    }
+                }
+                self.last_rule = Some(result.rule);
                 out.status = result.status;
                 out.expansions = result.expansions;
                 out.target = result.target;
@@ -433,5 +627,53 @@ mod tests {
         assert_eq!(out.status, PlanStatus::NoPath);
         assert!(out.points.is_empty());
         assert!(!p.holds());
+    }
+
+    /// The back-out path is the driven path, from the forklift back along it, 1.5 m of it; it
+    /// is held for the whole Recover; less than 0.3 m driven is no path to back along.
+    #[test]
+    fn recover_backs_out_along_the_driven_path() {
+        let (g, m) = (grid(|_| false), mission(25.0));
+        let mut p = planner();
+        // Hardly driven yet: nothing to back along.
+        path_in(&mut p, NavState::Move, &g, &pose(1.0, 0.0), &m);
+        let out = path_in(&mut p, NavState::Recover, &g, &pose(1.1, 0.0), &m);
+        assert_eq!(out.status, PlanStatus::NoPath);
+        assert!(out.points.is_empty());
+        // Drive from x = 1 to 4 along a slight S (every 1 cm), in Move and Avoid.
+        let mut p = planner();
+        let y = |x: f64| 0.2 * (x - 1.0).sin();
+        for i in 0..=300 {
+            let x = 1.0 + 0.01 * f64::from(i);
+            let s = if i < 150 {
+                NavState::Move
+            } else {
+                NavState::Avoid
+            };
+            path_in(&mut p, s, &g, &pose(x, y(x)), &m);
+        }
+        let at = pose(4.0, y(4.0));
+        let out = path_in(&mut p, NavState::Recover, &g, &at, &m);
+        assert_eq!(out.status, PlanStatus::Found);
+        assert_eq!(out.points[0], at.pose.position());
+        let len = msgs::polyline::length(&out.points);
+        assert!((len - BACKOUT_M).abs() < 1e-6, "{len}");
+        // Every point on the driven S (within the trail's 5 cm chords), x going back.
+        for w in out.points.windows(2) {
+            assert!(w[1].x < w[0].x);
+            assert!((w[1].y - y(w[1].x)).abs() < 0.002, "{:?}", w[1]);
+        }
+        assert!(out.target.x < 4.0 - 1.4 && out.target.x > 4.0 - 1.5);
+        // Held while backing: the same path from wherever the forklift is along it.
+        let later = path_in(&mut p, NavState::Recover, &g, &pose(3.5, y(3.5)), &m);
+        assert_eq!(later.points[..], out.points[..]);
+        // Done: the trail now ends where the forklift is (3.5), not where it backed out from.
+        path_in(&mut p, NavState::Stop, &g, &pose(3.5, y(3.5)), &m);
+        let again = path_in(&mut p, NavState::Recover, &g, &pose(3.5, y(3.5)), &m);
+        assert!(
+            again.points.iter().all(|q| q.x <= 3.5 + 1e-9),
+            "{:?}",
+            again.points[1]
+        );
     }
 }

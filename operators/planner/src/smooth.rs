@@ -80,6 +80,8 @@ pub(crate) struct SmoothBuffers {
     half: Vec<usize>,
     /// Prefix sums of the raw points.
     prefix: Vec<(f64, f64)>,
+    /// The blurred path, while [`relax`] moves it.
+    pub(crate) relaxed: Vec<Point2>,
 }
 
 /// Rounds of local window reduction before giving up and using the raw polyline.
@@ -155,6 +157,56 @@ pub(crate) fn smooth_into(
     }
     out.clear();
     out.extend_from_slice(&raw[context..]);
+}
+
+/// Weight of the pull towards the neighbours' midpoint in one round of [`relax`].
+const RELAX_SMOOTH: f64 = 0.3;
+/// Weight of the pull back towards the blurred point in one round of [`relax`].
+const RELAX_DATA: f64 = 0.05;
+/// Rounds of [`relax`].
+pub(crate) const RELAX_ROUNDS: usize = 60;
+
+/// Takes the kinks out of a blurred path: `rounds` Gauss–Seidel rounds in which every inner point
+/// moves a little towards the midpoint of its neighbours and a little back towards where the
+/// blur put it (the "simple smoother" of Nav2's smoother server), a move being kept only if
+/// both segments it touches stay `clear`.
+///
+/// The box blur has to shrink its window wherever a full window would cut a blocked cell (at
+/// the corner of an obstacle beside a gap, typically), and the shrunk windows leave kinks: a
+/// few centimetres of path turning by a radian within a tenth of a metre, which no truck can
+/// follow and which a tracker's corner constraints read as a swerve. Relaxing spreads such a
+/// turn over the points around it while every segment stays in the traversable cells (the
+/// segments start clear and a move that would not keep them so is refused). The first and last
+/// points stay where they are.
+pub(crate) fn relax(
+    path: &mut [Point2],
+    rounds: usize,
+    clear: impl Fn(Point2, Point2) -> bool,
+    blurred: &mut Vec<Point2>,
+) {
+    let n = path.len();
+    if n < 3 {
+        return;
+    }
+    blurred.clear();
+    blurred.extend_from_slice(path);
+    for _ in 0..rounds {
+        let mut moved = 0.0_f64;
+        for i in 1..n - 1 {
+            let (a, p, b, o) = (path[i - 1], path[i], path[i + 1], blurred[i]);
+            let q = Point2::new(
+                p.x + RELAX_SMOOTH * (a.x + b.x - 2.0 * p.x) + RELAX_DATA * (o.x - p.x),
+                p.y + RELAX_SMOOTH * (a.y + b.y - 2.0 * p.y) + RELAX_DATA * (o.y - p.y),
+            );
+            if clear(a, q) && clear(q, b) {
+                moved = moved.max(q.dist(p));
+                path[i] = q;
+            }
+        }
+        if moved < 1e-4 {
+            break;
+        }
+    }
 }
 
 #[cfg(test)]
@@ -262,5 +314,32 @@ mod tests {
         );
         assert!(!hits(&out));
         assert_ne!(out, raw, "the blur was dropped everywhere");
+    }
+
+    #[test]
+    fn relaxing_spreads_a_kink_and_keeps_every_segment_clear() {
+        // A path along y = 0.5 that steps up to y = 1.5 within one point beside the blocked
+        // cell (3, 0) on a 1 m grid: a 45° kink either side of the step.
+        let g = grid(8, 4, &[(3, 0)]);
+        let p = Point2::new;
+        let mut path: Vec<Point2> = (0..=3).map(|i| p(f64::from(i) * 0.5, 0.5)).collect();
+        path.extend((0..=9).map(|i| p(2.0 + f64::from(i) * 0.5, 1.5)));
+        let turn = |path: &[Point2]| {
+            path.windows(3)
+                .map(|w| {
+                    let a = (w[1].y - w[0].y).atan2(w[1].x - w[0].x);
+                    let b = (w[2].y - w[1].y).atan2(w[2].x - w[1].x);
+                    (b - a).abs()
+                })
+                .fold(0.0_f64, f64::max)
+        };
+        let clear = |a, b| segment_clear(&g, RULE, a, b);
+        assert!(path.windows(2).all(|s| clear(s[0], s[1])));
+        let before = turn(&path);
+        let (first, last) = (path[0], *path.last().unwrap());
+        relax(&mut path, RELAX_ROUNDS, clear, &mut Vec::new());
+        assert!(path.windows(2).all(|s| clear(s[0], s[1])));
+        assert!(turn(&path) < 0.5 * before, "{} → {}", before, turn(&path));
+        assert_eq!((path[0], *path.last().unwrap()), (first, last));
     }
 }

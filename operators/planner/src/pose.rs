@@ -1,0 +1,460 @@
+//! Planning with the forklift's real footprint: the oriented rectangle checked along a path, and
+//! a search over poses (position and heading) for where the cell path does not fit.
+//!
+//! The A* of section 2.3 plans for the control point on a grid inflated by the half width: the
+//! threshold keeps the control point clear, and the rectangle's sides beside it, but not its
+//! ends. The forklift is 1.37 m long with the forks 0.92 m behind the control point, so a cell
+//! path that squeezes past a box and turns back towards the centre line at once swings the tail
+//! into the wall, and one that reaches a gap at an angle puts a front corner into the box. The
+//! tracker's corner constraints (eq. 4–5) catch both — as a safety stop in front of the gap.
+//!
+//! [`FootprintCheck`] tests a path the way the tracker will hold the body to it (the straight,
+//! enlarged body on the path's tangent at every point, [`forklift::side_clearance`]), and tests
+//! a single pose quickly with discs that cover the rectangle; [`PoseSearch`] looks for a path
+//! whose every pose passes the disc test: A* over `(x, y, heading)` with arcs as moves — a
+//! hybrid A* (Dolgov et al., 2008) — kept forward-only like the cell search, from the forklift's
+//! own heading. The local planner ([`crate::LocalPlanner`]) keeps the cell path wherever the
+//! forklift can follow it, so that the paper's path (and its metrics) stay what they were where
+//! there is room, and searches poses only where it cannot: the body does not fit beside the
+//! path, the path leaves at too sharp an angle to the heading, or the cell search did not reach
+//! a waypoint that is free (a gap narrower than its threshold allows).
+
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
+use std::f64::consts::{PI, TAU};
+
+use forklift::Footprint;
+use msgs::cost::{self, Inflation};
+use msgs::{CostGrid, PlanStatus, Point2, Pose2, wrap_angle};
+
+use crate::params::Traversability;
+use crate::planner::PlanResult;
+
+/// Discs along the body axis that cover the rectangle ([`FootprintCheck`]).
+pub const DISCS: usize = 6;
+
+/// Clearance kept between the covering discs and the nearest obstacle cell's centre, m: half a
+/// cell's diagonal for where in its cell the obstacle lies, and as much again for where in its
+/// cell a disc's centre lies, at the default 0.05 m cells.
+pub const CLEARANCE_M: f64 = 0.05;
+
+/// Free space a path must leave beside the enlarged body beyond its half width, m
+/// ([`FootprintCheck::body_fits`]): room for the tracker to be off the path by a little.
+pub const BODY_SLACK_M: f64 = 0.02;
+
+/// The forklift's rectangle as the planner tests it, enlarged by [`forklift::CORNER_ENLARGE`]
+/// like the tracker's.
+///
+/// A path: [`FootprintCheck::body_fits`] at its points, the tracker's own test.
+///
+/// A pose (many thousands per search): covered by [`DISCS`] equal discs centred on its long
+/// axis, it passes when every disc's centre lies on a cell that eq. (1) puts at least the disc's
+/// radius (plus [`CLEARANCE_M`]) from every obstacle.
+///
+/// Each disc covers a slice `L / DISCS` long of the enlarged rectangle (`L` its length, `W` its
+/// width), so its radius is `√((W/2)² + (L / 2·DISCS)²)`: 0.433 m for the unloaded forklift
+/// (0.017 m beyond its enlarged half width), 0.486 m loaded. The inflated grid answers "is this
+/// point at least `d` from every obstacle?" with one lookup for any `d` beyond its radius `r`:
+/// eq. (1) decreases with distance, so a cell costs at most eq. (1) at `d` exactly when it is at
+/// least `d` from the nearest obstacle cell ([`Inflation::threshold_beyond_radius`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootprintCheck {
+    /// The discs' centres along the body axis from the control point (forward positive), m.
+    pub offsets_m: [f64; DISCS],
+    /// The discs' radius, m.
+    pub radius_m: f64,
+    /// Highest cost a disc's centre may lie on.
+    pub max_cost: u8,
+    /// The enlarged footprint: front and rear of the control point, half width, m.
+    pub lead_m: f64,
+    /// See `lead_m`.
+    pub trail_m: f64,
+    /// See `lead_m`.
+    pub half_width_m: f64,
+}
+
+impl FootprintCheck {
+    /// The check of `footprint` on a grid inflated by `law`.
+    pub fn new(footprint: &Footprint, law: &Inflation) -> Self {
+        let k = 1.0 + forklift::CORNER_ENLARGE;
+        let (front, rear) = (k * footprint.front_m, k * footprint.rear_m);
+        let slice = (front + rear) / DISCS as f64;
+        let offsets_m = std::array::from_fn(|i| -rear + slice * (i as f64 + 0.5));
+        let radius_m = (k * footprint.half_width_m()).hypot(0.5 * slice);
+        let max_cost = law
+            .threshold_beyond_radius(radius_m + CLEARANCE_M - law.radius_m)
+            .min(cost::INSCRIBED - 1);
+        Self {
+            offsets_m,
+            radius_m,
+            max_cost,
+            lead_m: front,
+            trail_m: rear,
+            half_width_m: k * footprint.half_width_m(),
+        }
+    }
+
+    /// Whether the forklift at `(x, y)` heading `yaw` is clear of every obstacle the grid knows
+    /// of. A disc on an unknown cell passes (the control point's own rule decides whether unknown
+    /// space may be driven into); a disc off the grid does not.
+    pub fn fits(&self, grid: &CostGrid, x: f64, y: f64, yaw: f64) -> bool {
+        self.fits_below(grid, x, y, yaw, &[self.max_cost; DISCS])
+    }
+
+    /// Whether every disc's centre costs at most its entry of `limits`.
+    fn fits_below(&self, grid: &CostGrid, x: f64, y: f64, yaw: f64, limits: &[u8; DISCS]) -> bool {
+        let (s, c) = yaw.sin_cos();
+        self.offsets_m.iter().zip(limits).all(|(&a, &limit)| {
+            match grid.cost_at(Point2::new(x + a * c, y + a * s)) {
+                Some(v) => v <= limit || v == cost::UNKNOWN,
+                None => false,
+            }
+        })
+    }
+
+    /// What each disc must not exceed near a start pose: [`FootprintCheck::max_cost`], or the
+    /// cost the disc stands on at the start if that is higher (the forklift may be closer to
+    /// something than the clearance — it was driven there, or the world moved — and must be
+    /// able to leave, but no closer than it is).
+    fn limits_near(&self, grid: &CostGrid, start: Pose2) -> [u8; DISCS] {
+        let (s, c) = start.yaw.sin_cos();
+        std::array::from_fn(|i| {
+            let a = self.offsets_m[i];
+            match grid.cost_at(Point2::new(start.x + a * c, start.y + a * s)) {
+                Some(v) if v != cost::UNKNOWN => v.clamp(self.max_cost, cost::INSCRIBED - 1),
+                _ => self.max_cost,
+            }
+        })
+    }
+
+    /// Why the forklift, heading `yaw` at the path's start, could not follow `path` as it is:
+    /// the path leaves at more than [`START_HEADING_RAD`] from the heading (the chord over its
+    /// first `2·half` points), or the body does not fit beside it somewhere
+    /// ([`FootprintCheck::first_misfit`]). `None`: it can.
+    pub fn misfit(
+        &self,
+        grid: &CostGrid,
+        path: &[Point2],
+        yaw: f64,
+        half: usize,
+    ) -> Option<Misfit> {
+        let n = path.len();
+        if n < 2 {
+            return None;
+        }
+        let chord = |a: Point2, b: Point2| (b.y - a.y).atan2(b.x - a.x);
+        let lead = path[(2 * half).min(n - 1)];
+        if path[0].dist(lead) > 1e-6 {
+            let off = wrap_angle(chord(path[0], lead) - yaw);
+            if off.abs() > START_HEADING_RAD {
+                return Some(Misfit::StartHeading(off));
+            }
+        }
+        self.first_misfit(grid, path, half).map(Misfit::Footprint)
+    }
+
+    /// Whether the forklift's straight body at `at`, its axis along the unit `tangent`, keeps
+    /// its enlarged half width plus [`BODY_SLACK_M`] free either side over both its parts: the
+    /// test the tracker's corner rows (eq. 4–5) put a state on the path to
+    /// ([`forklift::side_clearance`] through the grid's lethal cells), for the forklift exactly
+    /// on the path.
+    pub fn body_fits(&self, grid: &CostGrid, at: Point2, tangent: Point2) -> bool {
+        let need = self.half_width_m + BODY_SLACK_M;
+        forklift::side_clearance(
+            |from, dir, max_m| forklift::free_distance(grid, from, dir, max_m),
+            at,
+            tangent,
+            self.lead_m,
+            self.trail_m,
+            grid.resolution_m,
+            need + grid.resolution_m,
+        )
+        .holds(need)
+    }
+
+    /// The first index of `path` at which the forklift, its axis along the path's local
+    /// direction, does not pass [`FootprintCheck::body_fits`]; `None` when it fits all along.
+    /// The direction at a point is that of the chord from the point `half` places before it to
+    /// the one `half` places after (clipped at the ends), so that a path of grid-spaced points
+    /// reads as the heading it follows, not as its last cell's staircase.
+    pub fn first_misfit(&self, grid: &CostGrid, path: &[Point2], half: usize) -> Option<usize> {
+        let n = path.len();
+        if n < 2 {
+            return None;
+        }
+        (0..n).find(|&i| {
+            let (a, b) = (path[i.saturating_sub(half)], path[(i + half).min(n - 1)]);
+            let len = a.dist(b);
+            len > 1e-9
+                && !self.body_fits(
+                    grid,
+                    path[i],
+                    Point2::new((b.x - a.x) / len, (b.y - a.y) / len),
+                )
+        })
+    }
+}
+
+/// Why a path cannot be followed as it is ([`FootprintCheck::misfit`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Misfit {
+    /// The forklift's body does not fit beside this point of the path.
+    Footprint(usize),
+    /// The path leaves in a direction this far from the forklift's heading, rad.
+    StartHeading(f64),
+}
+
+/// A path may leave at most this far from the forklift's heading, rad: the tracker's linear
+/// corners are conservative up to its default `theta_max_rad` of 0.30.
+pub const START_HEADING_RAD: f64 = 0.30;
+
+/// Arc length of one move of the pose search, m.
+pub const STEP_M: f64 = 0.25;
+/// The curvatures of the moves, 1/m: straight, and two arcs each way. 1/m is half the
+/// tracker's limit, so that it keeps room to correct.
+pub const CURVATURES: [f64; 5] = [0.0, 0.5, -0.5, 1.0, -1.0];
+/// Side of a cell of the search's closed set, m.
+const KEY_M: f64 = 0.1;
+/// Heading bins of the closed set (7.5° each).
+const HEADINGS: usize = 48;
+/// Extra cost per metre per 1/m of curvature: a straight path is preferred to a wavy one.
+const TURN_WEIGHT: f64 = 0.3;
+/// Extra cost of changing curvature between moves, per 1/m.
+const CHANGE_WEIGHT: f64 = 0.1;
+/// Weight of the heuristic (straight-line distance): above 1 the search is greedier.
+const HEURISTIC_WEIGHT: f64 = 1.3;
+/// The path may end at a heading this far from the corridor's direction, rad.
+const END_HEADING_RAD: f64 = PI / 4.0;
+/// Within this much travel from the start, a pose may be as close to obstacles as the start
+/// pose is (disc by disc), m.
+const NEAR_START_M: f64 = 0.75;
+/// How far behind the start along the corridor's direction a pose may lie, m.
+const BEHIND_M: f64 = 0.3;
+
+/// What the pose search is asked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseRequest {
+    /// Where the forklift is.
+    pub start: Pose2,
+    /// Where to go (inside the grid).
+    pub goal: Point2,
+    /// Unit direction of the corridor: poses stay forward of the start along it, and the path
+    /// ends heading along it (within 45°).
+    pub direction: Point2,
+    /// How close to `goal` the path must end, m.
+    pub goal_tolerance_m: f64,
+    /// The control point's cell rule (the cell search's).
+    pub rule: Traversability,
+    /// Cost of a free cell per cell crossed (the cell search's `neutral_cost`): a metre over a
+    /// cell of cost `c` costs `(neutral + c) / neutral` m.
+    pub neutral_cost: u32,
+    /// Most poses expanded before the search gives up.
+    pub max_expansions: u32,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Node {
+    closed: bool,
+    g: f64,
+    x: f64,
+    y: f64,
+    yaw: f64,
+    curvature: f64,
+    travelled: f64,
+    parent: u32,
+}
+
+/// A* over poses with the footprint checked at every move (see the module's documentation),
+/// keeping its buffers between calls.
+#[derive(Debug, Clone, Default)]
+pub struct PoseSearch {
+    /// The poses reached, in the order they were first reached.
+    nodes: Vec<Node>,
+    /// Closed-set key → index in `nodes`.
+    index: HashMap<u32, u32>,
+    heap: BinaryHeap<Reverse<(u64, u32)>>,
+    chain: Vec<u32>,
+}
+
+/// The closed-set key of a pose, or `None` off the grid.
+fn key(grid: &CostGrid, x: f64, y: f64, yaw: f64, kw: u32, kh: u32) -> Option<u32> {
+    let fx = (x - grid.origin.x) / KEY_M;
+    let fy = (y - grid.origin.y) / KEY_M;
+    if !(fx >= 0.0 && fy >= 0.0 && fx < f64::from(kw) && fy < f64::from(kh)) {
+        return None;
+    }
+    let h = ((yaw.rem_euclid(TAU) / TAU * HEADINGS as f64).round() as usize) % HEADINGS;
+    Some(((fy as u32 * kw + fx as u32) * HEADINGS as u32) + h as u32)
+}
+
+/// The pose after driving `len` along an arc of `curvature` from `(x, y, yaw)`.
+fn arc(x: f64, y: f64, yaw: f64, curvature: f64, len: f64) -> (f64, f64, f64) {
+    if curvature.abs() < 1e-9 {
+        return (x + len * yaw.cos(), y + len * yaw.sin(), yaw);
+    }
+    let yaw2 = yaw + curvature * len;
+    (
+        x + (yaw2.sin() - yaw.sin()) / curvature,
+        y - (yaw2.cos() - yaw.cos()) / curvature,
+        yaw2,
+    )
+}
+
+impl PoseSearch {
+    /// Searches a path for `request` on `grid` whose every pose passes `check`, into `out`
+    /// (status [`PlanStatus::Found`] with the path from the start, points [`STEP_M`] / 5
+    /// apart along the arcs, and the expansions); `false`, with `out` untouched, when there is
+    /// none within the expansion cap.
+    pub fn search(
+        &mut self,
+        grid: &CostGrid,
+        check: &FootprintCheck,
+        request: &PoseRequest,
+        out: &mut PlanResult,
+    ) -> bool {
+        let res = grid.resolution_m;
+        let kw = ((f64::from(grid.width) * res) / KEY_M).ceil() as u32;
+        let kh = ((f64::from(grid.height) * res) / KEY_M).ceil() as u32;
+        self.nodes.clear();
+        self.index.clear();
+        self.heap.clear();
+        let PoseRequest {
+            start,
+            goal,
+            direction: d,
+            ..
+        } = *request;
+        let Some(k0) = key(grid, start.x, start.y, start.yaw, kw, kh) else {
+            return false;
+        };
+        let neutral = f64::from(request.neutral_cost.max(1));
+        let h = |x: f64, y: f64| HEURISTIC_WEIGHT * (goal.x - x).hypot(goal.y - y);
+        let order = |f: f64| (f.max(0.0) * 1e6) as u64;
+        self.nodes.push(Node {
+            closed: false,
+            g: 0.0,
+            x: start.x,
+            y: start.y,
+            yaw: start.yaw,
+            curvature: 0.0,
+            travelled: 0.0,
+            parent: 0,
+        });
+        self.index.insert(k0, 0);
+        self.heap.push(Reverse((order(h(start.x, start.y)), 0)));
+        let behind = |x: f64, y: f64| (x - start.x) * d.x + (y - start.y) * d.y < -BEHIND_M;
+        let dir_yaw = d.y.atan2(d.x);
+        let cell_ok = |x: f64, y: f64| {
+            grid.cost_at(Point2::new(x, y))
+                .is_some_and(|c| request.rule.allows(c))
+        };
+        let near = check.limits_near(grid, start);
+        let far = [check.max_cost; DISCS];
+        let mut expansions = 0u32;
+        let mut reached = None;
+        while let Some(Reverse((_, k))) = self.heap.pop() {
+            let n = self.nodes[k as usize];
+            if n.closed {
+                continue;
+            }
+            self.nodes[k as usize].closed = true;
+            if (n.x - goal.x).hypot(n.y - goal.y) <= request.goal_tolerance_m
+                && wrap_angle(n.yaw - dir_yaw).abs() <= END_HEADING_RAD
+            {
+                reached = Some(k);
+                break;
+            }
+            if expansions >= request.max_expansions {
+                break;
+            }
+            expansions += 1;
+            for &c in &CURVATURES {
+                let (x, y, yaw) = arc(n.x, n.y, n.yaw, c, STEP_M);
+                let (mx, my, myaw) = arc(n.x, n.y, n.yaw, c, 0.5 * STEP_M);
+                let travelled = n.travelled + STEP_M;
+                let limit = if travelled <= NEAR_START_M {
+                    &near
+                } else {
+                    &far
+                };
+                if behind(x, y)
+                    || !cell_ok(x, y)
+                    || !cell_ok(mx, my)
+                    || !check.fits_below(grid, mx, my, myaw, limit)
+                    || !check.fits_below(grid, x, y, yaw, limit)
+                {
+                    continue;
+                }
+                let Some(m) = key(grid, x, y, yaw, kw, kh) else {
+                    continue;
+                };
+                let cell = grid.cost_at(Point2::new(x, y)).unwrap_or(cost::FREE);
+                let cell = if cell == cost::UNKNOWN {
+                    request.rule.threshold
+                } else {
+                    cell
+                };
+                let g = n.g
+                    + STEP_M * (neutral + f64::from(cell)) / neutral
+                    + TURN_WEIGHT * c.abs() * STEP_M
+                    + CHANGE_WEIGHT * (c - n.curvature).abs();
+                let node = Node {
+                    closed: false,
+                    g,
+                    x,
+                    y,
+                    yaw,
+                    curvature: c,
+                    travelled,
+                    parent: k,
+                };
+                let i = match self.index.get(&m) {
+                    Some(&i) => {
+                        let old = &mut self.nodes[i as usize];
+                        if old.closed || old.g <= g {
+                            continue;
+                        }
+                        *old = node;
+                        i
+                    }
+                    None => {
+                        let i = self.nodes.len() as u32;
+                        self.nodes.push(node);
+                        self.index.insert(m, i);
+                        i
+                    }
+                };
+                self.heap.push(Reverse((order(g + h(x, y)), i)));
+            }
+        }
+        let Some(end) = reached else {
+            return false;
+        };
+        self.chain.clear();
+        let mut k = end;
+        while k != 0 {
+            self.chain.push(k);
+            k = self.nodes[k as usize].parent;
+        }
+        out.path.clear();
+        out.cells.clear();
+        out.path.push(start.position());
+        // Each move again in five points along its arc, from its parent's pose.
+        let mut from = (start.x, start.y, start.yaw);
+        for &k in self.chain.iter().rev() {
+            let n = self.nodes[k as usize];
+            for j in 1..=5 {
+                let (x, y, _) = arc(from.0, from.1, from.2, n.curvature, STEP_M * j as f64 / 5.0);
+                out.path.push(Point2::new(x, y));
+            }
+            from = (n.x, n.y, n.yaw);
+        }
+        let last = self.nodes[end as usize];
+        out.status = PlanStatus::Found;
+        out.target = Point2::new(last.x, last.y);
+        out.expansions = expansions;
+        out.cost = (last.g * 1000.0) as u32;
+        out.rule = request.rule;
+        true
+    }
+}

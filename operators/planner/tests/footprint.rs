@@ -1,0 +1,202 @@
+//! The planner with the forklift's real footprint: the body test along a path (hand-computed
+//! clearances), and the search over poses where the cell path cannot be followed.
+
+mod common;
+
+use common::*;
+use forklift::Footprint;
+use msgs::cost::Inflation;
+use msgs::{
+    Corridor, CostGrid, FixedVec, Frame, Header, Mission, NavState, Odometry, Path, PlanStatus,
+    Point2, Pose2, Twist2, zeroed_box,
+};
+use planner::pose::FootprintCheck;
+use planner::{Known, LocalPlanner, Planner, PlannerParams, ReplanPolicy};
+
+/// A 10 m window from (0, −1.7) at 0.05 m: cell edges fall on multiples of 0.05 m in y, so a
+/// wall "beyond |y| = w/2" has its nearest lethal cell's edge exactly at w/2.
+fn window(law: &Inflation, lethal: impl Fn(Point2) -> bool) -> Box<CostGrid> {
+    inflated(200, 68, RES, Point2::new(0.0, -1.7), law, lethal)
+}
+
+fn unloaded() -> FootprintCheck {
+    FootprintCheck::new(&Footprint::UNLOADED, &Inflation::paper(0.40))
+}
+
+/// A straight path along `heading` through (5, 0), 0.05 m between points.
+fn line(heading: f64) -> Vec<Point2> {
+    (-40..=40)
+        .map(|i| {
+            let s = f64::from(i) * 0.05;
+            Point2::new(5.0 + s * heading.cos(), s * heading.sin())
+        })
+        .collect()
+}
+
+#[test]
+fn the_body_fits_where_its_enlarged_half_width_and_the_slack_do() {
+    let law = Inflation::paper(0.40);
+    let check = unloaded();
+    // Enlarged half width 0.4 · 1.04 = 0.416 m, plus 0.02 m of slack: 0.436 m a side.
+    assert!((check.half_width_m - 0.416).abs() < 1e-12);
+    for (width, fits) in [(0.9, true), (0.8, false)] {
+        let g = window(&law, |p| p.y.abs() > 0.5 * width);
+        assert_eq!(
+            check.first_misfit(&g, &line(0.0), 2).is_none(),
+            fits,
+            "{width} m wide"
+        );
+    }
+    // Loaded: 0.45 · 1.04 + 0.02 = 0.488 m a side.
+    let loaded = FootprintCheck::new(&Footprint::LOADED, &Inflation::paper(0.45));
+    for (width, fits) in [(1.0, true), (0.9, false)] {
+        let g = window(&Inflation::paper(0.45), |p| p.y.abs() > 0.5 * width);
+        assert_eq!(
+            loaded.first_misfit(&g, &line(0.0), 2).is_none(),
+            fits,
+            "loaded, {width} m wide"
+        );
+    }
+}
+
+#[test]
+fn a_body_at_an_angle_to_a_gap_meets_its_walls_at_its_ends() {
+    // A 1.2 m gap (walls at |y| = 0.6), crossed by a straight line at heading θ through its
+    // middle. Across the tilted line, the wall is (0.6 − ξ·sin θ)/cos θ from the point ξ along
+    // it: least at the tail (ξ = −0.957, right) and at the nose (ξ = 0.468, left). At 0.1 rad:
+    // (0.6 − 0.957·sin 0.1)/cos 0.1 = 0.507 m ≥ 0.436, it fits; at 0.2 rad 0.418 m, it does
+    // not — though the control point's own clearance, 0.6·cos θ = 0.588 m, is the same as a
+    // straight pass's within 1 cm.
+    let g = window(&Inflation::paper(0.40), |p| {
+        p.y.abs() > 0.6 && (4.0..=6.0).contains(&p.x)
+    });
+    let check = unloaded();
+    let tail = |th: f64| (0.6 - 0.957 * th.sin()) / th.cos();
+    assert!(tail(0.1) > 0.436 && tail(0.2) < 0.436);
+    assert!(check.first_misfit(&g, &line(0.1), 2).is_none());
+    let at = check
+        .first_misfit(&g, &line(0.2), 2)
+        .expect("0.2 rad does not fit");
+    // It fails where the body is in the gap, not before.
+    let p = line(0.2)[at];
+    assert!(p.x > 3.0 && p.x < 7.0, "{p:?}");
+}
+
+fn mission() -> Mission {
+    let mut m: Box<Mission> = zeroed_box();
+    m.id = 1;
+    m.corridor = Corridor {
+        centre: FixedVec::from_slice(&[Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap(),
+        width_m: 3.0,
+    };
+    m.goal = Point2::new(25.0, 0.0);
+    m.cruise_mps = 1.0;
+    *m
+}
+
+/// The corridor |y| ≤ 1.5 with a box on the right, x 5–5.8 m, up to y = 0.25: a 1.25 m gap on
+/// the left (0.225 m a side for the unloaded forklift).
+fn gap_grid() -> Box<CostGrid> {
+    window(&Inflation::paper(0.40), |p| {
+        p.y.abs() > 1.5 || ((5.0..=5.8).contains(&p.x) && p.y <= 0.25)
+    })
+}
+
+#[test]
+fn where_the_cell_path_swings_the_tail_into_the_wall_the_path_is_searched_over_poses() {
+    let g = gap_grid();
+    let m = mission();
+    let at = Odometry {
+        header: Header::new(0, 0, Frame::Map),
+        pose: Pose2::new(3.5, 0.0, 0.0),
+        twist: Twist2::default(),
+    };
+    let check = unloaded();
+    // The cell search alone: through the gap, but it climbs in and drops out of it at 45°,
+    // which the body cannot follow.
+    let mut cells = Planner::new(PlannerParams::default()).unwrap();
+    let plain = cells
+        .plan(
+            &g,
+            &planner::PlanRequest {
+                start: Point2::new(4.0, 0.0),
+                goal: Point2::new(7.5, 0.0),
+                direction: Point2::new(1.0, 0.0),
+                lead_in_from: Some(Point2::new(3.5, 0.0)),
+            },
+        )
+        .unwrap();
+    assert_eq!(plain.status, PlanStatus::Found);
+    assert!(check.first_misfit(&g, &plain.path, 2).is_some());
+
+    let mut p = LocalPlanner::new(
+        Planner::new(PlannerParams::default()).unwrap(),
+        ReplanPolicy::default(),
+    );
+    let mut out: Box<Path> = zeroed_box();
+    let known = Known {
+        grid: Some(&g),
+        pose: Some(&at),
+        mission: Some(&m),
+    };
+    p.on_state(NavState::Avoid, &known, &mut out);
+    assert_eq!(out.status, PlanStatus::Found);
+    assert_eq!(p.pose_paths(), 1);
+    let pts = &out.points[..];
+    // From the forklift, along its heading: the chord of the first 0.05 m of an arc of
+    // curvature at most 1/m is at most 0.025 rad off it.
+    assert!(pts[0].dist(Point2::new(3.5, 0.0)) < 1e-9);
+    let lead = pts[1];
+    assert!(lead.dist(pts[0]) < 0.051);
+    assert!((lead.y - pts[0].y).atan2(lead.x - pts[0].x).abs() <= 0.026);
+    // To the waypoint 4 m ahead, through the gap, and the body fits all along.
+    assert!(
+        out.target.dist(Point2::new(7.5, 0.0)) <= 0.25,
+        "{:?}",
+        out.target
+    );
+    assert!(
+        pts.iter()
+            .filter(|q| (5.0..=5.8).contains(&q.x))
+            .all(|q| q.y > 0.25 + 0.4 && q.y < 1.5 - 0.4)
+    );
+    assert_eq!(check.first_misfit(&g, pts, 2), None);
+    // Held while good, like a cell path: the same path again.
+    let mut again: Box<Path> = zeroed_box();
+    p.on_state(NavState::Avoid, &known, &mut again);
+    assert!(p.holds());
+    assert_eq!(again.points[..], out.points[..]);
+    assert_eq!(p.pose_paths(), 1);
+}
+
+#[test]
+fn a_closed_gap_stays_closed() {
+    // The box reaches to 0.9 m: a 0.6 m gap, narrower than the forklift. Neither search goes
+    // through; the path stops short of the box, or there is none.
+    let g = window(&Inflation::paper(0.40), |p| {
+        p.y.abs() > 1.5 || ((5.0..=5.8).contains(&p.x) && p.y <= 0.9)
+    });
+    let m = mission();
+    let at = Odometry {
+        header: Header::new(0, 0, Frame::Map),
+        pose: Pose2::new(3.5, 0.0, 0.0),
+        twist: Twist2::default(),
+    };
+    let mut p = LocalPlanner::new(
+        Planner::new(PlannerParams::default()).unwrap(),
+        ReplanPolicy::default(),
+    );
+    let mut out: Box<Path> = zeroed_box();
+    let known = Known {
+        grid: Some(&g),
+        pose: Some(&at),
+        mission: Some(&m),
+    };
+    p.on_state(NavState::Avoid, &known, &mut out);
+    assert_ne!(out.status, PlanStatus::Found);
+    assert!(
+        out.points.iter().all(|q| q.x < 5.0),
+        "{:?}",
+        out.points.last()
+    );
+}
