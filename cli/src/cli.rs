@@ -176,9 +176,9 @@ pub enum Command {
         #[arg(long, conflicts_with = "map", value_name = "N")]
         random: Option<usize>,
         /// With --random: the narrowest gap a feasible case leaves beside a box, m (from 1.2,
-        /// the unloaded truck with 0.20 m a side; loaded cases at least 1.3).
-        #[arg(long = "min-gap", default_value_t = sim::generate::FEASIBLE_GAP_M, requires = "random", allow_negative_numbers = true)]
-        min_gap: f64,
+        /// the unloaded truck with 0.20 m a side, the default; loaded cases at least 1.3).
+        #[arg(long = "min-gap", requires = "random", allow_negative_numbers = true)]
+        min_gap: Option<f64>,
         /// With --random: write the generated scenario files into this folder first, to rerun a
         /// case by name.
         #[arg(long, requires = "random", value_name = "DIR")]
@@ -475,6 +475,7 @@ pub fn run(cli: Cli) -> u8 {
             record,
             ..
         } => {
+            let min_gap = min_gap.unwrap_or(sim::generate::FEASIBLE_GAP_M);
             let random = match random.map(|n| (n, sim::generate::Family::new(seed, min_gap))) {
                 None => None,
                 Some((0, _)) => {
