@@ -450,6 +450,7 @@ fn reaching_the_goal_succeeds_and_the_report_has_exactly_its_keys() {
         "deliveries",
         "safety_stops",
         "safety_caps",
+        "recoveries",
     ];
     want.sort_unstable();
     assert_eq!(keys, want);
@@ -560,4 +561,48 @@ fn attr(svg: &str, name: &str) -> f64 {
     let key = format!("{name}=\"");
     let i = svg.find(&key).unwrap() + key.len();
     svg[i..].split('"').next().unwrap().parse().unwrap()
+}
+
+/// A back-out, as the report has it: when it began and why (the cause the FSM gave for Recover),
+/// how far the control point truly came back, and how it ended (the cause of the next state).
+#[test]
+fn a_back_out_is_reported_with_its_ground_truth_distance() {
+    let s = scenario(STRAIGHT);
+    let mut w = World::new(&s);
+    w.set_nav_state(NavState::Move, "mission 0 received");
+    for _ in 0..300 {
+        w.step(0.01, centre_driver(&w, 19.0));
+    }
+    w.set_nav_state(NavState::Stop, "safety stop");
+    for _ in 0..300 {
+        w.step(0.01, Twist2::default());
+    }
+    let from = w.truth().position();
+    w.set_nav_state(NavState::Recover, "stuck: 2 safety stops here");
+    let t0 = 6.0;
+    for _ in 0..200 {
+        w.step(
+            0.01,
+            Twist2 {
+                v: -0.3,
+                omega: 0.0,
+            },
+        );
+    }
+    let back = from.dist(w.truth().position());
+    assert!(back > 0.2, "{back}");
+    w.set_nav_state(NavState::Stop, "backed out: done");
+    let r = w.report(1.0);
+    assert_eq!(r.recoveries.len(), 1, "{:?}", r.recoveries);
+    let b = &r.recoveries[0];
+    assert!((b.started_s - t0).abs() < 0.011, "{b:?}");
+    assert!((b.ended_s.unwrap() - 8.0).abs() < 0.011, "{b:?}");
+    assert!((b.backed_m.unwrap() - back).abs() < 1e-9, "{b:?}");
+    assert_eq!(
+        (b.why.as_str(), b.outcome.as_str()),
+        ("stuck: 2 safety stops here", "backed out: done")
+    );
+    // The state changes carry their causes.
+    assert_eq!(r.states[2].state, "recover");
+    assert_eq!(r.states[2].cause, "stuck: 2 safety stops here");
 }

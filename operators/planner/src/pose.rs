@@ -20,7 +20,7 @@
 //! a waypoint that is free (a gap narrower than its threshold allows).
 
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 use std::f64::consts::{PI, TAU};
 
 use forklift::Footprint;
@@ -270,8 +270,10 @@ struct Node {
 pub struct PoseSearch {
     /// The poses reached, in the order they were first reached.
     nodes: Vec<Node>,
-    /// Closed-set key → index in `nodes`.
-    index: HashMap<u32, u32>,
+    /// Closed-set key → (the search's stamp, index in `nodes`): valid only with the current
+    /// stamp, so a search clears nothing (1.9 MB for the default 10 m window).
+    slots: Vec<(u32, u32)>,
+    stamp: u32,
     heap: BinaryHeap<Reverse<(u64, u32)>>,
     chain: Vec<u32>,
 }
@@ -316,7 +318,16 @@ impl PoseSearch {
         let kw = ((f64::from(grid.width) * res) / KEY_M).ceil() as u32;
         let kh = ((f64::from(grid.height) * res) / KEY_M).ceil() as u32;
         self.nodes.clear();
-        self.index.clear();
+        let keys = kw as usize * kh as usize * HEADINGS;
+        if self.slots.len() < keys {
+            self.slots.resize(keys, (0, 0));
+        }
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.slots.fill((0, 0));
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
         self.heap.clear();
         let PoseRequest {
             start,
@@ -340,7 +351,7 @@ impl PoseSearch {
             travelled: 0.0,
             parent: 0,
         });
-        self.index.insert(k0, 0);
+        self.slots[k0 as usize] = (stamp, 0);
         self.heap.push(Reverse((order(h(start.x, start.y)), 0)));
         let behind = |x: f64, y: f64| (x - start.x) * d.x + (y - start.y) * d.y < -BEHIND_M;
         let dir_yaw = d.y.atan2(d.x);
@@ -408,21 +419,20 @@ impl PoseSearch {
                     travelled,
                     parent: k,
                 };
-                let i = match self.index.get(&m) {
-                    Some(&i) => {
-                        let old = &mut self.nodes[i as usize];
-                        if old.closed || old.g <= g {
-                            continue;
-                        }
-                        *old = node;
-                        i
+                let slot = &mut self.slots[m as usize];
+                let i = if slot.0 == stamp {
+                    let i = slot.1;
+                    let old = &mut self.nodes[i as usize];
+                    if old.closed || old.g <= g {
+                        continue;
                     }
-                    None => {
-                        let i = self.nodes.len() as u32;
-                        self.nodes.push(node);
-                        self.index.insert(m, i);
-                        i
-                    }
+                    *old = node;
+                    i
+                } else {
+                    let i = self.nodes.len() as u32;
+                    *slot = (stamp, i);
+                    self.nodes.push(node);
+                    i
                 };
                 self.heap.push(Reverse((order(g + h(x, y)), i)));
             }

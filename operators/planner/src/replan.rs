@@ -24,8 +24,11 @@ use crate::{DEFAULT_PATH_SPACING_M, PlanRequest, PlanResult, Planner, Traversabi
 /// Path points either side of a point whose chord gives the heading the footprint is checked at
 /// (0.10 m either side at the 0.05 m cells).
 const MISFIT_HALF: usize = 2;
-/// Most poses the search over poses expands in one plan.
-pub const POSE_EXPANSIONS: u32 = 40_000;
+/// Most poses the search over poses expands in one plan (about 35 ms on one core of the
+/// reference machine when it finds nothing).
+pub const POSE_EXPANSIONS: u32 = 15_000;
+/// After a search over poses that found nothing, this many plans go by before the next one.
+pub const POSE_RETRY_PLANS: u32 = 10;
 
 /// [`ReplanPolicy::hold_deviation_m`]'s default, m.
 pub const HOLD_DEVIATION_M: f64 = 0.25;
@@ -113,6 +116,8 @@ pub struct LocalPlanner {
     posed: PlanResult,
     /// Plans whose path came from the search over poses.
     pose_paths: u64,
+    /// Plans to go before the next search over poses ([`POSE_RETRY_PLANS`]).
+    pose_wait: u32,
     /// The driven path, oldest first ([`LocalPlanner::record`]).
     trail: Vec<Point2>,
     /// The back-out path of the current Recover.
@@ -133,6 +138,7 @@ impl LocalPlanner {
             poses: PoseSearch::default(),
             posed: PlanResult::default(),
             pose_paths: 0,
+            pose_wait: 0,
             trail: Vec::with_capacity(TRAIL_POINTS),
             backout: None,
             last_rule: None,
@@ -388,15 +394,23 @@ impl LocalPlanner {
                     // Only a waypoint on a cell the cell search may enter is worth a search
                     // over poses: one in an obstacle's inflation is what sub-targets are for.
                     let reachable = grid.cost_at(waypoint).is_some_and(|c| cells.rule.allows(c));
-                    let found = (reachable
-                        && self
-                            .poses
-                            .search(grid, &check, &pose_request, &mut self.posed))
-                        || (unfit && {
-                            pose_request.goal = cells.target;
-                            self.poses
-                                .search(grid, &check, &pose_request, &mut self.posed)
-                        });
+                    // A search that found nothing is tried again only some plans later: it
+                    // costs its whole expansion cap each time.
+                    let try_now = self.pose_wait == 0;
+                    self.pose_wait = self.pose_wait.saturating_sub(1);
+                    let found = try_now
+                        && ((reachable
+                            && self
+                                .poses
+                                .search(grid, &check, &pose_request, &mut self.posed))
+                            || (unfit && {
+                                pose_request.goal = cells.target;
+                                self.poses
+                                    .search(grid, &check, &pose_request, &mut self.posed)
+                            }));
+                    if try_now && !found {
+                        self.pose_wait = POSE_RETRY_PLANS;
+                    }
                     if found {
                         if self.posed.target.dist(waypoint) <= goal_tolerance_m {
                             self.posed.status = PlanStatus::Found;
