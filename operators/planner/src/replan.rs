@@ -27,8 +27,11 @@ const MISFIT_HALF: usize = 2;
 /// Most poses the search over poses expands in one plan (about 35 ms on one core of the
 /// reference machine when it finds nothing).
 pub const POSE_EXPANSIONS: u32 = 15_000;
-/// After a search over poses that found nothing, this many plans go by before the next one.
+/// After a search over poses that found nothing, this many plans go by before the next one
+/// from the same place.
 pub const POSE_RETRY_PLANS: u32 = 10;
+/// "The same place" of [`POSE_RETRY_PLANS`]: within this distance, m.
+pub const POSE_RETRY_MOVED_M: f64 = 0.05;
 
 /// [`ReplanPolicy::hold_deviation_m`]'s default, m.
 pub const HOLD_DEVIATION_M: f64 = 0.25;
@@ -116,8 +119,10 @@ pub struct LocalPlanner {
     posed: PlanResult,
     /// Plans whose path came from the search over poses.
     pose_paths: u64,
-    /// Plans to go before the next search over poses ([`POSE_RETRY_PLANS`]).
+    /// Plans to go before the next search over poses ([`POSE_RETRY_PLANS`]), and where the
+    /// last one that found nothing started.
     pose_wait: u32,
+    pose_failed_at: Option<Point2>,
     /// The driven path, oldest first ([`LocalPlanner::record`]).
     trail: Vec<Point2>,
     /// The back-out path of the current Recover.
@@ -139,6 +144,7 @@ impl LocalPlanner {
             posed: PlanResult::default(),
             pose_paths: 0,
             pose_wait: 0,
+            pose_failed_at: None,
             trail: Vec::with_capacity(TRAIL_POINTS),
             backout: None,
             last_rule: None,
@@ -351,6 +357,14 @@ impl LocalPlanner {
             }
             _ => mission.goal,
         };
+        // Where the centre line turns between the robot and its waypoint (a bend, an L's
+        // corner), "forward" is between the two legs' directions: the search may head down the
+        // next leg, and a sub-target's progress counts along it too.
+        let direction = msgs::polyline::project(centre, waypoint)
+            .map(|p| Point2::new(p.heading_rad.cos(), p.heading_rad.sin()))
+            .map_or(direction, |there| {
+                Point2::new(direction.x + there.x, direction.y + there.y)
+            });
         let request = PlanRequest {
             start,
             goal: waypoint,
@@ -394,9 +408,14 @@ impl LocalPlanner {
                     // Only a waypoint on a cell the cell search may enter is worth a search
                     // over poses: one in an obstacle's inflation is what sub-targets are for.
                     let reachable = grid.cost_at(waypoint).is_some_and(|c| cells.rule.allows(c));
-                    // A search that found nothing is tried again only some plans later: it
-                    // costs its whole expansion cap each time.
-                    let try_now = self.pose_wait == 0;
+                    // A search that found nothing is tried again from the same place only some
+                    // plans later (it costs its whole expansion cap each time); from anywhere
+                    // else at once.
+                    let here = pose.pose.position();
+                    let moved = self
+                        .pose_failed_at
+                        .is_none_or(|at| at.dist(here) > POSE_RETRY_MOVED_M);
+                    let try_now = self.pose_wait == 0 || moved;
                     self.pose_wait = self.pose_wait.saturating_sub(1);
                     let found = try_now
                         && ((reachable
@@ -410,6 +429,7 @@ impl LocalPlanner {
                             }));
                     if try_now && !found {
                         self.pose_wait = POSE_RETRY_PLANS;
+                        self.pose_failed_at = Some(here);
                     }
                     if found {
                         if self.posed.target.dist(waypoint) <= goal_tolerance_m {
