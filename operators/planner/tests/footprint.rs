@@ -94,6 +94,29 @@ fn mission() -> Mission {
     *m
 }
 
+/// The forklift at (3.5, 0) heading +x on the corridor of [`mission`], in Avoid on `g`: the
+/// local planner and the path it sends.
+fn avoid_from_3_5(g: &CostGrid) -> (LocalPlanner, Box<Path>) {
+    let m = mission();
+    let at = Odometry {
+        header: Header::new(0, 0, Frame::Map),
+        pose: Pose2::new(3.5, 0.0, 0.0),
+        twist: Twist2::default(),
+    };
+    let mut p = LocalPlanner::new(
+        Planner::new(PlannerParams::default()).unwrap(),
+        ReplanPolicy::default(),
+    );
+    let mut out: Box<Path> = zeroed_box();
+    let known = Known {
+        grid: Some(g),
+        pose: Some(&at),
+        mission: Some(&m),
+    };
+    p.on_state(NavState::Avoid, &known, &mut out);
+    (p, out)
+}
+
 /// The corridor |y| ≤ 1.5 with a box on the right, x 5–5.8 m, up to y = 0.25: a 1.25 m gap on
 /// the left (0.225 m a side for the unloaded forklift).
 fn gap_grid() -> Box<CostGrid> {
@@ -105,12 +128,6 @@ fn gap_grid() -> Box<CostGrid> {
 #[test]
 fn where_the_cell_path_swings_the_tail_into_the_wall_the_path_is_searched_over_poses() {
     let g = gap_grid();
-    let m = mission();
-    let at = Odometry {
-        header: Header::new(0, 0, Frame::Map),
-        pose: Pose2::new(3.5, 0.0, 0.0),
-        twist: Twist2::default(),
-    };
     let check = unloaded();
     // The cell search alone: through the gap, but it climbs in and drops out of it at 45°,
     // which the body cannot follow.
@@ -129,17 +146,7 @@ fn where_the_cell_path_swings_the_tail_into_the_wall_the_path_is_searched_over_p
     assert_eq!(plain.status, PlanStatus::Found);
     assert!(check.first_misfit(&g, &plain.path, 2).is_some());
 
-    let mut p = LocalPlanner::new(
-        Planner::new(PlannerParams::default()).unwrap(),
-        ReplanPolicy::default(),
-    );
-    let mut out: Box<Path> = zeroed_box();
-    let known = Known {
-        grid: Some(&g),
-        pose: Some(&at),
-        mission: Some(&m),
-    };
-    p.on_state(NavState::Avoid, &known, &mut out);
+    let (mut p, out) = avoid_from_3_5(&g);
     assert_eq!(out.status, PlanStatus::Found);
     assert_eq!(p.pose_paths(), 1);
     let pts = &out.points[..];
@@ -162,6 +169,22 @@ fn where_the_cell_path_swings_the_tail_into_the_wall_the_path_is_searched_over_p
     );
     assert_eq!(check.first_misfit(&g, pts, 2), None);
     // Held while good, like a cell path: the same path again.
+    let (m, at) = (mission(), avoid_from_3_5(&g).1);
+    let start = Odometry {
+        header: Header::new(0, 0, Frame::Map),
+        pose: Pose2::new(3.5, 0.0, 0.0),
+        twist: Twist2::default(),
+    };
+    let known = Known {
+        grid: Some(&g),
+        pose: Some(&start),
+        mission: Some(&m),
+    };
+    assert_eq!(
+        at.points[..],
+        out.points[..],
+        "the same plan from a fresh planner"
+    );
     let mut again: Box<Path> = zeroed_box();
     p.on_state(NavState::Avoid, &known, &mut again);
     assert!(p.holds());
@@ -176,23 +199,7 @@ fn a_closed_gap_stays_closed() {
     let g = window(&Inflation::paper(0.40), |p| {
         p.y.abs() > 1.5 || ((5.0..=5.8).contains(&p.x) && p.y <= 0.9)
     });
-    let m = mission();
-    let at = Odometry {
-        header: Header::new(0, 0, Frame::Map),
-        pose: Pose2::new(3.5, 0.0, 0.0),
-        twist: Twist2::default(),
-    };
-    let mut p = LocalPlanner::new(
-        Planner::new(PlannerParams::default()).unwrap(),
-        ReplanPolicy::default(),
-    );
-    let mut out: Box<Path> = zeroed_box();
-    let known = Known {
-        grid: Some(&g),
-        pose: Some(&at),
-        mission: Some(&m),
-    };
-    p.on_state(NavState::Avoid, &known, &mut out);
+    let (_, out) = avoid_from_3_5(&g);
     assert_ne!(out.status, PlanStatus::Found);
     assert!(
         out.points.iter().all(|q| q.x < 5.0),
