@@ -453,11 +453,12 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_
         "not killed in Avoid: {r}"
     );
     // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
-    // command; the gap lasted the restart (0.5 s of wall time = 1 s of graph time at 2×, less the
-    // watchdog's 0.25 s).
+    // command; the gap lasted the restart: 0.5 s of wall time, of which the world may spend up
+    // to one pacing wait (200 ms, no graph time: above real time it waits once for the answer
+    // that does not come) standing, the rest at 2×, less the watchdog's 0.25 s: at least 0.35 s.
     assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
     let held = f("resumed_s") - f("tripped_s");
-    assert!(held >= 0.5, "{w}");
+    assert!(held >= 0.35 - 1e-6, "{w}");
     // It braked meanwhile at its acceleration limit (0.5 m/s²), or stood still.
     let braked = f("speed_at_trip_mps") - f("speed_at_resume_mps");
     assert!(
