@@ -171,25 +171,21 @@ mod tests {
 
     #[test]
     fn nonsense_answers_count_as_blocked() {
-        let c = side_clearance(
-            |_, _, _| f64::NAN,
-            Point2::new(0.0, 0.0),
-            Point2::new(1.0, 0.0),
-            0.5,
-            1.0,
-            0.05,
-            3.0,
+        let along_x = |free: fn(Point2, Point2, f64) -> f64| {
+            side_clearance(
+                free,
+                Point2::new(0.0, 0.0),
+                Point2::new(1.0, 0.0),
+                0.5,
+                1.0,
+                0.05,
+                3.0,
+            )
+        };
+        assert_eq!(
+            along_x(|_, _, _| f64::NAN),
+            SideClearance::uniform(0.0, 0.0)
         );
-        assert_eq!(c, SideClearance::uniform(0.0, 0.0));
-        let c = side_clearance(
-            |_, _, _| 9.0,
-            Point2::new(0.0, 0.0),
-            Point2::new(1.0, 0.0),
-            0.5,
-            1.0,
-            0.05,
-            3.0,
-        );
-        assert_eq!(c, SideClearance::uniform(3.0, 3.0));
+        assert_eq!(along_x(|_, _, _| 9.0), SideClearance::uniform(3.0, 3.0));
     }
 }

@@ -19,6 +19,7 @@ use msgs::{
 use forklift::Footprint;
 
 use crate::pose::{FootprintCheck, PoseRequest, PoseSearch};
+use crate::space::unit_direction;
 use crate::{DEFAULT_PATH_SPACING_M, PlanRequest, PlanResult, Planner, Traversability, fill_path};
 
 /// Path points either side of a point whose chord gives the heading the footprint is checked at
@@ -387,12 +388,8 @@ impl LocalPlanner {
                         .misfit(grid, &cells.path, pose.pose.yaw, MISFIT_HALF)
                         .is_some();
                 if blocked || unfit || cells.status == PlanStatus::NoPath {
-                    let unit = direction.x.hypot(direction.y);
-                    let along = if unit > 1e-9 {
-                        Point2::new(direction.x / unit, direction.y / unit)
-                    } else {
-                        Point2::new(pose.pose.yaw.cos(), pose.pose.yaw.sin())
-                    };
+                    // Forward as the cell search takes it.
+                    let along = unit_direction(direction, here, waypoint);
                     let mut pose_request = PoseRequest {
                         start: pose.pose,
                         goal: waypoint,

@@ -460,7 +460,7 @@ impl<'g> SearchSpace<'g> {
 }
 
 /// The unit vector of `direction`, or of `goal − start` if `direction` is (nearly) zero, or +x.
-fn unit_direction(direction: Point2, start: Point2, goal: Point2) -> Point2 {
+pub(crate) fn unit_direction(direction: Point2, start: Point2, goal: Point2) -> Point2 {
     for v in [direction, Point2::new(goal.x - start.x, goal.y - start.y)] {
         let n = v.x.hypot(v.y);
         if n > 1e-9 {
