@@ -124,6 +124,7 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
             dash(n.rejected),
             dash(n.dropped),
             dash(n.stops),
+            dash(n.caps),
             n.last_error.clone().unwrap_or_default(),
         ])
         .style(style)
@@ -134,6 +135,7 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
         Constraint::Length(6),
         Constraint::Length(10),
         Constraint::Length(10),
+        Constraint::Length(8),
         Constraint::Length(8),
         Constraint::Length(8),
         Constraint::Length(8),
@@ -152,6 +154,7 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
                 "rejected",
                 "dropped",
                 "stops",
+                "caps",
                 "last error",
             ])
             .style(Style::default().add_modifier(Modifier::BOLD)),

@@ -106,7 +106,7 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
         for n in &r.nodes {
             let _ = writeln!(
                 s,
-                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} rejected {} dropped {} stops {} {}",
+                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} rejected {} dropped {} stops {} caps {} {}",
                 n.node,
                 n.machine.as_deref().unwrap_or("?"),
                 if n.alive { "alive" } else { "LOST" },
@@ -120,6 +120,7 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
                 n.rejected.unwrap_or(0),
                 n.dropped.unwrap_or(0),
                 n.stops.unwrap_or(0),
+                n.caps.unwrap_or(0),
                 n.last_error.as_deref().unwrap_or("")
             );
         }
@@ -254,6 +255,7 @@ pub(crate) fn sample_robot() -> RobotView {
                 rejected: Some(3),
                 dropped: Some(5),
                 stops: Some(41),
+                caps: Some(9),
             },
             NodeView {
                 node: "planner".into(),
@@ -305,6 +307,9 @@ mod tests {
             "{bridge}"
         );
         // What the bridge dropped, refused and stopped for is on its line.
-        assert!(bridge.contains("rejected 3 dropped 5 stops 41"), "{bridge}");
+        assert!(
+            bridge.contains("rejected 3 dropped 5 stops 41 caps 9"),
+            "{bridge}"
+        );
     }
 }

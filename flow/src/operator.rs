@@ -164,6 +164,8 @@ pub struct Counters {
     /// Cycles it stopped the forklift for safety's sake (a stale command, a predictive safety
     /// stop, an emergency stop, …).
     pub stops: u64,
+    /// Cycles it slowed the forklift (a drive limit, a warning field, …).
+    pub caps: u64,
 }
 
 /// A stage of the dataflow.

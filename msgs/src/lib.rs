@@ -485,6 +485,8 @@ pub enum SafetyReason {
     Latched = 5,
     /// Driving where the scanner does not see (reversing behind a front scanner): slow.
     Blind = 6,
+    /// An emergency stop was engaged: zero until it is released and explicitly reset.
+    EmergencyStop = 7,
 }
 
 // SAFETY: discriminant 0 is a valid value.
@@ -514,6 +516,21 @@ pub struct SafetyStatus {
     pub stops: u64,
     /// Decisions that capped a command, since the start.
     pub caps: u64,
+}
+
+/// The truck's emergency-stop circuit as its drive reports it (from the bridge, every tick): whether
+/// a stop is engaged and whether the reset button is pressed. Sent as a state, not as an event, so
+/// a lost message loses nothing; a safety layer that stops hearing it stops the truck.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct EmergencyStop {
+    /// Stamp.
+    pub header: Header,
+    /// An emergency stop is engaged (the circuit is open) (1) or not (0).
+    pub engaged: u32,
+    /// The reset button is pressed (1) or not (0): the deliberate act that lets the truck drive
+    /// again once the stop is released.
+    pub reset: u32,
 }
 
 /// How a node is doing, published by every node once a second.
@@ -547,6 +564,8 @@ pub struct Health {
     pub dropped: u64,
     /// Cycles its operator stopped the forklift for safety since start.
     pub stops: u64,
+    /// Cycles its operator slowed the forklift (a limit, a warning field) since start.
+    pub caps: u64,
 }
 
 macro_rules! messages {
@@ -680,6 +699,8 @@ messages! {
     FleetProgress(FleetProgress) = "fleet_progress",
     /// [`SafetyStatus`].
     Safety(SafetyStatus) = "safety_status",
+    /// [`EmergencyStop`].
+    EmergencyStop(EmergencyStop) = "emergency_stop",
 }
 
 impl std::fmt::Display for MsgKind {

@@ -30,7 +30,8 @@ small!(
     Forks,
     FleetOrders,
     FleetProgress,
-    SafetyStatus
+    SafetyStatus,
+    EmergencyStop
 );
 
 fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(

@@ -68,6 +68,13 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 caps: n / 2,
             })
         }),
+        (header(), any::<bool>(), any::<bool>()).prop_map(|(h, on, reset)| {
+            Msg::from(msgs::EmergencyStop {
+                header: h,
+                engaged: on.into(),
+                reset: reset.into(),
+            })
+        }),
         (header(), any::<bool>(), any::<bool>()).prop_map(|(h, up, bin)| Msg::from(msgs::Forks {
             header: h,
             lifted: up.into(),
@@ -189,6 +196,7 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 rejected: k % 7,
                 dropped: k % 11,
                 stops: k / 5,
+                caps: k / 13,
             }
         )),
     ]
@@ -218,7 +226,7 @@ fn every_kind_is_covered_by_a_name() {
     for k in MsgKind::ALL {
         assert_eq!(MsgKind::from_name(k.name()), Some(*k));
     }
-    assert_eq!(MsgKind::ALL.len(), 13);
+    assert_eq!(MsgKind::ALL.len(), 14);
 }
 
 #[test]

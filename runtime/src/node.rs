@@ -696,6 +696,7 @@ impl Health {
             rejected: c.rejected,
             dropped: c.dropped,
             stops: c.stops,
+            caps: c.caps,
         };
         if let Ok(bytes) = msgs::codec::encode(&msgs::Msg::from(h)) {
             let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();

@@ -276,6 +276,8 @@ pub struct NodeView {
     pub dropped: Option<u64>,
     /// Cycles its operator stopped the forklift for safety.
     pub stops: Option<u64>,
+    /// Cycles its operator slowed the forklift (a limit, a warning field).
+    pub caps: Option<u64>,
 }
 
 /// The FSM's state in a [`RobotView`].
@@ -412,6 +414,7 @@ pub fn snapshot(
                         n.rejected = Some(h.rejected);
                         n.dropped = Some(h.dropped);
                         n.stops = Some(h.stops);
+                        n.caps = Some(h.caps);
                         // The loop as the node that sees most of them measures it (the bridge).
                         if h.loop_samples > 0 && h.loop_samples >= best_loop {
                             best_loop = h.loop_samples;

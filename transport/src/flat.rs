@@ -5,8 +5,8 @@
 use std::mem::{align_of, offset_of, size_of};
 
 use msgs::{
-    CostGrid, DriveCmd, FleetOrders, FleetProgress, Forks, FsmState, Health, LaserScan, Mission,
-    MsgKind, MsgRef, ObstaclePoints, Odometry, Path, SafetyStatus,
+    CostGrid, DriveCmd, EmergencyStop, FleetOrders, FleetProgress, Forks, FsmState, Health,
+    LaserScan, Mission, MsgKind, MsgRef, ObstaclePoints, Odometry, Path, SafetyStatus,
 };
 use serde::{Serialize, Serializer};
 
@@ -55,7 +55,7 @@ mod max {
     pub const DRIVE_STATUS: u32 = DriveStatus::Stopped as u32;
     pub const NAV_STATE: u32 = NavState::Recover as u32;
     pub const SAFETY_ACTION: u32 = SafetyAction::Stopped as u32;
-    pub const SAFETY_REASON: u32 = SafetyReason::Blind as u32;
+    pub const SAFETY_REASON: u32 = SafetyReason::EmergencyStop as u32;
 
     /// Stops the build when `msgs` adds a variant, so that the maxima above are looked at again
     /// (a missed one would drop valid messages as malformed).
@@ -78,7 +78,8 @@ mod max {
             | SafetyReason::Limit
             | SafetyReason::Stale
             | SafetyReason::Latched
-            | SafetyReason::Blind => {}
+            | SafetyReason::Blind
+            | SafetyReason::EmergencyStop => {}
         }
         match f {
             Frame::Map | Frame::Odom | Frame::Base | Frame::Laser => {}
@@ -197,6 +198,10 @@ flat! {
         enum_ok(b, offset_of!(SafetyStatus, action), max::SAFETY_ACTION, "bad safety action")?;
         enum_ok(b, offset_of!(SafetyStatus, reason), max::SAFETY_REASON, "bad safety reason")?;
     }
+    EmergencyStop => EmergencyStop, |b| {
+        enum_ok(b, offset_of!(EmergencyStop, engaged), 1, "bad `engaged` flag")?;
+        enum_ok(b, offset_of!(EmergencyStop, reset), 1, "bad `reset` flag")?;
+    }
 }
 
 /// `bytes` as a `&T`, after checking size, alignment and the fields with invalid bit patterns.
@@ -246,6 +251,7 @@ impl Serialize for WireMsg<'_> {
             MsgRef::FleetOrders(m) => s.serialize_newtype_variant("Msg", 10, "FleetOrders", m),
             MsgRef::FleetProgress(m) => s.serialize_newtype_variant("Msg", 11, "FleetProgress", m),
             MsgRef::Safety(m) => s.serialize_newtype_variant("Msg", 12, "Safety", m),
+            MsgRef::EmergencyStop(m) => s.serialize_newtype_variant("Msg", 13, "EmergencyStop", m),
         }
     }
 }
@@ -310,6 +316,11 @@ pub(crate) mod tests {
                 stops: 2,
                 ..Default::default()
             }),
+            Msg::from(msgs::EmergencyStop {
+                engaged: 1,
+                reset: 0,
+                ..Default::default()
+            }),
         ]
     }
 
@@ -344,6 +355,7 @@ pub(crate) mod tests {
             MsgRef::FleetOrders(x) => (x as *const msgs::FleetOrders).cast(),
             MsgRef::FleetProgress(x) => (x as *const msgs::FleetProgress).cast(),
             MsgRef::Safety(x) => (x as *const msgs::SafetyStatus).cast(),
+            MsgRef::EmergencyStop(x) => (x as *const msgs::EmergencyStop).cast(),
         };
         // SAFETY: reads `n` bytes of a live message (padding included, into u64 storage that is
         // only compared, never interpreted as a message with invalid fields).
@@ -394,6 +406,7 @@ pub(crate) mod tests {
                 MsgKind::FleetOrders => offset_of!(msgs::FleetOrders, header.frame),
                 MsgKind::FleetProgress => offset_of!(msgs::FleetProgress, header.frame),
                 MsgKind::Safety => offset_of!(msgs::SafetyStatus, header.frame),
+                MsgKind::EmergencyStop => offset_of!(msgs::EmergencyStop, header.frame),
             };
             // SAFETY: `off + 4 <= bytes.len()`; writes a u32 into the u64 storage.
             unsafe {

@@ -644,7 +644,8 @@ impl LocalPublisher {
             Forks,
             FleetOrders,
             FleetProgress,
-            Safety
+            Safety,
+            EmergencyStop
         )
     }
 
