@@ -2,7 +2,7 @@
 #
 #   bridge ──scan──▶ lidar ──points──▶ costmap ──grid──▶ fsm ──state──▶ planner ──path──▶ clmpc
 #     ▲ │└──pose──────────────────────────┴──────────────────┴──────────────┴───────────────┘ │
-#     │ └──── raw scan, odometry, forks ────────────────────────────────────────▶ safety ◀──┘
+#     │ └──── raw scan, odometry, forks, e-stop ────────────────────────────────▶ safety ◀──┘
 #     └────────────────────────── cmd (one tick later) ────────────────────────────────┘
 #
 # `forkflow check` validates it, `forkflow graph` draws it (Mermaid).
@@ -88,4 +88,5 @@ nodes:
       odom: bridge/odom
       scan: bridge/scan
       forks: bridge/forks
+      estop: bridge/estop   # the drive's emergency-stop circuit: a stop holds until reset
       tracker: clmpc/cmd

@@ -101,4 +101,5 @@ nodes:
       odom: bridge/odom
       scan: bridge/scan
       forks: bridge/forks
+      estop: bridge/estop   # the drive's emergency-stop circuit: a stop holds until reset
       tracker: clmpc/cmd

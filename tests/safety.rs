@@ -54,8 +54,15 @@ fn a_rogue_tracker_touches_nothing_with_the_layer_and_hits_obstacles_without_it(
             without.collisions, without.distance_m
         );
         if without.collisions > 0 {
-            // Where it hits without the layer, the layer stopped it.
+            // Where it hits without the layer, the layer stopped it, and kept it stopped: the
+            // rogue's next command (full speed at the obstacle) keeps the stop, instead of
+            // creeping on in short steps to the margin (0.12 m when the hold simply timed out).
             assert!(with.safety_stops > 0, "{name}: the layer never stopped it");
+            assert!(
+                with.min_clearance_m >= 0.15,
+                "{name}: crept to {:.3} m",
+                with.min_clearance_m
+            );
             hit_without.push(name);
         }
     }
@@ -281,4 +288,84 @@ fn a_field_that_does_not_fit_the_scanner_is_refused_where_it_is_written() {
     assert!(text.contains("scanner_range_m"), "{text}");
     // 1 m/s: the 0.45 m front, 0.2 m of reaction, 1² / (2 · 0.1) = 5 m of braking, 0.1 m.
     assert!(text.contains("reaches 5.75 m"), "{text}");
+}
+
+/// The emergency stop (`sim/scenarios/safety/emergency_stop.yml`: pressed at 4 s, the reset
+/// button pressed at 6 s while still engaged, released at 8 s, reset at 14 s), normal stack:
+/// the truck stands from the press until the reset after the release — not at the release, not
+/// at the press during the stop — then drives on to the goal. Ground truth: the world's true
+/// speed every tick. Without the bridge's `estop` wired to the layer, it drives on at the release.
+#[test]
+fn an_emergency_stop_holds_until_the_reset_after_its_release_then_the_truck_drives_on() {
+    let s = Scenario::load(root().join("sim/scenarios/safety/emergency_stop.yml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut reasons: Vec<(f64, SafetyReason)> = Vec::new();
+    let mut seen = |_: u64, node: &str, output: &str, m: &Msg| {
+        if let ("safety", "status", MsgRef::Safety(st)) = (node, output, m.as_ref()) {
+            reasons.push((st.header.stamp_ns as f64 * 1e-9, st.reason));
+        }
+    };
+    let done = stack::run_scenario(
+        &graph_variant("dataflow.yml", &[]),
+        &stack::registry(),
+        &s,
+        &mut seen,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let world = done.world.expect("the world");
+    let report = done.report;
+    assert!(report.success, "{report:#?}");
+    assert_eq!(report.collisions, 0);
+    let speed_between = |a: f64, b: f64| {
+        world
+            .trace()
+            .samples
+            .iter()
+            .filter(|q| q.t_s >= a && q.t_s < b)
+            .map(|q| q.v_mps.abs())
+            .fold(0.0, f64::max)
+    };
+    // Cruising at the press; braked at 0.5 m/s² within 2.5 s; standing through the release and
+    // until the reset.
+    assert!(speed_between(3.5, 4.0) > 0.9, "not cruising at the press");
+    assert!(speed_between(6.5, 14.0) < 0.01, "moved before the reset");
+    assert!(
+        speed_between(14.0, 17.0) > 0.3,
+        "did not drive on after the reset"
+    );
+    // The layer said why, every time, from the press to the reset.
+    let during: Vec<_> = reasons
+        .iter()
+        .filter(|(t, _)| (4.1..14.0).contains(t))
+        .collect();
+    assert!(during.len() >= 190, "{} statuses", during.len());
+    assert!(
+        during
+            .iter()
+            .all(|(_, r)| *r == SafetyReason::EmergencyStop),
+        "{during:?}"
+    );
+    // The layer's latch is what holds it: unwired, the truck goes at the release.
+    let unwired = graph_variant(
+        "dataflow.yml",
+        &[(
+            "      estop: bridge/estop   # the drive's emergency-stop circuit: a stop holds until reset\n",
+            String::new(),
+        )],
+    );
+    let done = stack::run_scenario(
+        &unwired,
+        &stack::registry(),
+        &s,
+        &mut |_: u64, _: &str, _: &str, _: &Msg| {},
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let w = done.world.expect("the world");
+    let moved = w
+        .trace()
+        .samples
+        .iter()
+        .filter(|q| q.t_s >= 8.0 && q.t_s < 14.0)
+        .any(|q| q.v_mps.abs() > 0.1);
+    assert!(moved, "unwired, the truck should drive on at the release");
 }

@@ -13,13 +13,14 @@ pub const INPUTS: &[Port] = &[
     Port::optional("safety", MsgKind::Safety),
 ];
 
-/// What a bridge gives: the localized pose, the odometry, the scan (all required), and the
-/// forks' state.
+/// What a bridge gives: the localized pose, the odometry, the scan (all required), the forks'
+/// state, and the drive's emergency-stop circuit (for the safety layer, every tick).
 pub const OUTPUTS: &[Port] = &[
     Port::required("pose", MsgKind::Odometry),
     Port::required("odom", MsgKind::Odometry),
     Port::required("scan", MsgKind::Scan),
     Port::optional("forks", MsgKind::Forks),
+    Port::optional("estop", MsgKind::EmergencyStop),
 ];
 
 /// Input: the drive command.
@@ -40,6 +41,8 @@ pub const ODOM: Out = Out::of(OUTPUTS, "odom");
 pub const SCAN: Out = Out::of(OUTPUTS, "scan");
 /// Output: the forks' state.
 pub const FORKS: Out = Out::of(OUTPUTS, "forks");
+/// Output: the emergency-stop circuit.
+pub const ESTOP: Out = Out::of(OUTPUTS, "estop");
 
 /// A command stamped this far ahead of the bridge's clock is still taken (two machines' clocks
 /// and a tick's rounding), ns: 50 ms, one control period.

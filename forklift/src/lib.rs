@@ -22,6 +22,7 @@
 
 pub mod bridge;
 mod clearance;
+pub mod estop;
 mod footprint;
 pub mod forks;
 pub mod raytrace;

@@ -48,8 +48,8 @@ pub use lidar::Lidar;
 pub use metrics::{Metrics, Report, ReportRecovery, ReportState, StateChange, WatchdogStop};
 pub use render::render_svg;
 pub use scenario::{
-    CorridorSpec, Expect, LidarParams, LocalizationNoise, Motion, Obstacle, OdometryNoise,
-    RobotParams, Scenario, ScenarioRoute, Waypoint,
+    CorridorSpec, EmergencyStopScript, Expect, LidarParams, LocalizationNoise, Motion, Obstacle,
+    OdometryNoise, RobotParams, Scenario, ScenarioRoute, Waypoint,
 };
 pub use trace::{Trace, TracePath, TraceSample, write_csv};
 pub use world::{Outcome, World};

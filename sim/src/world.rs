@@ -186,6 +186,15 @@ impl World {
         self.time_ns as f64 * 1e-9
     }
 
+    /// The truck's emergency-stop circuit now, as the scenario scripts it: (engaged, reset button
+    /// pressed); never engaged without a script.
+    pub fn emergency_stop(&self) -> (bool, bool) {
+        self.scenario
+            .emergency_stop
+            .as_ref()
+            .map_or((false, false), |e| e.at(self.time_s()))
+    }
+
     /// Sim time, ns: the stamp of every message the world gives.
     pub fn time_ns(&self) -> u64 {
         self.time_ns
@@ -200,6 +209,12 @@ impl World {
         if dt_ns == 0 {
             return;
         }
+        // The emergency stop cuts the drive, whatever it is told: it brakes to standstill.
+        let cmd = if self.emergency_stop().0 {
+            Twist2::default()
+        } else {
+            cmd
+        };
         let n = dt_ns.div_ceil(to_ns(SUBSTEP_S)).max(1);
         let h = dt_ns as f64 * 1e-9 / n as f64;
         let (mass, inertia) = (

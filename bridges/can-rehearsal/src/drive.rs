@@ -84,22 +84,31 @@ impl DriveConfig {
     }
 }
 
-/// The emergency-stop input: a shared button a test (or a supervisor) presses.
+/// The emergency-stop input and the truck's reset button: shared buttons a test (or a
+/// supervisor) presses.
 #[derive(Debug, Clone, Default)]
-pub struct EStopButton(Arc<AtomicBool>);
+pub struct EStopButton(Arc<[AtomicBool; 2]>);
 
 impl EStopButton {
     /// Opens the emergency-stop circuit.
     pub fn press(&self) {
-        self.0.store(true, Ordering::SeqCst);
+        self.0[0].store(true, Ordering::SeqCst);
     }
     /// Closes it again.
     pub fn release(&self) {
-        self.0.store(false, Ordering::SeqCst);
+        self.0[0].store(false, Ordering::SeqCst);
     }
     /// Whether it is pressed.
     pub fn is_pressed(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.0[0].load(Ordering::SeqCst)
+    }
+    /// Presses (`true`) or lets go of (`false`) the reset button.
+    pub fn hold_reset(&self, pressed: bool) {
+        self.0[1].store(pressed, Ordering::SeqCst);
+    }
+    /// Whether the reset button is pressed.
+    pub fn reset_pressed(&self) -> bool {
+        self.0[1].load(Ordering::SeqCst)
     }
 }
 
@@ -447,7 +456,8 @@ impl SimDrive {
         let used = self.world.metrics().energy_j;
         let status = DriveStatusFrame {
             drive_fault: self.fault.is_some(),
-            estop: self.estop.is_pressed(),
+            estop: self.estop.is_pressed() || self.world.emergency_stop().0,
+            reset_request: self.estop.reset_pressed() || self.world.emergency_stop().1,
             heartbeat_lost: self.heartbeat_lost,
             drive_enabled: !self.holding(),
             fault_code: self.fault.unwrap_or(0),

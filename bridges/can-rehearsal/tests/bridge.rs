@@ -49,6 +49,11 @@ fn each_tick_is_one_period_of_the_drives_world_and_the_odometry_follows_the_whee
                 }
                 // The forks' state, once the drive has reported one: not this test's subject.
                 ("forks", MsgRef::Forks(_)) => {}
+                // The stop circuit as the drive reported it: closed all along.
+                ("estop", MsgRef::EmergencyStop(e)) => {
+                    assert_eq!((e.engaged, e.reset), (0, 0));
+                    assert!(e.header.stamp_ns <= b.time_ns(), "{e:?}");
+                }
                 (n, m) => panic!("unexpected {n}: {:?}", m.kind()),
             }
         }
@@ -151,8 +156,19 @@ fn an_emergency_stop_mid_run_stops_the_forklift_and_the_bridge_says_why() {
     assert_eq!(heard.len(), 60);
     assert!(heard[3..].iter().all(|c| !c.enable && c.left_radps == 0.0));
 
-    // Released: the bridge holds for its watchdog period, re-enables, and the truck goes again.
+    // Released: nothing restarts the truck on its own, however long it waits.
     button.release();
+    for _ in 0..200 {
+        drive_tick(&mut b, &mut out, 1.0, 0.0);
+    }
+    assert_eq!(b.stats().reason, Some(StopReason::NotReset));
+    assert!(truth_v(&b).abs() < 0.01, "restarted on its own");
+    // The reset button, pressed once after the release: the truck goes again.
+    button.hold_reset(true);
+    for _ in 0..4 {
+        drive_tick(&mut b, &mut out, 1.0, 0.0);
+    }
+    button.hold_reset(false);
     for _ in 0..60 {
         drive_tick(&mut b, &mut out, 1.0, 0.0);
     }

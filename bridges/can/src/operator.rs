@@ -26,7 +26,7 @@
 use std::sync::{Arc, Mutex};
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
-use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, STATE};
+use forklift::bridge::{CMD, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, STATE};
 use forklift::forks;
 use msgs::{DriveCmd, Frame, Header, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
@@ -271,6 +271,8 @@ pub struct CanBridge<P: Plant = Truck> {
     /// What the `forks` input asked: up (carrying) or down; `None` until asked.
     forks_target: Option<bool>,
     fork_tx: CounterGen,
+    /// When the latest valid drive status came, by the bridge's clock.
+    status_at_ns: Option<u64>,
 }
 
 impl CanBridge {
@@ -314,6 +316,7 @@ impl<P: Plant> CanBridge<P> {
             pose_seq: 0,
             forks_target: None,
             fork_tx: CounterGen::default(),
+            status_at_ns: None,
         }
     }
 
@@ -545,8 +548,13 @@ impl<P: Plant> CanBridge<P> {
             Payload::Status(s) => {
                 self.stats.frames_used += 1;
                 self.stats.drive_status = Some(s);
-                self.supervisor
-                    .status(now, s.estop, s.drive_fault.then_some(s.fault_code));
+                self.supervisor.status(
+                    now,
+                    s.estop,
+                    s.reset_request,
+                    s.drive_fault.then_some(s.fault_code),
+                );
+                self.status_at_ns = Some(now);
             }
             Payload::ForkStatus(s) => {
                 self.stats.frames_used += 1;
@@ -575,6 +583,18 @@ impl<P: Plant> CanBridge<P> {
                     header: Header::new(now, self.odom_seq, Frame::Base),
                     lifted: (st.height_m >= forks::CARRY_HEIGHT_M - FORK_HEIGHT_TOLERANCE_M).into(),
                     loaded: st.loaded.into(),
+                },
+            );
+        }
+        // The stop circuit as the drive last reported it, stamped when it did: a drive that falls
+        // silent ages it, and the safety layer stops the truck.
+        if let (Some(st), Some(at)) = (self.stats.drive_status, self.status_at_ns) {
+            out.send(
+                ESTOP,
+                msgs::EmergencyStop {
+                    header: Header::new(at, self.odom_seq, Frame::Base),
+                    engaged: st.estop.into(),
+                    reset: st.reset_request.into(),
                 },
             );
         }
@@ -608,6 +628,7 @@ impl<P: Plant> Operator for CanBridge<P> {
             rejected: self.stats.refused_commands,
             dropped: self.stats.dropped(),
             stops: self.stats.stop_ticks.total(),
+            ..flow::Counters::default()
         }
     }
 

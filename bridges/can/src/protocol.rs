@@ -172,6 +172,9 @@ pub struct DriveStatusFrame {
     pub drive_fault: bool,
     /// The emergency-stop circuit is open.
     pub estop: bool,
+    /// The truck's reset button is pressed: after an emergency stop is released, the deliberate
+    /// act that lets it drive again.
+    pub reset_request: bool,
     /// The drive's own heartbeat timeout tripped.
     pub heartbeat_lost: bool,
     /// The drive is following setpoints.
@@ -332,6 +335,7 @@ struct WheelSignals {
 struct StatusSignals {
     fault: SignalLayout,
     estop: SignalLayout,
+    reset: SignalLayout,
     heartbeat_lost: SignalLayout,
     enabled: SignalLayout,
     fault_code: SignalLayout,
@@ -448,6 +452,7 @@ impl ForkliftCan {
         let status = [
             "DriveFault",
             "EStop",
+            "ResetRequest",
             "HeartbeatLost",
             "DriveEnabled",
             "FaultCode",
@@ -484,6 +489,7 @@ impl ForkliftCan {
         let [
             Some(fault),
             Some(estop),
+            Some(reset),
             Some(heartbeat_lost),
             Some(enabled),
             Some(fault_code),
@@ -536,6 +542,7 @@ impl ForkliftCan {
             status: StatusSignals {
                 fault,
                 estop,
+                reset,
                 heartbeat_lost,
                 enabled,
                 fault_code,
@@ -609,6 +616,7 @@ impl ForkliftCan {
                 let s = &self.status;
                 s.fault.encode_bool(d, st.drive_fault);
                 s.estop.encode_bool(d, st.estop);
+                s.reset.encode_bool(d, st.reset_request);
                 s.heartbeat_lost.encode_bool(d, st.heartbeat_lost);
                 s.enabled.encode_bool(d, st.drive_enabled);
                 s.fault_code.write_raw(d, i128::from(st.fault_code));
@@ -695,6 +703,7 @@ impl ForkliftCan {
                 Payload::Status(DriveStatusFrame {
                     drive_fault: s.fault.decode_bool(d),
                     estop: s.estop.decode_bool(d),
+                    reset_request: s.reset.decode_bool(d),
                     heartbeat_lost: s.heartbeat_lost.decode_bool(d),
                     drive_enabled: s.enabled.decode_bool(d),
                     fault_code: s.fault_code.raw_bits(d) as u8,

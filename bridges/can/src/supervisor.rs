@@ -4,7 +4,9 @@
 //!
 //! The command is zero
 //! - when no fresh command arrived within the watchdog period;
-//! - while the drive reports an emergency stop or a fault, and for a watchdog period after;
+//! - while the drive reports an emergency stop, and after its release until the truck's reset
+//!   button is pressed ([`forklift::estop`]: no restart on its own);
+//! - while the drive reports a fault, and for a watchdog period after;
 //! - while the bus is off, or after an error frame, for a watchdog period;
 //! - when no valid wheel feedback arrived within the watchdog period (or no status within 2.5 ×
 //!   that): the drive is silent;
@@ -14,6 +16,8 @@
 //! A command's freshness is timed by the bridge's clock ([`forklift::bridge::CommandGate`]):
 //! the verdict is given the time the latest command counts from.
 
+use forklift::estop::{EmergencyLatch, Latch};
+
 /// Why the bridge commands zero.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -22,6 +26,8 @@ pub enum StopReason {
     Watchdog,
     /// The drive reports an emergency stop.
     EmergencyStop,
+    /// The emergency stop was released and not yet reset.
+    NotReset,
     /// The drive reports a fault.
     DriveFault {
         /// The drive's fault code.
@@ -45,6 +51,10 @@ impl std::fmt::Display for StopReason {
         match self {
             StopReason::Watchdog => write!(f, "no fresh command within the watchdog period"),
             StopReason::EmergencyStop => write!(f, "the drive reports an emergency stop"),
+            StopReason::NotReset => write!(
+                f,
+                "the emergency stop was released but not reset (press the truck's reset button)"
+            ),
             StopReason::DriveFault { code } => write!(f, "the drive reports fault {code}"),
             StopReason::BusOff => write!(f, "the CAN controller is bus-off"),
             StopReason::ErrorFrames => write!(f, "error frames on the CAN bus"),
@@ -63,7 +73,7 @@ impl std::fmt::Display for StopReason {
 pub struct StopTicks {
     /// [`StopReason::Watchdog`].
     pub watchdog: u64,
-    /// [`StopReason::EmergencyStop`].
+    /// [`StopReason::EmergencyStop`] and [`StopReason::NotReset`].
     pub emergency_stop: u64,
     /// [`StopReason::DriveFault`].
     pub drive_fault: u64,
@@ -82,7 +92,7 @@ impl StopTicks {
     pub fn count(&mut self, r: StopReason) {
         match r {
             StopReason::Watchdog => self.watchdog += 1,
-            StopReason::EmergencyStop => self.emergency_stop += 1,
+            StopReason::EmergencyStop | StopReason::NotReset => self.emergency_stop += 1,
             StopReason::DriveFault { .. } => self.drive_fault += 1,
             StopReason::BusOff => self.bus_off += 1,
             StopReason::ErrorFrames => self.error_frames += 1,
@@ -109,6 +119,8 @@ pub struct Supervisor {
     watchdog_ns: u64,
     /// The latest hazard and until when it holds, ns.
     hazard: Option<(StopReason, u64)>,
+    /// The emergency stop's latch, from the drive's status.
+    emergency: EmergencyLatch,
     bus_off: bool,
     /// When each wheel's feedback last came (left, right).
     last_feedback_ns: [u64; 2],
@@ -130,6 +142,7 @@ impl Supervisor {
         Supervisor {
             watchdog_ns,
             hazard: None,
+            emergency: EmergencyLatch::default(),
             bus_off: false,
             last_feedback_ns: [now, now],
             last_status_ns: now,
@@ -165,14 +178,19 @@ impl Supervisor {
         }
     }
 
-    /// A valid drive status at `now`: an emergency stop or a fault in it is a hazard.
-    pub fn status(&mut self, now: u64, estop: bool, fault: Option<u8>) {
+    /// A valid drive status at `now`: an emergency stop latches (until released and reset);
+    /// a fault is a hazard.
+    pub fn status(&mut self, now: u64, estop: bool, reset: bool, fault: Option<u8>) {
         self.last_status_ns = now;
-        if estop {
-            self.raise(StopReason::EmergencyStop, now);
-        } else if let Some(code) = fault {
+        self.emergency.report(estop, reset);
+        if let Some(code) = fault.filter(|_| !estop) {
             self.raise(StopReason::DriveFault { code }, now);
         }
+    }
+
+    /// Where the emergency stop stands.
+    pub fn emergency(&self) -> Latch {
+        self.emergency.latch()
     }
 
     /// Why the command must be zero at `now`, given when the latest command counts from (if
@@ -183,6 +201,21 @@ impl Supervisor {
         let silent = quiet == [true, true] || now.saturating_sub(self.last_status_ns) > wd * 5 / 2;
         if self.bus_off {
             self.raise(StopReason::BusOff, now);
+        }
+        match self.emergency.latch() {
+            Latch::Clear => {}
+            Latch::Engaged => {
+                return Verdict {
+                    stop: Some(StopReason::EmergencyStop),
+                    silent,
+                };
+            }
+            Latch::Released => {
+                return Verdict {
+                    stop: Some(StopReason::NotReset),
+                    silent,
+                };
+            }
         }
         if let Some((r, until)) = self.hazard {
             if now < until {
@@ -220,7 +253,7 @@ mod tests {
         while t <= until {
             s.feedback(0, t);
             s.feedback(1, t);
-            s.status(t, false, None);
+            s.status(t, false, false, None);
             t += 10 * MS;
         }
     }
@@ -240,17 +273,24 @@ mod tests {
     }
 
     #[test]
-    fn an_emergency_stop_or_a_fault_holds_for_a_watchdog_period_after_it_clears() {
+    fn an_emergency_stop_holds_until_reset_and_a_fault_for_a_watchdog_period_after_it_clears() {
         let mut s = Supervisor::new(WD, 0);
         speaking(&mut s, 0, 100 * MS);
-        s.status(100 * MS, true, None);
-        speaking(&mut s, 110 * MS, 500 * MS);
+        s.status(100 * MS, true, false, None);
         assert_eq!(
-            s.verdict(100 * MS + WD - 1, Some(100 * MS + WD - 1)).stop,
+            s.verdict(100 * MS, Some(100 * MS)).stop,
             Some(StopReason::EmergencyStop)
         );
-        assert_eq!(s.verdict(100 * MS + WD, Some(100 * MS + WD)).stop, None);
-        s.status(600 * MS, false, Some(7));
+        // Released: no time clears it (it used to drive again a watchdog period later).
+        speaking(&mut s, 110 * MS, 500 * MS);
+        assert_eq!(
+            s.verdict(500 * MS, Some(500 * MS)).stop,
+            Some(StopReason::NotReset)
+        );
+        // The reset button pressed: the truck may drive again.
+        s.status(510 * MS, false, true, None);
+        assert_eq!(s.verdict(510 * MS, Some(510 * MS)).stop, None);
+        s.status(600 * MS, false, false, Some(7));
         assert_eq!(
             s.verdict(600 * MS, Some(600 * MS)).stop,
             Some(StopReason::DriveFault { code: 7 })
@@ -316,7 +356,7 @@ mod tests {
         let mut t = 110 * MS;
         while t <= 400 * MS {
             s.feedback(0, t);
-            s.status(t, false, None);
+            s.status(t, false, false, None);
             t += 10 * MS;
         }
         assert_eq!(s.verdict(100 * MS + WD, Some(100 * MS + WD)).stop, None);

@@ -160,6 +160,7 @@ fn drive_status_by_hand_twelve_bit_motorola_and_signed_offset() {
     let st = DriveStatusFrame {
         drive_fault: false,
         estop: true,
+        reset_request: false,
         heartbeat_lost: false,
         drive_enabled: false,
         fault_code: 0,
@@ -202,6 +203,22 @@ fn drive_status_by_hand_twelve_bit_motorola_and_signed_offset() {
     assert!(d.drive_fault && d.heartbeat_lost && !d.estop);
     assert_eq!(d.fault_code, 2);
     assert!(close(d.motor_temp_c, -44.0, 1e-12));
+    // The reset button: ResetRequest 4|1 = 1 → byte 0 = 0b0001_0000; nothing else set.
+    let f = CanFrame::new(CanId::Standard(0x200), &{
+        let mut d = [0x10, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00];
+        d[7] = crc8(CanId::Standard(0x200), d[..7].iter().copied());
+        d
+    })
+    .unwrap();
+    let (Payload::Status(d), _) = can.decode(&f).unwrap() else {
+        panic!()
+    };
+    assert!(d.reset_request && !d.estop && !d.drive_fault && !d.heartbeat_lost);
+    let st = DriveStatusFrame {
+        reset_request: true,
+        ..DriveStatusFrame::default()
+    };
+    assert_eq!(can.encode(&Payload::Status(st), 0).data()[0], 0x10);
 }
 
 #[test]

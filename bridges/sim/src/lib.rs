@@ -19,7 +19,7 @@ pub use parked::parked_scenario;
 use flow::{
     Finish, In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry,
 };
-use forklift::bridge::{CMD, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, SCAN, STATE};
+use forklift::bridge::{CMD, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, SCAN, STATE};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
 use serde::Deserialize;
 use sim::{Scenario, World};
@@ -405,6 +405,15 @@ impl SimBridge {
                 header: pose.header,
                 lifted: lifted.into(),
                 loaded: loaded.into(),
+            },
+        );
+        let (engaged, reset) = self.world.emergency_stop();
+        out.send(
+            ESTOP,
+            msgs::EmergencyStop {
+                header: Header::new(pose.header.stamp_ns, pose.header.seq, Frame::Base),
+                engaged: engaged.into(),
+                reset: reset.into(),
             },
         );
         out.send(POSE, pose);

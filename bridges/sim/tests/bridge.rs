@@ -46,6 +46,12 @@ fn each_tick_advances_the_world_by_one_period_and_publishes_pose_odom_and_scans(
                 ("odom", MsgRef::Odometry(o)) => assert_eq!(o.header.frame, Frame::Odom),
                 // Empty forks, down, every tick.
                 ("forks", MsgRef::Forks(f)) => assert_eq!((f.lifted, f.loaded), (0, 0)),
+                // No emergency stop in the scenario: the circuit closed, every tick, stamped by the
+                // world's clock.
+                ("estop", MsgRef::EmergencyStop(e)) => {
+                    assert_eq!((e.engaged, e.reset), (0, 0));
+                    assert_eq!(e.header.stamp_ns, b.world().time_ns());
+                }
                 (n, m) => panic!("unexpected {n}: {:?}", m.kind()),
             }
         }

@@ -1,5 +1,6 @@
 //! The decision: what the safety layer makes of one command, and the stop it holds.
 
+use forklift::estop::{EmergencyLatch, Latch};
 use msgs::{Point2, SafetyAction, SafetyReason, Twist2};
 
 use crate::{Field, SafetyParams};
@@ -43,6 +44,10 @@ pub struct Guard {
     p: SafetyParams,
     /// A protective stop in force, and since when the field has been clear.
     latched: Option<Option<u64>>,
+    /// The emergency stop's latch ([`forklift::estop`]).
+    emergency: EmergencyLatch,
+    /// The latest emergency-stop report's stamp.
+    emergency_seen: Option<u64>,
     /// (stamp, command) last passed on.
     last: Option<(u64, Twist2)>,
     stops: u64,
@@ -56,6 +61,8 @@ impl Guard {
         Ok(Self {
             p,
             latched: None,
+            emergency: EmergencyLatch::default(),
+            emergency_seen: None,
             last: None,
             stops: 0,
             caps: 0,
@@ -122,6 +129,30 @@ impl Guard {
         }
     }
 
+    /// The drive's emergency-stop circuit as reported at `now_ns` ([`EmergencyLatch::report`]):
+    /// engaged, the truck stops; released, it stays stopped until the reset button is pressed.
+    pub fn emergency(&mut self, now_ns: u64, engaged: bool, reset: bool) -> Latch {
+        self.emergency_seen = Some(now_ns);
+        self.emergency.report(engaged, reset)
+    }
+
+    /// Where the emergency stop stands.
+    pub fn emergency_latch(&self) -> Latch {
+        self.emergency.latch()
+    }
+
+    /// A zero at `now_ns` between commands, for the emergency stop just engaged: counted.
+    pub fn emergency_now(&mut self, now_ns: u64) -> Decision {
+        self.stops += 1;
+        self.last = Some((now_ns, Twist2::default()));
+        Decision {
+            out: Twist2::default(),
+            action: SafetyAction::Stopped,
+            reason: SafetyReason::EmergencyStop,
+            field_m: 0.0,
+        }
+    }
+
     /// The command last passed on, if any.
     pub fn last_out(&self) -> Option<Twist2> {
         self.last.map(|(_, c)| c)
@@ -149,23 +180,29 @@ impl Guard {
             reason,
             field_m,
         };
+        if self.emergency.holds() {
+            return zero(SafetyReason::EmergencyStop, 0.0);
+        }
         let stale_ns = (p.stale_s * 1e9) as u64;
         let old = |t: Option<u64>| t.is_none_or(|t| s.now_ns.saturating_sub(t) > stale_ns);
+        // The emergency-stop report, once heard, must stay fresh: a silent one could hide a stop.
         if !(s.cmd.v.is_finite() && s.cmd.omega.is_finite())
             || old(s.scan.map(|(_, t)| t))
             || old(s.odom_ns)
+            || self.emergency_seen.is_some_and(|t| old(Some(t)))
         {
             return zero(SafetyReason::Stale, 0.0);
         }
         // Limits, then how fast the command may grow from the last one passed on.
         let lim = p.limits(s.loaded);
-        let mut out = Twist2 {
+        let asked = Twist2 {
             v: s.cmd.v.clamp(-lim.max_reverse_mps, lim.max_mps),
             omega: s
                 .cmd
                 .omega
                 .clamp(-lim.max_yaw_rate_rps, lim.max_yaw_rate_rps),
         };
+        let mut out = asked;
         if let Some((t, last)) = self.last {
             // Growth counts from the faster of the last command passed on and the truck's own
             // motion: after a cap, the command may come back to what the truck still does.
@@ -219,6 +256,13 @@ impl Guard {
             return zero(SafetyReason::ProtectiveField, reach);
         }
         if let Some(clear_since) = self.latched {
+            // Released only for a motion that is clear as asked, not merely as the growth limit
+            // lets it start: a command that would drive into the object again (a rogue tracker
+            // asking full speed) keeps the stop, instead of creeping on in short steps.
+            if asked != out && self.intrudes(s, asked).0 {
+                self.latched = Some(None);
+                return zero(SafetyReason::Latched, reach);
+            }
             let since = clear_since.unwrap_or(s.now_ns);
             if s.now_ns.saturating_sub(since) < (p.hold_s * 1e9) as u64 {
                 self.latched = Some(Some(since));
@@ -315,6 +359,71 @@ mod tests {
         let d = g.decide(&situation(600, 0.0, &clear));
         assert_eq!(d.action, SafetyAction::Pass, "{d:?}");
         assert_eq!((g.stops(), g.caps()), (11, 0));
+    }
+
+    #[test]
+    fn an_emergency_stop_holds_after_its_release_until_the_reset_button_is_pressed() {
+        let mut g = Guard::new(SafetyParams::default()).unwrap();
+        let clear = [Point2::new(5.0, 0.0)];
+        let go = |g: &mut Guard, t: u64| g.decide(&situation(t, 0.0, &clear));
+        assert_eq!(g.emergency(0, false, false), Latch::Clear);
+        assert_eq!(go(&mut g, 0).action, SafetyAction::Pass);
+        // Engaged: zero, whatever is asked; a reset pressed meanwhile does nothing.
+        assert_eq!(g.emergency(50 * MS, true, false), Latch::Engaged);
+        assert_eq!(g.emergency(100 * MS, true, true), Latch::Engaged);
+        assert_eq!(go(&mut g, 100).reason, SafetyReason::EmergencyStop);
+        // Released with the button still held: not a reset; and no time clears it.
+        assert_eq!(g.emergency(150 * MS, false, true), Latch::Released);
+        for t in (200..60_000).step_by(50) {
+            assert_eq!(g.emergency(t * MS, false, false), Latch::Released);
+            let d = go(&mut g, t);
+            assert_eq!(
+                (d.out, d.reason),
+                (Twist2::default(), SafetyReason::EmergencyStop)
+            );
+        }
+        // A press after the release: the truck may drive again.
+        assert_eq!(g.emergency(60_000 * MS, false, true), Latch::Clear);
+        assert_eq!(go(&mut g, 60_000).action, SafetyAction::Pass);
+        // A report that stops coming once heard: stale, zero.
+        let d = g.decide(&situation(60_500, 0.0, &clear));
+        assert_eq!(d.reason, SafetyReason::Stale);
+    }
+
+    #[test]
+    fn a_latched_stop_holds_while_the_motion_asked_would_drive_into_the_object() {
+        let mut g = Guard::new(SafetyParams::default()).unwrap();
+        // 0.3 m ahead of the front: inside the field at 1 m/s (1.3 m), outside at a crawl.
+        let near = [Point2::new(0.45 + 0.3, 0.0); 3];
+        g.stop_now(0, 0.0);
+        let mut s = situation(50, 1.0, &near);
+        s.measured = Some(Twist2::default());
+        for t in (50..5_000).step_by(50) {
+            s.now_ns = t * MS;
+            s.scan = Some((&near, t * MS));
+            s.odom_ns = Some(t * MS);
+            let d = g.decide(&s);
+            assert_eq!(
+                (d.out, d.reason),
+                (Twist2::default(), SafetyReason::Latched),
+                "{t}"
+            );
+        }
+        // Asked a motion clear of it (backing away): released after the hold.
+        s.cmd = Twist2 {
+            v: -0.2,
+            omega: 0.0,
+        };
+        let mut released = None;
+        for t in (5_000..6_000).step_by(50) {
+            s.now_ns = t * MS;
+            s.scan = Some((&near, t * MS));
+            s.odom_ns = Some(t * MS);
+            if g.decide(&s).out.v < 0.0 {
+                released = released.or(Some(t));
+            }
+        }
+        assert_eq!(released, Some(5_500));
     }
 
     #[test]

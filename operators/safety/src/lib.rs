@@ -14,7 +14,11 @@
 //!   either may grow (braking is never limited).
 //! - **Blind** driving (where the scanner does not see the field's leading edge, as when a front
 //!   scanner reverses): the speed is capped.
-//! - **Stale** inputs (the command, scan or odometry older than `stale_s`): zero.
+//! - **Stale** inputs (the command, scan or odometry older than `stale_s`; the emergency-stop
+//!   report, once heard): zero.
+//! - **Emergency stop** (the drive's stop circuit, `msgs::EmergencyStop` from the bridge): zero
+//!   while engaged and after, until the truck's reset button is pressed once it is released
+//!   (`forklift::estop`). Nothing restarts the truck on its own.
 //!
 //! Every decision says what it did and why ([`Decision`], `msgs::SafetyStatus`). The field
 //! geometry is checked by a property test against a brute-force braking simulation

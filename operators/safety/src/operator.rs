@@ -1,7 +1,8 @@
 //! The safety layer as a dataflow operator (`safety`): between the tracker and the bridge, so
 //! that the bridge's `cmd` is its. It keeps the latest odometry, scan and load state; each
 //! tracker command is decided by the [`Guard`] and passed on (with a `status`); a scan that shows
-//! a return in the protective field of the motion last passed on sends a zero at once.
+//! a return in the protective field of the motion last passed on sends a zero at once, and so does
+//! the drive's emergency stop (`estop`, from the bridge), which holds until it is reset.
 //!
 //! Its inputs are named so that, in the lockstep executor, a tick's odometry, scan and forks
 //! reach it before that tick's `tracker` command (inputs are delivered by name).
@@ -13,6 +14,7 @@ use msgs::{
 };
 
 use crate::{Decision, Guard, SafetyParams, Situation, sees, to_body_points};
+use forklift::estop::Latch;
 
 /// Ports of the `safety` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
@@ -22,6 +24,7 @@ pub const SPEC: OperatorSpec = OperatorSpec {
         Port::required("odom", MsgKind::Odometry),
         Port::required("scan", MsgKind::Scan),
         Port::optional("forks", MsgKind::Forks),
+        Port::optional("estop", MsgKind::EmergencyStop),
         Port::required("tracker", MsgKind::DriveCmd),
     ],
     outputs: &[
@@ -33,6 +36,7 @@ pub const SPEC: OperatorSpec = OperatorSpec {
 const ODOM: In = SPEC.input_id("odom");
 const SCAN: In = SPEC.input_id("scan");
 const FORKS: In = SPEC.input_id("forks");
+const ESTOP: In = SPEC.input_id("estop");
 const TRACKER: In = SPEC.input_id("tracker");
 const CMD: Out = SPEC.output_id("cmd");
 const STATUS: Out = SPEC.output_id("status");
@@ -140,6 +144,7 @@ impl Operator for SafetyOp {
     fn counters(&self) -> flow::Counters {
         flow::Counters {
             stops: self.guard.stops(),
+            caps: self.guard.caps(),
             ..flow::Counters::default()
         }
     }
@@ -148,6 +153,18 @@ impl Operator for SafetyOp {
         match (input, msg) {
             (ODOM, MsgRef::Odometry(o)) => self.odom = Some(*o),
             (FORKS, MsgRef::Forks(f)) => self.loaded = Some(f.loaded == 1),
+            (ESTOP, MsgRef::EmergencyStop(e)) => {
+                let now = e.header.stamp_ns;
+                let was = self.guard.emergency_latch();
+                let latch = self.guard.emergency(now, e.engaged == 1, e.reset == 1);
+                // Engaged: zero now, not at the next command.
+                if latch == Latch::Engaged && was != Latch::Engaged {
+                    let asked = self.guard.last_out().unwrap_or_default();
+                    let d = self.guard.emergency_now(now);
+                    let header = Header::new(now, self.seq, msgs::Frame::Base);
+                    self.send(header, asked, d, DriveStatus::Stopped, out);
+                }
+            }
             (SCAN, MsgRef::Scan(s)) => {
                 let body = self.guard.params().footprint(self.loaded());
                 let padding = self.guard.params().padding_m;

@@ -9,8 +9,8 @@ use msgs::{Point2, Pose2};
 use serde::Deserialize;
 
 use super::{
-    CorridorSpec, Expect, LidarParams, LocalizationNoise, Motion, Obstacle, OdometryNoise,
-    RobotParams, Scenario, ScenarioRoute, Waypoint,
+    CorridorSpec, EmergencyStopScript, Expect, LidarParams, LocalizationNoise, Motion, Obstacle,
+    OdometryNoise, RobotParams, Scenario, ScenarioRoute, Waypoint,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -47,6 +47,18 @@ pub(super) struct RawScenario {
     time_limit_s: Num,
     #[serde(default)]
     expect: Option<Expect>,
+    #[serde(default)]
+    emergency_stop: Option<RawEmergencyStop>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEmergencyStop {
+    at_s: Num,
+    #[serde(default)]
+    release_s: Option<Num>,
+    #[serde(default)]
+    reset_s: Vec<Num>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -282,6 +294,7 @@ impl Checker<'_> {
         let lidar = self.lidar(raw.lidar.as_ref());
         let localization = self.localization(raw.localization.as_ref());
         let odometry = self.odometry(raw.odometry.as_ref());
+        let emergency_stop = raw.emergency_stop.as_ref().map(|e| self.emergency_stop(e));
 
         match corridor {
             Some(corridor) if self.errors.is_empty() => Ok(Scenario {
@@ -298,6 +311,7 @@ impl Checker<'_> {
                 odometry,
                 time_limit_s,
                 expect: raw.expect.unwrap_or_default(),
+                emergency_stop,
                 route: raw.map.as_ref().map(|m| ScenarioRoute {
                     map: Path::new(self.src.name())
                         .parent()
@@ -561,6 +575,32 @@ impl Checker<'_> {
             size_y_m: sy,
             yaw_rad,
             motion,
+        }
+    }
+
+    fn emergency_stop(&mut self, e: &RawEmergencyStop) -> EmergencyStopScript {
+        let at_s = self.num(&e.at_s, "emergency_stop.at_s", Range::NonNegative);
+        let release_s = e.release_s.as_ref().map(|r| {
+            let t = self.num(r, "emergency_stop.release_s", Range::NonNegative);
+            if t <= at_s {
+                self.err(
+                    r.referenced,
+                    format!(
+                        "`emergency_stop.release_s` must come after `at_s` ({at_s} s), got {t} s"
+                    ),
+                );
+            }
+            t
+        });
+        let reset_s = e
+            .reset_s
+            .iter()
+            .map(|r| self.num(r, "emergency_stop.reset_s", Range::NonNegative))
+            .collect();
+        EmergencyStopScript {
+            at_s,
+            release_s,
+            reset_s,
         }
     }
 

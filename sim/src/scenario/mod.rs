@@ -23,6 +23,8 @@
 //! odometry: { noise_std: 0.01, scale_error: 0.0005, seed: 13 }           # optional
 //! time_limit_s: 60
 //! expect: success               # optional; `failure`: must end stopped, safely, short of the goal
+//! emergency_stop: { at_s: 6, release_s: 8, reset_s: [7, 12] }   # optional: pressed, released,
+//!                               # the reset button pressed (held 0.2 s each); no release: never
 //! ```
 //!
 //! Every key of `robot`, `lidar`, `localization` and `odometry` is optional; the defaults are the
@@ -145,6 +147,36 @@ impl Obstacle {
     }
 }
 
+/// When the truck's emergency stop is pressed, released and its reset button pressed, in a
+/// scenario (`emergency_stop:`). The simulated drive halts while the stop is engaged and reports
+/// the circuit to the stack every tick (`msgs::EmergencyStop`); each reset press is held for
+/// [`RESET_PRESS_S`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmergencyStopScript {
+    /// Pressed at, s of sim time.
+    pub at_s: f64,
+    /// Released at, s (never, if absent).
+    pub release_s: Option<f64>,
+    /// The reset button pressed at these times, s (any time: a press while engaged must do
+    /// nothing).
+    pub reset_s: Vec<f64>,
+}
+
+/// How long a scripted press of the reset button lasts, s.
+pub const RESET_PRESS_S: f64 = 0.2;
+
+impl EmergencyStopScript {
+    /// The circuit at `t_s`: (engaged, reset button pressed).
+    pub fn at(&self, t_s: f64) -> (bool, bool) {
+        let engaged = t_s >= self.at_s && self.release_s.is_none_or(|r| t_s < r);
+        let reset = self
+            .reset_s
+            .iter()
+            .any(|&r| t_s >= r && t_s < r + RESET_PRESS_S);
+        (engaged, reset)
+    }
+}
+
 /// A scenario's route on a road map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScenarioRoute {
@@ -224,6 +256,8 @@ pub struct Scenario {
     pub time_limit_s: f64,
     /// How the run is meant to end.
     pub expect: Expect,
+    /// The emergency stop pressed, released and reset during the run, if it is.
+    pub emergency_stop: Option<EmergencyStopScript>,
     /// The route on a road map the scenario was made from (`map:`), if it was: the graph's
     /// `route` nodes take it when the scenario is run.
     pub route: Option<ScenarioRoute>,
