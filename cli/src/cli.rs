@@ -20,7 +20,13 @@ pub struct Cli {
 /// The commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Validate a dataflow file; print its nodes and links (exit 0) or every error, located (exit 2).
+    /// Validate a dataflow file, starting nothing; print its nodes and links (exit 0) or every
+    /// error, located (exit 2). Checked: the graph (keys, links, types, cycles, machines,
+    /// endpoints) and every built-in node's parameters, by building its operator as `run` and
+    /// `sim` do (e.g. a safety field the scanner cannot cover, a scenario or map that does not
+    /// load); a node whose build does I/O (`fleet_link`, the CAN bridge on SocketCAN, a shared
+    /// simulated world) has its parameters checked without opening its session or bus. A fleet
+    /// file: its own keys and the forklifts' graph, with each forklift's settings.
     Check {
         /// The dataflow file.
         #[arg(default_value = "dataflow.yml")]
@@ -558,6 +564,9 @@ fn check(path: &Path, json: bool) -> u8 {
         Ok(df) => df,
         Err(code) => return code,
     };
+    if let Err(e) = crate::registry().check_operators(&df) {
+        return exit::report(&e);
+    }
     if json {
         println!("{}", graph_json(&df));
     } else {

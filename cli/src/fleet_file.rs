@@ -11,9 +11,10 @@ use stack::fleet_file::{self, OFFBOARD, load};
 
 use crate::exit;
 
-/// `forkflow check` of a fleet file: 0 and a summary, or 2 and every problem.
+/// `forkflow check` of a fleet file: 0 and a summary, or 2 and every problem (the file's own,
+/// then those of the forklifts' graph with each forklift's settings).
 pub fn check(path: &Path) -> u8 {
-    match load(path) {
+    match load(path).and_then(|f| fleet_file::check_forklifts(&f).map(|()| f)) {
         Ok(f) => {
             println!(
                 "fleet: manager on `{OFFBOARD}` at {}, {} mission(s) each on {}; forklifts {} running {}",

@@ -108,6 +108,11 @@ pub fn run_graph_file(
             return exit::BAD_INPUT;
         }
     };
+    // Every node of this machine built (or its parameters checked) before one starts: a
+    // refused parameter is exit 2 with nothing started, as in `forkflow check`.
+    if let Err(e) = crate::registry().check_operators_on(&df, Some(m)) {
+        return exit::report(&e);
+    }
     // One run of a robot's machine per computer; refused before anything starts.
     let _claim = match runtime::graph::claim(&df, m) {
         Ok(c) => c,

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{forkflow, root};
+use common::{forkflow, root, variant};
 
 #[test]
 fn check_accepts_the_default_graph_and_lists_it() {
@@ -50,8 +50,8 @@ fn check_json_names_every_node_and_link() {
             "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety"
         ]
     );
-    // The 24 of the stack, the safety layer's 4 inputs and its status to the bridge.
-    assert_eq!(v["links"].as_array().unwrap().len(), 29);
+    // The 24 of the stack, the safety layer's 5 inputs and its status to the bridge.
+    assert_eq!(v["links"].as_array().unwrap().len(), 30);
 }
 
 /// Position (line, column) of `value` on the `nth` line (from 0) of `fixture` that contains
@@ -110,6 +110,92 @@ fn check_refuses_a_syntax_error_and_a_missing_file() {
         err.starts_with("tests/fixtures/no_such_file.yml: cannot read:"),
         "{err}"
     );
+}
+
+/// `check` builds every node's operator as `run` and `sim` do (starting nothing): a parameter an
+/// operator refuses is an error located at the node's `params:`, exit 2, every one listed.
+#[test]
+fn check_refuses_what_the_operators_refuse_located_and_lists_every_one() {
+    // A 50 m margin: the safety layer's protective field at top speed would reach 51.65 m, beyond
+    // the scanner's 5 m (`SafetyParams::validate`). And a tracker horizon that is not positive.
+    let path = variant(
+        "dataflow.yml",
+        "check-params",
+        &[
+            (
+                "    operator: safety\n",
+                "    operator: safety\n    params: { margin_m: 50.0 }\n".into(),
+            ),
+            (
+                "    operator: clmpc\n",
+                "    operator: clmpc\n    params: { horizon_m: -1.0 }\n".into(),
+            ),
+        ],
+    );
+    let file = path.to_string_lossy().into_owned();
+    let (code, out, err) = forkflow(&["check", &file]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(out.is_empty(), "nothing on stdout, got {out}");
+    let at = |token: &str| {
+        let (line, col) = locate(&file, token, 0, "{");
+        format!("{file}:{line}:{col}: ")
+    };
+    // In the file's order: the tracker (above), then the safety layer.
+    let (clmpc, safety) = (at("horizon_m: -1.0"), at("margin_m: 50.0"));
+    assert!(
+        err.starts_with(&format!(
+            "{clmpc}node `clmpc`: parameter `horizon_m` = -1 is invalid"
+        )),
+        "expected `{clmpc}…`, got:\n{err}"
+    );
+    let refusal = format!(
+        "\n{safety}node `safety`: the protective field at the empty top speed (1 m/s) reaches 51.65 m"
+    );
+    assert!(err.contains(&refusal), "expected `{refusal}…` in:\n{err}");
+    assert!(err.contains("beyond `scanner_range_m` = 5 m"), "{err}");
+    assert!(
+        err.ends_with("error: 2 problems found; nothing was started\n"),
+        "{err}"
+    );
+    // The same file with the margin alone fixed: only the tracker's problem is left.
+    let fixed = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("params: { margin_m: 50.0 }", "params: { margin_m: 0.2 }");
+    std::fs::write(&path, fixed).unwrap();
+    let (code, _, err) = forkflow(&["check", &file]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("1 problem found"), "{err}");
+    assert!(!err.contains("node `safety`"), "{err}");
+    // `run` refuses it the same way before it starts a node (it used to start them all and
+    // run on without the refused one).
+    let started = std::time::Instant::now();
+    let (code, _, err) = forkflow(&["run", &file]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with(&format!("{clmpc}node `clmpc`")), "{err}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(10));
+    let _ = std::fs::remove_file(&path);
+}
+
+/// Every graph the project ships checks clean with its operators built: the default graph and
+/// every file of `dataflows/` (the fleet file with each forklift's settings).
+#[test]
+fn check_accepts_every_shipped_graph() {
+    let mut files = vec!["dataflow.yml".to_string()];
+    let mut shipped: Vec<String> = std::fs::read_dir(root().join("dataflows"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".yml"))
+        .map(|n| format!("dataflows/{n}"))
+        .collect();
+    shipped.sort();
+    assert!(shipped.len() >= 6, "{shipped:?}");
+    files.extend(shipped);
+    for f in &files {
+        let (code, out, err) = forkflow(&["check", f]);
+        assert_eq!(code, 0, "{f}: {out}{err}");
+        assert!(err.is_empty(), "{f}: {err}");
+    }
 }
 
 #[test]

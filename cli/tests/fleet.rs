@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use common::{forkflow, json_line, root};
+use common::{forkflow, json_line, root, variant};
 
 /// Both runs use the manager's default endpoint (and the machine's two cores): one at a time.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -188,6 +188,59 @@ fn a_bad_fleet_file_is_refused_located_with_nothing_started() {
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `check` of a fleet file builds the forklifts' graph with each forklift's settings (its home,
+/// the manager's endpoint), opening nothing: a parameter every forklift shares the fault of is
+/// listed once, located in the graph.
+#[test]
+fn check_of_a_fleet_file_builds_the_forklifts_graph_and_lists_a_shared_fault_once() {
+    let maps = root().join("maps/");
+    let graph = variant(
+        "dataflows/fleet_robot.yml",
+        &format!("fleet-check-{}", std::process::id()),
+        &[
+            ("map: ../maps/", format!("map: {}", maps.display())),
+            (
+                "    operator: safety\n",
+                "    operator: safety\n    params: { margin_m: 50.0 }\n".into(),
+            ),
+        ],
+    );
+    let file = graph.with_extension("fleet.yml");
+    std::fs::write(
+        &file,
+        format!(
+            "fleet:\n  map: {}\nforklifts:\n  graph: {}\n  robots: [a, b]\n  time_limit_s: 600\n",
+            maps.join("factory.geojson").display(),
+            graph.display()
+        ),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    let (code, out, err) = forkflow(&["check", &file.to_string_lossy()]);
+    assert_eq!(code, 2, "{out}{err}");
+    let refusal = format!(
+        "{}:{}:13: node `safety`: the protective field",
+        graph.display(),
+        std::fs::read_to_string(&graph)
+            .unwrap()
+            .lines()
+            .position(|l| l.contains("margin_m: 50.0"))
+            .unwrap()
+            + 1
+    );
+    assert_eq!(err.matches(&refusal).count(), 1, "{err}");
+    assert!(
+        err.ends_with("error: 1 problem found; nothing was started\n"),
+        "{err}"
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "nothing should start"
+    );
+    let _ = std::fs::remove_file(&file);
+    let _ = std::fs::remove_file(&graph);
 }
 
 #[test]

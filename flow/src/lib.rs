@@ -25,6 +25,6 @@ pub use descriptor::{
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Counters, Finish, OpError, Operator, Outputs};
 pub use port::{Binding, In, Out};
-pub use registry::{Factory, NodeContext, OperatorSpec, Port, Registry};
+pub use registry::{Check, Checker, Factory, NodeContext, OperatorSpec, Port, Registry};
 
 pub use config::{Diagnostic, Diagnostics};

@@ -1,13 +1,14 @@
-//! The catalogue of built-in operators: their ports, and how to build one from its parameters.
+//! The catalogue of built-in operators: their ports, how to build one from its parameters, and
+//! how to check those parameters without starting anything ([`Check`]).
 
 use std::collections::BTreeMap;
 
 pub use msgs::Port;
 use serde::de::DeserializeOwned;
 
-use crate::descriptor::{Dataflow, NodeIndex};
+use crate::descriptor::{Dataflow, MachineIndex, NodeIndex, NodeKind};
 use crate::operator::Operator;
-use config::Diagnostic;
+use config::{Diagnostic, Diagnostics};
 
 /// What a built-in operator looks like from the outside.
 #[derive(Debug, Clone)]
@@ -67,10 +68,25 @@ impl NodeContext<'_> {
 /// Builds an operator for a node.
 pub type Factory = fn(&NodeContext<'_>) -> Result<Box<dyn Operator>, Diagnostic>;
 
+/// Checks a node's parameters as its [`Factory`] would, refusing what it would refuse, but
+/// without the I/O the factory does (opening a zenoh session, a CAN bus).
+pub type Checker = fn(&NodeContext<'_>) -> Result<(), Diagnostic>;
+
+/// How [`Registry::check_operators`] (`forkflow check`) tries a node's operator without starting
+/// anything.
+#[derive(Debug, Clone, Copy)]
+pub enum Check {
+    /// The factory is pure — it computes, and reads files at most: the operator is built and
+    /// dropped. The default of [`Registry::register`].
+    Build,
+    /// The factory does I/O: this checks the parameters instead ([`Registry::register_io`]).
+    Params(Checker),
+}
+
 /// The built-in operators a dataflow file may name.
 #[derive(Default)]
 pub struct Registry {
-    entries: BTreeMap<&'static str, (OperatorSpec, Factory)>,
+    entries: BTreeMap<&'static str, (OperatorSpec, Factory, Check)>,
 }
 
 impl Registry {
@@ -79,20 +95,41 @@ impl Registry {
         Self::default()
     }
 
-    /// Adds an operator; a later registration under the same name replaces the earlier one.
+    /// Adds an operator whose factory is pure: it opens no session, socket or bus and writes no
+    /// file, so `forkflow check` may build it ([`Check::Build`]). A later registration under the
+    /// same name replaces the earlier one.
     pub fn register(&mut self, spec: OperatorSpec, factory: Factory) -> &mut Self {
-        self.entries.insert(spec.name, (spec, factory));
+        self.entries
+            .insert(spec.name, (spec, factory, Check::Build));
+        self
+    }
+
+    /// Adds an operator whose factory does I/O (a bridge, a link to another process), with the
+    /// checker `forkflow check` runs in its place ([`Check::Params`]).
+    pub fn register_io(
+        &mut self,
+        spec: OperatorSpec,
+        factory: Factory,
+        checker: Checker,
+    ) -> &mut Self {
+        self.entries
+            .insert(spec.name, (spec, factory, Check::Params(checker)));
         self
     }
 
     /// The spec of the operator called `name`.
     pub fn spec(&self, name: &str) -> Option<&OperatorSpec> {
-        self.entries.get(name).map(|(s, _)| s)
+        self.entries.get(name).map(|(s, _, _)| s)
     }
 
     /// The factory of the operator called `name`.
     pub fn factory(&self, name: &str) -> Option<Factory> {
-        self.entries.get(name).map(|(_, f)| *f)
+        self.entries.get(name).map(|(_, f, _)| *f)
+    }
+
+    /// How the operator called `name` is checked.
+    pub fn check(&self, name: &str) -> Option<Check> {
+        self.entries.get(name).map(|(_, _, c)| *c)
     }
 
     /// Every operator's name, sorted.
@@ -102,6 +139,49 @@ impl Registry {
 
     /// Every operator's spec, sorted by name.
     pub fn specs(&self) -> impl Iterator<Item = &OperatorSpec> + '_ {
-        self.entries.values().map(|(s, _)| s)
+        self.entries.values().map(|(s, _, _)| s)
+    }
+
+    /// Tries every built-in node of `dataflow` as `forkflow run` and `forkflow sim` would build
+    /// it, starting nothing: a pure operator is built and dropped, one whose factory does I/O has
+    /// its parameters checked ([`Check`]). External programs are not tried (their parameters are
+    /// theirs to read). Every refusal is returned, in the file's order, each located in the file.
+    pub fn check_operators(&self, dataflow: &Dataflow) -> Result<(), Diagnostics> {
+        self.check_operators_on(dataflow, None)
+    }
+
+    /// [`Registry::check_operators`] for the nodes of `machine` only (every node: `None`): what
+    /// `forkflow run` tries before it starts one of them.
+    pub fn check_operators_on(
+        &self,
+        dataflow: &Dataflow,
+        machine: Option<MachineIndex>,
+    ) -> Result<(), Diagnostics> {
+        let mut errors = Vec::new();
+        for (i, n) in dataflow.nodes().iter().enumerate() {
+            let NodeKind::Operator(name) = &n.kind else {
+                continue;
+            };
+            if machine.is_some_and(|m| m != n.machine) {
+                continue;
+            }
+            let ctx = NodeContext {
+                dataflow,
+                node: NodeIndex(i),
+            };
+            let tried = match self.entries.get(name.as_str()) {
+                Some((_, factory, Check::Build)) => factory(&ctx).map(drop),
+                Some((_, _, Check::Params(checker))) => checker(&ctx),
+                None => Err(ctx.error(format!("unknown operator `{name}`"))),
+            };
+            if let Err(d) = tried {
+                errors.push(d);
+            }
+        }
+        if errors.is_empty() {
+            Ok(())
+        } else {
+            Err(Diagnostics(errors))
+        }
     }
 }

@@ -24,9 +24,10 @@ pub const SPEC: OperatorSpec = OperatorSpec {
 const PROGRESS: In = SPEC.input_id("progress");
 const ORDERS: Out = SPEC.output_id("orders");
 
-/// Registers `fleet_link`.
+/// Registers `fleet_link`: its factory opens a zenoh session, so `forkflow check` runs [`check`]
+/// instead.
 pub fn register(r: &mut Registry) {
-    r.register(SPEC, build);
+    r.register_io(SPEC, build, check);
 }
 
 /// The key the fleet manager puts `robot`'s orders on.
@@ -69,19 +70,41 @@ pub struct FleetLink {
 /// The same orders go out again this many ticks after they last did (1 s at 20 Hz).
 pub const RESEND_TICKS: u32 = 20;
 
+/// What a link for one robot opens: its session's config and its two keys, all checked.
+struct Plan {
+    session: RemoteConfig,
+    orders: LinkName,
+    progress: LinkName,
+}
+
+impl Plan {
+    /// The plan of a link for `robot` to the fleet manager at `connect`: refuses what
+    /// [`FleetLink::open`] would refuse before opening anything (a malformed or off-host
+    /// endpoint, a robot id that makes no key), and opens nothing.
+    fn new(robot: &str, connect: &str) -> Result<Self, String> {
+        let session = RemoteConfig {
+            connect: vec![connect.to_string()],
+            ..RemoteConfig::default()
+        };
+        transport::remote::zenoh_config(&session).map_err(|e| e.to_string())?;
+        Ok(Self {
+            session,
+            orders: orders_key(robot)?,
+            progress: progress_key(robot)?,
+        })
+    }
+}
+
 impl FleetLink {
     /// A link for `robot` to the fleet manager at `connect`.
     pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
-        let session = RemoteSession::open(&RemoteConfig {
-            connect: vec![connect.to_string()],
-            ..RemoteConfig::default()
-        })
-        .map_err(|e| e.to_string())?;
+        let plan = Plan::new(robot, connect)?;
+        let session = RemoteSession::open(&plan.session).map_err(|e| e.to_string())?;
         let orders = session
-            .subscriber(&orders_key(robot)?, MsgKind::FleetOrders, 4)
+            .subscriber(&plan.orders, MsgKind::FleetOrders, 4)
             .map_err(|e| e.to_string())?;
         let progress = session
-            .publisher(&progress_key(robot)?, MsgKind::FleetProgress)
+            .publisher(&plan.progress, MsgKind::FleetProgress)
             .map_err(|e| e.to_string())?;
         Ok(Self {
             _session: session,
@@ -95,16 +118,26 @@ impl FleetLink {
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let p: FleetLinkParams = ctx.params()?;
-    let robot = ctx.dataflow.robot();
-    FleetLink::open(robot, &p.connect)
+    FleetLink::open(ctx.dataflow.robot(), &p.connect)
         .map(|l| Box::new(l) as Box<dyn Operator>)
-        .map_err(|e| {
-            ctx.error(format!(
-                "node `{}`: fleet manager at {}: {e}",
-                ctx.id(),
-                p.connect
-            ))
-        })
+        .map_err(|e| link_error(ctx, &p, e))
+}
+
+/// `fleet_link`'s parameters checked as [`FleetLink::open`] checks them, without opening the
+/// session (what `forkflow check` runs).
+pub fn check(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
+    let p: FleetLinkParams = ctx.params()?;
+    Plan::new(ctx.dataflow.robot(), &p.connect)
+        .map(drop)
+        .map_err(|e| link_error(ctx, &p, e))
+}
+
+fn link_error(ctx: &NodeContext<'_>, p: &FleetLinkParams, e: String) -> flow::Diagnostic {
+    ctx.error(format!(
+        "node `{}`: fleet manager at {}: {e}",
+        ctx.id(),
+        p.connect
+    ))
 }
 
 impl Operator for FleetLink {

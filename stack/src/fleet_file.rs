@@ -228,6 +228,57 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
     })
 }
 
+/// Tries every forklift's graph with its settings (robot id, home, endpoints) as `forkflow run`
+/// would build it, starting nothing ([`flow::Registry::check_operators`]): a home the simulated
+/// world has no parking place for is refused here, not when that forklift starts. A problem
+/// that only some forklifts have names them; one they all have is listed once.
+pub fn check_forklifts(file: &FleetFile) -> Result<(), Diagnostics> {
+    let registry = crate::registry();
+    // Each problem once, with the robots that have it.
+    let mut found: Vec<(config::Diagnostic, Vec<&str>)> = Vec::new();
+    for (id, o) in &file.forklifts {
+        let mut df = Dataflow::load(&file.graph, &registry)?;
+        if let Err(e) = df.apply(o) {
+            let d = df.source().error(format!("forklift `{id}`: {e}"));
+            found.push((d, vec![id.as_str()]));
+            continue;
+        }
+        for d in registry
+            .check_operators(&df)
+            .err()
+            .map_or(Vec::new(), |e| e.0)
+        {
+            match found
+                .iter_mut()
+                .find(|(seen, _)| seen.to_string() == d.to_string())
+            {
+                Some((_, robots)) => robots.push(id),
+                None => found.push((d, vec![id.as_str()])),
+            }
+        }
+    }
+    if found.is_empty() {
+        return Ok(());
+    }
+    let all = file.forklifts.len();
+    Err(Diagnostics(
+        found
+            .into_iter()
+            .map(|(mut d, robots)| {
+                if robots.len() < all {
+                    let who = if robots.len() == 1 {
+                        "forklift"
+                    } else {
+                        "forklifts"
+                    };
+                    d.message = format!("{} ({who} {})", d.message, robots.join(", "));
+                }
+                d
+            })
+            .collect(),
+    ))
+}
+
 /// The nodes of a forklift graph the fleet file sets parameters of.
 struct Roles {
     route: String,

@@ -22,7 +22,9 @@ pub use scenario::{ScenarioRun, run_scenario};
 
 use flow::Registry;
 
-/// Every built-in operator a dataflow file may name.
+/// Every built-in operator a dataflow file may name; each is either pure to build or has a
+/// checker that tries its parameters without its I/O ([`flow::Check`], what `forkflow check`
+/// runs).
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     lidar::operator::register(&mut r);

@@ -162,9 +162,21 @@ pub fn build_bridge(
 }
 
 /// Registers `can_bridge` on either bus: the virtual one rehearses on a simulated truck, the
-/// SocketCAN one is `can_bridge`'s own.
+/// SocketCAN one is `can_bridge`'s own. The SocketCAN one opens its bus when built, so
+/// `forkflow check` runs [`check`] instead.
 pub fn register(r: &mut Registry) {
-    r.register(CAN_BRIDGE, build);
+    r.register_io(CAN_BRIDGE, build, check);
+}
+
+/// A `can_bridge` node tried without opening a bus (what `forkflow check` runs): its parameters
+/// and DBC on either bus; on the virtual bus the whole rehearsal is built (it only reads its
+/// scenario), on SocketCAN the interface is not opened.
+pub fn check(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
+    let setup = can_bridge::setup(ctx)?;
+    match setup.params.bus {
+        BusKind::Virtual => build_bridge(ctx, setup).map(drop),
+        BusKind::Socketcan => Ok(()),
+    }
 }
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {

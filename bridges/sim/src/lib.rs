@@ -48,7 +48,7 @@ const MISSION: Out = MISSION_SOURCE.output_id("mission");
 
 /// Registers both operators.
 pub fn register(r: &mut Registry) {
-    r.register(SIM_BRIDGE, build_bridge);
+    r.register_io(SIM_BRIDGE, build_bridge, check_bridge);
     r.register(MISSION_SOURCE, build_mission);
 }
 
@@ -123,6 +123,39 @@ fn load_scenario(ctx: &NodeContext<'_>, path: &str) -> Result<Scenario, flow::Di
 }
 
 fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let (mut bridge, p) = prepare_bridge(ctx)?;
+    if let Some(endpoint) = &p.shared_world {
+        let world = shared::SharedWorld::open(ctx.dataflow.robot(), endpoint).map_err(|e| {
+            ctx.error(format!(
+                "node `{}`: shared world at {endpoint}: {e}",
+                ctx.id()
+            ))
+        })?;
+        bridge.seat = Some(Seat::Shared(world));
+        bridge.post();
+        bridge.ends_at_goal = false;
+    }
+    Ok(Box::new(bridge))
+}
+
+/// The bridge tried as [`build_bridge`] builds it, without joining a shared world: its
+/// endpoint is checked instead (what `forkflow check` runs).
+fn check_bridge(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
+    let (_, p) = prepare_bridge(ctx)?;
+    match &p.shared_world {
+        Some(endpoint) => shared::check_endpoint(endpoint).map_err(|e| {
+            ctx.error(format!(
+                "node `{}`: shared world at {endpoint}: {e}",
+                ctx.id()
+            ))
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The bridge of a node's parameters, on its own (not yet in a shared world), and the
+/// parameters.
+fn prepare_bridge(ctx: &NodeContext<'_>) -> Result<(SimBridge, BridgeParams), flow::Diagnostic> {
     let p: BridgeParams = ctx.params()?;
     if p.period_ms == 0 || p.watchdog_ms == 0 {
         return Err(ctx.error(format!(
@@ -151,18 +184,7 @@ fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagno
     }
     let mut bridge = SimBridge::new(&scenario, p.period_ms, p.watchdog_ms);
     bridge.ends_at_goal = !p.fleet;
-    if let Some(endpoint) = &p.shared_world {
-        let world = shared::SharedWorld::open(ctx.dataflow.robot(), endpoint).map_err(|e| {
-            ctx.error(format!(
-                "node `{}`: shared world at {endpoint}: {e}",
-                ctx.id()
-            ))
-        })?;
-        bridge.seat = Some(Seat::Shared(world));
-        bridge.post();
-        bridge.ends_at_goal = false;
-    }
-    Ok(Box::new(bridge))
+    Ok((bridge, p))
 }
 
 /// `scenario`'s world with the forklift parked at parking place `home` of its map.

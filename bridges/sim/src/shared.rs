@@ -96,16 +96,29 @@ pub struct SharedWorld {
     refused: Arc<AtomicU64>,
 }
 
+/// The session a shared world opens to the router at `connect`.
+fn client_config(connect: &str) -> RemoteConfig {
+    RemoteConfig {
+        connect: vec![connect.to_string()],
+        mode: transport::Mode::Client,
+        ..RemoteConfig::default()
+    }
+}
+
+/// Whether a shared world could open a session to `connect`, without opening it: the
+/// endpoint as the session's configuration takes or refuses it (`forkflow check`).
+pub fn check_endpoint(connect: &str) -> Result<(), String> {
+    transport::remote::zenoh_config(&client_config(connect))
+        .map(drop)
+        .map_err(|e| e.to_string())
+}
+
 impl SharedWorld {
     /// Joins the world shared through the zenoh router at `connect` as `robot`.
     pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
         // A client of the router: it carries the footprints between the forklifts. Started
         // before the router, it says so and waits for it.
-        let cfg = RemoteConfig {
-            connect: vec![connect.to_string()],
-            mode: transport::Mode::Client,
-            ..RemoteConfig::default()
-        };
+        let cfg = client_config(connect);
         let session = match RemoteSession::open(&cfg) {
             Ok(s) => s,
             Err(transport::RemoteError::Config(e)) => return Err(e),
