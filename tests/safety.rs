@@ -58,11 +58,8 @@ fn a_rogue_tracker_touches_nothing_with_the_layer_and_hits_obstacles_without_it(
             // rogue's next command (full speed at the obstacle) keeps the stop, instead of
             // creeping on in short steps to the margin (0.12 m when the hold simply timed out).
             assert!(with.safety_stops > 0, "{name}: the layer never stopped it");
-            assert!(
-                with.min_clearance_m >= 0.15,
-                "{name}: crept to {:.3} m",
-                with.min_clearance_m
-            );
+            let closest = with.min_clearance_m.unwrap_or(f64::INFINITY);
+            assert!(closest >= 0.15, "{name}: crept to {closest:.3} m");
             hit_without.push(name);
         }
     }
@@ -185,11 +182,48 @@ fn a_tracker_that_dies_leaves_the_truck_stopped_and_one_stamping_ahead_never_mov
             "params: { v_mps: 0.5, omega_rps: 0.0, silent_after_s: 3.0 }".into(),
         )],
     );
-    let r = run(&dies, &shortened("right_obstacle"));
+    // The layer zeroes the drive itself once the tracker's last command is `stale_s` old, and
+    // says why, every scan: the bridge's watchdog (its own last line) never has to trip.
+    let mut stale = Vec::new();
+    let mut seen = |_: u64, node: &str, output: &str, m: &Msg| {
+        if let ("safety", "status", MsgRef::Safety(st)) = (node, output, m.as_ref())
+            && st.reason == SafetyReason::Stale
+        {
+            stale.push(st.header.stamp_ns as f64 * 1e-9);
+        }
+    };
+    let done = stack::run_scenario(
+        &dies,
+        &stack::registry(),
+        &shortened("right_obstacle"),
+        &mut seen,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let r = done.report;
     assert_eq!(r.collisions, 0);
-    assert_eq!(r.watchdog_stops.len(), 1, "{r:#?}");
-    assert!(r.watchdog_stops[0].tripped_s <= 3.0 + 0.25, "{r:#?}");
-    assert!(r.watchdog_stops[0].standstill_s.is_some(), "{r:#?}");
+    assert!(r.watchdog_stops.is_empty(), "{r:#?}");
+    let first = stale.first().copied().expect("no stale stop");
+    // Silent after 3.0 s: its last command at 3.0 s at the latest, stale 0.2 s later, seen at
+    // the next scan.
+    assert!(
+        (3.2..=3.3).contains(&first),
+        "first stale stop at {first:.2} s"
+    );
+    assert!(
+        stale.len() >= 300,
+        "{} stale stops in 17 s of silence",
+        stale.len()
+    );
+    let trace = done.world.expect("the world");
+    let moving_after = trace
+        .trace()
+        .samples
+        .iter()
+        .filter(|q| q.t_s > first + 1.5)
+        .map(|q| q.v_mps.abs())
+        .fold(0.0, f64::max);
+    // 0.5 m/s braked at 0.5 m/s² (and the drive's lag): standing within 1.5 s.
+    assert!(moving_after < 0.01, "still moving at {moving_after:.3} m/s");
     // Stamped a second ahead of the pose: the safety layer finds every input a second old and
     // passes zero; the bridge refuses the stamp anyway.
     let ahead = graph_variant(

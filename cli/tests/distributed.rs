@@ -488,6 +488,277 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_
     let _ = std::fs::remove_file(&rec);
 }
 
+/// `forkflow monitor --once --json` of `robot` on `endpoint`, polled until `want` holds of it
+/// (exit 1, an error, until the run's router is up); panics with the last snapshot after
+/// `timeout`.
+fn monitor_until(
+    endpoint: &str,
+    robot: &str,
+    timeout: Duration,
+    want: &dyn Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let (code, out, err) = forkflow(&[
+            "monitor",
+            "--once",
+            "--json",
+            "--connect",
+            endpoint,
+            "--robot",
+            robot,
+        ]);
+        let v = if code == 0 {
+            json_line(&out)
+        } else {
+            serde_json::json!({ "error": err })
+        };
+        if want(&v) {
+            return v;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "never saw what was wanted; last: {v}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// `forkflow echo KEY` on `endpoint` while it runs, its JSON lines collected; stopped when
+/// dropped.
+struct Echo {
+    child: Child,
+    out: Arc<Mutex<String>>,
+}
+
+impl Echo {
+    fn start(endpoint: &str, key: &str) -> Echo {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .args(["echo", key, "--connect", endpoint, "--for", "120"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let out = Arc::new(Mutex::new(String::new()));
+        collect(child.stdout.take().unwrap(), out.clone());
+        Echo { child, out }
+    }
+
+    /// The messages so far: (key, message), in arrival order.
+    fn messages(&self) -> Vec<(String, serde_json::Value)> {
+        self.out
+            .lock()
+            .unwrap()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .map(|v| {
+                (
+                    v["key"].as_str().unwrap_or("").to_string(),
+                    v["msg"].clone(),
+                )
+            })
+            .collect()
+    }
+}
+
+impl Drop for Echo {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The tracker killed with SIGKILL mid-Avoid, swerving past the box. `dataflow.yml` restarts no
+/// node, so it stays dead: the forklift must come to a standstill within its braking from the
+/// speed it had, touch nothing, and stay stopped until the run's time limit ends the run.
+///
+/// Seen from outside the run: the run's JSON report (ground truth: collisions, the states, and
+/// the bridge's watchdog stops with the last command, the speed and when the simulated truck
+/// stood), and the tracker's and the safety layer's commands and the bridge's wheel odometry on
+/// their zenoh taps (`forkflow echo`; the simulated encoders read the true wheel speeds to
+/// within a few per cent, and exactly zero at a standstill). Times are graph time (message
+/// stamps), which the machine's load slows but does not stretch.
+///
+/// What stops it is the safety layer: once the tracker's last command is `stale_s` (0.2 s) old it
+/// sends zero, saying `stale`, on every scan; then no watchdog stop opens, and the odometry says
+/// when the truck stood. Should the layer lag too, the bridge's watchdog zeroes the drive 200 ms
+/// after the last command it took: that stop is held to the same bound.
+#[test]
+fn a_tracker_killed_mid_run_stops_the_forklift_within_its_braking_and_touches_nothing() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("trk-{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    let path = dataflow.to_string_lossy().into_owned();
+    // Avoid lasts from ~6 s to ~16 s of graph time; the run ends at 20 s (10 s of wall time at
+    // 2×), the truck standing since shortly after the kill.
+    let limit_s = 20.0;
+    let run = Run::start_with(
+        &dataflow,
+        "robot",
+        2.0,
+        None,
+        &["--set", &format!("bridge.time_limit_s={limit_s}")],
+    );
+    // In Avoid, swerving up to the box (it spans x 7.6–8.4 m), whatever the machine's load.
+    monitor_until(&endpoint, &robot, Duration::from_secs(40), &|v| {
+        let r = &v["robots"][0];
+        r["fsm"]["state"] == "Avoid" && r["pose"]["x"].as_f64().is_some_and(|x| x > 6.0)
+    });
+    let cmds = Echo::start(&endpoint, &format!("forkflow/{robot}/*/cmd"));
+    let odom = Echo::start(&endpoint, &format!("forkflow/{robot}/bridge/odom"));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while cmds.messages().len() < 4 || odom.messages().len() < 2 {
+        assert!(Instant::now() < deadline, "the taps were not heard");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let clmpc = pids_running(&["node", "clmpc", "--dataflow", &path]);
+    assert_eq!(clmpc.len(), 1, "{clmpc:?}");
+    assert!(sh(&["kill", "-9", &clmpc[0].to_string()]));
+    let (code, out, err) = run.finish(Duration::from_secs(60));
+    let (cmds, odom) = (cmds.messages(), odom.messages());
+    assert!(
+        err.contains("node `clmpc` failed (killed by signal 9 (SIGKILL)); not restarted"),
+        "{err}"
+    );
+    // Without its tracker the mission cannot end: the time limit does, exit 1, nothing touched.
+    assert_eq!(code, 1, "stdout:\n{out}\nstderr:\n{err}");
+    let r = json_line(&out);
+    assert!(
+        r["reason"]
+            .as_str()
+            .is_some_and(|s| s.starts_with(&format!("time limit of {limit_s} s passed"))),
+        "{r}"
+    );
+    assert_eq!(r["collisions"], 0, "touched something: {r}");
+    assert_eq!(r["corridor_violations"], 0, "{r}");
+
+    let stamp = |m: &serde_json::Value, kind: &str| {
+        m[kind]["header"]["stamp_ns"].as_u64().unwrap() as f64 * 1e-9
+    };
+    // The taps drop what they cannot keep up with (a loaded machine loses some): each figure
+    // below takes the simulator's record first, and bounds what the taps saw by it.
+    // The tracker's last command as heard: its own, or the safety layer passing one on (with
+    // the tracker's stamp; the safety layer moves the truck only on the tracker's word).
+    let heard_s = cmds
+        .iter()
+        .filter(|(k, m)| {
+            k.ends_with("/clmpc/cmd")
+                || (k.ends_with("/safety/cmd")
+                    && (m["DriveCmd"]["v_mps"] != 0.0 || m["DriveCmd"]["omega_rps"] != 0.0))
+        })
+        .map(|(_, m)| stamp(m, "DriveCmd"))
+        .fold(f64::NEG_INFINITY, f64::max);
+    // The wheel odometry: (t, v, ω); still as the simulator counts a standstill.
+    let odom: Vec<(f64, f64, f64)> = odom
+        .iter()
+        .map(|(_, m)| {
+            let tw = &m["Odometry"]["twist"];
+            (
+                stamp(m, "Odometry"),
+                tw["v"].as_f64().unwrap(),
+                tw["omega"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    let still = |o: &(f64, f64, f64)| {
+        o.1.abs() <= sim::world::STOPPED_SPEED_MPS && o.2.abs() <= sim::world::STOPPED_YAW_RATE_RPS
+    };
+    // What stopped it. The bridge's watchdog: the stop the kill opened is the only one never
+    // resumed (others, a command late under load, closed again), and the simulator saw the
+    // truck stand. Or the safety layer, zeroing a silent tracker itself: the odometry says when
+    // the truck stood.
+    let open: Vec<&serde_json::Value> = r["watchdog_stops"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|w| w["resumed_s"].is_null())
+        .collect();
+    let (last_s, v0, stood_s, by) = match open.as_slice() {
+        [w] => {
+            let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
+            assert!(heard_s <= f("last_command_s") + 1e-6, "{heard_s} s: {w}");
+            // Zeroed within the watchdog period (200 ms) and a tick (50 ms).
+            assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
+            let stood = w["standstill_s"]
+                .as_f64()
+                .unwrap_or_else(|| panic!("never stood: {w}"));
+            (
+                f("last_command_s"),
+                f("speed_at_trip_mps"),
+                stood,
+                "the bridge's watchdog",
+            )
+        }
+        [] => {
+            let zeros = cmds
+                .iter()
+                .any(|(k, m)| k.ends_with("/safety/cmd") && stamp(m, "DriveCmd") > heard_s);
+            assert!(
+                zeros,
+                "neither the watchdog nor the safety layer stopped it: {r}"
+            );
+            let moving_s = odom
+                .iter()
+                .filter(|o| !still(o))
+                .map(|o| o.0)
+                .fold(heard_s, f64::max);
+            let stood = odom
+                .iter()
+                .find(|o| o.0 > moving_s)
+                .map_or(f64::INFINITY, |o| o.0);
+            let v0 = odom
+                .iter()
+                .rev()
+                .find(|o| o.0 <= heard_s)
+                .map_or(0.0, |o| o.1);
+            (heard_s, v0, stood, "the safety layer")
+        }
+        _ => panic!("several stops never resumed: {r}"),
+    };
+    // Killed while moving, in Avoid.
+    let state_at = |t: f64| {
+        r["states"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .take_while(|s| s["t"].as_f64().unwrap() <= t)
+            .last()
+            .map(|s| s["state"].as_str().unwrap().to_string())
+    };
+    assert_eq!(state_at(last_s).as_deref(), Some("avoid"), "{r}");
+    assert!(v0 >= 0.2, "not moving when killed: {v0} m/s at {last_s} s");
+    // Stood within the drive's zeroing (0.25 s) and its braking from v0 at 0.5 m/s² (the
+    // simulated truck's), with 0.5 s to spare for the drive's lag and the ticks.
+    let took = stood_s - last_s;
+    let bound = 0.25 + v0 / 0.5 + 0.5;
+    assert!(
+        took <= bound,
+        "stood {took:.2} s after the last command (at {v0:.2} m/s), more than {bound:.2} s, by {by}"
+    );
+    // And stayed stopped to the end of the run, as the odometry saw it (a tick after the
+    // standstill on; its last message within 2 s of the time limit).
+    let end_s = odom.last().map_or(0.0, |o| o.0);
+    assert!(end_s >= limit_s - 2.0, "the odometry stops at {end_s} s");
+    let moved: Vec<&(f64, f64, f64)> = odom
+        .iter()
+        .filter(|o| o.0 >= stood_s + 0.05 + 1e-6 && !still(o))
+        .collect();
+    assert!(
+        moved.is_empty(),
+        "moved after the standstill at {stood_s} s: {moved:?}"
+    );
+    eprintln!(
+        "tracker's last command at {last_s:.2} s (heard {heard_s:.2} s) at {v0:.2} m/s; standstill {took:.2} s later (bound {bound:.2} s), by {by}; min clearance {} m",
+        r["min_clearance_m"]
+    );
+}
+
 #[test]
 fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
@@ -511,33 +782,8 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
         &[("tcp/127.0.0.1:7447", endpoint.clone())],
     );
     let run = Run::start(&dataflow, "robot", 0.5, None);
-    let snapshot = |want: &dyn Fn(&serde_json::Value) -> bool| -> serde_json::Value {
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            let (code, out, err) = forkflow(&[
-                "monitor",
-                "--once",
-                "--json",
-                "--connect",
-                &endpoint,
-                "--robot",
-                &robot,
-            ]);
-            // (Exit 1 until the run's router is up.)
-            let v = if code == 0 {
-                json_line(&out)
-            } else {
-                serde_json::json!({ "error": err })
-            };
-            if want(&v) {
-                return v;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "never saw what was wanted; last: {v}"
-            );
-            std::thread::sleep(Duration::from_millis(200));
-        }
+    let snapshot = |want: &dyn Fn(&serde_json::Value) -> bool| {
+        monitor_until(&endpoint, &robot, Duration::from_secs(30), want)
     };
     let v = snapshot(&|v| {
         v["robots"][0]["fsm"]["state"] == "Move"

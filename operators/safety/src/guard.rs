@@ -153,6 +153,24 @@ impl Guard {
         }
     }
 
+    /// A zero at `now_ns` when the tracker has fallen silent: its last command passed on is
+    /// older than `stale_s` (counted, `stale`); `None` while it speaks, or before it first did.
+    /// The layer, not only the bridge's watchdog, stops the truck and says why.
+    pub fn silent_now(&mut self, now_ns: u64) -> Option<Decision> {
+        let (t, _) = self.last?;
+        if now_ns.saturating_sub(t) <= (self.p.stale_s * 1e9) as u64 {
+            return None;
+        }
+        self.stops += 1;
+        self.last = Some((t, Twist2::default()));
+        Some(Decision {
+            out: Twist2::default(),
+            action: SafetyAction::Stopped,
+            reason: SafetyReason::Stale,
+            field_m: 0.0,
+        })
+    }
+
     /// The command last passed on, if any.
     pub fn last_out(&self) -> Option<Twist2> {
         self.last.map(|(_, c)| c)

@@ -170,12 +170,20 @@ impl Operator for SafetyOp {
                 let padding = self.guard.params().padding_m;
                 to_body_points(s, body, padding, &mut self.points);
                 msgs::keep_latest(&mut self.scan, s);
+                let now = s.header.stamp_ns;
+                // A tracker that has fallen silent: zero, every scan until it speaks again.
+                let last = self.guard.last_out().unwrap_or_default();
+                if let Some(d) = self.guard.silent_now(now) {
+                    let asked = last;
+                    let header = Header::new(now, self.seq, msgs::Frame::Base);
+                    self.send(header, asked, d, DriveStatus::Stopped, out);
+                    return Ok(());
+                }
                 // Between commands: a return in the field of the motion last passed on stops
                 // the truck now, not at the next command.
                 if let Some(last) = self.guard.last_out()
                     && last != Twist2::default()
                 {
-                    let now = s.header.stamp_ns;
                     let loaded = self.loaded();
                     let sit = situation(
                         self.odom,
