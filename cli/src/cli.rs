@@ -327,6 +327,10 @@ pub enum Command {
         /// The robot, if the recording holds several.
         #[arg(long)]
         robot: Option<String>,
+        /// Build the graph's active operators too (a second bridge, `fleet_link`, a shared world:
+        /// whatever opens a session, a socket or a bus); refused by default, warned about.
+        #[arg(long)]
+        allow_active: bool,
         /// The result as one JSON line.
         #[arg(long)]
         json: bool,
@@ -545,12 +549,14 @@ pub fn run(cli: Cli) -> u8 {
             dataflow,
             bridge,
             robot,
+            allow_active,
             json,
         } => crate::record::replay(
             &recording,
             dataflow.as_deref(),
             &bridge,
             robot.as_deref(),
+            allow_active,
             json,
         ),
     }

@@ -196,9 +196,10 @@ pub fn replay(
     dataflow: Option<&Path>,
     bridge: &str,
     robot: Option<&str>,
+    allow_active: bool,
     json: bool,
 ) -> u8 {
-    match replay_file(recording, dataflow, bridge, robot) {
+    match replay_file(recording, dataflow, bridge, robot, allow_active) {
         Ok(r) => {
             let all = r.identical == r.recorded
                 && r.recorded > 0

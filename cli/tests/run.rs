@@ -135,6 +135,16 @@ fn a_simulated_run_recorded_as_mcap_replays_bit_for_bit_and_bad_files_are_refuse
     assert!(n > 400, "{r}");
     assert_eq!(r["identical"], n, "{r}");
     assert_eq!(r["first_difference"], serde_json::Value::Null, "{r}");
+    // Into a graph with an active node (the fleet link opens a zenoh session): refused, exit 2,
+    // nothing built, unless asked for.
+    let (code, out, err) = forkflow(&["replay", &rec_s, "--dataflow", "dataflows/fleet_robot.yml"]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        err.contains("`link` (fleet_link) would open a session, a socket or a bus"),
+        "{err}"
+    );
+    assert!(err.contains("--allow-active"), "{err}");
+    assert!(out.is_empty(), "{out}");
 
     // Cut short, foreign, missing: exit 2, a message that says which, nothing replayed.
     let bytes = std::fs::read(&rec).unwrap();

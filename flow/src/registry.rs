@@ -132,6 +132,13 @@ impl Registry {
         self.entries.get(name).map(|(_, _, c)| *c)
     }
 
+    /// Whether building the operator called `name` does I/O — opens a session, a socket or a bus
+    /// ([`Registry::register_io`]): an *active* operator, which a replay does not build unless
+    /// told to.
+    pub fn is_active(&self, name: &str) -> bool {
+        matches!(self.check(name), Some(Check::Params(_)))
+    }
+
     /// Every operator's name, sorted.
     pub fn names(&self) -> impl Iterator<Item = &'static str> + '_ {
         self.entries.keys().copied()

@@ -131,12 +131,16 @@ impl NodeReplay {
 }
 
 /// Replays `recording` through the graph `dataflow` (default: the one the recording names, else
-/// `dataflow.yml`), its node `bridge` replaced by the recording.
+/// `dataflow.yml`), its node `bridge` replaced by the recording. Only passive operators are built
+/// unless `allow_active`: a node whose operator opens a session, a socket or a bus
+/// ([`flow::Registry::is_active`]: a bridge, `fleet_link`, a shared world) is refused, so that a
+/// recording from elsewhere cannot make a replay drive a truck or talk to a fleet.
 pub fn replay_file(
     recording: &Path,
     dataflow: Option<&Path>,
     bridge: &str,
     robot: Option<&str>,
+    allow_active: bool,
 ) -> Result<ReplayResult, ReplayError> {
     let bad = ReplayError::BadInput;
     let rec = read_recording(recording).map_err(bad)?;
@@ -191,6 +195,28 @@ pub fn replay_file(
             "{dataflow}: no node `{bridge}` to replace with the recording (--bridge)"
         )));
     };
+    let registry = crate::registry();
+    let active: Vec<String> = df
+        .nodes()
+        .iter()
+        .filter(|n| n.id() != bridge)
+        .filter_map(|n| {
+            n.operator()
+                .filter(|o| registry.is_active(o))
+                .map(|o| format!("`{}` ({o})", n.id()))
+        })
+        .collect();
+    if !active.is_empty() {
+        let which = active.join(", ");
+        if !allow_active {
+            return Err(bad(format!(
+                "{dataflow}: a replay builds only passive operators, and {which} would open a session, a socket or a bus; replace it with --bridge, or pass --allow-active to build it anyway"
+            )));
+        }
+        eprintln!(
+            "warning: --allow-active: the replay builds {which}, which opens a session, a socket or a bus"
+        );
+    }
     let node = df.node(b);
     let cmd_key = node
         .inputs
@@ -243,7 +269,6 @@ pub fn replay_file(
         )));
     }
     // Each recorded output as the bridge operator's port (its node's own when it has no spec).
-    let registry = crate::registry();
     let spec = node.operator().and_then(|o| registry.spec(o));
     let port = |i: usize, name: &str| match spec {
         Some(s) => Out::find(s.outputs, name)
