@@ -23,8 +23,14 @@ pub struct DecodeError {
 #[error("cannot encode: {0}")]
 pub struct EncodeError(String);
 
+/// The most bytes one payload may hold, encoded or decoded: the largest message at full
+/// capacity (a 400 × 400 grid, 160 kB) fits six times over. A decoder never allocates more for a
+/// payload, whatever it claims; zenoh sessions refuse larger messages
+/// (`transport::remote::zenoh_config`).
+pub const MAX_MESSAGE_BYTES: usize = 1 << 20;
+
 fn config() -> impl bincode::config::Config {
-    bincode::config::standard().with_limit::<{ 64 * 1024 * 1024 }>()
+    bincode::config::standard().with_limit::<MAX_MESSAGE_BYTES>()
 }
 
 /// Encodes `value` to bytes.

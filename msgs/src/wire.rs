@@ -34,6 +34,40 @@ small!(
     EmergencyStop
 );
 
+/// A sequence of at most `N` items: refused as soon as it says it holds more (bincode says so
+/// before the items: nothing is allocated for them), or once it has given more (JSON).
+fn bounded<'de, D, T, const N: usize>(d: D) -> Result<Vec<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: Deserialize<'de>,
+{
+    struct V<T, const N: usize>(std::marker::PhantomData<T>);
+    impl<'de, T: Deserialize<'de>, const N: usize> serde::de::Visitor<'de> for V<T, N> {
+        type Value = Vec<T>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "a sequence of at most {N} items")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Vec<T>, A::Error> {
+            let too_many = |n: usize| {
+                serde::de::Error::invalid_length(n, &format!("at most {N} items").as_str())
+            };
+            let hint = seq.size_hint().unwrap_or(0);
+            if hint > N {
+                return Err(too_many(hint));
+            }
+            let mut out = Vec::with_capacity(hint);
+            while let Some(item) = seq.next_element()? {
+                if out.len() == N {
+                    return Err(too_many(N + 1));
+                }
+                out.push(item);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(V::<T, N>(std::marker::PhantomData))
+}
+
 fn fill<T: Copy + bytemuck::Zeroable, const N: usize>(
     dst: &mut FixedVec<T, N>,
     src: &[T],
@@ -59,10 +93,10 @@ pub(crate) struct LaserScanRepr {
 /// infinity and writes it as `null`, which reads back as `inf`; binary formats carry the number.
 fn ranges<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
     if d.is_human_readable() {
-        let v: Vec<Option<f32>> = Deserialize::deserialize(d)?;
+        let v: Vec<Option<f32>> = bounded::<_, _, MAX_BEAMS>(d)?;
         Ok(v.into_iter().map(|r| r.unwrap_or(f32::INFINITY)).collect())
     } else {
-        Deserialize::deserialize(d)
+        bounded::<_, _, MAX_BEAMS>(d)
     }
 }
 
@@ -85,7 +119,9 @@ impl Wire for LaserScan {
 pub(crate) struct ObstaclePointsRepr {
     header: Header,
     sensor: Point2,
+    #[serde(deserialize_with = "bounded::<_, _, MAX_POINTS>")]
     hits: Vec<Point2>,
+    #[serde(deserialize_with = "bounded::<_, _, MAX_POINTS>")]
     free: Vec<Point2>,
 }
 
@@ -109,6 +145,7 @@ pub(crate) struct CostGridRepr {
     width: u32,
     height: u32,
     inflation: crate::cost::Inflation,
+    #[serde(deserialize_with = "bounded::<_, _, MAX_GRID_CELLS>")]
     cells: Vec<u8>,
 }
 
@@ -141,6 +178,7 @@ pub(crate) struct PathRepr {
     status: PlanStatus,
     expansions: u32,
     target: Point2,
+    #[serde(deserialize_with = "bounded::<_, _, MAX_PATH_POINTS>")]
     points: Vec<Point2>,
 }
 

@@ -251,3 +251,82 @@ fn large_messages_are_flat_blocks() {
     let g = zeroed_box::<CostGrid>();
     assert_eq!(g.cells.len(), 0);
 }
+
+/// The largest messages, at full capacity, fit [`codec::MAX_MESSAGE_BYTES`] and come back whole.
+#[test]
+fn every_message_at_full_capacity_fits_the_payload_bound() {
+    let mut grid = zeroed_box::<CostGrid>();
+    grid.width = 400;
+    grid.height = 400;
+    for i in 0..MAX_GRID_CELLS {
+        grid.cells.push((i % 251) as u8).unwrap();
+    }
+    let mut scan = zeroed_box::<LaserScan>();
+    let mut points = zeroed_box::<ObstaclePoints>();
+    let mut path = zeroed_box::<Path>();
+    for i in 0..MAX_BEAMS {
+        scan.ranges.push(i as f32 * 0.01).unwrap();
+        points.hits.push(Point2::new(i as f64, 1.0)).unwrap();
+        points.free.push(Point2::new(1.0, i as f64)).unwrap();
+    }
+    for i in 0..MAX_PATH_POINTS {
+        path.points.push(Point2::new(0.1 * i as f64, -0.1)).unwrap();
+    }
+    let mut largest = 0;
+    for m in [
+        Msg::from(grid),
+        Msg::from(scan),
+        Msg::from(points),
+        Msg::from(path),
+    ] {
+        let bytes = codec::encode(&m).unwrap();
+        largest = largest.max(bytes.len());
+        assert_eq!(codec::decode::<Msg>(&bytes).unwrap(), m);
+    }
+    // The grid: 160 000 cells and a little.
+    assert!(
+        largest > 160_000 && largest * 6 < codec::MAX_MESSAGE_BYTES,
+        "{largest}"
+    );
+}
+
+/// A payload that claims more items than the message holds is refused on the claim, before the
+/// items are read (or room made for them): cut short after it, the error is the count, not the
+/// missing bytes. And a payload beyond the bound is refused whole.
+#[test]
+fn a_claim_beyond_capacity_is_refused_before_anything_is_read() {
+    #[derive(serde::Serialize)]
+    struct PathShape {
+        header: Header,
+        status: PlanStatus,
+        expansions: u32,
+        target: Point2,
+        points: Vec<Point2>,
+    }
+    // `Msg`'s variants in order: the path is the fifth.
+    #[derive(serde::Serialize)]
+    enum Shape {
+        A(()),
+        B(()),
+        C(()),
+        D(()),
+        Path(PathShape),
+    }
+    let claim = |n: usize| {
+        codec::encode(&Shape::Path(PathShape {
+            header: Header::default(),
+            status: PlanStatus::Found,
+            expansions: 1,
+            target: Point2::new(1.0, 2.0),
+            points: vec![Point2::new(0.5, 0.5); n],
+        }))
+        .unwrap()
+    };
+    // The shape is the message's: at capacity it decodes.
+    assert!(codec::decode::<Msg>(&claim(MAX_PATH_POINTS)).is_ok());
+    let bytes = claim(MAX_PATH_POINTS + 1);
+    let e = codec::decode::<Msg>(&bytes[..80]).unwrap_err();
+    assert!(e.reason.contains("at most 2048 items"), "{e}");
+    let e = codec::decode::<Msg>(&vec![0u8; codec::MAX_MESSAGE_BYTES + 1]).unwrap_err();
+    assert!(!e.reason.is_empty());
+}

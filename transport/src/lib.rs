@@ -62,8 +62,8 @@ pub use local::{
     LocalPublisher, LocalQos, LocalSubscriber, Received, ReceivedBytes,
 };
 pub use remote::{
-    Mode, Published, RemoteConfig, RemoteError, RemotePublisher, RemoteSession, RemoteSubscriber,
-    zenoh_config,
+    MAX_REMOTE_MESSAGE_BYTES, Mode, Published, RemoteConfig, RemoteError, RemotePublisher,
+    RemoteSession, RemoteSubscriber, zenoh_config,
 };
 pub use wait::{WaitError, WaitList, WaitOutcome, Waiter};
 

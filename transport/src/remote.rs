@@ -115,7 +115,15 @@ pub struct RemoteConfig {
     /// A client whose `connect` endpoints are not up yet waits for them in [`RemoteSession::open`]
     /// (retrying) instead of failing at once. Default: off.
     pub wait_to_connect: bool,
+    /// The largest message the session takes, bytes (zenoh's `max_message_size`, 1 GiB by
+    /// default, which lets a peer make it buffer that much). Default ([`None`]):
+    /// [`MAX_REMOTE_MESSAGE_BYTES`]; the transport benchmark's raw payloads ask for more.
+    pub max_message_bytes: Option<usize>,
 }
+
+/// What a session takes by default: the codec's largest payload ([`msgs::codec::MAX_MESSAGE_BYTES`])
+/// and room for zenoh's own framing.
+pub const MAX_REMOTE_MESSAGE_BYTES: usize = msgs::codec::MAX_MESSAGE_BYTES + (64 << 10);
 
 /// The role of a zenoh session.
 ///
@@ -214,6 +222,12 @@ pub fn zenoh_config(cfg: &RemoteConfig) -> Result<zenoh::Config, RemoteError> {
     set("listen/endpoints", &listen)?;
     set("connect/endpoints", &connect)?;
     set("adminspace/enabled", "false")?;
+    set(
+        "transport/link/rx/max_message_size",
+        &cfg.max_message_bytes
+            .unwrap_or(MAX_REMOTE_MESSAGE_BYTES)
+            .to_string(),
+    )?;
     if cfg.wait_to_connect {
         set("connect/timeout_ms", "-1")?;
     }

@@ -125,6 +125,33 @@ fn a_malformed_payload_is_dropped_and_counted() {
     assert_eq!(sub.stats().malformed, 4);
 }
 
+/// zenoh's own default would take a 1 GiB message (and buffer it while it arrives): a session
+/// takes at most [`transport::MAX_REMOTE_MESSAGE_BYTES`]. A 4 MiB put never reaches the
+/// subscriber; the link still carries what fits.
+#[test]
+fn a_message_beyond_the_bound_is_refused_by_the_session() {
+    let (a, b) = pair();
+    let link = LinkName::new("big", "costmap", "grid").unwrap();
+    let sub = a.subscriber(&link, MsgKind::Grid, 8).unwrap();
+    let raw = b.zenoh().declare_publisher(link.key()).wait().unwrap();
+    wait_until("the subscriber to match", Duration::from_secs(10), || {
+        raw.matching_status().wait().unwrap().matching()
+    });
+    assert_eq!(
+        zenoh_config(&RemoteConfig::default())
+            .unwrap()
+            .get_json("transport/link/rx/max_message_size")
+            .unwrap(),
+        transport::MAX_REMOTE_MESSAGE_BYTES.to_string()
+    );
+    raw.put(vec![0u8; 4 << 20]).wait().unwrap();
+    let grid: Msg = grid().into();
+    raw.put(msgs::codec::encode(&grid).unwrap()).wait().unwrap();
+    // The grid after it arrives; the oversized one before it never did (not even as malformed).
+    assert_eq!(recv(&sub, Duration::from_secs(10)), Some(grid));
+    assert_eq!((sub.stats().received, sub.stats().malformed), (1, 0));
+}
+
 #[test]
 fn nothing_is_encoded_without_a_matching_subscriber() {
     let (a, b) = pair();

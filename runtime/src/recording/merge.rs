@@ -82,7 +82,13 @@ impl TraceReader {
 fn read_frame(r: &mut impl std::io::Read) -> Option<Traced> {
     let mut len = [0u8; 4];
     r.read_exact(&mut len).ok()?;
-    let mut buf = vec![0u8; u32::from_le_bytes(len) as usize];
+    // No frame of ours is longer than a message can be: a longer claim is a damaged file, not
+    // a reason to allocate gigabytes.
+    let len = u32::from_le_bytes(len) as usize;
+    if len > msgs::codec::MAX_MESSAGE_BYTES {
+        return None;
+    }
+    let mut buf = vec![0u8; len];
     r.read_exact(&mut buf).ok()?;
     msgs::codec::decode(&buf).ok()
 }

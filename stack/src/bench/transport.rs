@@ -60,6 +60,10 @@ pub const CHILD_ENV: &str = "FORKFLOW_TRANSPORT_BENCH_CHILD";
 /// The payload sizes of the benchmark.
 pub const SIZES: [usize; 5] = [64, 4 << 10, 64 << 10, 1 << 20, 4 << 20];
 
+/// The benchmark's raw payloads go up to 4 MB, beyond what a forkflow session takes
+/// ([`transport::remote::MAX_REMOTE_MESSAGE_BYTES`]): its own sessions take twice the largest.
+const BENCH_MESSAGE_BYTES: usize = 8 << 20;
+
 /// Bytes of the header at the start of every payload: sequence number, phase, stamp.
 const HEADER: usize = 24;
 
@@ -547,6 +551,7 @@ impl OneRun<'_> {
                 let shm = self.transport == Transport::ZenohShm;
                 let session = RemoteSession::open(&RemoteConfig {
                     shared_memory: shm,
+                    max_message_bytes: Some(BENCH_MESSAGE_BYTES),
                     ..RemoteConfig::listen_loopback(0)
                 })
                 .map_err(|e| e.to_string())?;
@@ -1034,6 +1039,7 @@ fn child_run(spec: &str) -> Result<(), String> {
             let session = RemoteSession::open(&RemoteConfig {
                 connect: vec![endpoint.to_owned()],
                 shared_memory: shm,
+                max_message_bytes: Some(BENCH_MESSAGE_BYTES),
                 ..RemoteConfig::default()
             })
             .map_err(|e| e.to_string())?;
