@@ -125,6 +125,8 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
             dash(n.dropped),
             dash(n.stops),
             dash(n.caps),
+            dash(n.malformed),
+            dash(n.overflowed),
             n.last_error.clone().unwrap_or_default(),
         ])
         .style(style)
@@ -139,6 +141,8 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
         Constraint::Length(8),
         Constraint::Length(8),
         Constraint::Length(8),
+        Constraint::Length(8),
+        Constraint::Length(10),
         Constraint::Length(8),
         Constraint::Min(10),
     ];
@@ -155,6 +159,8 @@ fn draw_robot(frame: &mut Frame, r: &RobotView, area: Rect) {
                 "dropped",
                 "stops",
                 "caps",
+                "malformed",
+                "lost",
                 "last error",
             ])
             .style(Style::default().add_modifier(Modifier::BOLD)),

@@ -106,7 +106,7 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
         for n in &r.nodes {
             let _ = writeln!(
                 s,
-                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} rejected {} dropped {} stops {} caps {} {}",
+                "  {:<10} {:<9} {:<8} in {:>8} out {:>8} restarts {} rejected {} dropped {} stops {} caps {} malformed {} lost {} {}",
                 n.node,
                 n.machine.as_deref().unwrap_or("?"),
                 if n.alive { "alive" } else { "LOST" },
@@ -121,6 +121,8 @@ pub fn render(endpoint: &str, robots: &[RobotView]) -> String {
                 n.dropped.unwrap_or(0),
                 n.stops.unwrap_or(0),
                 n.caps.unwrap_or(0),
+                n.malformed.unwrap_or(0),
+                n.overflowed.unwrap_or(0),
                 n.last_error.as_deref().unwrap_or("")
             );
         }
@@ -256,6 +258,8 @@ pub(crate) fn sample_robot() -> RobotView {
                 dropped: Some(5),
                 stops: Some(41),
                 caps: Some(9),
+                malformed: Some(2),
+                overflowed: Some(6),
             },
             NodeView {
                 node: "planner".into(),
@@ -308,7 +312,7 @@ mod tests {
         );
         // What the bridge dropped, refused and stopped for is on its line.
         assert!(
-            bridge.contains("rejected 3 dropped 5 stops 41 caps 9"),
+            bridge.contains("rejected 3 dropped 5 stops 41 caps 9 malformed 2 lost 6"),
             "{bridge}"
         );
     }

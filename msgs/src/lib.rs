@@ -566,6 +566,12 @@ pub struct Health {
     pub stops: u64,
     /// Cycles its operator slowed the forklift (a limit, a warning field) since start.
     pub caps: u64,
+    /// Payloads its inputs dropped as malformed (not decodable, of another kind, bad fields)
+    /// since start.
+    pub malformed: u64,
+    /// Messages its inputs lost since start: the oldest dropped from a full queue, or never
+    /// seen (a local link's newest-wins buffer overflowed).
+    pub overflowed: u64,
 }
 
 macro_rules! messages {

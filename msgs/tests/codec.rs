@@ -197,6 +197,8 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 dropped: k % 11,
                 stops: k / 5,
                 caps: k / 13,
+                malformed: k % 17,
+                overflowed: k % 19,
             }
         )),
     ]

@@ -315,6 +315,21 @@ struct NodeIo {
 }
 
 impl NodeIo {
+    /// What its inputs dropped so far: (malformed, lost to a full queue or an overflowed
+    /// buffer).
+    fn dropped_on_links(&self) -> (u64, u64) {
+        self.inputs.iter().fold((0, 0), |(m, o), i| match &i.link {
+            InputPort::Local(s) => {
+                let st = s.stats();
+                (m + st.malformed, o + st.missed)
+            }
+            InputPort::Remote(s) => {
+                let st = s.stats();
+                (m + st.malformed, o + st.overflowed)
+            }
+        })
+    }
+
     fn open(
         df: &Dataflow,
         ni: NodeIndex,
@@ -574,7 +589,7 @@ fn drive(
         }
         if now >= next_health {
             if let Some(h) = &io.health {
-                h.publish(stats, op.counters());
+                h.publish(stats, op.counters(), io.dropped_on_links());
             }
             if let Some(line) = pace.slow_line(now) {
                 eprintln!("{line}");
@@ -675,7 +690,7 @@ impl Health {
         })
     }
 
-    fn publish(&self, s: &NodeStats, c: flow::Counters) {
+    fn publish(&self, s: &NodeStats, c: flow::Counters, (malformed, overflowed): (u64, u64)) {
         let main = s.main_loop();
         let q = |p: f64| {
             main.and_then(|h| h.quantile_us(p))
@@ -697,6 +712,8 @@ impl Health {
             dropped: c.dropped,
             stops: c.stops,
             caps: c.caps,
+            malformed,
+            overflowed,
         };
         if let Ok(bytes) = msgs::codec::encode(&msgs::Msg::from(h)) {
             let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();

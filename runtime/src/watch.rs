@@ -278,6 +278,10 @@ pub struct NodeView {
     pub stops: Option<u64>,
     /// Cycles its operator slowed the forklift (a limit, a warning field).
     pub caps: Option<u64>,
+    /// Payloads its inputs dropped as malformed.
+    pub malformed: Option<u64>,
+    /// Messages its inputs lost to a full queue or an overflowed buffer.
+    pub overflowed: Option<u64>,
 }
 
 /// The FSM's state in a [`RobotView`].
@@ -415,6 +419,8 @@ pub fn snapshot(
                         n.dropped = Some(h.dropped);
                         n.stops = Some(h.stops);
                         n.caps = Some(h.caps);
+                        n.malformed = Some(h.malformed);
+                        n.overflowed = Some(h.overflowed);
                         // The loop as the node that sees most of them measures it (the bridge).
                         if h.loop_samples > 0 && h.loop_samples >= best_loop {
                             best_loop = h.loop_samples;
