@@ -92,7 +92,13 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             return exit::FAILED;
         }
     };
-    let rec = std::env::temp_dir().join(format!("forkflow-bench-{}.mcap", std::process::id()));
+    let rec = match transport::private::runtime_dir() {
+        Ok(d) => d.join(format!("bench-{}.mcap", std::process::id())),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return exit::FAILED;
+        }
+    };
     // (mode, the watcher to attach, what `forkflow run` is given besides).
     let modes: [(&'static str, Vec<String>, Vec<String>); 4] = [
         ("none", vec![], vec![]),

@@ -128,13 +128,20 @@ pub fn run_graph_file(
             return exit::FAILED;
         }
     };
+    let work_dir = match default_work_dir(dataflow, df.robot()) {
+        Ok(d) => d,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return exit::FAILED;
+        }
+    };
     let opts = RunOptions {
         dataflow: dataflow.to_path_buf(),
         machine: m,
         speed,
         tick_ms,
         program,
-        work_dir: default_work_dir(dataflow, df.robot()),
+        work_dir,
         overrides: overrides.clone(),
         record: record.map(Path::to_path_buf),
     };

@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{forkflow, free_port, json_line, root, variant};
+use common::{forkflow, free_port, json_line, pids_running, root, variant};
 
 /// The graphs of these tests run one at a time: two cores, and a watchdog of 40 ms of wall time
 /// at `--speed 5`.
@@ -354,30 +354,6 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
     drop(transport::Local::open(&cfg, "test-cleanup"));
     transport::Local::purge_namespace(&cfg).unwrap();
     drop(split); // the namespaces go, with anything left in them
-}
-
-/// The pids of processes whose command line holds `words` in order, as separate arguments.
-fn pids_running(words: &[&str]) -> Vec<u32> {
-    let mut found = Vec::new();
-    let Ok(dir) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for e in dir.flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
-            continue;
-        };
-        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
-            continue;
-        };
-        let args: Vec<&[u8]> = raw.split(|b| *b == 0).collect();
-        if args
-            .windows(words.len())
-            .any(|w| w.iter().zip(words).all(|(a, b)| *a == b.as_bytes()))
-        {
-            found.push(pid);
-        }
-    }
-    found
 }
 
 #[test]

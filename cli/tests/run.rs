@@ -219,14 +219,12 @@ fn a_second_run_of_the_same_robot_here_is_refused_before_anything_starts() {
 
 #[test]
 fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
+    use std::io::Read;
     let robot = format!("nobridge-{}", std::process::id());
-    let t0 = std::time::Instant::now();
-    // The simulated forklift cannot start: its home is no parking place of the map.
+    // A bridge that could not start is refused before any node starts: exit 2, located.
     let (code, out, err) = forkflow(&[
         "run",
         "dataflows/fleet_robot.yml",
-        "--speed",
-        "5",
         "--robot",
         &robot,
         "--listen",
@@ -234,14 +232,55 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
         "--set",
         "bridge.home=nowhere",
     ]);
-    assert_eq!(code, 1, "{out}{err}");
+    assert_eq!(code, 2, "{out}{err}");
     assert!(
         err.contains("home `nowhere` is not a parking place"),
         "{err}"
     );
+    assert!(!err.contains("starting"), "{err}");
+    // One that dies mid-run (killed): the run ends at once, failed, saying so.
+    let df = common::variant(
+        "dataflow.yml",
+        &robot,
+        &[(
+            "tcp/127.0.0.1:7447",
+            format!("tcp/127.0.0.1:{}", common::free_port()),
+        )],
+    );
+    let path = df.to_string_lossy().into_owned();
+    let t0 = std::time::Instant::now();
+    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(["run", &path, "--speed", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bridge = loop {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "the bridge never started"
+        );
+        if let Some(pid) = common::pids_running(&["node", "bridge", "--dataflow", &path]).first() {
+            break *pid;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &bridge.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = run.wait().unwrap();
+    let (mut out, mut err) = (String::new(), String::new());
+    run.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    run.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert_eq!(status.code(), Some(1), "{out}{err}");
     assert!(
-        out.contains("FAILED: the bridge `bridge` failed (exit status 2) and is not restarted"),
-        "{out}"
+        out.contains(
+            "FAILED: the bridge `bridge` failed (killed by signal 9 (SIGKILL)) and is not restarted"
+        ),
+        "{out}{err}"
     );
     assert!(
         t0.elapsed() < std::time::Duration::from_secs(30),

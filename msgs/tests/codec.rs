@@ -307,6 +307,7 @@ fn a_claim_beyond_capacity_is_refused_before_anything_is_read() {
     }
     // `Msg`'s variants in order: the path is the fifth.
     #[derive(serde::Serialize)]
+    #[allow(dead_code)] // only the fifth is made; the others hold its place
     enum Shape {
         A(()),
         B(()),

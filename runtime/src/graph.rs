@@ -265,8 +265,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let out: Sink = Arc::new(Mutex::new(std::io::stdout()));
     let err: Sink = Arc::new(Mutex::new(std::io::stderr()));
     let stop = crate::node::stop_flag();
-    std::fs::create_dir_all(&opts.work_dir)
-        .map_err(|e| format!("{}: {e}", opts.work_dir.display()))?;
+    transport::private::private_dir(&opts.work_dir)?;
     let machine = df.machines()[opts.machine.0].name.clone();
     let (session, router) = open_router(df, opts.machine)?;
     let specs: Vec<ChildSpec> = df
@@ -365,8 +364,11 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                 },
                 Event::Finished { id } => {
                     let path = opts.work_dir.join(format!("{id}.report.json"));
-                    match std::fs::read_to_string(&path)
-                        .ok()
+                    // Only a file the node wrote: a regular file of this user's (the work dir
+                    // is private, and the run removed any before it started).
+                    match own_file(&path)
+                        .then(|| std::fs::read_to_string(&path).ok())
+                        .flatten()
                         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
                     {
                         Some(v) => {
@@ -615,8 +617,9 @@ fn clean_shared_memory(df: &Dataflow, machine: &str) {
 
 /// A machine of a robot running on this computer: while it is held, another `forkflow run` of
 /// the same robot and machine here is refused (the two would share one shared-memory namespace,
-/// and each would clean up after the other). Held by an exclusive lock on a file in the temporary
-/// directory, which the system lets go when the process ends, however it ends.
+/// and each would clean up after the other). Held by an exclusive lock on a file in this user's
+/// private directory ([`transport::private::runtime_dir`]; the file opened without following a
+/// link), which the system lets go when the process ends, however it ends.
 #[derive(Debug)]
 pub struct Claim {
     _file: std::fs::File,
@@ -625,13 +628,17 @@ pub struct Claim {
 /// Claims machine `m` of `df`'s robot on this computer, or says who holds it.
 pub fn claim(df: &Dataflow, m: MachineIndex) -> Result<Claim, String> {
     use std::io::{Read, Seek, Write};
+    use std::os::unix::fs::OpenOptionsExt;
     let machine = &df.machines()[m.0].name;
-    let path = std::env::temp_dir().join(format!("{}.lock", crate::namespace(df.robot(), machine)));
+    let dir = transport::private::runtime_dir()?;
+    let path = dir.join(format!("{}.lock", crate::namespace(df.robot(), machine)));
     let mut file = std::fs::OpenOptions::new()
         .create(true)
         .truncate(false)
         .read(true)
         .write(true)
+        .mode(0o600)
+        .custom_flags(libc::O_NOFOLLOW)
         .open(&path)
         .map_err(|e| format!("{}: {e}", path.display()))?;
     match file.try_lock() {
@@ -654,11 +661,19 @@ pub fn claim(df: &Dataflow, m: MachineIndex) -> Result<Claim, String> {
     }
 }
 
-/// The default place for the children's reports.
-pub fn default_work_dir(dataflow: &Path, robot: &str) -> PathBuf {
+/// Whether `path` is a regular file (not a link) of this user's.
+fn own_file(path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::symlink_metadata(path)
+        .is_ok_and(|m| m.file_type().is_file() && m.uid() == transport::private::uid())
+}
+
+/// The default place for the children's reports and traces: a directory of this run's own in
+/// this user's private directory ([`transport::private::runtime_dir`]).
+pub fn default_work_dir(dataflow: &Path, robot: &str) -> Result<PathBuf, String> {
     let stem = dataflow
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    std::env::temp_dir().join(format!("forkflow-{robot}-{stem}-{}", std::process::id()))
+    Ok(transport::private::runtime_dir()?.join(format!("{robot}-{stem}-{}", std::process::id())))
 }

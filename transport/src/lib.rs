@@ -53,6 +53,7 @@
 
 mod flat;
 pub mod local;
+pub mod private;
 pub mod remote;
 mod wait;
 

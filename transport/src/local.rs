@@ -182,10 +182,7 @@ impl LocalConfig {
     }
 }
 
-fn uid() -> u32 {
-    // SAFETY: getuid has no preconditions and cannot fail.
-    unsafe { libc::getuid() }
-}
+use crate::private::uid;
 
 /// What [`Local::open`] found and removed of dead nodes (processes that ended without cleaning
 /// up, e.g. killed with SIGKILL).
@@ -249,6 +246,10 @@ impl Local {
     /// namespace, after removing the resources of every dead node there.
     pub fn open(config: &LocalConfig, node_name: &str) -> Result<Self, LocalError> {
         iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error);
+        // Another user's directory there could read or plant this user's node and service
+        // files: made closed, or refused.
+        crate::private::private_dir(std::path::Path::new(&config.root_dir()))
+            .map_err(LocalError::Config)?;
         let ice_config = config.iceoryx2()?;
         let name = NodeName::new(node_name).map_err(ice(format!("node name `{node_name}`")))?;
         let node = NodeBuilder::new()

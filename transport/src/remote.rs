@@ -695,6 +695,7 @@ mod tests {
                 allow_off_host: false,
                 mode: Mode::Peer,
                 wait_to_connect: true,
+                max_message_bytes: Some(4096),
             },
         ];
         for cfg in &configs {

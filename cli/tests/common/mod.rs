@@ -65,3 +65,27 @@ pub fn free_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// The processes whose command line holds `words` in a row (from `/proc`).
+pub fn pids_running(words: &[&str]) -> Vec<u32> {
+    let mut found = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return found;
+    };
+    for e in dir.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = raw.split(|b| *b == 0).collect();
+        if args
+            .windows(words.len())
+            .any(|w| w.iter().zip(words).all(|(a, b)| *a == b.as_bytes()))
+        {
+            found.push(pid);
+        }
+    }
+    found
+}
