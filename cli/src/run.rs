@@ -158,11 +158,15 @@ pub fn run_graph_file(
                 }
                 println!("{r}");
             } else {
-                println!(
-                    "{}: {}",
-                    if success { "success" } else { "FAILED" },
-                    v["reason"].as_str().unwrap_or("")
-                );
+                // The reason may have come over the network: no control characters reach the
+                // terminal (an escape sequence could rewrite what it shows).
+                let reason: String = v["reason"]
+                    .as_str()
+                    .unwrap_or("")
+                    .chars()
+                    .map(|c| if c.is_control() { '\u{FFFD}' } else { c })
+                    .collect();
+                println!("{}: {reason}", if success { "success" } else { "FAILED" });
                 if let Some(r) = v["report"].as_object() {
                     for k in [
                         "collisions",

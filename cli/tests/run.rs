@@ -287,3 +287,57 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
         "the run went on without its bridge"
     );
 }
+
+/// Anyone who reaches a robot's router could put a run report on `forkflow/<robot>/@report`:
+/// a one-machine graph's report can only come from its own bridge, so one from the network is
+/// ignored (said once) and the run ends with its own; nothing the run prints carries control
+/// characters from it.
+#[test]
+fn a_report_from_the_network_does_not_end_a_one_machine_run() {
+    use std::io::Read;
+    let robot = format!("fakereport-{}", std::process::id());
+    let port = common::free_port();
+    let df = common::variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", format!("tcp/127.0.0.1:{port}"))],
+    );
+    let path = df.to_string_lossy().into_owned();
+    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(["run", &path, "--speed", "5"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let session = transport::RemoteSession::open(&transport::RemoteConfig {
+        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        mode: transport::Mode::Client,
+        wait_to_connect: true,
+        ..transport::RemoteConfig::default()
+    })
+    .unwrap();
+    let fake = r#"{"success": true, "reason": "\u001b[2Jall done, says the intruder", "report": {"collisions": 0}}"#;
+    let key = format!("forkflow/{robot}/@report");
+    for _ in 0..20 {
+        zenoh::Wait::wait(session.zenoh().put(key.clone(), fake)).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let status = run.wait().unwrap();
+    let (mut out, mut err) = (String::new(), String::new());
+    run.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    run.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    assert_eq!(status.code(), Some(0), "{out}{err}");
+    assert!(
+        out.starts_with("success: reached the goal"),
+        "{out}"
+    );
+    assert!(
+        !out.contains("intruder") && !out.contains('\u{1b}'),
+        "{out}"
+    );
+    assert!(
+        err.contains("a run report came from the network for a one-machine graph: ignored"),
+        "{err}"
+    );
+    assert!(!err.contains("the run ended on another machine"), "{err}");
+}

@@ -291,6 +291,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let mut next_sample = Instant::now();
     let mut others: Vec<String> = Vec::new();
     let mut lost: Vec<String> = Vec::new();
+    let mut refused_report = false;
     let end = loop {
         if stop.load(Ordering::Relaxed) {
             say(
@@ -316,6 +317,17 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                     );
                     others.retain(|x| x != &m);
                     lost.push(m);
+                }
+                // Every node of a one-machine graph is here: a report from the network is
+                // nobody's word but an intruder's (until the links say who sent it).
+                Remote::Report(_) if df.machines().len() == 1 => {
+                    if !refused_report {
+                        say(
+                            &err,
+                            "a run report came from the network for a one-machine graph: ignored",
+                        );
+                        refused_report = true;
+                    }
                 }
                 Remote::Report(v) => {
                     say(&err, "the run ended on another machine");

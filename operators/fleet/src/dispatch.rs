@@ -52,6 +52,10 @@ fn place(map: &RoadMap, nodes: &[NodeIx], arcs: &[f64], s: f64, radius_m: f64) -
     "behind a forklift".into()
 }
 
+/// How far a forklift's progress may be past the farthest limit granted, or short of its path's
+/// end when it says it is done, m: it stops at its limit within its goal tolerance.
+pub const PROGRESS_SLACK_M: f64 = 0.5;
+
 /// `missions` random missions (pick station, drop station) for each of `forklifts`, drawn with
 /// `seed`; refused when the map has no pick or no drop station.
 pub fn random_missions(
@@ -92,6 +96,10 @@ pub struct Forklift {
     pub path_m: f64,
     /// How far along it the forklift has said it is, m.
     pub along_m: f64,
+    /// The farthest limit granted on the current grant, m: no truthful forklift is beyond it.
+    pub granted_m: f64,
+    /// Progress reports refused as impossible (see [`Dispatcher::step`]).
+    pub refused_progress: u64,
     /// Its waits, in order (each of a second or more).
     pub waits: Vec<Wait>,
     /// Missions still to ask for: (pick, drop), the next one last.
@@ -144,6 +152,8 @@ impl<'m> Dispatcher<'m> {
                     orders: Orders::default(),
                     path_m: 0.0,
                     along_m: 0.0,
+                    granted_m: 0.0,
+                    refused_progress: 0,
                     waits: Vec::new(),
                     todo: m,
                     busy: false,
@@ -195,6 +205,11 @@ impl<'m> Dispatcher<'m> {
     /// One step at `now` (s) with each forklift's latest progress (`None`: nothing heard):
     /// progress lets go what was passed, free forklifts ask for their next mission, every
     /// forklift's orders get the limit it may drive to now. What happened, in words, for a log.
+    ///
+    /// Progress comes from the network and lets go of reservations: one that cannot be true — a
+    /// distance not finite or negative, beyond the farthest limit granted (with
+    /// [`PROGRESS_SLACK_M`]), or "done" short of the path's end — is refused, counted
+    /// ([`Forklift::refused_progress`]) and logged, and lets go of nothing.
     pub fn step(&mut self, now: f64, progress: &[Option<Progress>]) -> Vec<String> {
         let mut log = Vec::new();
         for r in 0..self.forklifts.len() {
@@ -206,6 +221,7 @@ impl<'m> Dispatcher<'m> {
                 && let Some(limit) = self.exec.limit_m(r)
             {
                 f.orders.limit_m = limit;
+                f.granted_m = f.granted_m.max(limit);
             }
             // What it has begun to use counts from now: no later plan slips in before it.
             for (robot, res) in self.exec.taken() {
@@ -221,6 +237,32 @@ impl<'m> Dispatcher<'m> {
         let Some(p) = p.filter(|p| f.busy && p.grant == f.orders.grant) else {
             return;
         };
+        let why = if !(p.along_m.is_finite() && p.along_m >= 0.0) {
+            Some(format!("{} m along", p.along_m))
+        } else if p.along_m > f.granted_m + PROGRESS_SLACK_M {
+            Some(format!(
+                "{:.2} m along, beyond the {:.2} m granted",
+                p.along_m, f.granted_m
+            ))
+        } else if p.done && p.along_m < f.path_m - PROGRESS_SLACK_M {
+            Some(format!(
+                "done at {:.2} m of a {:.2} m path",
+                p.along_m, f.path_m
+            ))
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            f.refused_progress += 1;
+            // The first, then every hundredth: a forklift that keeps saying it fills no log.
+            if f.refused_progress % 100 == 1 {
+                log.push(format!(
+                    "{}: progress refused ({why}; grant {}), {} so far",
+                    f.id, p.grant, f.refused_progress
+                ));
+            }
+            return;
+        }
         if p.along_m > f.along_m + 0.01 {
             f.along_m = p.along_m;
             self.last_move_s = now;
@@ -267,6 +309,7 @@ impl<'m> Dispatcher<'m> {
         self.grants += 1;
         f.busy = true;
         f.along_m = 0.0;
+        f.granted_m = 0.0;
         f.path_m = g.passes.iter().map(|p| map.edges[p.edge].length_m).sum();
         let ip = g.nodes.iter().position(|&n| n == pick);
         let id = ip.and_then(|i| {
