@@ -401,46 +401,59 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_
         err.contains("node `planner` failed (killed by signal 9 (SIGKILL)); restarting"),
         "{err}"
     );
-    // Ground truth from the simulator: the longest stretch without fresh commands.
+    // What held the forklift while the planner restarted: the safety layer (the tracker silent
+    // for 0.2 s: zero, `stale`, every 50 ms scan) or, should it lag, the bridge's watchdog.
     let stops = r["watchdog_stops"].as_array().unwrap();
-    let w = stops
-        .iter()
-        .max_by(|a, b| {
-            let d = |w: &serde_json::Value| {
-                w["resumed_s"].as_f64().unwrap_or(f64::MAX) - w["tripped_s"].as_f64().unwrap()
-            };
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap_or_else(|| panic!("the watchdog never held the forklift: {r}"));
-    let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
-    // The kill came in Avoid: the state in force when the watchdog tripped.
-    let state_at = |t: f64| {
-        r["states"]
-            .as_array()
-            .unwrap()
+    if stops.is_empty() {
+        // The gap lasted the restart: 0.5 s of wall time at 2×, less the one pacing wait and
+        // the layer's 0.2 s: at least 0.35 s of graph time, 7 scans of zero.
+        let n = r["safety_stops"].as_u64().unwrap_or(0);
+        assert!(
+            n >= 7,
+            "neither the safety layer nor the watchdog held the forklift: {r}"
+        );
+    } else {
+        // Ground truth from the simulator: the longest stretch without fresh commands.
+        let stops = r["watchdog_stops"].as_array().unwrap();
+        let w = stops
             .iter()
-            .take_while(|s| s["t"].as_f64().unwrap() <= t)
-            .last()
-            .map(|s| s["state"].as_str().unwrap().to_string())
-    };
-    assert_eq!(
-        state_at(f("tripped_s")).as_deref(),
-        Some("avoid"),
-        "not killed in Avoid: {r}"
-    );
-    // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
-    // command; the gap lasted the restart: 0.5 s of wall time, of which the world may spend up
-    // to one pacing wait (200 ms, no graph time: above real time it waits once for the answer
-    // that does not come) standing, the rest at 2×, less the watchdog's 0.25 s: at least 0.35 s.
-    assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
-    let held = f("resumed_s") - f("tripped_s");
-    assert!(held >= 0.35 - 1e-6, "{w}");
-    // It braked meanwhile at its acceleration limit (0.5 m/s²), or stood still.
-    let braked = f("speed_at_trip_mps") - f("speed_at_resume_mps");
-    assert!(
-        w["standstill_s"].is_number() || braked >= 0.4 * held,
-        "did not brake: {w}"
-    );
+            .max_by(|a, b| {
+                let d = |w: &serde_json::Value| {
+                    w["resumed_s"].as_f64().unwrap_or(f64::MAX) - w["tripped_s"].as_f64().unwrap()
+                };
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap_or_else(|| panic!("the watchdog never held the forklift: {r}"));
+        let f = |k: &str| w[k].as_f64().unwrap_or_else(|| panic!("no {k} in {w}"));
+        // The kill came in Avoid: the state in force when the watchdog tripped.
+        let state_at = |t: f64| {
+            r["states"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .take_while(|s| s["t"].as_f64().unwrap() <= t)
+                .last()
+                .map(|s| s["state"].as_str().unwrap().to_string())
+        };
+        assert_eq!(
+            state_at(f("tripped_s")).as_deref(),
+            Some("avoid"),
+            "not killed in Avoid: {r}"
+        );
+        // The drive was zeroed within the watchdog period (200 ms) and one tick (50 ms) of the last
+        // command; the gap lasted the restart: 0.5 s of wall time, of which the world may spend up
+        // to one pacing wait (200 ms, no graph time: above real time it waits once for the answer
+        // that does not come) standing, the rest at 2×, less the watchdog's 0.25 s: at least 0.35 s.
+        assert!(f("tripped_s") - f("last_command_s") <= 0.25 + 1e-6, "{w}");
+        let held = f("resumed_s") - f("tripped_s");
+        assert!(held >= 0.35 - 1e-6, "{w}");
+        // It braked meanwhile at its acceleration limit (0.5 m/s²), or stood still.
+        let braked = f("speed_at_trip_mps") - f("speed_at_resume_mps");
+        assert!(
+            w["standstill_s"].is_number() || braked >= 0.4 * held,
+            "did not brake: {w}"
+        );
+    }
     // And after the restart the mission went on to the goal (success above).
 
     // The run was recorded: the planner's two lives replay, each from its own start; the
@@ -773,15 +786,22 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     assert!(r["pose"]["x"].as_f64().unwrap() > 0.4, "{r}");
     assert_eq!(r["lost_nodes"], serde_json::json!([]));
     // Every node's counters come with its health (what it refused, dropped, stopped for).
+    // What stops the forklift when a stage dies: the safety layer (`stale`) or the bridge's
+    // watchdog.
     let bridge_stops = |v: &serde_json::Value| -> Option<u64> {
-        v["robots"][0]["nodes"]
-            .as_array()?
-            .iter()
-            .find(|n| n["node"] == "bridge")?["stops"]
-            .as_u64()
+        let nodes = v["robots"][0]["nodes"].as_array()?;
+        let stops = |id: &str| nodes.iter().find(|n| n["node"] == id)?["stops"].as_u64();
+        Some(stops("bridge")? + stops("safety")?)
     };
     for n in r["nodes"].as_array().unwrap() {
-        for k in ["rejected", "dropped", "stops"] {
+        for k in [
+            "rejected",
+            "dropped",
+            "stops",
+            "caps",
+            "malformed",
+            "overflowed",
+        ] {
             assert!(n[k].is_u64(), "{k} of {n}");
         }
     }
@@ -800,8 +820,8 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
         .cloned()
         .unwrap();
     assert_eq!(lidar["alive"], false, "{v}");
-    // Without the lidar nothing downstream answers: the bridge's watchdog stops the forklift,
-    // and the monitor sees it counted.
+    // Without the lidar nothing downstream answers: the safety layer (or the bridge's watchdog)
+    // stops the forklift, and the monitor sees it counted.
     let v = snapshot(&|v| bridge_stops(v).is_some_and(|s| s > stops_before));
     assert!(bridge_stops(&v).unwrap() > stops_before, "{v}");
     drop(run);

@@ -28,5 +28,14 @@ pub mod forks;
 pub mod raytrace;
 
 pub use clearance::{SideClearance, side_clearance};
+
+/// The deceleration the truck is sure to brake at, m/s² (the drive's own when told zero; the
+/// simulated truck's `max_accel`). A safety field that assumes harder braking is shorter than the
+/// truck's way to standstill.
+pub const BRAKE_MPS2: f64 = 0.5;
+
+/// The least time from a return appearing to the drive braking, s: a scan period (50 ms), the
+/// command's tick to the bridge (50 ms) and the drive's lag (0.1 s).
+pub const REACTION_S: f64 = 0.20;
 pub use footprint::{CORNER_ENLARGE, Footprint};
 pub use raytrace::{free_distance, free_distance_until};

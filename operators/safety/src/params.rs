@@ -87,8 +87,8 @@ pub struct SafetyParams {
 impl Default for SafetyParams {
     fn default() -> Self {
         Self {
-            reaction_s: 0.20,
-            brake_mps2: 0.5,
+            reaction_s: forklift::REACTION_S,
+            brake_mps2: forklift::BRAKE_MPS2,
             yaw_brake_rps2: 2.0,
             margin_m: 0.10,
             side_margin_m: 0.01,
@@ -146,6 +146,29 @@ pub enum ParamsError {
         margin_m: f64,
         /// The scanner's range.
         range_m: f64,
+    },
+    /// The field assumes the truck stops sooner than it can: braking harder than
+    /// [`forklift::BRAKE_MPS2`] or reacting faster than [`forklift::REACTION_S`].
+    #[error(
+        "the protective field at {load} top speed ({speed_mps} m/s) assumes the truck stands after {assumed_m:.2} m (braking at {brake_mps2} m/s² after {reaction_s} s), but it needs {needs_m:.2} m (it brakes at {truck_brake_mps2} m/s² after {truck_reaction_s} s): the field would be shorter than its braking distance"
+    )]
+    FieldTooShort {
+        /// "the empty" or "the loaded".
+        load: &'static str,
+        /// The top speed, m/s.
+        speed_mps: f64,
+        /// The stopping distance the field assumes, m.
+        assumed_m: f64,
+        /// The truck's, m.
+        needs_m: f64,
+        /// The braking it assumes.
+        brake_mps2: f64,
+        /// The reaction time it assumes.
+        reaction_s: f64,
+        /// The truck's braking.
+        truck_brake_mps2: f64,
+        /// The truck's reaction time.
+        truck_reaction_s: f64,
     },
     /// A footprint that is not a box.
     #[error("`{0}` must have finite, non-negative lengths and a non-empty area")]
@@ -251,6 +274,29 @@ impl SafetyParams {
                 }
             }
             let fp = self.footprint(loaded);
+            for speed in [l.max_mps, l.max_reverse_mps] {
+                let truck = SafetyParams {
+                    reaction_s: forklift::REACTION_S,
+                    brake_mps2: forklift::BRAKE_MPS2,
+                    ..*self
+                };
+                let (assumed_m, needs_m) = (
+                    self.stopping_distance_m(speed),
+                    truck.stopping_distance_m(speed),
+                );
+                if assumed_m < needs_m - 1e-9 {
+                    return Err(ParamsError::FieldTooShort {
+                        load,
+                        speed_mps: speed,
+                        assumed_m,
+                        needs_m,
+                        brake_mps2: self.brake_mps2,
+                        reaction_s: self.reaction_s,
+                        truck_brake_mps2: forklift::BRAKE_MPS2,
+                        truck_reaction_s: forklift::REACTION_S,
+                    });
+                }
+            }
             for (speed, body) in [(l.max_mps, fp.front_m), (l.max_reverse_mps, fp.rear_m)] {
                 let reach = body + self.stopping_distance_m(speed) + self.margin_m;
                 if reach > self.scanner_range_m {
@@ -298,5 +344,37 @@ mod tests {
             ..SafetyParams::default()
         };
         assert!(p.validate().unwrap_err().to_string().contains("hold_s"));
+    }
+
+    #[test]
+    fn a_field_shorter_than_the_trucks_braking_distance_is_refused() {
+        // Braking at 1.0 m/s² from 1 m/s: 0.2 + 0.5 = 0.7 m assumed; the truck needs 1.2 m.
+        let p = SafetyParams {
+            brake_mps2: 1.0,
+            ..SafetyParams::default()
+        };
+        let e = p.validate().unwrap_err();
+        assert!(
+            e.to_string().contains(
+                "stands after 0.70 m (braking at 1 m/s² after 0.2 s), but it needs 1.20 m"
+            ),
+            "{e}"
+        );
+        // Reacting in 0.1 s: 0.1 + 1.0 = 1.1 m < 1.2 m.
+        let p = SafetyParams {
+            reaction_s: 0.1,
+            ..SafetyParams::default()
+        };
+        assert!(matches!(
+            p.validate(),
+            Err(ParamsError::FieldTooShort { .. })
+        ));
+        // Softer braking and a slower reaction only lengthen the field: taken.
+        let p = SafetyParams {
+            brake_mps2: 0.4,
+            reaction_s: 0.3,
+            ..SafetyParams::default()
+        };
+        assert_eq!(p.validate(), Ok(()));
     }
 }
