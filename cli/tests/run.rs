@@ -327,10 +327,7 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
     run.stdout.take().unwrap().read_to_string(&mut out).unwrap();
     run.stderr.take().unwrap().read_to_string(&mut err).unwrap();
     assert_eq!(status.code(), Some(0), "{out}{err}");
-    assert!(
-        out.starts_with("success: reached the goal"),
-        "{out}"
-    );
+    assert!(out.starts_with("success: reached the goal"), "{out}");
     assert!(
         !out.contains("intruder") && !out.contains('\u{1b}'),
         "{out}"
