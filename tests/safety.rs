@@ -182,8 +182,8 @@ fn a_tracker_that_dies_leaves_the_truck_stopped_and_one_stamping_ahead_never_mov
             "params: { v_mps: 0.5, omega_rps: 0.0, silent_after_s: 3.0 }".into(),
         )],
     );
-    // The layer zeroes the drive itself once the tracker's last command is `stale_s` old, and
-    // says why, every scan: the bridge's watchdog (its own last line) never has to trip.
+    // The bridge's watchdog zeroes the drive 0.2 s after the last command; the layer says why
+    // (`stale`) on every scan from `stale_s` after it.
     let mut stale = Vec::new();
     let mut seen = |_: u64, node: &str, output: &str, m: &Msg| {
         if let ("safety", "status", MsgRef::Safety(st)) = (node, output, m.as_ref())
@@ -201,7 +201,8 @@ fn a_tracker_that_dies_leaves_the_truck_stopped_and_one_stamping_ahead_never_mov
     .unwrap_or_else(|e| panic!("{e}"));
     let r = done.report;
     assert_eq!(r.collisions, 0);
-    assert!(r.watchdog_stops.is_empty(), "{r:#?}");
+    assert_eq!(r.watchdog_stops.len(), 1, "{r:#?}");
+    assert!(r.watchdog_stops[0].tripped_s <= 3.0 + 0.25, "{r:#?}");
     let first = stale.first().copied().expect("no stale stop");
     // Silent after 3.0 s: its last command at 3.0 s at the latest, stale 0.2 s later, seen at
     // the next scan.

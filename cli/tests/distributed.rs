@@ -569,10 +569,10 @@ impl Drop for Echo {
 /// within a few per cent, and exactly zero at a standstill). Times are graph time (message
 /// stamps), which the machine's load slows but does not stretch.
 ///
-/// What stops it is the safety layer: once the tracker's last command is `stale_s` (0.2 s) old it
-/// sends zero, saying `stale`, on every scan; then no watchdog stop opens, and the odometry says
-/// when the truck stood. Should the layer lag too, the bridge's watchdog zeroes the drive 200 ms
-/// after the last command it took: that stop is held to the same bound.
+/// What stops it is the bridge's watchdog, 200 ms after the last command it took (the safety
+/// layer says `stale` on every scan, and makes up no command). Should a zero come from
+/// elsewhere, no watchdog stop opens, and the odometry says when the truck stood: held to the
+/// same bound.
 #[test]
 fn a_tracker_killed_mid_run_stops_the_forklift_within_its_braking_and_touches_nothing() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());

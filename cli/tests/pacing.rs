@@ -1,7 +1,7 @@
 //! `forkflow run --speed` above real time on a computer too slow for it: the simulated world
 //! waits for the stack's answer before it steps, so a slow stage makes the run slower, never the
 //! forklift's behaviour worse; at real time nothing waits and a stage slower than the watchdog
-//! stops the truck (the safety layer's `stale`, or the watchdog), as on the truck.
+//! trips it, as on the truck.
 //!
 //! The slow stage is a `slow_relay` between the tracker and the safety layer: every command
 //! reaches the bridge a fixed wall-clock delay late.
@@ -89,7 +89,7 @@ fn the_can_rehearsal_with_a_slow_stage_at_20x_succeeds_without_a_watchdog_stop()
 }
 
 #[test]
-fn at_real_time_nothing_waits_and_a_stage_slower_than_the_watchdog_stops_the_truck() {
+fn at_real_time_nothing_waits_and_a_stage_slower_than_the_watchdog_trips_it() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     // 250 ms per command against a 200 ms watchdog, for 4 s of the scenario.
     let df = with_slow_tracker("dataflow.yml", "real", 250);
@@ -106,14 +106,8 @@ fn at_real_time_nothing_waits_and_a_stage_slower_than_the_watchdog_stops_the_tru
     let r = json_line(&out);
     assert_eq!(r["success"], false, "{r}");
     assert_eq!(r["collisions"], 0, "{r}");
-    // Stopped for it: by the safety layer (the tracker's last command `stale_s` old at a scan:
-    // zero, `stale`) or by the bridge's watchdog, whichever comes first.
     let stops = r["watchdog_stops"].as_array().expect("watchdog stops");
-    let layer = r["safety_stops"].as_u64().expect("safety stops");
-    assert!(
-        !stops.is_empty() || layer > 0,
-        "neither the safety layer nor the watchdog stopped it: {r}"
-    );
+    assert!(!stops.is_empty(), "the watchdog never tripped: {r}");
     // Every stop zeroed the drive within the watchdog period and a tick of the last command.
     for w in stops {
         let gap = w["tripped_s"].as_f64().unwrap() - w["last_command_s"].as_f64().unwrap();

@@ -153,9 +153,9 @@ impl Guard {
         }
     }
 
-    /// A zero at `now_ns` when the tracker has fallen silent: its last command passed on is
-    /// older than `stale_s` (counted, `stale`); `None` while it speaks, or before it first did.
-    /// The layer, not only the bridge's watchdog, stops the truck and says why.
+    /// The decision at `now_ns` when the tracker has fallen silent: its last command passed on is
+    /// older than `stale_s` — zero, `stale`, counted; `None` while it speaks, or before it first
+    /// did. The bridge's watchdog zeroes the drive; the layer says why.
     pub fn silent_now(&mut self, now_ns: u64) -> Option<Decision> {
         let (t, _) = self.last?;
         if now_ns.saturating_sub(t) <= (self.p.stale_s * 1e9) as u64 {

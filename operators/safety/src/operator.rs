@@ -99,6 +99,11 @@ impl SafetyOp {
             },
         };
         out.send(CMD, cmd);
+        self.report(header, asked, d, out);
+    }
+
+    /// The status of decision `d` on `asked`, without a command.
+    fn report(&mut self, header: Header, asked: Twist2, d: Decision, out: &mut Outputs) {
         if out.has(STATUS) {
             out.send(
                 STATUS,
@@ -171,12 +176,14 @@ impl Operator for SafetyOp {
                 to_body_points(s, body, padding, &mut self.points);
                 msgs::keep_latest(&mut self.scan, s);
                 let now = s.header.stamp_ns;
-                // A tracker that has fallen silent: zero, every scan until it speaks again.
+                // A tracker that has fallen silent: said on every scan until it speaks again. No
+                // command is made up for it: the bridge's watchdog zeroes the drive (a zero
+                // stamped now would also answer a paced world's wait for the stack, which would
+                // then step on without the tracker's late command, and never get it in time).
                 let last = self.guard.last_out().unwrap_or_default();
                 if let Some(d) = self.guard.silent_now(now) {
-                    let asked = last;
                     let header = Header::new(now, self.seq, msgs::Frame::Base);
-                    self.send(header, asked, d, DriveStatus::Stopped, out);
+                    self.report(header, last, d, out);
                     return Ok(());
                 }
                 // Between commands: a return in the field of the motion last passed on stops
