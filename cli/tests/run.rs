@@ -219,7 +219,6 @@ fn a_second_run_of_the_same_robot_here_is_refused_before_anything_starts() {
 
 #[test]
 fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
-    use std::io::Read;
     let robot = format!("nobridge-{}", std::process::id());
     // A bridge that could not start is refused before any node starts: exit 2, located.
     let (code, out, err) = forkflow(&[
@@ -249,12 +248,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     );
     let path = df.to_string_lossy().into_owned();
     let t0 = std::time::Instant::now();
-    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .args(["run", &path, "--speed", "2"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = spawn_run(&path, "2");
     let bridge = loop {
         assert!(
             t0.elapsed() < std::time::Duration::from_secs(30),
@@ -271,11 +265,8 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
         .status()
         .unwrap();
     assert!(killed.success());
-    let status = run.wait().unwrap();
-    let (mut out, mut err) = (String::new(), String::new());
-    run.stdout.take().unwrap().read_to_string(&mut out).unwrap();
-    run.stderr.take().unwrap().read_to_string(&mut err).unwrap();
-    assert_eq!(status.code(), Some(1), "{out}{err}");
+    let (code, out, err) = finish(run);
+    assert_eq!(code, Some(1), "{out}{err}");
     assert!(
         out.contains(
             "FAILED: the bridge `bridge` failed (killed by signal 9 (SIGKILL)) and is not restarted"
@@ -294,7 +285,6 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
 /// characters from it.
 #[test]
 fn a_report_from_the_network_does_not_end_a_one_machine_run() {
-    use std::io::Read;
     let robot = format!("fakereport-{}", std::process::id());
     let port = common::free_port();
     let df = common::variant(
@@ -303,12 +293,7 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
         &[("tcp/127.0.0.1:7447", format!("tcp/127.0.0.1:{port}"))],
     );
     let path = df.to_string_lossy().into_owned();
-    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .args(["run", &path, "--speed", "5"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = spawn_run(&path, "5");
     let session = transport::RemoteSession::open(&transport::RemoteConfig {
         connect: vec![format!("tcp/127.0.0.1:{port}")],
         mode: transport::Mode::Client,
@@ -322,11 +307,8 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
         zenoh::Wait::wait(session.zenoh().put(key.clone(), fake)).unwrap();
         std::thread::sleep(std::time::Duration::from_millis(200));
     }
-    let status = run.wait().unwrap();
-    let (mut out, mut err) = (String::new(), String::new());
-    run.stdout.take().unwrap().read_to_string(&mut out).unwrap();
-    run.stderr.take().unwrap().read_to_string(&mut err).unwrap();
-    assert_eq!(status.code(), Some(0), "{out}{err}");
+    let (code, out, err) = finish(run);
+    assert_eq!(code, Some(0), "{out}{err}");
     assert!(out.starts_with("success: reached the goal"), "{out}");
     assert!(
         !out.contains("intruder") && !out.contains('\u{1b}'),
@@ -337,4 +319,24 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
         "{err}"
     );
     assert!(!err.contains("the run ended on another machine"), "{err}");
+}
+
+/// `forkflow run FILE --speed SPEED` in the background, its output kept.
+fn spawn_run(path: &str, speed: &str) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .args(["run", path, "--speed", speed])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for a [`spawn_run`] to end: its exit code, stdout and stderr.
+fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
+    let o = run.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
