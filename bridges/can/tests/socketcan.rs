@@ -1,5 +1,8 @@
-//! SocketCAN: the bridge's frames over a `vcan` interface, when the machine has one — otherwise
-//! skipped, saying why. Never faked.
+//! SocketCAN: the bridge's frames over a `vcan` interface. It needs the `socketcan` feature, root
+//! and the vcan module, which a default test run has not: the test is ignored, with the reason,
+//! and shows as ignored — never as passed. Run it where they are:
+//! `cargo test -p can-bridge --features socketcan --test socketcan -- --ignored`; there it fails,
+//! saying why, if the interface cannot be made. Never faked.
 
 use std::process::Command;
 
@@ -42,21 +45,14 @@ pub fn vcan_module_state() -> String {
     )
 }
 
-/// Says why the test did nothing, on the real stderr: the test harness captures `println!` and
-/// `eprintln!` of a passing test, not a direct write, so this shows in a plain `cargo test`.
-fn skipped(why: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "SKIPPED socketcan test: {why}");
-}
-
 #[test]
-fn frames_cross_a_vcan_interface_or_the_test_says_why_not() {
-    let Some(why) = no_socketcan_build() else {
-        #[cfg(all(feature = "socketcan", target_os = "linux"))]
-        with_vcan::run();
-        return;
-    };
-    skipped(&why);
+#[ignore = "needs the socketcan feature, root and the vcan module: cargo test -p can-bridge --features socketcan --test socketcan -- --ignored"]
+fn frames_cross_a_vcan_interface() {
+    if let Some(why) = no_socketcan_build() {
+        panic!("asked to run, but {why}");
+    }
+    #[cfg(all(feature = "socketcan", target_os = "linux"))]
+    with_vcan::run();
 }
 
 #[cfg(all(feature = "socketcan", target_os = "linux"))]
@@ -100,10 +96,9 @@ mod with_vcan {
             Ok(l) => l,
             Err(why) => {
                 let state = super::vcan_module_state();
-                super::skipped(&format!(
+                panic!(
                     "`ip link add dev {IFACE} type vcan` failed ({why}): no vcan here ({state})"
-                ));
-                return;
+                );
             }
         };
         let can = ForkliftCan::shipped().unwrap();
