@@ -51,8 +51,10 @@ fn fill_big(buf: &mut [u8], i: u64) {
     buf[..8].copy_from_slice(&sum.to_le_bytes());
 }
 
-/// The child's roles (this test does nothing when run normally).
+/// The child's roles: the tests here start this binary with `--ignored --exact child_role` and the
+/// role in the environment; a default run shows it ignored.
 #[test]
+#[ignore = "the child process the other tests here start (with --ignored), not a test of its own"]
 fn child_role() {
     let Ok(role) = std::env::var(ROLE) else {
         return;

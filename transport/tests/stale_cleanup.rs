@@ -14,6 +14,7 @@ fn link() -> LinkName {
 }
 
 #[test]
+#[ignore = "the child process the other tests here start (with --ignored), not a test of its own"]
 fn child_role() {
     let Ok(role) = std::env::var(ROLE) else {
         return;

@@ -28,7 +28,13 @@ impl ChildProc {
     pub fn spawn(test_fn: &str, role: &str, ns: &str) -> Self {
         let exe = std::env::current_exe().unwrap();
         let mut child = Command::new(exe)
-            .args(["--exact", test_fn, "--nocapture", "--test-threads=1"])
+            .args([
+                "--exact",
+                test_fn,
+                "--ignored",
+                "--nocapture",
+                "--test-threads=1",
+            ])
             .env(ROLE, role)
             .env(NS, ns)
             .stdin(Stdio::piped())
