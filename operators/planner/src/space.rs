@@ -32,8 +32,8 @@ pub struct CellIndex(pub u32);
 ///
 /// **Moves.** The four neighbours, plus the diagonals whose projection on `d` is positive (for a
 /// corridor along +x: the two forward diagonals). A diagonal may not cut a corner: both cells it
-/// passes between must be enterable too, so the straight line between cell centres never crosses
-/// a blocked cell.
+/// passes between must pass the cost rule too, so the straight line between cell centres never
+/// crosses a blocked cell.
 ///
 /// **Step cost.** Entering a cell of costmap cost `c` costs `len × κ(c)` with `len` = 10 for a
 /// straight step, 14 for a diagonal one, and `κ(c) = neutral_cost + c` (an unknown cell, when

@@ -1,5 +1,6 @@
 //! Property tests on random grids: whatever the grid, the path never touches a forbidden cell,
-//! never goes behind the start, and the status agrees with an independent search.
+//! never goes behind the start, and the status and cost agree with an independent search on an
+//! independently written graph (its neighbours, corner rule, forward rule and eq. 2 step costs).
 
 mod common;
 
@@ -127,10 +128,107 @@ fn allowed_along(grid: &CostGrid, rule: Traversability, path: &[Point2]) -> bool
         })
 }
 
-fn successors(space: &SearchSpace<'_>, n: CellIndex) -> impl Iterator<Item = (CellIndex, u32)> {
-    let mut buf = [(CellIndex(0), 0u32); 8];
-    let k = space.successors(n, &mut buf);
-    buf.into_iter().take(k)
+/// The search graph written again from its documentation (section 2.3 and `SearchSpace`'s
+/// docs), sharing none of the planner's code but the cost rule's threshold: so that a wrong
+/// neighbour, a corner cut, a step behind the start or a wrong step cost (eq. 2's units) in the
+/// planner shows as a disagreement with this peer.
+struct Peer<'a> {
+    grid: &'a CostGrid,
+    threshold: u8,
+    allow_unknown: bool,
+    neutral: u32,
+    start: Point2,
+    dir: Point2,
+}
+
+impl<'a> Peer<'a> {
+    fn new(grid: &'a CostGrid, request: &PlanRequest, params: &PlannerParams) -> Self {
+        // The direction: the request's, else start → goal, else +x.
+        let unit = |v: Point2| {
+            let n = (v.x * v.x + v.y * v.y).sqrt();
+            (n > 1e-9).then(|| Point2::new(v.x / n, v.y / n))
+        };
+        let dir = unit(request.direction)
+            .or_else(|| {
+                unit(Point2::new(
+                    request.goal.x - request.start.x,
+                    request.goal.y - request.start.y,
+                ))
+            })
+            .unwrap_or(Point2::new(1.0, 0.0));
+        Self {
+            grid,
+            threshold: params.traversability(&grid.inflation).threshold,
+            allow_unknown: params.allow_unknown,
+            neutral: params.neutral_cost,
+            start: request.start,
+            dir,
+        }
+    }
+
+    fn cost(&self, x: i64, y: i64) -> Option<u8> {
+        let (w, h) = (i64::from(self.grid.width), i64::from(self.grid.height));
+        (x >= 0 && y >= 0 && x < w && y < h).then(|| self.grid.cells[(y * w + x) as usize])
+    }
+
+    /// The cost rule alone: at most the threshold, unknown only if allowed.
+    fn passes(&self, x: i64, y: i64) -> bool {
+        self.cost(x, y)
+            .is_some_and(|c| c <= self.threshold || (c == cost::UNKNOWN && self.allow_unknown))
+    }
+
+    /// Enterable: the cost rule, and the centre no more than a cell behind the start.
+    fn enterable(&self, x: i64, y: i64) -> bool {
+        let res = self.grid.resolution_m;
+        let cx = self.grid.origin.x + (x as f64 + 0.5) * res;
+        let cy = self.grid.origin.y + (y as f64 + 0.5) * res;
+        self.passes(x, y)
+            && (cx - self.start.x) * self.dir.x + (cy - self.start.y) * self.dir.y >= -res - 1e-9
+    }
+
+    /// κ = neutral cost + the cell's cost (an unknown cell at the threshold).
+    fn kappa(&self, x: i64, y: i64) -> u32 {
+        let c = self.cost(x, y).unwrap_or(0);
+        let c = if c == cost::UNKNOWN {
+            self.threshold
+        } else {
+            c
+        };
+        self.neutral + u32::from(c)
+    }
+
+    fn successors(&self, n: CellIndex) -> Vec<(CellIndex, u32)> {
+        let w = i64::from(self.grid.width);
+        let (x, y) = (i64::from(n.0) % w, i64::from(n.0) / w);
+        let mut out = Vec::new();
+        for (dx, dy) in [
+            (1, 0),
+            (-1, 0),
+            (0, 1),
+            (0, -1),
+            (1, 1),
+            (1, -1),
+            (-1, 1),
+            (-1, -1),
+        ] {
+            let (nx, ny) = (x + dx, y + dy);
+            if !self.enterable(nx, ny) {
+                continue;
+            }
+            let diagonal = dx != 0 && dy != 0;
+            if diagonal {
+                // Only the diagonals that point along the direction, and no corner cut: both
+                // cells the move passes between pass the cost rule.
+                let along = dx as f64 * self.dir.x + dy as f64 * self.dir.y;
+                if along <= 1e-9 || !self.passes(x + dx, y) || !self.passes(x, y + dy) {
+                    continue;
+                }
+            }
+            let len = if diagonal { 14 } else { 10 };
+            out.push((CellIndex((ny * w + nx) as u32), len * self.kappa(nx, ny)));
+        }
+        out
+    }
 }
 
 proptest! {
@@ -149,10 +247,11 @@ proptest! {
             return Ok(());
         }
 
-        // What an independent search says: the best cost to the goal region (pathfinding's
-        // Dijkstra), and every reachable cell (pathfinding's BFS).
-        let optimum = pathfinding::prelude::dijkstra(&space.start(), |&n| successors(&space, n), |&n| space.is_goal(n));
-        let reachable = pathfinding::prelude::bfs_reach(space.start(), |&n| successors(&space, n).map(|(m, _)| m));
+        // What an independent search says on an independently written graph: the best cost to
+        // the goal region (pathfinding's Dijkstra), and every reachable cell (its BFS).
+        let peer = Peer::new(&grid, &request, &params);
+        let optimum = pathfinding::prelude::dijkstra(&space.start(), |&n| peer.successors(n), |&n| space.is_goal(n));
+        let reachable = pathfinding::prelude::bfs_reach(space.start(), |&n| peer.successors(n).into_iter().map(|(m, _)| m));
         let best_progress = reachable
             .filter(|&n| n != space.start())
             .map(|n| space.progress_m(n))
