@@ -211,6 +211,15 @@ pub fn replay(
                     "replayed {} ticks of robot `{}`: {} of {} recorded commands reproduced bit for bit ({} produced)",
                     r.ticks, r.robot, r.identical, r.recorded, r.replayed
                 );
+                if r.mode == "lockstep" && r.close != r.identical {
+                    println!(
+                        "  {} of {} within {} m/s and {} rad/s",
+                        r.close,
+                        r.recorded,
+                        stack::replay::CLOSE_MPS,
+                        stack::replay::CLOSE_RPS
+                    );
+                }
                 if r.mode == "traced" {
                     println!(
                         "  as a stack in place of the bridge: {} inputs fed what the replayed nodes sent, {} as recorded (the bridge's, or whole in a trace)",

@@ -878,8 +878,21 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
     assert!(code == 0 || code == 1, "{out}{err}");
     let r = json_line(&out);
     assert!(r["ticks"].as_u64().unwrap() > 400, "{r}");
-    assert!(r["recorded"].as_u64().unwrap() > 400, "{r}");
+    let recorded = r["recorded"].as_u64().unwrap();
+    assert!(recorded > 400, "{r}");
     assert!(r["replayed"].as_u64().unwrap() > 400, "{r}");
+    // Not bit for bit (the live stages answered on the wall clock's time), but the stack fed the
+    // recorded world drives as it did: most commands within 0.05 m/s and 0.1 rad/s (about 89 %
+    // measured, 88 % of them bit for bit; at least 70 % asked).
+    let close = r["close"].as_u64().unwrap();
+    eprintln!(
+        "attached recording: {close} of {recorded} commands within tolerance, {} bit for bit",
+        r["identical"]
+    );
+    assert!(
+        close * 10 >= recorded * 7,
+        "only {close} of {recorded} commands close: {r}"
+    );
     let _ = std::fs::remove_file(&rec);
 }
 

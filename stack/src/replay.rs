@@ -90,6 +90,10 @@ pub struct ReplayResult {
     pub replayed: usize,
     /// Recorded commands the replay reproduced bit for bit (same stamp, same encoding).
     pub identical: usize,
+    /// Recorded commands the replay reproduced within [`CLOSE_MPS`] and [`CLOSE_RPS`] (same
+    /// stamp): what a lockstep replay of a recording taken from the taps can promise, since the
+    /// live run's stages answered on the wall clock's time (traced: the identical ones).
+    pub close: usize,
     /// The first recorded command that was not reproduced: its stamp (s), recorded and replayed
     /// (traced: the first output of any node that was not).
     pub first_difference: Option<serde_json::Value>,
@@ -100,6 +104,12 @@ pub struct ReplayResult {
     /// Traced: inputs fed as recorded (the bridge's outputs, inputs from another machine).
     pub fed_recorded: usize,
 }
+
+/// How far a replayed command's speed may be from the recorded one and count as reproduced
+/// ([`ReplayResult::close`]), m/s.
+pub const CLOSE_MPS: f64 = 0.05;
+/// The same for its yaw rate, rad/s.
+pub const CLOSE_RPS: f64 = 0.1;
 
 /// One node of a traced replay.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -317,6 +327,7 @@ pub fn replay_file(
     }
     let encode = |c: &msgs::DriveCmd| msgs::codec::encode(&Msg::from(*c)).unwrap_or_default();
     let mut identical = 0;
+    let mut close = 0;
     let mut first_difference = None;
     for r in &recorded_cmds {
         let Msg::DriveCmd(want) = &r.msg else {
@@ -326,6 +337,12 @@ pub fn replay_file(
             .iter()
             .filter(|c| c.header.stamp_ns == want.header.stamp_ns)
             .collect();
+        if same_stamp.iter().any(|c| {
+            (c.v_mps - want.v_mps).abs() <= CLOSE_MPS
+                && (c.omega_rps - want.omega_rps).abs() <= CLOSE_RPS
+        }) {
+            close += 1;
+        }
         if same_stamp.iter().any(|c| encode(c) == encode(want)) {
             identical += 1;
         } else if first_difference.is_none() {
@@ -343,6 +360,7 @@ pub fn replay_file(
         recorded: recorded_cmds.len(),
         replayed: replayed.len(),
         identical,
+        close,
         first_difference,
         nodes: Vec::new(),
         fed_replayed: 0,
@@ -689,6 +707,7 @@ fn replay_traced(
         recorded: commands.0,
         replayed: commands.1,
         identical: commands.2,
+        close: commands.2,
         first_difference: first.map(|(_, v)| v),
         nodes: results,
         fed_replayed,
