@@ -200,7 +200,17 @@ fn lateral_offset_converges_like_the_reference() {
     assert_eq!(r.not_solved, 0);
     assert!(r.final_y < 0.05);
     assert!(r.overshoot_m < 0.03, "overshoot {}", r.overshoot_m);
-    // Note's reference: settles ≈ 5.8 s, |θ| peak ≈ 0.33 rad, rear corner peak ≈ 1.477 m.
+    // What the geometry says: turning back toward the path swings the tail out, so the rear
+    // corner starts at y0 + W/2 = 1.0 + 0.40 = 1.40 m and must go beyond it, but never beyond the
+    // corridor's half width (the corner rows, eq. 4–5; every step is checked in `run`).
+    assert!(
+        r.rear_corner_peak_m > 1.0 + 0.40 && r.rear_corner_peak_m <= HALF_WIDTH + 1e-9,
+        "rear {}",
+        r.rear_corner_peak_m
+    );
+    // This implementation's own figures on this run, kept as a guard against regressions (they
+    // are not the paper's, which gives none for this run): settles in 5.8 s, |θ| peaks at
+    // 0.33 rad, the rear corner at 1.477 m.
     assert!((r.settle_s - 5.8).abs() < 0.6, "settle {}", r.settle_s);
     assert!(
         (r.theta_peak - 0.33).abs() < 0.04,
@@ -216,13 +226,36 @@ fn lateral_offset_converges_like_the_reference() {
 
 #[test]
 fn lambda_sweep() {
-    for lambda in [0.1, 1.0, 5.0] {
-        let p = ClmpcParams {
-            lambda,
-            ..ClmpcParams::default()
-        };
-        let r = run(p, Direction::Forward, 1.0, 12.0);
-        print(&format!("λ = {lambda}"), &r);
+    // λ weighs the control (the curvature off the path's) against the errors: a heavier λ must
+    // steer more gently — a lower |ω| and |θ| peak — and so converge no faster, on every step of
+    // the sweep; each still converges, and every QP is solved.
+    let rows: Vec<(f64, Run)> = [0.1, 1.0, 5.0]
+        .into_iter()
+        .map(|lambda| {
+            let p = ClmpcParams {
+                lambda,
+                ..ClmpcParams::default()
+            };
+            let r = run(p, Direction::Forward, 1.0, 12.0);
+            print(&format!("λ = {lambda}"), &r);
+            (lambda, r)
+        })
+        .collect();
+    for (lambda, r) in &rows {
+        assert_eq!(r.not_solved, 0, "λ = {lambda}");
+        assert!(r.final_y < 0.05, "λ = {lambda}: {r:?}");
+    }
+    for w in rows.windows(2) {
+        let ((l0, a), (l1, b)) = (&w[0], &w[1]);
+        assert!(
+            b.omega_peak < a.omega_peak,
+            "|ω| peak at λ {l1} ≥ at λ {l0}"
+        );
+        assert!(
+            b.theta_peak < a.theta_peak,
+            "|θ| peak at λ {l1} ≥ at λ {l0}"
+        );
+        assert!(b.settle_s >= a.settle_s, "λ {l1} settles before λ {l0}");
     }
 }
 
