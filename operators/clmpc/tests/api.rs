@@ -153,9 +153,59 @@ fn linearised_corners_never_under_estimate_up_to_theta_max() {
     }
     let geo = fp.conservative_theta_max(0.04, 0.0);
     let over_horizon = fp.conservative_theta_max(0.04, 2.0);
-    assert!((geo - 1.111).abs() < 0.002, "{geo}");
-    assert!((over_horizon - 0.301).abs() < 0.002, "{over_horizon}");
-    assert!((fp.conservative_theta_max(0.0, 2.0) - 0.239).abs() < 0.002);
+    // The bound by hand. With k = 1 + enlarge, half width w, arms ℓ_f, ℓ_r, a state reached by
+    // holding θ > 0 over a drift s (the linear model puts it at s·θ, the robot at s·tan θ), the
+    // left corners' margins (linear minus exact; the right corners and θ < 0 mirror them) are
+    //   lead:  w(k − cos θ) + ℓ_f(kθ − sin θ) + s(θ − tan θ)
+    //   trail: w(k − cos θ) − ℓ_r(kθ − sin θ) + s(θ − tan θ)
+    // and θ_max is the first θ where one of them, at s = 0 or s = drift, goes negative (found
+    // here by bisection on the formula, not by the library's sweep of its corner functions).
+    let by_hand = |enlarge: f64, drift: f64| {
+        let (k, w, lf, lr) = (1.0 + enlarge, 0.40, 0.45, 0.92);
+        let margin = |t: f64| {
+            [0.0, drift]
+                .iter()
+                .flat_map(|&s| {
+                    let common = w * (k - t.cos()) + s * (t - t.tan());
+                    [
+                        common + lf * (k * t - t.sin()),
+                        common - lr * (k * t - t.sin()),
+                    ]
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        // The margin is ≥ 0 from θ = 0 up to the root: the first sign change on a fine scan,
+        // then bisection.
+        let mut lo = 0.0;
+        let mut hi = lo;
+        while hi < std::f64::consts::FRAC_PI_2 && margin(hi + 1e-3) >= 0.0 {
+            hi += 1e-3;
+        }
+        lo = lo.max(hi);
+        hi = (hi + 1e-3).min(std::f64::consts::FRAC_PI_2);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if margin(mid) >= 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    };
+    // The library sweeps in 5·10⁻⁴ rad steps: it finds the root to within a step below.
+    for (e, s, lib) in [(0.04, 0.0, geo), (0.04, 2.0, over_horizon)]
+        .into_iter()
+        .chain([(0.0, 2.0, fp.conservative_theta_max(0.0, 2.0))])
+    {
+        let want = by_hand(e, s);
+        assert!(
+            lib <= want + 1e-9 && lib > want - 5e-4 - 1e-9,
+            "enlarge {e}, drift {s}: library {lib:.5} rad, by hand {want:.5} rad"
+        );
+    }
+    // Enlarging the corners by 4 % widens the bound over the horizon (it is why they are).
+    assert!(over_horizon > fp.conservative_theta_max(0.0, 2.0) + 0.05);
     // Sweep independently of the library's own sweep, both directions.
     for direction in [Direction::Forward, Direction::Reverse] {
         let arms = fp.arms(direction, 0.04);
