@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{forkflow, free_port, json_line, pids_running, root, variant};
+use common::{default_graph, forkflow, free_port, json_line, pids_running, root, variant};
 
 /// The graphs of these tests run one at a time: two cores, and a watchdog of 40 ms of wall time
 /// at `--speed 5`.
@@ -576,13 +576,7 @@ impl Drop for Echo {
 #[test]
 fn a_tracker_killed_mid_run_stops_the_forklift_within_its_braking_and_touches_nothing() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let robot = format!("trk-{}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let dataflow = variant(
-        "dataflow.yml",
-        &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
-    );
+    let (robot, endpoint, dataflow) = default_graph("trk");
     let path = dataflow.to_string_lossy().into_owned();
     // Avoid lasts from ~6 s to ~16 s of graph time; the run ends at 20 s (10 s of wall time at
     // 2×), the truck standing since shortly after the kill.
@@ -830,13 +824,7 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
 /// A copy of `dataflow.yml` as robot `<prefix>-<pid>` on a free loopback port, and where its
 /// recording goes: (robot, endpoint, dataflow file, recording).
 fn default_to_record(prefix: &str) -> (String, String, PathBuf, PathBuf) {
-    let robot = format!("{prefix}-{}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let dataflow = variant(
-        "dataflow.yml",
-        &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
-    );
+    let (robot, endpoint, dataflow) = default_graph(prefix);
     let rec = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}.mcap"));
     (robot, endpoint, dataflow, rec)
 }
@@ -979,13 +967,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     use tungstenite::Message;
     use tungstenite::client::IntoClientRequest;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let robot = format!("fox-{}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let dataflow = variant(
-        "dataflow.yml",
-        &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
-    );
+    let (robot, endpoint, dataflow) = default_graph("fox");
     let run = Run::start(&dataflow, "robot", 1.0, None);
     // The bridge, once the run's router is up; it prints the port it listens on.
     let deadline = Instant::now() + Duration::from_secs(30);

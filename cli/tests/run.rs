@@ -238,14 +238,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     );
     assert!(!err.contains("starting"), "{err}");
     // One that dies mid-run (killed): the run ends at once, failed, saying so.
-    let df = common::variant(
-        "dataflow.yml",
-        &robot,
-        &[(
-            "tcp/127.0.0.1:7447",
-            format!("tcp/127.0.0.1:{}", common::free_port()),
-        )],
-    );
+    let (_, _, df) = common::default_graph("nobridge");
     let path = df.to_string_lossy().into_owned();
     let t0 = std::time::Instant::now();
     let run = spawn_run(&path, "2");
@@ -285,17 +278,11 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
 /// characters from it.
 #[test]
 fn a_report_from_the_network_does_not_end_a_one_machine_run() {
-    let robot = format!("fakereport-{}", std::process::id());
-    let port = common::free_port();
-    let df = common::variant(
-        "dataflow.yml",
-        &robot,
-        &[("tcp/127.0.0.1:7447", format!("tcp/127.0.0.1:{port}"))],
-    );
+    let (robot, endpoint, df) = common::default_graph("fakereport");
     let path = df.to_string_lossy().into_owned();
     let run = spawn_run(&path, "5");
     let session = transport::RemoteSession::open(&transport::RemoteConfig {
-        connect: vec![format!("tcp/127.0.0.1:{port}")],
+        connect: vec![endpoint],
         mode: transport::Mode::Client,
         wait_to_connect: true,
         ..transport::RemoteConfig::default()

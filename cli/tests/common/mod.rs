@@ -57,6 +57,19 @@ pub fn variant(src: &str, robot: &str, edits: &[(&str, String)]) -> PathBuf {
     path
 }
 
+/// `dataflow.yml` as robot `<prefix>-<pid>` on a free loopback port: (robot, its router's
+/// endpoint, the dataflow file).
+pub fn default_graph(prefix: &str) -> (String, String, PathBuf) {
+    let robot = format!("{prefix}-{}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let dataflow = variant(
+        "dataflow.yml",
+        &robot,
+        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+    );
+    (robot, endpoint, dataflow)
+}
+
 /// A TCP port of 127.0.0.1 that was free a moment ago.
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")

@@ -201,16 +201,7 @@ impl<'a> Peer<'a> {
         let w = i64::from(self.grid.width);
         let (x, y) = (i64::from(n.0) % w, i64::from(n.0) / w);
         let mut out = Vec::new();
-        for (dx, dy) in [
-            (1, 0),
-            (-1, 0),
-            (0, 1),
-            (0, -1),
-            (1, 1),
-            (1, -1),
-            (-1, 1),
-            (-1, -1),
-        ] {
+        for (dx, dy) in common::EIGHT_NEIGHBOURS {
             let (nx, ny) = (x + dx, y + dy);
             if !self.enterable(nx, ny) {
                 continue;

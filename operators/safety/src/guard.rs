@@ -38,6 +38,18 @@ pub struct Decision {
     pub field_m: f64,
 }
 
+impl Decision {
+    /// A zero command, for `reason`, with the protective field's reach `field_m`.
+    fn zero(reason: SafetyReason, field_m: f64) -> Self {
+        Decision {
+            out: Twist2::default(),
+            action: SafetyAction::Stopped,
+            reason,
+            field_m,
+        }
+    }
+}
+
 /// The safety layer's memory: the stop it holds, the last command it passed on, its counts.
 #[derive(Debug, Clone)]
 pub struct Guard {
@@ -121,12 +133,7 @@ impl Guard {
         self.latched = Some(None);
         self.stops += 1;
         self.last = Some((now_ns, Twist2::default()));
-        Decision {
-            out: Twist2::default(),
-            action: SafetyAction::Stopped,
-            reason: SafetyReason::ProtectiveField,
-            field_m,
-        }
+        Decision::zero(SafetyReason::ProtectiveField, field_m)
     }
 
     /// The drive's emergency-stop circuit as reported at `now_ns` ([`EmergencyLatch::report`]):
@@ -145,12 +152,7 @@ impl Guard {
     pub fn emergency_now(&mut self, now_ns: u64) -> Decision {
         self.stops += 1;
         self.last = Some((now_ns, Twist2::default()));
-        Decision {
-            out: Twist2::default(),
-            action: SafetyAction::Stopped,
-            reason: SafetyReason::EmergencyStop,
-            field_m: 0.0,
-        }
+        Decision::zero(SafetyReason::EmergencyStop, 0.0)
     }
 
     /// The decision at `now_ns` when the tracker has fallen silent: its last command passed on is
@@ -163,12 +165,7 @@ impl Guard {
         }
         self.stops += 1;
         self.last = Some((t, Twist2::default()));
-        Some(Decision {
-            out: Twist2::default(),
-            action: SafetyAction::Stopped,
-            reason: SafetyReason::Stale,
-            field_m: 0.0,
-        })
+        Some(Decision::zero(SafetyReason::Stale, 0.0))
     }
 
     /// The command last passed on, if any.
@@ -192,12 +189,7 @@ impl Guard {
 
     fn decide_inner(&mut self, s: &Situation<'_>) -> Decision {
         let p = self.p;
-        let zero = |reason, field_m| Decision {
-            out: Twist2::default(),
-            action: SafetyAction::Stopped,
-            reason,
-            field_m,
-        };
+        let zero = Decision::zero;
         if self.emergency.holds() {
             return zero(SafetyReason::EmergencyStop, 0.0);
         }

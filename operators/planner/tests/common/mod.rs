@@ -32,6 +32,18 @@ pub const fn rect(x0: f64, x1: f64, y0: f64, y1: f64) -> Rect {
 /// The paper's three obstacle layouts (section 4.2.2) in a corridor along +x from x = 0 to 20 m,
 /// walls at y = ±1.5 m; "right" is y < 0 when driving towards +x. Obstacles are 1 m long and
 /// reach 1.1 m from the right (or left) wall, leaving a 1.9 m gap.
+/// The eight neighbours of a cell: the four straight ones, then the diagonals.
+pub const EIGHT_NEIGHBOURS: [(i64, i64); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
 pub fn layouts() -> [(&'static str, Vec<Rect>); 3] {
     [
         ("right", vec![rect(8.0, 9.0, -1.5, -0.4)]),
@@ -84,18 +96,7 @@ pub fn inflated(
             if !is_lethal[(iy * w + ix) as usize] {
                 continue;
             }
-            let free_next = [
-                (1i64, 0i64),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ]
-            .iter()
-            .any(|&(dx, dy)| {
+            let free_next = EIGHT_NEIGHBOURS.iter().any(|&(dx, dy)| {
                 let (nx, ny) = (i64::from(ix) + dx, i64::from(iy) + dy);
                 nx >= 0
                     && ny >= 0
