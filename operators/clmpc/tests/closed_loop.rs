@@ -33,7 +33,7 @@ fn integrate(p: Pose, v: f64, omega: f64, dt: f64) -> Pose {
 /// Figures of one run.
 #[derive(Debug)]
 struct Run {
-    /// First time after which |y| < 5 cm for good, s.
+    /// First time after which |y| stays inside the settling band (5 cm unless told), s.
     settle_s: f64,
     /// Largest excursion past the centre line, m (≥ 0).
     overshoot_m: f64,
@@ -54,7 +54,12 @@ struct Run {
 }
 
 fn run(params: ClmpcParams, direction: Direction, y0: f64, seconds: f64) -> Run {
-    run_with(params, direction, y0, seconds, Actuator::IDEAL)
+    run_with(params, direction, y0, seconds, Actuator::IDEAL, 0.05)
+}
+
+/// [`run`] with its own settling band, m.
+fn run_to(params: ClmpcParams, direction: Direction, y0: f64, seconds: f64, band_m: f64) -> Run {
+    run_with(params, direction, y0, seconds, Actuator::IDEAL, band_m)
 }
 
 /// A crude base: the yaw rate follows the command through a first-order lag, after a delay
@@ -78,6 +83,7 @@ fn run_with(
     y0: f64,
     seconds: f64,
     act: Actuator,
+    band_m: f64,
 ) -> Run {
     let mut queue = std::collections::VecDeque::from(vec![0.0; act.delay_cycles]);
     let mut omega_actual = 0.0;
@@ -140,7 +146,7 @@ fn run_with(
         }
         r.omega_peak = r.omega_peak.max(w.abs());
         let e = out.error.unwrap();
-        if e.lateral_m.abs() >= 0.05 {
+        if e.lateral_m.abs() >= band_m {
             last_big = t + DT;
         }
         r.overshoot_m = r.overshoot_m.max(-e.lateral_m * y0.signum());
@@ -210,7 +216,9 @@ fn lateral_offset_converges_like_the_reference() {
     );
     // This implementation's own figures on this run, kept as a guard against regressions (they
     // are not the paper's, which gives none for this run): settles in 5.8 s, |θ| peaks at
-    // 0.33 rad, the rear corner at 1.477 m.
+    // 0.33 rad, the rear corner at 1.477 m. At 1 m the yaw-rate bound (|u₀| would be 1.06) and
+    // the rear corner's rows bind, so the linear law cannot predict them;
+    // `small_offset_follows_the_linear_model` derives the figures where nothing binds.
     assert!((r.settle_s - 5.8).abs() < 0.6, "settle {}", r.settle_s);
     assert!(
         (r.theta_peak - 0.33).abs() < 0.04,
@@ -220,6 +228,94 @@ fn lateral_offset_converges_like_the_reference() {
     assert!(
         (r.rear_corner_peak_m - 1.477).abs() < 0.02,
         "rear {}",
+        r.rear_corner_peak_m
+    );
+}
+
+/// The unconstrained receding-horizon law of the condensed QP, written again from its cost
+/// (qp.rs's doc, the note's eq. 3): with `x_{k+1} = A x_k + B u_k` over steps of Δs,
+/// `J = Σ_{k=1..n} x_kᵀ Q x_k + λ Σ_{k=0..n−1} u_k²` on a straight path is minimised by
+/// `U* = −(ℬᵀQℬ + λI)⁻¹ ℬᵀQ𝒜 x₀`, and the controller applies the first row: `u₀ = −K x₀`.
+fn unconstrained_gain(p: &ClmpcParams) -> nalgebra::RowVector2<f64> {
+    use nalgebra::{DMatrix, Matrix2, Vector2};
+    let n = (p.horizon_m / p.step_m).round() as usize;
+    let ds = p.step_m;
+    let a = Matrix2::new(1.0, ds, 0.0, 1.0);
+    let b = Vector2::new(0.5 * ds * ds, ds);
+    let mut big_a = DMatrix::zeros(2 * n, 2);
+    let mut big_b = DMatrix::zeros(2 * n, n);
+    let mut q = DMatrix::zeros(2 * n, 2 * n);
+    for k in 0..n {
+        let ak = a.pow(k as u32 + 1);
+        big_a.view_mut((2 * k, 0), (2, 2)).copy_from(&ak);
+        for j in 0..=k {
+            let blk = a.pow((k - j) as u32) * b;
+            big_b.view_mut((2 * k, j), (2, 1)).copy_from(&blk);
+        }
+        q[(2 * k, 2 * k)] = p.k_p;
+        q[(2 * k + 1, 2 * k + 1)] = p.k_d;
+    }
+    let h = big_b.transpose() * &q * &big_b + DMatrix::identity(n, n) * p.lambda;
+    let g = big_b.transpose() * &q * &big_a;
+    let gain = h.lu().solve(&g).expect("ℬᵀQℬ + λI is positive definite");
+    nalgebra::RowVector2::new(gain[(0, 0)], gain[(0, 1)])
+}
+
+#[test]
+fn small_offset_follows_the_linear_model() {
+    // Where no constraint binds (0.2 m off in the 3 m corridor: |u₀| ≈ 0.2 K_y stays under the
+    // yaw-rate bound, the corners stay 0.5 m inside the walls) and |θ| is small, the controller
+    // is the linear law u = −K x, applied each 20 Hz cycle over v·Δt = 0.05 m of path. The
+    // linear closed loop x_{j+1} = (A(0.05) − B(0.05) K) x_j then predicts the run: the time
+    // to settle within 1 cm (5 % of the offset), the |θ| peak, and the rear corner's swing
+    // y − D_r θ + W/2 (the tail goes out as the nose turns back).
+    use nalgebra::{Matrix2, Vector2};
+    let params = ClmpcParams::default();
+    let k = unconstrained_gain(&params);
+    let step = params.cruise_mps * DT;
+    let a = Matrix2::new(1.0, step, 0.0, 1.0);
+    let b = Vector2::new(0.5 * step * step, step);
+    let closed = a - b * k;
+    let y0 = 0.2;
+    let mut x: Vector2<f64> = Vector2::new(y0, 0.0);
+    let (mut settle, mut theta_peak, mut rear_peak) = (0.0, 0.0_f64, 0.0_f64);
+    for j in 0..400 {
+        if x[0].abs() >= 0.01 {
+            settle = (j + 1) as f64 * DT;
+        }
+        theta_peak = theta_peak.max(x[1].abs());
+        rear_peak = rear_peak.max(x[0] - params.rear_m * x[1] + 0.5 * params.width_m);
+        x = closed * x;
+    }
+    let eig = closed.complex_eigenvalues();
+    let slowest = eig.iter().map(|e| e.norm()).fold(0.0, f64::max);
+    println!(
+        "linear model: K = [{:.3}, {:.3}], closed-loop |eig| ≤ {slowest:.4} per cycle, \
+         settles in {settle:.2} s, |θ| peak {theta_peak:.4} rad, rear corner {rear_peak:.4} m",
+        k[0], k[1]
+    );
+    assert!(slowest < 1.0, "the linear closed loop is unstable: {eig:?}");
+    assert!(
+        k[0] * y0 < params.max_yaw_rate_radps,
+        "the bound would bind"
+    );
+
+    let r = run_to(params, Direction::Forward, y0, 12.0, 0.01);
+    print("CLMPC, 0.2 m", &r);
+    assert_eq!(r.not_solved, 0);
+    assert!(
+        (r.settle_s - settle).abs() <= 2.0 * DT + 1e-9,
+        "settles in {} s, the model says {settle} s",
+        r.settle_s
+    );
+    assert!(
+        (r.theta_peak - theta_peak).abs() <= 0.05 * theta_peak,
+        "|θ| peak {} rad, the model says {theta_peak}",
+        r.theta_peak
+    );
+    assert!(
+        (r.rear_corner_peak_m - rear_peak).abs() <= 0.005,
+        "rear corner {} m, the model says {rear_peak}",
         r.rear_corner_peak_m
     );
 }
@@ -283,8 +379,8 @@ fn paper_gains_beat_the_stiff_gains() {
             lag_s,
             delay_cycles,
         };
-        let a = run_with(paper, Direction::Forward, 1.0, 14.0, act);
-        let b = run_with(stiff, Direction::Forward, 1.0, 14.0, act);
+        let a = run_with(paper, Direction::Forward, 1.0, 14.0, act, 0.05);
+        let b = run_with(stiff, Direction::Forward, 1.0, 14.0, act, 0.05);
         print(
             &format!("lag {lag_s} s + {delay_cycles} cycles, 2.2/4.0"),
             &a,
