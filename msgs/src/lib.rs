@@ -533,6 +533,49 @@ pub struct EmergencyStop {
     pub reset: u32,
 }
 
+/// Where localization stands: tracking (its pose is published) or lost (it is not).
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LocalizationState {
+    /// No estimate yet (no initial pose, or no scan matched yet).
+    #[default]
+    Initializing = 0,
+    /// The scans match the map: the pose is valid and published.
+    Tracking = 1,
+    /// The scans have not matched the map for the hold time: no pose is published until they
+    /// match again.
+    Lost = 2,
+}
+
+// SAFETY: discriminant 0 is a valid value.
+unsafe impl bytemuck::Zeroable for LocalizationState {}
+
+/// The localization node's word on its estimate, once per scan: its state, how well the scan
+/// matched the map, and the estimate's covariance. The FSM stops on `Lost` and says so.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, bytemuck::Zeroable)]
+pub struct LocalizationStatus {
+    /// Stamp of the scan decided on; the frame is [`Frame::Map`].
+    pub header: Header,
+    /// Tracking, lost or initializing.
+    pub state: LocalizationState,
+    /// Beams of the scan used in the match.
+    pub beams: u32,
+    /// Match quality in [0, 1]: the share of the used beams that fall on the map's obstacles.
+    pub quality: f64,
+    /// For how long the quality has been under the node's threshold, s (0 while it matches).
+    pub poor_for_s: f64,
+    /// Variance of x, m².
+    pub var_x: f64,
+    /// Variance of y, m².
+    pub var_y: f64,
+    /// Covariance of x and y, m².
+    pub cov_xy: f64,
+    /// Variance of the heading, rad².
+    pub var_yaw: f64,
+}
+
 /// How a node is doing, published by every node once a second.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, bytemuck::Zeroable)]
@@ -707,6 +750,8 @@ messages! {
     Safety(SafetyStatus) = "safety_status",
     /// [`EmergencyStop`].
     EmergencyStop(EmergencyStop) = "emergency_stop",
+    /// [`LocalizationStatus`].
+    Localization(LocalizationStatus) = "localization_status",
 }
 
 impl std::fmt::Display for MsgKind {

@@ -31,7 +31,8 @@ small!(
     FleetOrders,
     FleetProgress,
     SafetyStatus,
-    EmergencyStop
+    EmergencyStop,
+    LocalizationStatus
 );
 
 /// A sequence of at most `N` items: refused as soon as it says it holds more (bincode says so

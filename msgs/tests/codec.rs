@@ -68,6 +68,23 @@ fn any_msg() -> impl Strategy<Value = Msg> {
                 caps: n / 2,
             })
         }),
+        (header(), 0u32..3, any::<u32>(), -1.0e3f64..1.0e3).prop_map(|(h, st, beams, x)| {
+            Msg::from(msgs::LocalizationStatus {
+                header: h,
+                state: match st {
+                    0 => msgs::LocalizationState::Initializing,
+                    1 => msgs::LocalizationState::Tracking,
+                    _ => msgs::LocalizationState::Lost,
+                },
+                beams,
+                quality: x.abs() / 1.0e3,
+                poor_for_s: x.abs(),
+                var_x: x * x,
+                var_y: x.abs(),
+                cov_xy: x,
+                var_yaw: x * x / 7.0,
+            })
+        }),
         (header(), any::<bool>(), any::<bool>()).prop_map(|(h, on, reset)| {
             Msg::from(msgs::EmergencyStop {
                 header: h,
@@ -228,7 +245,7 @@ fn every_kind_is_covered_by_a_name() {
     for k in MsgKind::ALL {
         assert_eq!(MsgKind::from_name(k.name()), Some(*k));
     }
-    assert_eq!(MsgKind::ALL.len(), 14);
+    assert_eq!(MsgKind::ALL.len(), 15);
 }
 
 #[test]

@@ -6,7 +6,8 @@ use std::mem::{align_of, offset_of, size_of};
 
 use msgs::{
     CostGrid, DriveCmd, EmergencyStop, FleetOrders, FleetProgress, Forks, FsmState, Health,
-    LaserScan, Mission, MsgKind, MsgRef, ObstaclePoints, Odometry, Path, SafetyStatus,
+    LaserScan, LocalizationStatus, Mission, MsgKind, MsgRef, ObstaclePoints, Odometry, Path,
+    SafetyStatus,
 };
 use serde::{Serialize, Serializer};
 
@@ -47,7 +48,10 @@ fn enum_ok(bytes: &[u8], offset: usize, max: u32, what: &'static str) -> Result<
 
 /// The largest discriminant of each `#[repr(u32)]` enum of `msgs`.
 mod max {
-    use msgs::{Direction, DriveStatus, Frame, NavState, PlanStatus, SafetyAction, SafetyReason};
+    use msgs::{
+        Direction, DriveStatus, Frame, LocalizationState, NavState, PlanStatus, SafetyAction,
+        SafetyReason,
+    };
 
     pub const FRAME: u32 = Frame::Laser as u32;
     pub const PLAN_STATUS: u32 = PlanStatus::StartBlocked as u32;
@@ -56,6 +60,7 @@ mod max {
     pub const NAV_STATE: u32 = NavState::Recover as u32;
     pub const SAFETY_ACTION: u32 = SafetyAction::Stopped as u32;
     pub const SAFETY_REASON: u32 = SafetyReason::EmergencyStop as u32;
+    pub const LOCALIZATION_STATE: u32 = LocalizationState::Lost as u32;
 
     /// Stops the build when `msgs` adds a variant, so that the maxima above are looked at again
     /// (a missed one would drop valid messages as malformed).
@@ -67,7 +72,13 @@ mod max {
         s: DriveStatus,
         n: NavState,
         (a, r): (SafetyAction, SafetyReason),
+        l: LocalizationState,
     ) {
+        match l {
+            LocalizationState::Initializing
+            | LocalizationState::Tracking
+            | LocalizationState::Lost => {}
+        }
         match a {
             SafetyAction::Pass | SafetyAction::Capped | SafetyAction::Stopped => {}
         }
@@ -202,6 +213,9 @@ flat! {
         enum_ok(b, offset_of!(EmergencyStop, engaged), 1, "bad `engaged` flag")?;
         enum_ok(b, offset_of!(EmergencyStop, reset), 1, "bad `reset` flag")?;
     }
+    LocalizationStatus => Localization, |b| {
+        enum_ok(b, offset_of!(LocalizationStatus, state), max::LOCALIZATION_STATE, "bad localization state")?;
+    }
 }
 
 /// `bytes` as a `&T`, after checking size, alignment and the fields with invalid bit patterns.
@@ -252,6 +266,7 @@ impl Serialize for WireMsg<'_> {
             MsgRef::FleetProgress(m) => s.serialize_newtype_variant("Msg", 11, "FleetProgress", m),
             MsgRef::Safety(m) => s.serialize_newtype_variant("Msg", 12, "Safety", m),
             MsgRef::EmergencyStop(m) => s.serialize_newtype_variant("Msg", 13, "EmergencyStop", m),
+            MsgRef::Localization(m) => s.serialize_newtype_variant("Msg", 14, "Localization", m),
         }
     }
 }
@@ -321,6 +336,13 @@ pub(crate) mod tests {
                 reset: 0,
                 ..Default::default()
             }),
+            Msg::from(msgs::LocalizationStatus {
+                state: msgs::LocalizationState::Lost,
+                beams: 180,
+                quality: 0.4,
+                poor_for_s: 1.5,
+                ..Default::default()
+            }),
         ]
     }
 
@@ -356,6 +378,7 @@ pub(crate) mod tests {
             MsgRef::FleetProgress(x) => (x as *const msgs::FleetProgress).cast(),
             MsgRef::Safety(x) => (x as *const msgs::SafetyStatus).cast(),
             MsgRef::EmergencyStop(x) => (x as *const msgs::EmergencyStop).cast(),
+            MsgRef::Localization(x) => (x as *const msgs::LocalizationStatus).cast(),
         };
         // SAFETY: reads `n` bytes of a live message (padding included, into u64 storage that is
         // only compared, never interpreted as a message with invalid fields).
@@ -407,6 +430,7 @@ pub(crate) mod tests {
                 MsgKind::FleetProgress => offset_of!(msgs::FleetProgress, header.frame),
                 MsgKind::Safety => offset_of!(msgs::SafetyStatus, header.frame),
                 MsgKind::EmergencyStop => offset_of!(msgs::EmergencyStop, header.frame),
+                MsgKind::Localization => offset_of!(msgs::LocalizationStatus, header.frame),
             };
             // SAFETY: `off + 4 <= bytes.len()`; writes a u32 into the u64 storage.
             unsafe {

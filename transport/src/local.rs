@@ -646,7 +646,8 @@ impl LocalPublisher {
             FleetOrders,
             FleetProgress,
             Safety,
-            EmergencyStop
+            EmergencyStop,
+            Localization
         )
     }
 

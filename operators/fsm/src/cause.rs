@@ -135,6 +135,19 @@ pub enum Cause {
         /// Back-outs tried.
         attempts: u32,
     },
+    /// The localization node lost the truck's place on the map: no valid pose, so the truck
+    /// holds still until the scans match the map again.
+    LocalizationLost {
+        /// Match quality of the last scan, in [0, 1].
+        quality: f64,
+        /// For how long the quality had been poor, s.
+        poor_for_s: f64,
+    },
+    /// The scans match the map again after a loss: the mission goes on.
+    LocalizationRegained {
+        /// Match quality of the scan that regained it.
+        quality: f64,
+    },
 }
 
 /// How a back-out ended.
@@ -236,6 +249,16 @@ impl fmt::Display for Cause {
                     f,
                     "still stuck after {attempts} back-outs; waiting for a way"
                 )
+            }
+            Cause::LocalizationLost {
+                quality,
+                poor_for_s,
+            } => write!(
+                f,
+                "localization lost: scans off the map for {poor_for_s:.1} s (quality {quality:.2})"
+            ),
+            Cause::LocalizationRegained { quality } => {
+                write!(f, "localization regained (quality {quality:.2})")
             }
         }
     }

@@ -104,6 +104,21 @@ pub struct FsmInput<'a> {
     /// message's stamp. While one is fresh ([`crate::FsmParams::forks_hold_s`]) the machine is
     /// in Forks and holds the truck still.
     pub forks: Option<Stamped<bool>>,
+    /// The localization node's latest word, with that message's stamp; `None` where the pose
+    /// does not come from a localization node (the simulator's). While it says lost, the
+    /// machine holds in Stop.
+    pub localization: Option<Stamped<Localization>>,
+}
+
+/// What the localization node said of its estimate ([`msgs::LocalizationStatus`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Localization {
+    /// The scans have stopped matching the map: the pose is not valid.
+    pub lost: bool,
+    /// Match quality of the last scan, in [0, 1].
+    pub quality: f64,
+    /// For how long the quality has been under the node's threshold, s.
+    pub poor_for_s: f64,
 }
 
 impl<'a> FsmInput<'a> {
@@ -118,6 +133,7 @@ impl<'a> FsmInput<'a> {
             plan: None,
             drive: None,
             forks: None,
+            localization: None,
         }
     }
 }

@@ -22,6 +22,6 @@ mod params;
 
 pub use ahead::path_ahead;
 pub use cause::{Backout, Cause, MissionError, Transition};
-pub use input::{FsmInput, PathAhead, Stamped};
+pub use input::{FsmInput, Localization, PathAhead, Stamped};
 pub use machine::{Command, Fsm, FsmOutput, InputError, Reference, RotateCmd};
 pub use params::{FsmParams, ParamsError};

@@ -453,6 +453,25 @@ impl Fsm {
         if !active {
             return None;
         }
+        // Without a valid pose nothing below can be decided: hold in Stop, and say why.
+        let held_lost =
+            self.state == NavState::Stop && matches!(self.cause, Cause::LocalizationLost { .. });
+        match input.localization.map(|l| l.value) {
+            Some(l) if l.lost => {
+                return (!held_lost).then_some((
+                    NavState::Stop,
+                    Cause::LocalizationLost {
+                        quality: l.quality,
+                        poor_for_s: l.poor_for_s,
+                    },
+                ));
+            }
+            Some(l) if held_lost => {
+                let cause = Cause::LocalizationRegained { quality: l.quality };
+                return Some(self.resume(mission, input, cause));
+            }
+            _ => {}
+        }
         if let Some(distance_m) = self.at_goal(mission, input) {
             return Some((NavState::Arrived, Cause::GoalReached { distance_m }));
         }

@@ -2,9 +2,9 @@
 //! view of the way ahead) and sends one `state` per step.
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
-use msgs::{DriveStatus, Mission, MsgKind, MsgRef, Odometry, PlanStatus};
+use msgs::{DriveStatus, LocalizationState, Mission, MsgKind, MsgRef, Odometry, PlanStatus};
 
-use crate::{Fsm, FsmInput, FsmParams, Stamped, path_ahead};
+use crate::{Fsm, FsmInput, FsmParams, Localization, Stamped, path_ahead};
 
 /// Ports of the `fsm` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
@@ -17,6 +17,7 @@ pub const SPEC: OperatorSpec = OperatorSpec {
         Port::optional("path", MsgKind::Path),
         Port::optional("cmd", MsgKind::DriveCmd),
         Port::optional("forks", MsgKind::Forks),
+        Port::optional("localization", MsgKind::Localization),
     ],
     outputs: &[Port::required("state", MsgKind::FsmState)],
 };
@@ -27,6 +28,7 @@ const GRID: In = SPEC.input_id("grid");
 const PATH: In = SPEC.input_id("path");
 const CMD: In = SPEC.input_id("cmd");
 const FORKS: In = SPEC.input_id("forks");
+const LOCALIZATION: In = SPEC.input_id("localization");
 const STATE: Out = SPEC.output_id("state");
 
 /// Registers the operator.
@@ -44,6 +46,7 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
         plan: None,
         drive: None,
         forks: None,
+        localization: None,
         seq: 0,
     }))
 }
@@ -55,6 +58,7 @@ struct FsmOp {
     plan: Option<Stamped<PlanStatus>>,
     drive: Option<Stamped<DriveStatus>>,
     forks: Option<Stamped<bool>>,
+    localization: Option<Stamped<Localization>>,
     seq: u64,
 }
 
@@ -74,6 +78,14 @@ impl Operator for FsmOp {
             (FORKS, MsgRef::Forks(f)) => {
                 self.forks = Some(Stamped::new(f.lifted == 1, f.header.stamp_ns))
             }
+            (LOCALIZATION, MsgRef::Localization(l)) => {
+                let value = Localization {
+                    lost: l.state == LocalizationState::Lost,
+                    quality: l.quality,
+                    poor_for_s: l.poor_for_s,
+                };
+                self.localization = Some(Stamped::new(value, l.header.stamp_ns));
+            }
             (GRID, MsgRef::Grid(grid)) => {
                 let Some(pose) = self.pose else { return Ok(()) };
                 let ahead = match &self.mission {
@@ -89,6 +101,7 @@ impl Operator for FsmOp {
                     plan: self.plan,
                     drive: self.drive,
                     forks: self.forks,
+                    localization: self.localization,
                 };
                 let o = self.fsm.step(&input);
                 let mut state = o.to_msg(self.seq);

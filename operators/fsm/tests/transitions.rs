@@ -3,7 +3,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use fsm::{
-    Cause, Command, Fsm, FsmInput, FsmOutput, FsmParams, InputError, PathAhead, Reference, Stamped,
+    Cause, Command, Fsm, FsmInput, FsmOutput, FsmParams, InputError, Localization, PathAhead,
+    Reference, Stamped,
 };
 use msgs::{
     Corridor, Direction, DriveStatus, FixedVec, Frame, Mission, NavState, PlanStatus, Point2, Pose2,
@@ -47,6 +48,8 @@ struct World {
     forks: Option<bool>,
     /// The latest fork command sent, as the operator keeps it.
     forks_sent: Option<Stamped<bool>>,
+    /// The localization node's word, sent every tick while set.
+    localization: Option<Localization>,
     /// What the simulated planner answers, every tick, while the FSM asks it to run.
     answer: Option<PlanStatus>,
     asked: bool,
@@ -70,6 +73,7 @@ impl World {
             drive: None,
             forks: None,
             forks_sent: None,
+            localization: None,
             answer: None,
             asked: false,
             log: Vec::new(),
@@ -97,6 +101,7 @@ impl World {
             plan: self.plan,
             drive: self.drive,
             forks: self.forks_sent,
+            localization: self.localization.map(|l| Stamped::new(l, self.now_ns)),
         };
         let out = self.fsm.step(&input);
         self.asked = out.run_planner;
@@ -388,6 +393,65 @@ fn move_stop_on_a_safety_stop_then_resume_when_the_way_is_clear() {
             "planner: path found, held 1.0 s".into()
         )
     );
+}
+
+#[test]
+fn lost_localization_holds_in_stop_and_says_why_until_it_is_regained() {
+    let mut w = World::moving();
+    let tracking = Localization {
+        lost: false,
+        quality: 0.9,
+        poor_for_s: 0.0,
+    };
+    w.localization = Some(tracking);
+    w.quiet(10);
+    w.localization = Some(Localization {
+        lost: true,
+        quality: 0.21,
+        poor_for_s: 1.5,
+    });
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Move,
+            NavState::Stop,
+            "localization lost: scans off the map for 1.5 s (quality 0.21)".into()
+        )
+    );
+    assert_eq!(out.command, Command::Hold);
+    w.speed_mps = 0.0;
+    // A clear way does not end the stop while the pose is not valid, and the machine does not
+    // give up or back out on its own: it waits.
+    let out = w.quiet(200);
+    assert_eq!(out.state, NavState::Stop);
+    assert_eq!(out.command, Command::Hold);
+    // Regained: the mission goes on from where the truck stands.
+    w.localization = Some(Localization {
+        quality: 0.85,
+        ..tracking
+    });
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Move,
+            "localization regained (quality 0.85)".into()
+        )
+    );
+    assert_eq!(out.command, Command::Track(Reference::CorridorCentre));
+    // Lost again while avoiding: Stop too.
+    w.ahead = PathAhead::ahead(1.0);
+    assert_eq!(w.until_transition(40).state, NavState::Avoid);
+    w.localization = Some(Localization {
+        lost: true,
+        quality: 0.1,
+        poor_for_s: 2.0,
+    });
+    let out = w.tick();
+    assert_eq!(out.state, NavState::Stop);
+    assert!(matches!(out.cause, Cause::LocalizationLost { .. }));
 }
 
 #[test]
@@ -862,6 +926,7 @@ proptest! {
                 plan: e.plan.map(|p| Stamped::new(plans[p as usize], now)),
                 drive: e.drive.map(|d| Stamped::new(drives[d as usize], now)),
                 forks: e.forks.map(|f| Stamped::new(f, now)),
+                localization: None,
             };
             let out = fsm.step(&input);
             match out.transition {
