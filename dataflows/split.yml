@@ -24,9 +24,9 @@ robot: forklift-1
 
 machines:
   - name: robot
-    zenoh: { listen: [tcp/127.0.0.1:7447] }
+    zenoh: { listen: [tcp/127.0.0.1:7457] }
   - name: offboard
-    zenoh: { listen: [tcp/127.0.0.1:7448], connect: [tcp/127.0.0.1:7447] }
+    zenoh: { listen: [tcp/127.0.0.1:7458], connect: [tcp/127.0.0.1:7457] }
 
 nodes:
   # The world: the simulated forklift (the CAN bridge takes its place on a real truck).

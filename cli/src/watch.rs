@@ -293,8 +293,8 @@ mod tests {
 
     #[test]
     fn the_snapshot_in_words_shows_state_pose_latency_and_lost_nodes() {
-        assert!(render("tcp/127.0.0.1:7447", &[]).contains("no robot reachable"));
-        let text = render("tcp/127.0.0.1:7447", &[sample_robot()]);
+        assert!(render("tcp/127.0.0.1:7457", &[]).contains("no robot reachable"));
+        let text = render("tcp/127.0.0.1:7457", &[sample_robot()]);
         for want in [
             "robot forklift-1   machines: offboard, robot",
             "state  Avoid (from Move at 7.25 s: obstacle 3.0 m ahead on the centre line)",

@@ -270,8 +270,8 @@ impl Split {
         };
         let (robot_ep, offboard_ep) = match &hosts {
             Some(h) => (
-                format!("tcp/{}:7447", h.addrs[0]),
-                format!("tcp/{}:7448", h.addrs[1]),
+                format!("tcp/{}:7457", h.addrs[0]),
+                format!("tcp/{}:7458", h.addrs[1]),
             ),
             None => (
                 format!("tcp/127.0.0.1:{}", free_port()),
@@ -283,11 +283,11 @@ impl Split {
             robot,
             &[
                 (
-                    "zenoh: { listen: [tcp/127.0.0.1:7447] }",
+                    "zenoh: { listen: [tcp/127.0.0.1:7457] }",
                     format!("zenoh: {{ listen: [{robot_ep}] }}"),
                 ),
                 (
-                    "zenoh: { listen: [tcp/127.0.0.1:7448], connect: [tcp/127.0.0.1:7447] }",
+                    "zenoh: { listen: [tcp/127.0.0.1:7458], connect: [tcp/127.0.0.1:7457] }",
                     format!("zenoh: {{ listen: [{offboard_ep}], connect: [{robot_ep}] }}"),
                 ),
             ],
@@ -366,7 +366,7 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_
         &robot,
         &[
             (
-                "tcp/127.0.0.1:7447",
+                "tcp/127.0.0.1:7457",
                 format!("tcp/127.0.0.1:{}", free_port()),
             ),
             (
@@ -762,7 +762,7 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     let dataflow = variant(
         "dataflow.yml",
         &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+        &[("tcp/127.0.0.1:7457", endpoint.clone())],
     );
     let run = Run::start(&dataflow, "robot", 0.5, None);
     let snapshot = |want: &dyn Fn(&serde_json::Value) -> bool| {
@@ -943,7 +943,7 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
         "dataflow.yml",
         &robot,
         &[
-            ("tcp/127.0.0.1:7447", endpoint.clone()),
+            ("tcp/127.0.0.1:7457", endpoint.clone()),
             ("smoothing_window_m: 2.0", "smoothing_window_m: 3.0".into()),
         ],
     );

@@ -42,7 +42,7 @@ fn the_robot_graph_stays_small_and_flat_over_a_soak() {
     let df = std::fs::read_to_string(repo.join("dataflow.yml"))
         .unwrap()
         .replace("robot: forklift-1", "robot: soak")
-        .replace("tcp/127.0.0.1:7447", &format!("tcp/127.0.0.1:{port}"))
+        .replace("tcp/127.0.0.1:7457", &format!("tcp/127.0.0.1:{port}"))
         .replace(
             "sim/scenarios/right_obstacle.yml",
             &scenario.to_string_lossy(),

@@ -36,7 +36,7 @@ fn a_good_graph_is_accepted_with_its_links_and_order() {
     assert_eq!(df.machines()[0].name, "local");
     assert_eq!(
         df.machines()[0].listen,
-        vec!["tcp/127.0.0.1:7447".to_string()]
+        vec!["tcp/127.0.0.1:7457".to_string()]
     );
     let ids: Vec<&str> = df.order().iter().map(|&i| df.node(i).id()).collect();
     assert_eq!(ids, ["src", "double", "sum"]);
@@ -188,7 +188,7 @@ fn cycle_without_a_delay_is_refused_and_with_one_accepted() {
 #[test]
 fn node_on_an_undeclared_machine() {
     let text = format!(
-        "machines:\n  - name: robot\n    zenoh: {{ listen: [tcp/127.0.0.1:7447] }}\n{}",
+        "machines:\n  - name: robot\n    zenoh: {{ listen: [tcp/127.0.0.1:7457] }}\n{}",
         common::GOOD.replace("robot: test-bot\n", "").replace(
             "    operator: scale\n",
             "    operator: scale\n    machine: offboard\n"
@@ -225,7 +225,7 @@ fn several_machines_need_a_machine_per_node() {
 #[test]
 fn bad_zenoh_endpoint() {
     let text = format!(
-        "machines:\n  - name: robot\n    zenoh: {{ listen: [127.0.0.1:7447] }}\n{}",
+        "machines:\n  - name: robot\n    zenoh: {{ listen: [127.0.0.1:7457] }}\n{}",
         common::GOOD.replace("robot: test-bot\n", "")
     );
     let (l, c, m) = refusal(&text);

@@ -674,9 +674,9 @@ mod tests {
     fn zenoh_error_texts_lose_their_source_location() {
         assert_eq!(
             without_location(
-                "Unable to connect to any of [Single(tcp/127.0.0.1:7447)]!  at /src/zenoh-1.10.2/src/net/runtime/orchestrator.rs:447."
+                "Unable to connect to any of [Single(tcp/127.0.0.1:7457)]!  at /src/zenoh-1.10.2/src/net/runtime/orchestrator.rs:447."
             ),
-            "Unable to connect to any of [Single(tcp/127.0.0.1:7447)]!"
+            "Unable to connect to any of [Single(tcp/127.0.0.1:7457)]!"
         );
         assert_eq!(without_location("plain"), "plain");
     }
@@ -686,11 +686,11 @@ mod tests {
         let configs = [
             RemoteConfig::default(),
             RemoteConfig::listen_loopback(0),
-            RemoteConfig::listen_loopback(7447),
-            RemoteConfig::connect_loopback(7447),
+            RemoteConfig::listen_loopback(7457),
+            RemoteConfig::connect_loopback(7457),
             RemoteConfig {
                 listen: vec!["tcp/127.0.0.1:0".into()],
-                connect: vec!["tcp/127.0.0.2:7448".into()],
+                connect: vec!["tcp/127.0.0.2:7458".into()],
                 shared_memory: true,
                 allow_off_host: false,
                 mode: Mode::Peer,
@@ -709,7 +709,7 @@ mod tests {
         for (mode, name) in [(Mode::Router, "\"router\""), (Mode::Client, "\"client\"")] {
             let c = zenoh_config(&RemoteConfig {
                 mode,
-                ..RemoteConfig::connect_loopback(7447)
+                ..RemoteConfig::connect_loopback(7457)
             })
             .unwrap();
             assert_loopback_only(&c);
@@ -728,14 +728,14 @@ mod tests {
     #[test]
     fn off_host_and_odd_endpoints_are_refused() {
         for (e, listening) in [
-            ("tcp/10.0.0.1:7447", false),
-            ("tcp/192.168.1.2:7447", true),
-            ("tcp/[::1]:7447", false),
-            ("tcp/0.0.0.0:7447", true),
+            ("tcp/10.0.0.1:7457", false),
+            ("tcp/192.168.1.2:7457", true),
+            ("tcp/[::1]:7457", false),
+            ("tcp/0.0.0.0:7457", true),
             ("tcp/[::]:0", true),
-            ("tcp/localhost:7447", false),
-            ("udp/127.0.0.1:7447", false),
-            ("tcp/127.0.0.1:7447#iface=lo", false),
+            ("tcp/localhost:7457", false),
+            ("udp/127.0.0.1:7457", false),
+            ("tcp/127.0.0.1:7457#iface=lo", false),
             ("tcp/127.0.0.1:0", false),
             ("tcp/224.0.0.224:7446", true),
         ] {
@@ -754,7 +754,7 @@ mod tests {
             assert!(zenoh_config(&cfg).is_err(), "{e} accepted in a config");
         }
         // Allowed explicitly, an off-host address passes (a deployment); every interface never.
-        assert!(check_endpoint("tcp/10.0.0.1:7447", true, false).is_ok());
-        assert!(check_endpoint("tcp/0.0.0.0:7447", true, true).is_err());
+        assert!(check_endpoint("tcp/10.0.0.1:7457", true, false).is_ok());
+        assert!(check_endpoint("tcp/0.0.0.0:7457", true, true).is_err());
     }
 }

@@ -65,7 +65,7 @@ pub fn default_graph(prefix: &str) -> (String, String, PathBuf) {
     let dataflow = variant(
         "dataflow.yml",
         &robot,
-        &[("tcp/127.0.0.1:7447", endpoint.clone())],
+        &[("tcp/127.0.0.1:7457", endpoint.clone())],
     );
     (robot, endpoint, dataflow)
 }

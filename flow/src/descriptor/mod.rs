@@ -9,7 +9,7 @@
 //! robot: forklift-1                  # namespaces every zenoh key: forkflow/<robot>/<node>/<output>
 //! machines:                          # optional; default: one machine `local` on loopback
 //!   - name: robot
-//!     zenoh: { listen: [tcp/127.0.0.1:7447] }
+//!     zenoh: { listen: [tcp/127.0.0.1:7457] }
 //! nodes:
 //!   - id: lidar
 //!     operator: lidar                # a built-in operator (see `forkflow operators`)
@@ -45,7 +45,7 @@ pub const DEFAULT_MACHINE: &str = "local";
 /// The robot id used when a dataflow file names none.
 pub const DEFAULT_ROBOT: &str = "forklift";
 /// The zenoh endpoint of the default machine: loopback only.
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7457";
 
 mod overrides;
 mod raw;
@@ -123,7 +123,7 @@ pub struct MachineIndex(pub usize);
 pub struct Machine {
     /// Its name.
     pub name: String,
-    /// zenoh endpoints to listen on (e.g. `tcp/127.0.0.1:7447`).
+    /// zenoh endpoints to listen on (e.g. `tcp/127.0.0.1:7457`).
     pub listen: Vec<String>,
     /// zenoh endpoints of other machines to connect to.
     pub connect: Vec<String>,

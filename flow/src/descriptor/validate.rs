@@ -16,7 +16,7 @@ use crate::registry::Registry;
 pub(super) fn check_endpoint(s: &str) -> Result<(), String> {
     let Some((proto, addr)) = s.split_once('/') else {
         return Err(format!(
-            "endpoint `{s}`: expected `<protocol>/<host>:<port>`, e.g. tcp/127.0.0.1:7447"
+            "endpoint `{s}`: expected `<protocol>/<host>:<port>`, e.g. tcp/127.0.0.1:7457"
         ));
     };
     if !matches!(proto, "tcp" | "udp" | "quic" | "tls" | "unixsock-stream") {
