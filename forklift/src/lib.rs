@@ -15,6 +15,8 @@
 //!   graph swaps one for the other.
 //! - [`raytrace`]: exact walks through a [`msgs::CostGrid`] (Amanatides–Woo): the costmap's beam
 //!   clearing and the free distance the planner and the tracker ask of the grid they are given.
+//! - [`edt`]: the exact Euclidean distance transform of a grid (Felzenszwalb–Huttenlocher): the
+//!   costmap's inflation distances and localization's likelihood field.
 //!
 //! Eq. (1), the cost law of the grid, lives with the grid: [`msgs::cost::Inflation`], whose
 //! parameters every grid carries.
@@ -22,6 +24,7 @@
 
 pub mod bridge;
 mod clearance;
+pub mod edt;
 pub mod estop;
 mod footprint;
 pub mod forks;

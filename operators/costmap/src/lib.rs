@@ -43,7 +43,8 @@
 
 mod corridor;
 mod costmap;
-pub mod edt;
+/// The exact distance transform, shared with localization's likelihood field.
+pub use forklift::edt;
 mod grid;
 mod inflation;
 mod obstacle;
