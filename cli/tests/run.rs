@@ -10,6 +10,7 @@ use common::{forkflow, json_line};
 fn the_default_and_the_hardware_graphs_as_processes_complete_the_scenario() {
     default_graph_as_processes_completes_the_scenario_like_the_in_process_run();
     hardware_graph_on_the_virtual_can_bus_completes_the_scenario();
+    rehearsal_graph_through_the_emulated_scanner_completes_the_scenario();
     route_graph_as_processes_drives_the_route_leg_by_leg();
 }
 
@@ -54,6 +55,20 @@ fn hardware_graph_on_the_virtual_can_bus_completes_the_scenario() {
     assert_eq!(run["success"], true, "{run}");
     assert_eq!(run["collisions"], 0, "{run}");
     assert_eq!(run["corridor_violations"], 0, "{run}");
+}
+
+/// The whole hardware path: scans cross loopback TCP as SICK telegrams (the emulator serves the
+/// world's scan, the driver a truck runs decodes it), commands cross the virtual CAN bus.
+fn rehearsal_graph_through_the_emulated_scanner_completes_the_scenario() {
+    let (code, out, err) = forkflow(&["run", "dataflows/rehearsal.yml", "--speed", "20", "--json"]);
+    assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
+    let run = json_line(&out);
+    assert_eq!(run["success"], true, "{run}");
+    assert_eq!(run["collisions"], 0, "{run}");
+    assert_eq!(run["corridor_violations"], 0, "{run}");
+    // The graph's only scans are the driver's: the box was seen through them (the stack went
+    // round it), and the safety layer, which stops on a stale scan, let the truck finish.
+    assert!(run["avoid_time_s"].as_f64().unwrap() > 1.0, "{run}");
 }
 
 fn default_graph_as_processes_completes_the_scenario_like_the_in_process_run() {
