@@ -18,9 +18,9 @@
 #     can-bridge/socketcan`; drop `scenario` (the truck drives in the real world);
 #   - `wheel_radius_m`, `track_m`, `ticks_per_rev` measured on the truck, and `dbc:` if its
 #     drive controller speaks another DBC (the message and signal names must stay);
-#   - a lidar driver node for `lidar`'s `scan` input and a localization node for the map-frame
-#     pose (both come later): on SocketCAN the bridge publishes no scan, and its wheel odometry
-#     stands in for the pose;
+#   - the `sick_scanner` node of dataflows/rehearsal.yml for `lidar`'s and `safety`'s `scan`, and
+#     the `localization` node of dataflows/localized.yml for the map-frame pose: on SocketCAN
+#     the bridge publishes no scan, and its wheel odometry stands in for the pose;
 #   - `forkflow run` (at `--speed 1`) paces the ticks in real time: on SocketCAN the bridge's
 #     clock is its tick count × period_ms.
 #   - the mission from the road map instead of a scenario file: the `route` operator of

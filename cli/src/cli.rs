@@ -226,6 +226,11 @@ pub enum Command {
         /// `forkflow replay` plays it back.
         #[arg(long, conflicts_with = "map")]
         record: Option<PathBuf>,
+        /// Instead of running: write the scenario's world as a Nav2 map (this YAML and a PGM
+        /// beside it, 0.05 m cells: its walls and static boxes, not the moving ones), the site
+        /// map of the `localization` node.
+        #[arg(long = "export-map", value_name = "FILE.yaml", conflicts_with_all = ["map", "random"])]
+        export_map: Option<PathBuf>,
     },
     /// The fleet manager for forklifts on a road map: listens for their `fleet_link` nodes,
     /// gives each its missions (home → pick → drop → home) and its orders, until every mission
@@ -471,6 +476,11 @@ pub fn run(cli: Cli) -> u8 {
             json,
             svg.as_deref(),
         ),
+        Command::Sim {
+            scenarios,
+            export_map: Some(yaml),
+            ..
+        } => crate::sim::export_map(&scenarios, &yaml),
         Command::Sim {
             scenarios,
             random,

@@ -64,6 +64,38 @@ struct Done {
     notes: Vec<String>,
 }
 
+/// `forkflow sim SCENARIO --export-map FILE.yaml`: the world's site map as a Nav2 map.
+pub fn export_map(scenarios: &[std::path::PathBuf], yaml: &std::path::Path) -> u8 {
+    let [path] = scenarios else {
+        eprintln!(
+            "error: --export-map takes one scenario (got {})",
+            scenarios.len()
+        );
+        return exit::BAD_INPUT;
+    };
+    let scenario = match Scenario::load(path) {
+        Ok(s) => s,
+        Err(d) => return crate::exit::report(&d),
+    };
+    let written = stack::scenario::site_map(&sim::World::new(&scenario))
+        .and_then(|m| localization::map::write(&m, yaml).map_err(|e| e.to_string()));
+    match written {
+        Ok(()) => {
+            eprintln!(
+                "wrote {} (the static world of {}, {} m cells)",
+                yaml.display(),
+                path.display(),
+                stack::scenario::SITE_MAP_RESOLUTION_M
+            );
+            exit::OK
+        }
+        Err(e) => {
+            eprintln!("error: --export-map {}: {e}", yaml.display());
+            exit::BAD_INPUT
+        }
+    }
+}
+
 /// Runs the command; returns the exit code.
 pub fn run(args: &SimArgs) -> u8 {
     if args.jobs == 0 {

@@ -4,13 +4,15 @@
 use msgs::{In, MsgKind, Out, Port};
 
 /// What a bridge takes: the drive command (required), and for the picture and the forks the
-/// FSM's state, the planner's path and the mission source's fork commands.
+/// FSM's state, the planner's path and the mission source's fork commands; for the report the
+/// safety layer's status and a localization node's pose (`estimate`).
 pub const INPUTS: &[Port] = &[
     Port::required("cmd", MsgKind::DriveCmd),
     Port::optional("state", MsgKind::FsmState),
     Port::optional("path", MsgKind::Path),
     Port::optional("forks", MsgKind::Forks),
     Port::optional("safety", MsgKind::Safety),
+    Port::optional("estimate", MsgKind::Odometry),
 ];
 
 /// What a bridge gives: the localized pose, the odometry, the scan (all required), the forks'
@@ -33,6 +35,8 @@ pub const PATH: In = In::of(INPUTS, "path");
 pub const FORKS_CMD: In = In::of(INPUTS, "forks");
 /// Input: the safety layer's status (the simulator counts its interventions).
 pub const SAFETY: In = In::of(INPUTS, "safety");
+/// Input: a localization node's pose, judged against the truth where there is one.
+pub const ESTIMATE: In = In::of(INPUTS, "estimate");
 /// Output: the localized pose.
 pub const POSE: Out = Out::of(OUTPUTS, "pose");
 /// Output: the odometry.

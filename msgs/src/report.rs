@@ -97,6 +97,54 @@ pub struct Report {
     /// every tick); absent when it never saw one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub closest_forklift_m: Option<f64>,
+    /// With a localization node in the graph: its poses against the ground truth at their
+    /// stamps; absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub localization: Option<LocalizationError>,
+}
+
+/// How far a localization node's poses were from the ground truth, over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LocalizationError {
+    /// Poses judged.
+    pub poses: u64,
+    /// Position error, median, m.
+    pub p50_m: f64,
+    /// Position error, 99th percentile, m.
+    pub p99_m: f64,
+    /// Position error, largest, m.
+    pub max_m: f64,
+    /// Heading error, median, degrees.
+    pub p50_deg: f64,
+    /// Heading error, 99th percentile, degrees.
+    pub p99_deg: f64,
+    /// Heading error, largest, degrees.
+    pub max_deg: f64,
+}
+
+impl LocalizationError {
+    /// The figures of `errors` (position m, heading rad); `None` when empty.
+    pub fn of(errors: &[(f64, f64)]) -> Option<Self> {
+        if errors.is_empty() {
+            return None;
+        }
+        let q = |mut v: Vec<f64>, p: f64| {
+            v.sort_by(f64::total_cmp);
+            let i = ((v.len() - 1) as f64 * p).round() as usize;
+            v[i]
+        };
+        let pos: Vec<f64> = errors.iter().map(|e| e.0).collect();
+        let yaw: Vec<f64> = errors.iter().map(|e| e.1.abs().to_degrees()).collect();
+        Some(Self {
+            poses: errors.len() as u64,
+            p50_m: q(pos.clone(), 0.5),
+            p99_m: q(pos.clone(), 0.99),
+            max_m: q(pos, 1.0),
+            p50_deg: q(yaw.clone(), 0.5),
+            p99_deg: q(yaw.clone(), 0.99),
+            max_deg: q(yaw, 1.0),
+        })
+    }
 }
 
 /// A stretch in which the bridge's watchdog held the drive at zero, judged from ground truth.

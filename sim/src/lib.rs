@@ -45,7 +45,9 @@ pub mod world;
 
 pub use corridor::CorridorGeometry;
 pub use lidar::Lidar;
-pub use metrics::{Metrics, Report, ReportRecovery, ReportState, StateChange, WatchdogStop};
+pub use metrics::{
+    LocalizationError, Metrics, Report, ReportRecovery, ReportState, StateChange, WatchdogStop,
+};
 pub use render::render_svg;
 pub use scenario::{
     CorridorSpec, EmergencyStopScript, Expect, LidarParams, LocalizationNoise, Motion, Obstacle,

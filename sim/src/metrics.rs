@@ -91,7 +91,7 @@ impl Metrics {
     }
 }
 
-pub use msgs::report::{Report, ReportRecovery, ReportState, WatchdogStop};
+pub use msgs::report::{LocalizationError, Report, ReportRecovery, ReportState, WatchdogStop};
 
 #[cfg(test)]
 mod tests {

@@ -80,7 +80,14 @@ pub struct World {
     forks: Forks,
     /// The other forklifts' footprints (a world shared by a fleet): seen and collided with.
     others: Vec<Rect>,
+    /// The true pose at each of the last steps' times, to judge estimates stamped then.
+    truths: std::collections::VecDeque<(u64, Pose2)>,
+    /// A localization node's poses against the truth: (position m, heading rad).
+    estimate_errors: Vec<(f64, f64)>,
 }
+
+/// Steps of truth kept for [`World::note_estimate`]: an estimate older than this is not judged.
+const TRUTHS_KEPT: usize = 64;
 
 /// The forks and their load: lifting at a pick station's dock pose takes the bin there; lowering
 /// at a drop station's sets it down; lowering anywhere else sets it down there (misplaced).
@@ -107,6 +114,12 @@ fn to_ns(s: f64) -> u64 {
 }
 
 impl World {
+    /// What of the world never moves, as the lidar sees it: the walls and the static boxes'
+    /// edges (a site map is drawn from these; the moving boxes are not on it).
+    pub fn static_segments(&self) -> &[Segment] {
+        &self.static_segments
+    }
+
     /// The world of `scenario` at time 0, the forklift at rest at the start.
     pub fn new(scenario: &Scenario) -> World {
         let corridor = scenario.corridor.geometry();
@@ -152,6 +165,8 @@ impl World {
             recoveries: Vec::new(),
             recover_from: None,
             safety: (0, 0),
+            truths: std::collections::VecDeque::with_capacity(TRUTHS_KEPT),
+            estimate_errors: Vec::new(),
             forks: Forks {
                 lifted: scenario.robot.loaded,
                 loaded: scenario.robot.loaded,
@@ -244,6 +259,10 @@ impl World {
             );
         }
         self.time_ns += dt_ns;
+        if self.truths.len() == TRUTHS_KEPT {
+            self.truths.pop_front();
+        }
+        self.truths.push_back((self.time_ns, self.pose));
         if let Some(w) = self.watchdog_stops.last_mut()
             && w.resumed_s.is_none()
             && w.standstill_s.is_none()
@@ -291,6 +310,25 @@ impl World {
     /// Tells the world what the safety layer reported: its counts of stops and caps so far.
     pub fn set_safety_counts(&mut self, stops: u64, caps: u64) {
         self.safety = (stops, caps);
+    }
+
+    /// A localization node's estimate of the pose at `stamp_ns`: judged against the truth at
+    /// that time (one of the last steps'; an estimate of another time is not judged).
+    pub fn note_estimate(&mut self, stamp_ns: u64, estimate: Pose2) {
+        let truth = if stamp_ns == self.time_ns {
+            Some(self.pose)
+        } else {
+            self.truths
+                .iter()
+                .find(|(t, _)| *t == stamp_ns)
+                .map(|(_, p)| *p)
+        };
+        if let Some(t) = truth {
+            self.estimate_errors.push((
+                t.position().dist(estimate.position()),
+                msgs::wrap_angle(estimate.yaw - t.yaw),
+            ));
+        }
     }
 
     /// Tells the world the FSM's current state and why it is in it (it only records them: time
@@ -726,6 +764,7 @@ impl World {
             forklifts_seen: None,
             world_messages_refused: None,
             closest_forklift_m: None,
+            localization: msgs::report::LocalizationError::of(&self.estimate_errors),
         }
     }
 }

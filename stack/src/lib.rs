@@ -38,6 +38,8 @@ pub fn registry() -> Registry {
     route::operator::register(&mut r);
     sim_bridge::register(&mut r);
     can_rehearsal::register(&mut r);
+    sick::register(&mut r);
+    localization::operator::register(&mut r);
     runtime::fleet_link::register(&mut r);
     r
 }

@@ -40,9 +40,24 @@ pub(crate) fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item 
         .filter(move |&i| df.node(i).operator() == Some(op))
 }
 
+/// Cell size of a site map drawn from a world, m (the costmap's).
+pub const SITE_MAP_RESOLUTION_M: f64 = 0.05;
+
+/// The site map of `world` for localization: its walls and static boxes (what never moves),
+/// drawn in [`SITE_MAP_RESOLUTION_M`] cells with a 1 m margin. The moving boxes are not on it.
+pub fn site_map(world: &World) -> Result<localization::OccupancyMap, String> {
+    let segs: Vec<(msgs::Point2, msgs::Point2)> =
+        world.static_segments().iter().map(|s| (s.a, s.b)).collect();
+    let bounds = localization::map::Bounds::around(&segs, 1.0)
+        .ok_or_else(|| "the world has no static segment to draw a map from".to_string())?;
+    localization::map::rasterize(&segs, bounds, SITE_MAP_RESOLUTION_M).map_err(|e| e.to_string())
+}
+
 /// Runs `scenario` through the graph `df`: its `sim_bridge` node (exactly one) and its
 /// `mission_source` nodes take the scenario, and so do its `route` nodes when the scenario is a
-/// route on a road map; every other node is built from `registry`.
+/// route on a road map, and its `localization` nodes localize on the scenario's site map
+/// ([`site_map`]) from its start (unless the graph gives an initial pose); every other node is
+/// built from `registry`.
 pub fn run_scenario(
     df: &Dataflow,
     registry: &Registry,
@@ -78,6 +93,25 @@ pub fn run_scenario(
             })?;
             overrides.push((df.node(n).id().to_string(), op));
         }
+    }
+    // Localization on the scenario's own site map, as `forkflow sim --export-map` draws it.
+    let mut site = None;
+    for n in nodes_of(df, "localization") {
+        let mut lp: localization::operator::LocalizationParams = df.params(n)?;
+        // Where the truck was set down is known, as an integrator tells a truck where it
+        // stands: the scenario's start is the first guess, unless the graph gives one.
+        let st = scenario.start;
+        lp.filter.initial_pose.get_or_insert([st.x, st.y, st.yaw]);
+        let site = site.get_or_insert_with(|| site_map(&World::new(scenario)));
+        let op = match site {
+            Ok(m) => localization::operator::for_map(m, &lp),
+            Err(e) => Err(e.clone()),
+        }
+        .map_err(|e| {
+            df.source()
+                .error(format!("node `{}`: {e}", df.node(n).id()))
+        })?;
+        overrides.push((df.node(n).id().to_string(), op));
     }
     for m in nodes_of(df, "mission_source") {
         let mp: MissionParams = df.params(m)?;

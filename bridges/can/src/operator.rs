@@ -26,7 +26,7 @@
 use std::sync::{Arc, Mutex};
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Outputs, Registry};
-use forklift::bridge::{CMD, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, STATE};
+use forklift::bridge::{CMD, ESTIMATE, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, STATE};
 use forklift::forks;
 use msgs::{DriveCmd, Frame, Header, MsgRef, Odometry, Pose2, Twist2};
 use serde::Deserialize;
@@ -655,7 +655,8 @@ impl<P: Plant> Operator for CanBridge<P> {
             // On the truck there is no world to tell; in rehearsal the simulated one keeps them.
             (STATE, MsgRef::FsmState(_))
             | (PATH, MsgRef::Path(_))
-            | (SAFETY, MsgRef::Safety(_)) => self.plant.observe(msg),
+            | (SAFETY, MsgRef::Safety(_))
+            | (ESTIMATE, MsgRef::Odometry(_)) => self.plant.observe(msg),
             (_, m) => return Err(CAN_BRIDGE.unexpected(input, m)),
         }
         Ok(())

@@ -19,7 +19,9 @@ pub use parked::parked_scenario;
 use flow::{
     Finish, In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry,
 };
-use forklift::bridge::{CMD, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, SCAN, STATE};
+use forklift::bridge::{
+    CMD, ESTIMATE, ESTOP, FORKS, FORKS_CMD, ODOM, PATH, POSE, SAFETY, SCAN, STATE,
+};
 use msgs::{DriveCmd, Frame, Header, LaserScan, MsgKind, MsgRef, Twist2, zeroed_box};
 use serde::Deserialize;
 use sim::{Scenario, World};
@@ -290,6 +292,7 @@ pub fn observe(world: &mut World, msg: MsgRef<'_>) -> bool {
     match msg {
         MsgRef::FsmState(s) => world.set_nav_state(s.state, s.cause.as_str()),
         MsgRef::Safety(s) => world.set_safety_counts(s.stops, s.caps),
+        MsgRef::Odometry(e) => world.note_estimate(e.header.stamp_ns, e.pose),
         MsgRef::Path(p) => {
             if !p.points.is_empty() {
                 world.push_path(&p.points);
@@ -537,7 +540,7 @@ impl Operator for SimBridge {
                 }
             }
             (FORKS_CMD, MsgRef::Forks(f)) => self.forks_up = f.lifted == 1,
-            (STATE | PATH | SAFETY, m) if observe(&mut self.world, m) => {}
+            (STATE | PATH | SAFETY | ESTIMATE, m) if observe(&mut self.world, m) => {}
             (_, m) => return Err(SIM_BRIDGE.unexpected(input, m)),
         }
         Ok(())
