@@ -81,6 +81,17 @@ impl Pose2 {
         let p = self.transform(child.position());
         Pose2::new(p.x, p.y, wrap_angle(self.yaw + child.yaw))
     }
+
+    /// The pose a fraction `f` of the way from this one to `to`: the position on the straight
+    /// line, the heading turned the short way round (what two odometry samples say of a time
+    /// between them).
+    pub fn lerp(self, to: Pose2, f: f64) -> Pose2 {
+        Pose2::new(
+            self.x + f * (to.x - self.x),
+            self.y + f * (to.y - self.y),
+            wrap_angle(self.yaw + f * wrap_angle(to.yaw - self.yaw)),
+        )
+    }
 }
 
 /// A planar velocity in the body frame.

@@ -53,13 +53,7 @@ pub fn interpolate_pose(a: &Odometry, b: &Odometry, stamp_ns: u64) -> Pose2 {
     if stamp_ns >= tb {
         return pose_at(b, stamp_ns);
     }
-    let f = dt_s(ta, stamp_ns) / dt_s(ta, tb);
-    let (pa, pb) = (a.pose, b.pose);
-    Pose2::new(
-        pa.x + f * (pb.x - pa.x),
-        pa.y + f * (pb.y - pa.y),
-        wrap_angle(pa.yaw + f * wrap_angle(pb.yaw - pa.yaw)),
-    )
+    a.pose.lerp(b.pose, dt_s(ta, stamp_ns) / dt_s(ta, tb))
 }
 
 #[cfg(test)]

@@ -101,12 +101,7 @@ impl OdometryBuffer {
             return None;
         }
         let f = dt_s(a.header.stamp_ns, stamp_ns) / span;
-        let (pa, pb) = (a.pose, b.pose);
-        Some(Pose2::new(
-            pa.x + f * (pb.x - pa.x),
-            pa.y + f * (pb.y - pa.y),
-            wrap_angle(pa.yaw + f * wrap_angle(pb.yaw - pa.yaw)),
-        ))
+        Some(a.pose.lerp(b.pose, f))
     }
 }
 
