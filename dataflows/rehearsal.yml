@@ -7,13 +7,14 @@
 #   emulator (sick_emulator: a SICK scanner on tcp 127.0.0.1:2112, CoLa-B telegrams)
 #     ┆ TCP, loopback
 #     ▼
-#   scanner (sick_scanner: the driver a truck runs) ──scan──▶ lidar, safety
+#   scanner (sick_scanner: the driver a truck runs) ──scan──▶ localization, lidar, safety
+#   localization (the scans on the site map, fused with the drive's odometry) ──pose──▶ the stack
 #
 # Every command and wheel measurement crosses the CAN path (bridges/can/forklift.dbc) and every
 # scan the SICK path (login, `sEN LMDscandata 1`, the LMDscandata telegrams, the checks of
 # frame, length and checksum). The scanner stamps its scans on the drive's clock (its `clock`
-# input, the bridge's odometry), as it would on the truck. The pose still comes from the world
-# (the localization node is not in this graph yet).
+# input, the bridge's odometry), as it would on the truck, and the pose is the localization
+# node's (the world's own pose is only the judge: the bridge's `estimate` input).
 #
 # Run it at the wall clock's pace, as the hardware would run: `forkflow run dataflows/rehearsal.yml`.
 robot: forklift-1
@@ -39,6 +40,7 @@ nodes:
       safety: { from: safety/status, delay: 1 }   # its interventions, for the report
       state: { from: fsm/state, delay: 1 } # for the ground-truth metrics (time in Avoid)
       path: { from: planner/path, delay: 1 }   # for the picture
+      estimate: { from: localization/pose, delay: 1 }   # judged against the truth, for the report
 
   # The truck's scanner, emulated: the world's scan served as a SICK scanner on loopback TCP.
   - id: emulator
@@ -61,20 +63,33 @@ nodes:
     inputs:
       clock: bridge/odom
 
+  # The map pose, as on the truck: the scanner's scans matched on the site map, fused with the
+  # drive's wheel odometry; told where the truck was set down (the scenario's start). Lost, and
+  # it sends no pose and the FSM stops, saying so.
+  - id: localization
+    operator: localization
+    params:
+      map: ../maps/right_obstacle.yaml   # forkflow sim sim/scenarios/right_obstacle.yml --export-map …
+      filter: { initial_pose: [0.5, 0.0, 0.0] }
+    inputs:
+      scan: scanner/scan
+      odom: bridge/odom
+      mission: mission/mission
+
   # The corridor and goal to drive to, from a scenario file (dataflows/route.yml takes them from
   # the road map instead: the `route` operator).
   - id: mission
     operator: mission_source
     params: { scenario: ../sim/scenarios/right_obstacle.yml }
     inputs:
-      pose: bridge/pose
+      pose: bridge/odom   # only for the stamps: the mission goes out before there is a map pose
 
   # Section 2.1: lidar beams → obstacle points in the map frame.
   - id: lidar
     operator: lidar
     inputs:
       scan: scanner/scan
-      pose: bridge/pose
+      pose: localization/pose
       mission: mission/mission   # loaded or not: which body box to filter out
 
   # Section 2.1: obstacle, corridor and inflation layers (eq. 1).
@@ -82,18 +97,19 @@ nodes:
     operator: costmap
     inputs:
       points: lidar/points
-      pose: bridge/pose
+      pose: localization/pose
       mission: mission/mission
 
   # Section 4.2.3: Rotate / Move / Avoid / Stop.
   - id: fsm
     operator: fsm
     inputs:
-      pose: bridge/pose
+      pose: localization/pose
       mission: mission/mission
       grid: costmap/grid
       path: { from: planner/path, delay: 1 }
       cmd: { from: clmpc/cmd, delay: 1 }
+      localization: localization/status
 
   # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
   - id: planner
@@ -102,7 +118,7 @@ nodes:
     params: { smoothing_window_m: 2.0 }
     inputs:
       grid: costmap/grid
-      pose: bridge/pose
+      pose: localization/pose
       mission: mission/mission
       state: fsm/state
 
@@ -110,7 +126,7 @@ nodes:
   - id: clmpc
     operator: clmpc
     inputs:
-      pose: bridge/pose
+      pose: localization/pose
       mission: mission/mission
       state: fsm/state
       path: planner/path

@@ -58,7 +58,8 @@ fn hardware_graph_on_the_virtual_can_bus_completes_the_scenario() {
 }
 
 /// The whole hardware path: scans cross loopback TCP as SICK telegrams (the emulator serves the
-/// world's scan, the driver a truck runs decodes it), commands cross the virtual CAN bus.
+/// world's scan, the driver a truck runs decodes it), the pose is localization's on them,
+/// commands cross the virtual CAN bus.
 fn rehearsal_graph_through_the_emulated_scanner_completes_the_scenario() {
     let (code, out, err) = forkflow(&["run", "dataflows/rehearsal.yml", "--speed", "20", "--json"]);
     assert_eq!(code, 0, "stdout:\n{out}\nstderr:\n{err}");
@@ -69,6 +70,12 @@ fn rehearsal_graph_through_the_emulated_scanner_completes_the_scenario() {
     // The graph's only scans are the driver's: the box was seen through them (the stack went
     // round it), and the safety layer, which stops on a stale scan, let the truck finish.
     assert!(run["avoid_time_s"].as_f64().unwrap() > 1.0, "{run}");
+    // The pose was the localization node's, on those scans: judged against the truth at every
+    // pose's stamp, within 10 cm and 2° (about 6 cm and 0.7° at the 99th percentile measured).
+    let e = &run["localization"];
+    assert!(e["poses"].as_u64().unwrap() > 400, "{run}");
+    assert!(e["p99_m"].as_f64().unwrap() < 0.10, "{run}");
+    assert!(e["p99_deg"].as_f64().unwrap() < 2.0, "{run}");
 }
 
 fn default_graph_as_processes_completes_the_scenario_like_the_in_process_run() {
