@@ -350,3 +350,54 @@ fn a_claim_beyond_capacity_is_refused_before_anything_is_read() {
     let e = codec::decode::<Msg>(&vec![0u8; codec::MAX_MESSAGE_BYTES + 1]).unwrap_err();
     assert!(!e.reason.is_empty());
 }
+
+/// Flips, cuts and grows `bytes` as `edits` say: the fuzzing of every decoder of the project
+/// starts from valid bytes so that it gets past the first checks.
+fn mutate(
+    mut bytes: Vec<u8>,
+    edits: &[(prop::sample::Index, u8)],
+    cut: prop::sample::Index,
+) -> Vec<u8> {
+    if !bytes.is_empty() {
+        for (at, x) in edits {
+            let i = at.index(bytes.len());
+            bytes[i] ^= x | 1;
+        }
+    }
+    bytes.truncate(cut.index(bytes.len() + 1));
+    bytes
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// Random bytes off the network: refused or decoded, never a panic.
+    #[test]
+    fn random_bytes_are_refused_or_decoded_never_a_panic(
+        bytes in prop::collection::vec(any::<u8>(), 0..2048)
+    ) {
+        if let Ok(m) = codec::decode::<Msg>(&bytes) {
+            // What is decoded is a whole message again.
+            prop_assert!(codec::encode(&m).is_ok());
+        }
+    }
+
+    /// Every kind's bytes with bytes flipped, cut short or grown: refused or decoded, never a
+    /// panic; what decodes re-encodes and decodes to itself.
+    #[test]
+    fn mutated_messages_of_every_kind_are_refused_or_decoded(
+        m in any_msg(),
+        edits in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6),
+        cut in any::<prop::sample::Index>(),
+        tail in prop::collection::vec(any::<u8>(), 0..12),
+    ) {
+        let mut bytes = mutate(codec::encode(&m).unwrap(), &edits, cut);
+        bytes.extend_from_slice(&tail);
+        if let Ok(back) = codec::decode::<Msg>(&bytes) {
+            // (compared as bytes: a flipped bit may make a NaN, which equals nothing)
+            let again = codec::encode(&back).unwrap();
+            let third = codec::encode(&codec::decode::<Msg>(&again).unwrap()).unwrap();
+            prop_assert_eq!(third, again);
+        }
+    }
+}

@@ -391,6 +391,62 @@ pub(crate) mod tests {
         out
     }
 
+    /// Random words in a block of every kind's size, and valid blocks with random words written
+    /// over: the check refuses or accepts, never panics, and what it accepts encodes.
+    #[test]
+    fn random_blocks_are_refused_or_viewed_never_a_panic() {
+        // xorshift64*: a fixed seed, no dependency.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state >> 12;
+            state ^= state << 25;
+            state ^= state >> 27;
+            state.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        };
+        let (mut accepted, mut refused) = (0u32, 0u32);
+        for m in one_of_each() {
+            let kind = m.kind();
+            let valid = bytes_of(m.as_ref());
+            for round in 0..400 {
+                let n = kind.size_of();
+                let mut words = vec![0u64; n.div_ceil(8)];
+                if round % 2 == 0 {
+                    // all random
+                    words.iter_mut().for_each(|w| *w = next());
+                } else {
+                    // the valid block with a few words overwritten
+                    // SAFETY: `words` has room for `n` bytes.
+                    unsafe {
+                        std::ptr::copy_nonoverlapping(
+                            valid.as_ptr(),
+                            words.as_mut_ptr().cast::<u8>(),
+                            n,
+                        )
+                    };
+                    for _ in 0..1 + next() % 4 {
+                        let i = (next() % words.len() as u64) as usize;
+                        words[i] = next();
+                    }
+                }
+                // SAFETY: the u64 storage holds at least `n` initialized bytes.
+                let block = unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), n) };
+                match view(kind, block) {
+                    Ok(v) => {
+                        accepted += 1;
+                        assert_eq!(v.kind(), kind);
+                        assert!(msgs::codec::encode(&WireMsg(v)).is_ok(), "{kind}");
+                    }
+                    Err(_) => refused += 1,
+                }
+            }
+        }
+        // Both ways were taken: the check is neither a pass-all nor a refuse-all here.
+        assert!(
+            accepted > 0 && refused > 0,
+            "{accepted} accepted, {refused} refused"
+        );
+    }
+
     #[test]
     fn views_accept_valid_blocks_and_refuse_bad_fields() {
         for m in one_of_each() {
