@@ -28,7 +28,7 @@ nodes:
       estimate: { from: localization/pose, delay: 1 }   # judged against the truth, for the report
 
   # The map pose from the scans and the wheel odometry (a Nav2 map; the mission's start as the
-  # first guess). Lost — the scans off the map for lost_hold_s — and it sends no pose, and the
+  # first guess). Lost — no match to the map for lost_hold_s — and it sends no pose, and the
   # FSM stops, saying so.
   - id: localization
     operator: localization

@@ -48,3 +48,120 @@ fn every_shipped_scenario_goes_as_with_the_simulators_pose_on_the_localized_pose
     let within = rows.iter().filter(|(_, e)| e.p99_m <= 0.05).count();
     assert!(within * 3 >= rows.len() * 2, "{rows:?}");
 }
+
+/// The truck drives off its map: localization on a site map that ends 6 m down the corridor.
+/// Past it the scans stop matching, the node goes lost and sends no pose, and the FSM stops the
+/// truck, saying why; the truth: it stands, touching nothing, short of the goal.
+#[test]
+fn off_its_map_localization_is_lost_and_the_fsm_stops_the_truck_saying_why() {
+    use std::sync::{Arc, Mutex};
+
+    let scenario = forkflow_tests::scenario("right_obstacle");
+    let world = sim::World::new(&scenario);
+    // The world's static segments cut at x = 6 m: the map of a site that ends there.
+    const END_M: f64 = 6.0;
+    let segs: Vec<(msgs::Point2, msgs::Point2)> = world
+        .static_segments()
+        .iter()
+        .filter_map(|s| {
+            let (mut a, mut b) = (s.a, s.b);
+            if a.x > b.x {
+                std::mem::swap(&mut a, &mut b);
+            }
+            if a.x > END_M {
+                return None;
+            }
+            if b.x > END_M {
+                let f = (END_M - a.x) / (b.x - a.x);
+                b = msgs::Point2::new(END_M, a.y + f * (b.y - a.y));
+            }
+            Some((a, b))
+        })
+        .collect();
+    let bounds = localization::map::Bounds::around(&segs, 1.0).unwrap();
+    let site = localization::map::rasterize(&segs, bounds, 0.05).unwrap();
+    let st = scenario.start;
+    let params: localization::operator::LocalizationParams = serde_json::from_value(
+        serde_json::json!({ "filter": { "initial_pose": [st.x, st.y, st.yaw] } }),
+    )
+    .unwrap();
+
+    let df = graph("localized");
+    let slot: sim_bridge::WorldSlot = Arc::new(Mutex::new(None));
+    let overrides: Vec<(String, Box<dyn flow::Operator>)> = vec![
+        (
+            "bridge".into(),
+            Box::new(sim_bridge::SimBridge::new(&scenario, 50, 200).with_slot(slot.clone())),
+        ),
+        (
+            "mission".into(),
+            Box::new(sim_bridge::MissionSource::new(&scenario, 1.0)),
+        ),
+        (
+            "localization".into(),
+            localization::operator::for_map(&site, &params).unwrap(),
+        ),
+    ];
+    let mut ex = flow::InProcess::with_overrides(&df, &stack::registry(), overrides).unwrap();
+    let mut causes: Vec<(u64, String)> = Vec::new();
+    let mut lost_at = None;
+    let mut poses_after_lost = 0;
+    let mut observe =
+        |tick: u64, node: &str, output: &str, msg: &msgs::Msg| match (node, output, msg) {
+            ("fsm", "state", msgs::Msg::FsmState(s)) => {
+                let c = s.cause.as_str().to_string();
+                if causes.last().is_none_or(|(_, l)| *l != c) {
+                    causes.push((tick, c));
+                }
+            }
+            ("localization", "status", msgs::Msg::Localization(l))
+                if l.state == msgs::LocalizationState::Lost && lost_at.is_none() =>
+            {
+                lost_at = Some(tick);
+            }
+            ("localization", "pose", _) if lost_at.is_some_and(|t| tick > t) => {
+                poses_after_lost += 1
+            }
+            _ => {}
+        };
+    // 30 s of sim time: long enough to reach the goal on a whole map.
+    let _ = ex.run(600, &mut observe).unwrap();
+    let world = slot.lock().unwrap().take();
+    let world = world.unwrap_or_else(|| panic!("no world; causes {causes:?}"));
+    let lost_at = lost_at.unwrap_or_else(|| panic!("never lost; causes {causes:?}"));
+    assert_eq!(poses_after_lost, 0, "poses sent while lost");
+    let said = causes
+        .iter()
+        .find(|(_, c)| c.starts_with("localization lost"))
+        .unwrap_or_else(|| panic!("the FSM never said it: {causes:?}"));
+    assert!(
+        said.0 >= lost_at,
+        "{said:?} before the loss at tick {lost_at}"
+    );
+    let truth = world.truth();
+    let r = world.report(0.0);
+    assert_eq!((r.collisions, r.corridor_violations), (0, 0), "{causes:?}");
+    // It went past the map's end (that is what lost it) and stopped soon after, far short of the
+    // goal at 19 m, and stands. (Before the regain had to pin the pose down, a wide match on the
+    // featureless walls "regained" it at a wrong place and the truck drove on to x = 22.4 m.)
+    assert!(
+        truth.x > END_M - 1.0 && truth.x < END_M + 3.0,
+        "stopped at {truth:?}; causes {causes:?}"
+    );
+    // And it stayed lost: no regain on walls that fix nothing along the corridor.
+    assert!(
+        !causes
+            .iter()
+            .any(|(t, c)| *t > said.0 && c.starts_with("localization regained")),
+        "{causes:?}"
+    );
+    assert!(
+        world.truth_twist().v.abs() < 0.05,
+        "{:?}",
+        world.truth_twist()
+    );
+    println!(
+        "lost at tick {lost_at}, stood at x = {:.2} m: {said:?}",
+        truth.x
+    );
+}

@@ -255,7 +255,7 @@ impl fmt::Display for Cause {
                 poor_for_s,
             } => write!(
                 f,
-                "localization lost: scans off the map for {poor_for_s:.1} s (quality {quality:.2})"
+                "localization lost: no match to the map for {poor_for_s:.1} s (quality {quality:.2})"
             ),
             Cause::LocalizationRegained { quality } => {
                 write!(f, "localization regained (quality {quality:.2})")

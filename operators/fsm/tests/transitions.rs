@@ -416,7 +416,7 @@ fn lost_localization_holds_in_stop_and_says_why_until_it_is_regained() {
         (
             NavState::Move,
             NavState::Stop,
-            "localization lost: scans off the map for 1.5 s (quality 0.21)".into()
+            "localization lost: no match to the map for 1.5 s (quality 0.21)".into()
         )
     );
     assert_eq!(out.command, Command::Hold);

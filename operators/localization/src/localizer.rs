@@ -62,6 +62,11 @@ pub struct FilterParams {
     pub lost_hold_s: f64,
     /// Least quality of a wide match to set the estimate when initialising or lost. Default 0.6.
     pub regain_quality: f64,
+    /// While lost, a wide match regains the pose only if it pins it down: the largest standard
+    /// deviation of its position (from the scores around it) at most this, m. A corridor whose
+    /// walls are all the scan sees matches at any point along it, as well as at the right one:
+    /// that is no place to resume from. Default 0.08.
+    pub regain_max_std_m: f64,
     /// Successive such matches to be tracking again after being lost. Default 5.
     pub regain_scans: u32,
     /// No scan for this long (odometry stamps) while tracking: lost, s. Default 1.
@@ -87,6 +92,7 @@ impl Default for FilterParams {
             gate_sigmas: 4.0,
             lost_hold_s: 1.0,
             regain_quality: 0.6,
+            regain_max_std_m: 0.08,
             regain_scans: 5,
             scan_timeout_s: 1.0,
             max_odom_gap_s: 0.2,
@@ -131,6 +137,7 @@ impl FilterParams {
             ("walk_m_per_sqrt_s", self.walk_m_per_sqrt_s),
             ("walk_deg_per_sqrt_s", self.walk_deg_per_sqrt_s),
             ("max_odom_gap_s", self.max_odom_gap_s),
+            ("regain_max_std_m", self.regain_max_std_m),
         ] {
             check(name, v, v >= 0.0, ">= 0")?;
         }
@@ -473,7 +480,9 @@ impl Localizer {
                 (Correction::Unused, Reason::TooFewBeams { got: *got })
             }
             Ok(m) if self.state != State::Tracking => {
-                if m.quality >= p.regain_quality {
+                let pinned = self.state != State::Lost
+                    || position_std_m(&m.covariance) <= p.regain_max_std_m;
+                if m.quality >= p.regain_quality && pinned {
                     est.pose = m.refined;
                     est.cov = to_matrix(&m.covariance);
                     (Correction::Reset, Reason::LowQuality { quality: m.quality })
@@ -688,4 +697,14 @@ fn from_matrix(m: &Matrix3<f64>) -> Covariance {
         }
     }
     c
+}
+
+/// The largest standard deviation of the position in `cov` (its 2 × 2 block's larger
+/// eigenvalue, square-rooted), m.
+fn position_std_m(cov: &[[f64; 3]; 3]) -> f64 {
+    let (a, b, d) = (cov[0][0], cov[0][1], cov[1][1]);
+    let half = 0.5 * (a - d);
+    (0.5 * (a + d) + (half * half + b * b).sqrt())
+        .max(0.0)
+        .sqrt()
 }
