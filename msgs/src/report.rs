@@ -128,21 +128,22 @@ impl LocalizationError {
         if errors.is_empty() {
             return None;
         }
-        let q = |mut v: Vec<f64>, p: f64| {
+        let sorted = |f: &dyn Fn(&(f64, f64)) -> f64| {
+            let mut v: Vec<f64> = errors.iter().map(f).collect();
             v.sort_by(f64::total_cmp);
-            let i = ((v.len() - 1) as f64 * p).round() as usize;
-            v[i]
+            v
         };
-        let pos: Vec<f64> = errors.iter().map(|e| e.0).collect();
-        let yaw: Vec<f64> = errors.iter().map(|e| e.1.abs().to_degrees()).collect();
+        let q = |v: &[f64], p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        let pos = sorted(&|e| e.0);
+        let yaw = sorted(&|e| e.1.abs().to_degrees());
         Some(Self {
             poses: errors.len() as u64,
-            p50_m: q(pos.clone(), 0.5),
-            p99_m: q(pos.clone(), 0.99),
-            max_m: q(pos, 1.0),
-            p50_deg: q(yaw.clone(), 0.5),
-            p99_deg: q(yaw.clone(), 0.99),
-            max_deg: q(yaw, 1.0),
+            p50_m: q(&pos, 0.5),
+            p99_m: q(&pos, 0.99),
+            max_m: q(&pos, 1.0),
+            p50_deg: q(&yaw, 0.5),
+            p99_deg: q(&yaw, 0.99),
+            max_deg: q(&yaw, 1.0),
         })
     }
 }

@@ -163,18 +163,10 @@ impl FilterParams {
     }
 }
 
-/// Whether the estimate can be used.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum State {
-    /// No fix yet: no initial pose, or no match good enough around it.
-    #[default]
-    Initializing,
-    /// The estimate follows the scans: [`Localizer::pose`] gives it.
-    Tracking,
-    /// The scans stopped matching the map: the estimate is not valid.
-    Lost,
-}
+/// Whether the estimate can be used: initializing (no fix yet), tracking ([`Localizer::pose`]
+/// gives it) or lost (the scans stopped matching the map). The message's own enum, so the
+/// status goes out as it is.
+pub type State = msgs::LocalizationState;
 
 /// Why the state is not [`State::Tracking`] (the last cause seen).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -169,11 +169,7 @@ impl Operator for LocalizationOp {
 fn status_msg(s: &Status, seq: u64) -> msgs::LocalizationStatus {
     msgs::LocalizationStatus {
         header: msgs::Header::new(s.stamp_ns, seq, msgs::Frame::Map),
-        state: match s.state {
-            crate::State::Initializing => msgs::LocalizationState::Initializing,
-            crate::State::Tracking => msgs::LocalizationState::Tracking,
-            crate::State::Lost => msgs::LocalizationState::Lost,
-        },
+        state: s.state,
         beams: s.beams,
         quality: s.quality,
         poor_for_s: s.poor_for_s,
