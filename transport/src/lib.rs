@@ -55,6 +55,7 @@ mod flat;
 pub mod local;
 pub mod private;
 pub mod remote;
+pub mod tls;
 mod wait;
 
 pub use flat::FlatMsg;

@@ -7,7 +7,7 @@
 //! scouting off (neither sending scouts nor answering them), gossip scouting off (peers meet only
 //! through the endpoints given), the listen and connect endpoints exactly those of the
 //! [`RemoteConfig`] (none by default: zenoh's own default of listening on every interface is
-//! replaced). Endpoints are `tcp/<ip literal>:<port>` only (no host names, so nothing is
+//! replaced). Endpoints are `tls/<ip literal>:<port>` or `tcp/<ip literal>:<port>` only (no host names, so nothing is
 //! resolved), and an address outside 127.0.0.0/8 is refused unless the caller sets
 //! [`RemoteConfig::allow_off_host`] (a real deployment between machines does; tests and benchmarks
 //! never do). An unspecified address (`0.0.0.0`, `[::]`: every interface) is always refused.
@@ -41,6 +41,7 @@ use zenoh::Wait;
 
 use crate::LinkName;
 use crate::flat::WireMsg;
+use crate::tls::Tls;
 
 /// A remote link could not be set up or used.
 #[derive(Debug, thiserror::Error)]
@@ -99,11 +100,20 @@ fn without_location(detail: &str) -> String {
 /// Where a zenoh session listens and what it connects to.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RemoteConfig {
-    /// Endpoints to listen on, `tcp/<ip>:<port>` (port 0: any free port, see
-    /// [`RemoteSession::locators`]). Default: none.
+    /// Endpoints to listen on, `tls/<ip>:<port>` with [`RemoteConfig::tls`], else
+    /// `tcp/<ip>:<port>` (port 0: any free port, see [`RemoteSession::locators`]). Default: none.
     pub listen: Vec<String>,
-    /// Endpoints to connect to, `tcp/<ip>:<port>`. Default: none.
+    /// Endpoints to connect to, written like [`RemoteConfig::listen`]'s. Default: none.
     pub connect: Vec<String>,
+    /// Mutual TLS: the certificate this session presents, and the CA whose certificates it takes
+    /// from the other end (every link of the session; a router then refuses a session without
+    /// such a certificate, and a session refuses a router whose certificate is not of that CA or
+    /// not for the address it dialled). Default ([`None`]): plain TCP, which only the transport
+    /// benchmark's baseline and what `insecure: true` asks for use.
+    pub tls: Option<Tls>,
+    /// zenoh's `access_control` section (JSON), for a router: which session may send what into
+    /// it. Default ([`None`]): none (everything allowed).
+    pub access_control: Option<String>,
     /// Whether zenoh may carry payloads through its shared memory to a peer on the same machine
     /// (the benchmark's `zenoh-shm`). Default: off.
     pub shared_memory: bool,
@@ -169,8 +179,13 @@ impl RemoteConfig {
     }
 }
 
-/// Parses `tcp/<ip>:<port>`, refusing anything else (other protocols, host names, options,
-/// unspecified addresses, and off-host addresses unless allowed).
+/// The protocol of an endpoint: `tls/` (mutual TLS) or `tcp/` (plain).
+pub fn is_tls(endpoint: &str) -> bool {
+    endpoint.starts_with("tls/")
+}
+
+/// Parses `tls/<ip>:<port>` or `tcp/<ip>:<port>`, refusing anything else (other protocols, host
+/// names, options, unspecified addresses, and off-host addresses unless allowed).
 pub fn check_endpoint(
     endpoint: &str,
     allow_off_host: bool,
@@ -178,11 +193,14 @@ pub fn check_endpoint(
 ) -> Result<SocketAddr, RemoteError> {
     let bad = |why: &str| RemoteError::Config(format!("endpoint `{endpoint}`: {why}"));
     let rest = endpoint
-        .strip_prefix("tcp/")
-        .ok_or_else(|| bad("only `tcp/<ip>:<port>` endpoints are allowed"))?;
-    let addr: SocketAddr = rest
-        .parse()
-        .map_err(|_| bad("expected `tcp/<ip literal>:<port>` (no host names, no options)"))?;
+        .strip_prefix("tls/")
+        .or_else(|| endpoint.strip_prefix("tcp/"))
+        .ok_or_else(|| {
+            bad("only `tls/<ip>:<port>` (mutual TLS) or `tcp/<ip>:<port>` (plain) endpoints are allowed")
+        })?;
+    let addr: SocketAddr = rest.parse().map_err(|_| {
+        bad("expected `tls/<ip literal>:<port>` or `tcp/…` (no host names, no options)")
+    })?;
     if addr.ip().is_unspecified() {
         return Err(bad("an unspecified address would use every interface"));
     }
@@ -204,7 +222,20 @@ pub fn zenoh_config(cfg: &RemoteConfig) -> Result<zenoh::Config, RemoteError> {
         let mut out = Vec::with_capacity(list.len());
         for e in list {
             let addr = check_endpoint(e, cfg.allow_off_host, listening)?;
-            out.push(format!("\"tcp/{addr}\""));
+            match (is_tls(e), cfg.tls.is_some()) {
+                (true, true) => out.push(format!("\"tls/{addr}\"")),
+                (false, false) => out.push(format!("\"tcp/{addr}\"")),
+                (true, false) => {
+                    return Err(RemoteError::Config(format!(
+                        "endpoint `{e}`: a TLS endpoint needs a certificate to present"
+                    )));
+                }
+                (false, true) => {
+                    return Err(RemoteError::Config(format!(
+                        "endpoint `{e}`: plain TCP on a session with a certificate; write `tls/{addr}`"
+                    )));
+                }
+            }
         }
         Ok(format!("[{}]", out.join(",")))
     };
@@ -230,6 +261,26 @@ pub fn zenoh_config(cfg: &RemoteConfig) -> Result<zenoh::Config, RemoteError> {
     )?;
     if cfg.wait_to_connect {
         set("connect/timeout_ms", "-1")?;
+    }
+    if let Some(acl) = &cfg.access_control {
+        set("access_control", acl)?;
+    }
+    if let Some(tls) = &cfg.tls {
+        let path = |p: &std::path::Path| -> Result<String, RemoteError> {
+            let s = p
+                .to_str()
+                .ok_or_else(|| RemoteError::Config(format!("{}: not a UTF-8 path", p.display())))?;
+            serde_json::to_string(s).map_err(|e| RemoteError::Config(e.to_string()))
+        };
+        let (ca, cert, key) = (path(&tls.ca)?, path(&tls.cert)?, path(&tls.key)?);
+        set("transport/link/tls/root_ca_certificate", &ca)?;
+        set("transport/link/tls/listen_certificate", &cert)?;
+        set("transport/link/tls/listen_private_key", &key)?;
+        set("transport/link/tls/connect_certificate", &cert)?;
+        set("transport/link/tls/connect_private_key", &key)?;
+        set("transport/link/tls/enable_mtls", "true")?;
+        set("transport/link/tls/verify_name_on_connect", "true")?;
+        set("transport/link/tls/close_link_on_expiration", "true")?;
     }
     set(
         "transport/shared_memory/enabled",
@@ -265,10 +316,11 @@ impl RemoteSession {
             .collect()
     }
 
-    /// The port of the first TCP endpoint the session listens on.
+    /// The port of the first TCP or TLS endpoint the session listens on.
     pub fn listen_port(&self) -> Option<u16> {
         self.locators().iter().find_map(|l| {
             l.strip_prefix("tcp/")
+                .or_else(|| l.strip_prefix("tls/"))
                 .and_then(|a| a.parse::<SocketAddr>().ok())
                 .map(|a| a.port())
         })
@@ -661,7 +713,8 @@ mod tests {
         assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "false");
         for key in ["listen/endpoints", "connect/endpoints"] {
             for e in endpoints(c, key) {
-                let addr: SocketAddr = e.strip_prefix("tcp/").unwrap().parse().unwrap();
+                let rest = e.strip_prefix("tcp/").or_else(|| e.strip_prefix("tls/"));
+                let addr: SocketAddr = rest.unwrap().parse().unwrap();
                 match addr.ip() {
                     IpAddr::V4(v4) => assert_eq!(v4.octets()[0], 127, "{key}: {e}"),
                     IpAddr::V6(_) => panic!("{key}: {e} is not in 127.0.0.0/8"),
@@ -696,6 +749,18 @@ mod tests {
                 mode: Mode::Peer,
                 wait_to_connect: true,
                 max_message_bytes: Some(4096),
+                tls: None,
+                access_control: None,
+            },
+            RemoteConfig {
+                listen: vec!["tls/127.0.0.1:0".into()],
+                connect: vec!["tls/127.0.0.2:7458".into()],
+                tls: Some(crate::tls::Tls {
+                    ca: "ca.pem".into(),
+                    cert: "a.pem".into(),
+                    key: "a.key".into(),
+                }),
+                ..RemoteConfig::default()
             },
         ];
         for cfg in &configs {
