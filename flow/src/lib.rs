@@ -20,7 +20,7 @@ pub mod supervisor;
 
 pub use descriptor::{
     Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Overrides, Restart,
-    is_key_safe,
+    Security, is_key_safe,
 };
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Counters, Finish, OpError, Operator, Outputs};

@@ -5,7 +5,7 @@ mod common;
 use std::path::PathBuf;
 
 use config::Source;
-use flow::{Dataflow, Diagnostics, NodeKind, Restart};
+use flow::{Dataflow, Diagnostics, NodeKind, Restart, Security};
 
 fn load(text: &str) -> Result<Dataflow, Diagnostics> {
     Dataflow::from_source(
@@ -36,7 +36,7 @@ fn a_good_graph_is_accepted_with_its_links_and_order() {
     assert_eq!(df.machines()[0].name, "local");
     assert_eq!(
         df.machines()[0].listen,
-        vec!["tcp/127.0.0.1:7457".to_string()]
+        vec!["tls/127.0.0.1:7457".to_string()]
     );
     let ids: Vec<&str> = df.order().iter().map(|&i| df.node(i).id()).collect();
     assert_eq!(ids, ["src", "double", "sum"]);
@@ -188,7 +188,7 @@ fn cycle_without_a_delay_is_refused_and_with_one_accepted() {
 #[test]
 fn node_on_an_undeclared_machine() {
     let text = format!(
-        "machines:\n  - name: robot\n    zenoh: {{ listen: [tcp/127.0.0.1:7457] }}\n{}",
+        "machines:\n  - name: robot\n    zenoh: {{ listen: [tls/127.0.0.1:7457] }}\n{}",
         common::GOOD.replace("robot: test-bot\n", "").replace(
             "    operator: scale\n",
             "    operator: scale\n    machine: offboard\n"
@@ -230,7 +230,76 @@ fn bad_zenoh_endpoint() {
     );
     let (l, c, m) = refusal(&text);
     assert_eq!((l, c), (3, 23));
-    assert!(m.contains("expected `<protocol>/<host>:<port>`"), "{m}");
+    assert!(m.contains("expected `<protocol>/<ip>:<port>`"), "{m}");
+}
+
+#[test]
+fn a_machine_is_mutual_tls_unless_set_insecure_and_its_endpoints_say_which() {
+    let with = |zenoh: &str| {
+        format!(
+            "machines:\n  - name: robot\n    zenoh: {zenoh}\n{}",
+            common::GOOD.replace("robot: test-bot\n", "")
+        )
+    };
+    // Default: TLS, the development CA, identity `<robot>.<machine>`.
+    let df = load(&with("{ listen: [tls/127.0.0.1:7457] }")).unwrap();
+    let m = &df.machines()[0];
+    assert_eq!(
+        m.security,
+        Security::Tls {
+            certs: None,
+            identity: None
+        }
+    );
+    assert_eq!(
+        m.identity("forklift-9").as_deref(),
+        Some("forklift-9.robot")
+    );
+    // A site CA, relative to the file's folder, and an identity of its own.
+    let df = load(&with(
+        "{ listen: [tls/10.0.0.2:7457], certs: site-ca, identity: truck-1 }",
+    ))
+    .unwrap();
+    let m = &df.machines()[0];
+    assert_eq!(
+        m.security,
+        Security::Tls {
+            certs: Some(PathBuf::from("./site-ca")),
+            identity: Some("truck-1".into())
+        }
+    );
+    assert_eq!(m.identity("x").as_deref(), Some("truck-1"));
+    // Plain TCP only when asked, and then no certificate.
+    let df = load(&with("{ listen: [tcp/127.0.0.1:7457], insecure: true }")).unwrap();
+    assert_eq!(df.machines()[0].security, Security::Insecure);
+    assert_eq!(df.machines()[0].identity("x"), None);
+    // Refusals, located at the value.
+    for (zenoh, col, says) in [
+        (
+            "{ listen: [tcp/127.0.0.1:7457] }",
+            23,
+            "plain TCP on a machine with mutual TLS; write `tls/127.0.0.1:7457`, or set `insecure: true`",
+        ),
+        (
+            "{ listen: [tls/127.0.0.1:7457], insecure: true }",
+            23,
+            "TLS on a machine set `insecure: true`; write `tcp/127.0.0.1:7457`",
+        ),
+        (
+            "{ listen: [tcp/127.0.0.1:7457], insecure: true, certs: x }",
+            67,
+            "`certs` on a machine set `insecure: true`",
+        ),
+        (
+            "{ listen: [udp/127.0.0.1:7457] }",
+            23,
+            "unknown protocol `udp` (tls, or tcp with `insecure: true`)",
+        ),
+    ] {
+        let (l, c, m) = refusal(&with(zenoh));
+        assert_eq!((l, c), (3, col), "{zenoh}: {m}");
+        assert!(m.contains(says), "{zenoh}: {m}");
+    }
 }
 
 #[test]
@@ -317,8 +386,8 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
             ("src".into(), "label".into(), serde_json::json!("7")),
             ("src".into(), "name".into(), serde_json::json!("park_1")),
         ],
-        listen: vec!["tcp/127.0.0.1:0".into()],
-        connect: vec!["tcp/127.0.0.1:7460".into()],
+        listen: vec!["tls/127.0.0.1:0".into()],
+        connect: vec!["tls/127.0.0.1:7460".into()],
     };
     // What `forkflow run` hands its nodes reads back the same (a string "7" stays a string).
     let args = o.to_args();
@@ -331,12 +400,12 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
     assert_eq!(&args[..2], ["--robot", "forklift-2"]);
     // … and as a whole, as a recorded run's overrides are read back.
     assert_eq!(Overrides::from_args(&args).unwrap(), o);
-    let inline: Vec<String> = ["--robot=forklift-2", "--listen", "tcp/127.0.0.1:0"]
+    let inline: Vec<String> = ["--robot=forklift-2", "--listen", "tls/127.0.0.1:0"]
         .map(String::from)
         .to_vec();
     let back = Overrides::from_args(&inline).unwrap();
     assert_eq!(back.robot.as_deref(), Some("forklift-2"));
-    assert_eq!(back.listen, ["tcp/127.0.0.1:0"]);
+    assert_eq!(back.listen, ["tls/127.0.0.1:0"]);
     for bad in [
         &["--robot"][..],
         &["--speed", "3"],
@@ -354,8 +423,8 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
     };
     df.apply(&o).unwrap();
     assert_eq!(df.robot(), "forklift-2");
-    assert_eq!(df.machines()[0].listen, ["tcp/127.0.0.1:0"]);
-    assert_eq!(df.machines()[0].connect, ["tcp/127.0.0.1:7460"]);
+    assert_eq!(df.machines()[0].listen, ["tls/127.0.0.1:0"]);
+    assert_eq!(df.machines()[0].connect, ["tls/127.0.0.1:7460"]);
     let p: serde_json::Value = df.params(df.find("double").unwrap()).unwrap();
     assert_eq!(p, serde_json::json!({ "gain": 3.5 }));
     // Other nodes keep their params as written.
@@ -387,6 +456,13 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
             },
             "endpoint `tcp/localhost`",
         ),
+        (
+            Overrides {
+                listen: vec!["tcp/127.0.0.1:0".into()],
+                ..Overrides::default()
+            },
+            "plain TCP on a machine with mutual TLS; write `tls/127.0.0.1:0`",
+        ),
     ] {
         let mut df = load(common::GOOD).unwrap();
         let e = df.apply(&bad).expect_err("refused");
@@ -400,7 +476,7 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
     .unwrap();
     let e = two
         .apply(&Overrides {
-            listen: vec!["tcp/127.0.0.1:0".into()],
+            listen: vec!["tls/127.0.0.1:0".into()],
             ..Overrides::default()
         })
         .expect_err("two machines");

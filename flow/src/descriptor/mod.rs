@@ -9,7 +9,7 @@
 //! robot: forklift-1                  # namespaces every zenoh key: forkflow/<robot>/<node>/<output>
 //! machines:                          # optional; default: one machine `local` on loopback
 //!   - name: robot
-//!     zenoh: { listen: [tcp/127.0.0.1:7457] }
+//!     zenoh: { listen: [tls/127.0.0.1:7457] }
 //! nodes:
 //!   - id: lidar
 //!     operator: lidar                # a built-in operator (see `forkflow operators`)
@@ -44,8 +44,8 @@ use crate::registry::Registry;
 pub const DEFAULT_MACHINE: &str = "local";
 /// The robot id used when a dataflow file names none.
 pub const DEFAULT_ROBOT: &str = "forklift";
-/// The zenoh endpoint of the default machine: loopback only.
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7457";
+/// The zenoh endpoint of the default machine: loopback only, mutual TLS.
+pub const DEFAULT_LISTEN: &str = "tls/127.0.0.1:7457";
 
 mod overrides;
 mod raw;
@@ -123,10 +123,46 @@ pub struct MachineIndex(pub usize);
 pub struct Machine {
     /// Its name.
     pub name: String,
-    /// zenoh endpoints to listen on (e.g. `tcp/127.0.0.1:7457`).
+    /// zenoh endpoints to listen on (e.g. `tls/127.0.0.1:7457`).
     pub listen: Vec<String>,
     /// zenoh endpoints of other machines to connect to.
     pub connect: Vec<String>,
+    /// How its zenoh links are secured.
+    pub security: Security,
+    /// Its place in the file's list of machines (the first is the robot's own computer).
+    pub first: bool,
+}
+
+/// How a machine's zenoh links are secured.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Security {
+    /// Mutual TLS (the default): every link presents a certificate of one CA and takes only
+    /// such certificates.
+    Tls {
+        /// The certificate directory (`forkflow certs init`), resolved against the dataflow
+        /// file's folder; [`None`]: the development CA.
+        certs: Option<std::path::PathBuf>,
+        /// The certificate the machine presents; [`None`]: `<robot>.<machine>`.
+        identity: Option<String>,
+    },
+    /// Plain TCP, asked for with `insecure: true`: anyone who reaches the machine's router can
+    /// read and steer it.
+    Insecure,
+}
+
+impl Machine {
+    /// The name of the certificate the machine presents (the robot id may change with
+    /// `--robot`, and so the default).
+    pub fn identity(&self, robot: &str) -> Option<String> {
+        match &self.security {
+            Security::Tls { identity, .. } => Some(
+                identity
+                    .clone()
+                    .unwrap_or_else(|| format!("{robot}.{}", self.name)),
+            ),
+            Security::Insecure => None,
+        }
+    }
 }
 
 /// What runs a node.
@@ -246,6 +282,7 @@ impl Dataflow {
         let raw: RawDataflow = source.parse()?;
         Validator {
             src: &source,
+            base_dir: &base_dir,
             registry,
             errors: Vec::new(),
         }
@@ -334,8 +371,9 @@ impl Dataflow {
                     next.machines.len()
                 ));
             }
+            let tls = next.machines[0].security != Security::Insecure;
             for e in o.listen.iter().chain(&o.connect) {
-                check_endpoint(e)?;
+                check_endpoint(e, tls)?;
             }
             let m = &mut next.machines[0];
             if !o.listen.is_empty() {

@@ -34,6 +34,12 @@ pub(super) struct RawZenoh {
     pub(super) listen: Vec<Spanned<String>>,
     #[serde(default)]
     pub(super) connect: Vec<Spanned<String>>,
+    #[serde(default)]
+    pub(super) certs: Option<Spanned<String>>,
+    #[serde(default)]
+    pub(super) identity: Option<Spanned<String>>,
+    #[serde(default)]
+    pub(super) insecure: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]

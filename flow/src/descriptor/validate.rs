@@ -9,36 +9,45 @@ use msgs::MsgKind;
 use super::raw::{RawDataflow, RawMachine, RawNode, RawOutputs};
 use super::{
     DEFAULT_LISTEN, DEFAULT_MACHINE, DEFAULT_ROBOT, Input, Machine, MachineIndex, Node, NodeIndex,
-    NodeKind, Output, is_key_safe,
+    NodeKind, Output, Security, is_key_safe,
 };
 use crate::registry::Registry;
 
-pub(super) fn check_endpoint(s: &str) -> Result<(), String> {
+/// An endpoint of a machine with mutual TLS (`tls`) or plain TCP: `tls/<ip>:<port>` or
+/// `tcp/<ip>:<port>`, the one its security asks for.
+pub(super) fn check_endpoint(s: &str, tls: bool) -> Result<(), String> {
     let Some((proto, addr)) = s.split_once('/') else {
         return Err(format!(
-            "endpoint `{s}`: expected `<protocol>/<host>:<port>`, e.g. tcp/127.0.0.1:7457"
+            "endpoint `{s}`: expected `<protocol>/<ip>:<port>`, e.g. tls/127.0.0.1:7457"
         ));
     };
-    if !matches!(proto, "tcp" | "udp" | "quic" | "tls" | "unixsock-stream") {
+    if !matches!(proto, "tcp" | "tls") {
         return Err(format!(
-            "endpoint `{s}`: unknown protocol `{proto}` (tcp, udp, quic, tls, unixsock-stream)"
+            "endpoint `{s}`: unknown protocol `{proto}` (tls, or tcp with `insecure: true`)"
         ));
     }
-    if proto != "unixsock-stream" {
-        let port = addr.rsplit_once(':').map(|(_, p)| p);
-        if port.and_then(|p| p.parse::<u16>().ok()).is_none() {
-            return Err(format!(
-                "endpoint `{s}`: expected `<host>:<port>` after `{proto}/`"
-            ));
-        }
+    let port = addr.rsplit_once(':').map(|(_, p)| p);
+    if port.and_then(|p| p.parse::<u16>().ok()).is_none() {
+        return Err(format!(
+            "endpoint `{s}`: expected `<ip>:<port>` after `{proto}/`"
+        ));
     }
-    Ok(())
+    match (proto, tls) {
+        ("tcp", true) => Err(format!(
+            "endpoint `{s}`: plain TCP on a machine with mutual TLS; write `tls/{addr}`, or set `insecure: true` (anyone who reaches it can then steer the truck)"
+        )),
+        ("tls", false) => Err(format!(
+            "endpoint `{s}`: TLS on a machine set `insecure: true`; write `tcp/{addr}`, or drop `insecure`"
+        )),
+        _ => Ok(()),
+    }
 }
 
 pub(super) type Validated = (String, Vec<Machine>, Vec<Node>, Vec<NodeIndex>);
 
 pub(super) struct Validator<'a> {
     pub(super) src: &'a Source,
+    pub(super) base_dir: &'a std::path::Path,
     pub(super) registry: &'a Registry,
     pub(super) errors: Vec<Diagnostic>,
 }
@@ -257,6 +266,11 @@ impl Validator<'_> {
                 name: DEFAULT_MACHINE.into(),
                 listen: vec![DEFAULT_LISTEN.into()],
                 connect: Vec::new(),
+                security: Security::Tls {
+                    certs: None,
+                    identity: None,
+                },
+                first: true,
             }];
         };
         let mut out: Vec<Machine> = Vec::new();
@@ -278,15 +292,36 @@ impl Validator<'_> {
                 continue;
             }
             let z = m.zenoh.unwrap_or_default();
+            let insecure = z.insecure.as_ref().is_some_and(|i| i.value);
+            if insecure {
+                for (what, s) in [("certs", &z.certs), ("identity", &z.identity)] {
+                    if let Some(s) = s {
+                        self.err(
+                            s.referenced,
+                            format!("`{what}` on a machine set `insecure: true` (plain TCP presents no certificate)"),
+                        );
+                    }
+                }
+            }
             for e in z.listen.iter().chain(&z.connect) {
-                if let Err(msg) = check_endpoint(&e.value) {
+                if let Err(msg) = check_endpoint(&e.value, !insecure) {
                     self.err(e.referenced, msg);
                 }
             }
+            let security = if insecure {
+                Security::Insecure
+            } else {
+                Security::Tls {
+                    certs: z.certs.map(|c| self.base_dir.join(c.value)),
+                    identity: z.identity.map(|i| i.value),
+                }
+            };
             out.push(Machine {
                 name: m.name.value,
                 listen: z.listen.into_iter().map(|s| s.value).collect(),
                 connect: z.connect.into_iter().map(|s| s.value).collect(),
+                security,
+                first: out.is_empty(),
             });
         }
         out
