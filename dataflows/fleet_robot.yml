@@ -12,7 +12,9 @@ robot: forklift-1
 
 machines:
   - name: robot
-    zenoh: { listen: [tcp/127.0.0.1:7451] }   # loopback only; multicast scouting is always off
+    # Plain TCP, said so at start: the fleet manager and `fleet_link` do not speak mutual TLS yet
+    # (docs/known-limits.md). Loopback only; multicast scouting is always off.
+    zenoh: { listen: [tcp/127.0.0.1:7451], insecure: true }
 
 nodes:
   # The world: the simulated forklift (the CAN bridge takes its place on a real truck).

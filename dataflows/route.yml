@@ -14,7 +14,7 @@ robot: forklift-1
 
 machines:
   - name: robot
-    zenoh: { listen: [tcp/127.0.0.1:7459] }   # loopback only; multicast scouting is always off
+    zenoh: { listen: [tls/127.0.0.1:7459] }   # loopback only, mutual TLS (certificates: the development CA; `certs:` names a site CA); multicast scouting is always off
 
 nodes:
   # The world: the simulated forklift (the CAN bridge takes its place on a real truck).

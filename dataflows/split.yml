@@ -1,4 +1,4 @@
-# The default graph split over two machines joined by zenoh over TCP: the forklift (`robot`:
+# The default graph split over two machines joined by zenoh over mutual TLS: the forklift (`robot`:
 # bridge, lidar, costmap, fsm, planner, clmpc) and an offboard computer (`offboard`: the mission
 # source and a monitor). Run each side with its own supervisor:
 #
@@ -18,15 +18,25 @@
 # address in its `listen` and the robot's in the offboard's `connect` (multicast scouting stays
 # off: zenoh only talks to the endpoints written here).
 #
+# Every link is mutual TLS: each side presents a certificate, `forklift-1.robot` and
+# `forklift-1.offboard`, and takes only certificates of the same CA. As shipped they come from
+# the development CA, made on the first run (good for one computer's rehearsals); between two
+# computers make a site CA once and name it on each machine (docs/security.md):
+#
+#   forkflow certs init site-ca
+#   forkflow certs issue site-ca forklift-1.robot --role robot --ip <the truck's address>
+#   forkflow certs issue site-ca forklift-1.offboard --role offboard --ip <the offboard's address>
+#   # then, per machine:  zenoh: { listen: [...], certs: ../site-ca }   (ca.key stays behind)
+#
 # If the offboard side goes away mid-run, the robot carries on with the mission it already has
 # and reports the lost machine; the run's result is shared with both sides.
 robot: forklift-1
 
 machines:
   - name: robot
-    zenoh: { listen: [tcp/127.0.0.1:7457] }
+    zenoh: { listen: [tls/127.0.0.1:7457] }
   - name: offboard
-    zenoh: { listen: [tcp/127.0.0.1:7458], connect: [tcp/127.0.0.1:7457] }
+    zenoh: { listen: [tls/127.0.0.1:7458], connect: [tls/127.0.0.1:7457] }
 
 nodes:
   # The world: the simulated forklift (the CAN bridge takes its place on a real truck).

@@ -15,6 +15,51 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// The watching tools (monitor, topics, echo, hz, record, foxglove): the certificate
+    /// directory their identity is in (`forkflow certs init`); default: the development CA.
+    #[arg(long, global = true, value_name = "DIR")]
+    pub certs: Option<PathBuf>,
+    /// The watching tools: the certificate they present to a `tls/` router (default: `monitor`,
+    /// issued by the development CA when it has none).
+    #[arg(long, global = true, value_name = "NAME")]
+    pub identity: Option<String>,
+}
+
+/// What `forkflow certs` does.
+#[derive(Debug, Subcommand)]
+pub enum CertsAction {
+    /// Make a site CA in DIR (made mode 0700): `ca.pem`, which every machine trusts, and
+    /// `ca.key`, which issues certificates (keep it off the trucks).
+    Init {
+        /// The directory.
+        dir: PathBuf,
+    },
+    /// Issue the certificate of a machine or tool: DIR/NAME.pem and DIR/NAME.key.
+    Issue {
+        /// The CA's directory.
+        dir: PathBuf,
+        /// The name (the machine's identity in the dataflow file, e.g. `forklift-1.robot`).
+        name: String,
+        /// What it is for: robot, offboard, monitor or fleet.
+        #[arg(long)]
+        role: String,
+        /// An address the machine's router listens on (besides loopback), repeatable: a session
+        /// dialling it checks the certificate is for it.
+        #[arg(long = "ip", value_name = "ADDR")]
+        ips: Vec<String>,
+        /// A host name the machine is reached by, repeatable.
+        #[arg(long = "host", value_name = "NAME")]
+        hosts: Vec<String>,
+    },
+    /// List the certificates in DIR: name, role, addresses, expiry, and any that does not check
+    /// out (exit 1 then).
+    List {
+        /// The directory.
+        dir: PathBuf,
+        /// One JSON line per certificate.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The commands.
@@ -34,6 +79,10 @@ pub enum Command {
         /// Print the validated graph as JSON instead.
         #[arg(long)]
         json: bool,
+        /// Also print the access control each machine's router is given (generated from the
+        /// graph: who may put, hold tokens and answer on which keys).
+        #[arg(long)]
+        acl: bool,
     },
     /// Print a dataflow file's graph as a Mermaid flowchart.
     Graph {
@@ -232,6 +281,13 @@ pub enum Command {
         #[arg(long = "export-map", value_name = "FILE.yaml", conflicts_with_all = ["map", "random"])]
         export_map: Option<PathBuf>,
     },
+    /// The site's certificates for mutual TLS on every zenoh link: make a CA, issue a machine's
+    /// or a tool's certificate, list what a directory holds.
+    Certs {
+        /// What to do.
+        #[command(subcommand)]
+        action: CertsAction,
+    },
     /// The fleet manager for forklifts on a road map: listens for their `fleet_link` nodes,
     /// gives each its missions (home → pick → drop → home) and its orders, until every mission
     /// is done (exit 0), Ctrl-C or --for (exit 1).
@@ -358,8 +414,14 @@ pub enum BenchWhat {
 
 /// Runs a command; returns the process exit code.
 pub fn run(cli: Cli) -> u8 {
+    crate::set_tool_identity(cli.certs.clone(), cli.identity.clone());
     match cli.command {
-        Command::Check { dataflow, json } => check(&dataflow, json),
+        Command::Certs { action } => crate::certs::run(action),
+        Command::Check {
+            dataflow,
+            json,
+            acl,
+        } => check(&dataflow, json, acl),
         Command::Graph { dataflow } if stack::fleet_file::is_fleet_file(&dataflow) => {
             match stack::fleet_file::mermaid(&dataflow) {
                 Ok(m) => {
@@ -572,7 +634,7 @@ pub fn run(cli: Cli) -> u8 {
     }
 }
 
-fn check(path: &Path, json: bool) -> u8 {
+fn check(path: &Path, json: bool, acl: bool) -> u8 {
     if stack::fleet_file::is_fleet_file(path) {
         return crate::fleet_file::check(path);
     }
@@ -584,9 +646,38 @@ fn check(path: &Path, json: bool) -> u8 {
         return exit::report(&e);
     }
     if json {
-        println!("{}", graph_json(&df));
+        let mut v = graph_json(&df);
+        if acl {
+            v["acl"] = (0..df.machines().len())
+                .map(|m| {
+                    let m = flow::MachineIndex(m);
+                    let name = df.machines()[m.0].name.clone();
+                    let acl = runtime::security::machine_acl(&df, m).map(|a| a.to_zenoh());
+                    serde_json::json!({ "machine": name, "access_control": acl })
+                })
+                .collect();
+        }
+        println!("{v}");
     } else {
         print!("{}", df.summary());
+        if acl {
+            // One set of rules from the whole graph, given to each TLS machine's router.
+            let mut printed = false;
+            for (i, machine) in df.machines().iter().enumerate() {
+                match runtime::security::machine_acl(&df, flow::MachineIndex(i)) {
+                    Some(a) if !printed => {
+                        println!("access control of every machine's router (mutual TLS):");
+                        print!("{}", a.describe());
+                        printed = true;
+                    }
+                    Some(_) => {}
+                    None => println!(
+                        "machine `{}` is `insecure: true`: plain TCP, no access control",
+                        machine.name
+                    ),
+                }
+            }
+        }
         println!("ok: {} is a valid graph", path.display());
     }
     exit::OK
@@ -663,8 +754,8 @@ mod tests {
                     serde_json::json!(2.5),
                 ),
             ],
-            listen: vec!["tcp/127.0.0.1:0".into()],
-            connect: vec!["tcp/127.0.0.1:7460".into()],
+            listen: vec!["tls/127.0.0.1:0".into()],
+            connect: vec!["tls/127.0.0.1:7460".into()],
         };
         assert_eq!(OverrideArgs::from_args(&o.to_args()), Ok(o));
         assert_eq!(OverrideArgs::from_args(&[]), Ok(flow::Overrides::default()));

@@ -245,7 +245,7 @@ mod tests {
         t.draw(|f| {
             draw(
                 f,
-                "tcp/127.0.0.1:7457",
+                "tls/127.0.0.1:7457",
                 robots,
                 Some(Duration::from_millis(400)),
             )
@@ -296,7 +296,7 @@ mod tests {
     fn no_robot_is_said_plainly() {
         let s = screen(&[]);
         assert!(
-            s.contains("no robot reachable through tcp/127.0.0.1:7457"),
+            s.contains("no robot reachable through tls/127.0.0.1:7457"),
             "{s}"
         );
     }

@@ -6,6 +6,7 @@
 
 pub mod bench_fleet;
 pub mod bench_monitoring;
+pub mod certs;
 pub mod cli;
 pub mod dashboard;
 pub mod exit;
@@ -20,3 +21,24 @@ pub mod sim;
 pub mod watch;
 
 pub use stack::registry;
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+static TOOL_IDENTITY: OnceLock<(Option<PathBuf>, Option<String>)> = OnceLock::new();
+
+/// Keeps the watching tools' `--certs` and `--identity` for [`tools_tls`].
+pub fn set_tool_identity(certs: Option<PathBuf>, identity: Option<String>) {
+    let _ = TOOL_IDENTITY.set((certs, identity));
+}
+
+/// The certificate a watching tool presents to the router at `endpoint` (none for `tcp/`),
+/// saying on stderr when the development CA made it.
+pub fn tools_tls(endpoint: &str) -> Result<Option<transport::tls::Tls>, String> {
+    let (certs, identity) = TOOL_IDENTITY.get().cloned().unwrap_or_default();
+    let (tls, note) = runtime::security::tool_tls(endpoint, certs.as_deref(), identity.as_deref())?;
+    if let Some(n) = note {
+        eprintln!("[forkflow] {n}");
+    }
+    Ok(tls)
+}

@@ -113,6 +113,16 @@ pub fn run_graph_file(
     if let Err(e) = crate::registry().check_operators_on(&df, Some(m)) {
         return exit::report(&e);
     }
+    // The machine's certificate, read and checked (or made by the development CA) before anything
+    // starts: a missing or foreign one is bad input, like a bad file.
+    match runtime::security::machine_tls(&df, m) {
+        Ok((_, Some(note))) => eprintln!("[forkflow] {note}"),
+        Ok(_) => {}
+        Err(e) => {
+            eprintln!("error: {e}; nothing was started");
+            return exit::BAD_INPUT;
+        }
+    }
     // One run of a robot's machine per computer; refused before anything starts.
     let _claim = match runtime::graph::claim(&df, m) {
         Ok(c) => c,

@@ -12,7 +12,14 @@ pub(crate) fn connect(endpoint: &str) -> Result<Watcher, u8> {
         eprintln!("error: --connect {endpoint}: {e}");
         return Err(exit::BAD_INPUT);
     }
-    Watcher::connect(endpoint).map_err(|e| {
+    let tls = match crate::tools_tls(endpoint) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: --connect {endpoint}: {e}");
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    Watcher::connect(endpoint, tls).map_err(|e| {
         eprintln!("error: {e} (is `forkflow run` running there?)");
         exit::FAILED
     })
@@ -293,8 +300,8 @@ mod tests {
 
     #[test]
     fn the_snapshot_in_words_shows_state_pose_latency_and_lost_nodes() {
-        assert!(render("tcp/127.0.0.1:7457", &[]).contains("no robot reachable"));
-        let text = render("tcp/127.0.0.1:7457", &[sample_robot()]);
+        assert!(render("tls/127.0.0.1:7457", &[]).contains("no robot reachable"));
+        let text = render("tls/127.0.0.1:7457", &[sample_robot()]);
         for want in [
             "robot forklift-1   machines: offboard, robot",
             "state  Avoid (from Move at 7.25 s: obstacle 3.0 m ahead on the centre line)",

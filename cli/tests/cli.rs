@@ -2,6 +2,8 @@
 
 mod common;
 
+use std::path::Path;
+
 use common::{forkflow, root, variant};
 
 #[test]
@@ -440,4 +442,182 @@ fn sim_with_a_map_runs_a_fleet_and_prints_a_line_per_forklift() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("bad.geojson:1:"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn certs_make_a_ca_issue_list_and_refuse_what_is_wrong_with_exit_2() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("certs-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_string_lossy().into_owned();
+    let (code, out, err) = forkflow(&["certs", "init", &d]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("made a site CA"), "{out}");
+    // Again: refused, nothing changed.
+    let ca = std::fs::read(dir.join("ca.pem")).unwrap();
+    let (code, _, err) = forkflow(&["certs", "init", &d]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("already holds a certificate authority"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(dir.join("ca.pem")).unwrap(), ca);
+    let (code, out, err) = forkflow(&[
+        "certs",
+        "issue",
+        &d,
+        "forklift-1.robot",
+        "--role",
+        "robot",
+        "--ip",
+        "10.20.0.2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("issued `forklift-1.robot` (robot)"), "{out}");
+    assert!(out.contains("10.20.0.2"), "{out}");
+    for (args, says) in [
+        (vec!["--role", "admin"], "unknown role `admin`"),
+        (
+            vec!["--role", "robot", "--ip", "ten"],
+            "--ip ten: not an IP address",
+        ),
+    ] {
+        let mut a = vec!["certs", "issue", &d, "x"];
+        a.extend(args);
+        let (code, _, err) = forkflow(&a);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+    let (code, _, err) = forkflow(&["certs", "issue", &d, "../x", "--role", "robot"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = forkflow(&["certs", "issue", &d, "forklift-1.robot", "--role", "robot"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("already has a certificate"), "{err}");
+    let none = format!("{d}-none");
+    let (code, _, err) = forkflow(&["certs", "issue", &none, "a", "--role", "robot"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no certificate authority here"), "{err}");
+    // Listed; a certificate planted from another CA is listed refused, exit 1.
+    let (code, out, err) = forkflow(&["certs", "list", &d, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v = common::json_line(&out);
+    assert_eq!(v["name"], "forklift-1.robot");
+    assert_eq!(v["role"], "robot");
+    assert_eq!(v["ok"], true);
+    let other = format!("{d}-other");
+    let _ = std::fs::remove_dir_all(&other);
+    assert_eq!(forkflow(&["certs", "init", &other]).0, 0);
+    assert_eq!(
+        forkflow(&["certs", "issue", &other, "planted", "--role", "robot"]).0,
+        0
+    );
+    for f in ["planted.pem", "planted.key"] {
+        std::fs::copy(Path::new(&other).join(f), dir.join(f)).unwrap();
+    }
+    let (code, out, _) = forkflow(&["certs", "list", &d]);
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        out.contains("planted")
+            && out.contains("REFUSED: ")
+            && out.contains("not signed by the CA"),
+        "{out}"
+    );
+
+    // A graph naming this directory: a machine whose identity it holds runs; one it does not
+    // hold is refused before anything starts, exit 2, saying which file.
+    let (robot, _, dataflow) = common::default_graph("certs");
+    let text = std::fs::read_to_string(&dataflow).unwrap();
+    let named = text.replacen(
+        "zenoh: { listen: [",
+        &format!("zenoh: {{ certs: {d}, identity: nobody, listen: ["),
+        1,
+    );
+    assert_ne!(named, text);
+    let path = dataflow.with_file_name(format!("{robot}-named.yml"));
+    std::fs::write(&path, named).unwrap();
+    let (code, _, err) = forkflow(&["run", &path.to_string_lossy(), "--speed", "5"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no certificate for `nobody`"), "{err}");
+    assert!(err.contains("nothing was started"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&other);
+}
+
+#[test]
+fn check_acl_prints_the_rules_generated_from_the_graph() {
+    let (code, out, err) = forkflow(&["check", "dataflows/split.yml", "--acl", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v = common::json_line(&out);
+    let acls = v["acl"].as_array().unwrap();
+    assert_eq!(acls.len(), 2);
+    let acl = &acls[0]["access_control"];
+    assert_eq!(acl["default_permission"], "deny");
+    // What the offboard machine's certificate may put on the robot's router: its own nodes'
+    // outputs, their health and the report — not a command.
+    let subject = acl["subjects"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["cert_common_names"] == serde_json::json!(["forklift-1.offboard"]))
+        .expect("a subject for the offboard certificate")["id"]
+        .clone();
+    let granted = |message: &str| -> Vec<String> {
+        let rules: Vec<&serde_json::Value> = acl["policies"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|p| p["subjects"].as_array().unwrap().contains(&subject))
+            .flat_map(|p| p["rules"].as_array().unwrap().iter())
+            .collect();
+        acl["rules"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| rules.contains(&&r["id"]))
+            .filter(|r| r["flows"] == serde_json::json!(["ingress"]))
+            .filter(|r| {
+                r["messages"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|m| m == message)
+            })
+            .flat_map(|r| r["key_exprs"].as_array().unwrap().iter())
+            .map(|k| k.as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(
+        granted("put"),
+        [
+            "forkflow/forklift-1/mission/mission",
+            "forkflow/forklift-1/@health/mission",
+            "forkflow/forklift-1/@health/monitor",
+            "forkflow/forklift-1/@report",
+        ]
+    );
+    assert_eq!(
+        granted("liveliness_token"),
+        [
+            "forkflow/forklift-1/@health/mission",
+            "forkflow/forklift-1/@health/monitor",
+            "forkflow/forklift-1/@machine/offboard",
+        ]
+    );
+    // The text form, and a graph set `insecure: true`, which has none.
+    let (code, out, _) = forkflow(&["check", "dataflows/split.yml", "--acl"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("allow machine `offboard` (certificate `forklift-1.offboard`) to put:"),
+        "{out}"
+    );
+    assert!(
+        out.contains("deny everything else sent into the router"),
+        "{out}"
+    );
+    let (code, out, _) = forkflow(&["check", "dataflows/fleet_robot.yml", "--acl"]);
+    assert_eq!(code, 0, "{out}");
+    assert!(
+        out.contains("machine `robot` is `insecure: true`: plain TCP, no access control"),
+        "{out}"
+    );
 }

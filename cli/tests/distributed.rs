@@ -66,6 +66,7 @@ impl Run {
             }
             None => Command::new(bin),
         };
+        c.env("FORKFLOW_DEV_CA", common::dev_ca());
         c.arg("run")
             .arg(dataflow)
             .args([
@@ -270,12 +271,12 @@ impl Split {
         };
         let (robot_ep, offboard_ep) = match &hosts {
             Some(h) => (
-                format!("tcp/{}:7457", h.addrs[0]),
-                format!("tcp/{}:7458", h.addrs[1]),
+                format!("tls/{}:7457", h.addrs[0]),
+                format!("tls/{}:7458", h.addrs[1]),
             ),
             None => (
-                format!("tcp/127.0.0.1:{}", free_port()),
-                format!("tcp/127.0.0.1:{}", free_port()),
+                format!("tls/127.0.0.1:{}", free_port()),
+                format!("tls/127.0.0.1:{}", free_port()),
             ),
         };
         let dataflow = variant(
@@ -283,11 +284,11 @@ impl Split {
             robot,
             &[
                 (
-                    "zenoh: { listen: [tcp/127.0.0.1:7457] }",
+                    "zenoh: { listen: [tls/127.0.0.1:7457] }",
                     format!("zenoh: {{ listen: [{robot_ep}] }}"),
                 ),
                 (
-                    "zenoh: { listen: [tcp/127.0.0.1:7458], connect: [tcp/127.0.0.1:7457] }",
+                    "zenoh: { listen: [tls/127.0.0.1:7458], connect: [tls/127.0.0.1:7457] }",
                     format!("zenoh: {{ listen: [{offboard_ep}], connect: [{robot_ep}] }}"),
                 ),
             ],
@@ -366,8 +367,8 @@ fn a_planner_killed_mid_run_stops_the_forklift_restarts_the_mission_resumes_and_
         &robot,
         &[
             (
-                "tcp/127.0.0.1:7457",
-                format!("tcp/127.0.0.1:{}", free_port()),
+                "tls/127.0.0.1:7457",
+                format!("tls/127.0.0.1:{}", free_port()),
             ),
             (
                 "    operator: planner\n",
@@ -523,6 +524,7 @@ struct Echo {
 impl Echo {
     fn start(endpoint: &str, key: &str) -> Echo {
         let mut child = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .env("FORKFLOW_DEV_CA", common::dev_ca())
             .args(["echo", key, "--connect", endpoint, "--for", "120"])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -747,7 +749,7 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     // Nothing to watch yet: a plain error, at once, no hang.
     let port = free_port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = format!("tls/127.0.0.1:{port}");
     let t0 = Instant::now();
     let (code, _, err) = forkflow(&["monitor", "--once", "--json", "--connect", &endpoint]);
     assert_eq!(code, 1, "{err}");
@@ -762,7 +764,7 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     let dataflow = variant(
         "dataflow.yml",
         &robot,
-        &[("tcp/127.0.0.1:7457", endpoint.clone())],
+        &[("tls/127.0.0.1:7457", endpoint.clone())],
     );
     let run = Run::start(&dataflow, "robot", 0.5, None);
     let snapshot = |want: &dyn Fn(&serde_json::Value) -> bool| {
@@ -779,6 +781,42 @@ fn monitor_sees_the_robot_its_nodes_and_its_state_and_reports_a_killed_node_lost
     assert_eq!(r["machines"], serde_json::json!(["robot"]));
     assert!(r["pose"]["x"].as_f64().unwrap() > 0.4, "{r}");
     assert_eq!(r["lost_nodes"], serde_json::json!([]));
+    // The router is mutual TLS: plain TCP to its port, or a certificate of another CA, opens no
+    // session (the monitor that presents the development CA's `monitor` just did).
+    let port = endpoint.rsplit(':').next().unwrap();
+    let (code, _, err) = forkflow(&[
+        "monitor",
+        "--once",
+        "--json",
+        "--connect",
+        &format!("tcp/127.0.0.1:{port}"),
+    ]);
+    assert_eq!(code, 1, "plain TCP reached the router: {err}");
+    assert!(err.contains("cannot reach a forkflow router"), "{err}");
+    let other = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{robot}-other-ca"));
+    let _ = std::fs::remove_dir_all(&other);
+    let other_s = other.to_string_lossy().into_owned();
+    assert_eq!(forkflow(&["certs", "init", &other_s]).0, 0);
+    assert_eq!(
+        forkflow(&["certs", "issue", &other_s, "intruder", "--role", "monitor"]).0,
+        0
+    );
+    let (code, _, err) = forkflow(&[
+        "monitor",
+        "--once",
+        "--json",
+        "--connect",
+        &endpoint,
+        "--certs",
+        &other_s,
+        "--identity",
+        "intruder",
+    ]);
+    assert_eq!(
+        code, 1,
+        "another CA's certificate reached the router: {err}"
+    );
+    assert!(err.contains("cannot reach a forkflow router"), "{err}");
     // Every node's counters come with its health (what it refused, dropped, stopped for).
     // What stops the forklift when a stage dies: the safety layer (`stale`) or the bridge's
     // watchdog.
@@ -839,6 +877,7 @@ fn a_run_recorded_from_its_taps_holds_every_output_and_replays() {
     let deadline = Instant::now() + Duration::from_secs(30);
     let recorder = loop {
         let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .env("FORKFLOW_DEV_CA", common::dev_ca())
             .args(["record", &rec_s, "--connect", &endpoint, "--robot", &robot])
             .output()
             .unwrap();
@@ -943,7 +982,7 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
         "dataflow.yml",
         &robot,
         &[
-            ("tcp/127.0.0.1:7457", endpoint.clone()),
+            ("tls/127.0.0.1:7457", endpoint.clone()),
             ("smoothing_window_m: 2.0", "smoothing_window_m: 3.0".into()),
         ],
     );
@@ -981,6 +1020,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     }
     let (fox, port) = loop {
         let mut c = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+            .env("FORKFLOW_DEV_CA", common::dev_ca())
             .args([
                 "foxglove",
                 "--connect",

@@ -24,8 +24,8 @@ fn with_slow_tracker(src: &str, tag: &str, delay_ms: u64) -> String {
         &robot,
         &[
             (
-                "tcp/127.0.0.1:7457",
-                format!("tcp/127.0.0.1:{}", free_port()),
+                "tls/127.0.0.1:7457",
+                format!("tls/127.0.0.1:{}", free_port()),
             ),
             (
                 "      tracker: clmpc/cmd\n",

@@ -200,9 +200,10 @@ fn a_second_run_of_the_same_robot_here_is_refused_before_anything_starts() {
         "--robot",
         &robot,
         "--listen",
-        "tcp/127.0.0.1:0",
+        "tls/127.0.0.1:0",
     ];
     let mut first = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args(args)
         .current_dir(common::root())
         .stdout(Stdio::null())
@@ -294,19 +295,29 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     );
 }
 
-/// Anyone who reaches a robot's router could put a run report on `forkflow/<robot>/@report`:
-/// a one-machine graph's report can only come from its own bridge, so one from the network is
-/// ignored (said once) and the run ends with its own; nothing the run prints carries control
+/// Only a machine's own certificate may put a run report on `forkflow/<robot>/@report`; even
+/// then, a one-machine graph's report can only come from its own bridge, so one from the network
+/// is ignored (said once) and the run ends with its own; nothing the run prints carries control
 /// characters from it.
 #[test]
 fn a_report_from_the_network_does_not_end_a_one_machine_run() {
     let (robot, endpoint, df) = common::default_graph("fakereport");
     let path = df.to_string_lossy().into_owned();
     let run = spawn_run(&path, "5");
+    // The router's access control refuses a report from any other certificate (the test
+    // below); this one presents the machine's own, as a compromised process of the truck would.
+    let (id, _) = transport::tls::development_identity_in(
+        &common::dev_ca(),
+        &format!("{robot}.robot"),
+        transport::tls::Role::Robot,
+        &[],
+    )
+    .unwrap();
     let session = transport::RemoteSession::open(&transport::RemoteConfig {
         connect: vec![endpoint],
         mode: transport::Mode::Client,
         wait_to_connect: true,
+        tls: Some(id.tls),
         ..transport::RemoteConfig::default()
     })
     .unwrap();
@@ -333,6 +344,7 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
 /// `forkflow run FILE --speed SPEED` in the background, its output kept.
 fn spawn_run(path: &str, speed: &str) -> std::process::Child {
     std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args(["run", path, "--speed", speed])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -348,4 +360,120 @@ fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
         String::from_utf8_lossy(&o.stdout).into_owned(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
     )
+}
+
+/// The router's access control, generated from the graph: a session with a certificate of the
+/// CA that is not the machine's — a watching tool's, or another forklift's — may read, but what
+/// it puts on the graph's keys (commands, a mission, a report) goes nowhere: a reader of those
+/// keys on the same router sees the nodes' messages and none of the 10 000 injected, and the
+/// run ends as it would have. (Without the access control the reader gets all 10 000 injected
+/// commands and missions.)
+#[test]
+fn the_router_refuses_what_a_foreign_certificate_puts_and_the_run_is_unaffected() {
+    use msgs::{DriveCmd, Mission, Msg, MsgKind, zeroed_box};
+    use transport::tls::{Role, development_identity_in};
+    use zenoh::Wait;
+    let (robot, endpoint, df) = common::default_graph("acl");
+    let path = df.to_string_lossy().into_owned();
+    let run = spawn_run(&path, "5");
+    let session = |name: &str, role: Role| {
+        let (id, _) = development_identity_in(&common::dev_ca(), name, role, &[]).unwrap();
+        transport::RemoteSession::open(&transport::RemoteConfig {
+            connect: vec![endpoint.clone()],
+            mode: transport::Mode::Client,
+            wait_to_connect: true,
+            tls: Some(id.tls),
+            ..transport::RemoteConfig::default()
+        })
+        .unwrap()
+    };
+    let reader = session("acl-reader", Role::Monitor);
+    let link = |node: &str, output: &str| transport::LinkName::new(&robot, node, output).unwrap();
+    let cmds = reader
+        .subscriber(&link("clmpc", "cmd"), MsgKind::DriveCmd, 100_000)
+        .unwrap();
+    let missions = reader
+        .subscriber(&link("mission", "mission"), MsgKind::Mission, 100_000)
+        .unwrap();
+    let report = format!("forkflow/{robot}/@report");
+    let reports = reader
+        .zenoh()
+        .declare_subscriber(report.clone())
+        .wait()
+        .unwrap();
+    // The nodes' own commands reach the reader: it reads through this router.
+    let t0 = std::time::Instant::now();
+    let mut genuine = 0;
+    while genuine == 0 {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "no command of the graph's own reached a reader"
+        );
+        cmds.wait(std::time::Duration::from_millis(100)).unwrap();
+        while cmds.try_recv().is_some() {
+            genuine += 1;
+        }
+    }
+    // A watching tool's certificate, and another forklift's.
+    let intruders = [
+        session("acl-intruder", Role::Monitor),
+        session(&format!("{robot}-other.robot"), Role::Robot),
+    ];
+    let mut cmd = zeroed_box::<DriveCmd>();
+    cmd.v_mps = 123.0;
+    let cmd: Msg = cmd.into();
+    let mut mission = zeroed_box::<Mission>();
+    mission.goal.x = 123.0;
+    let mission: Msg = mission.into();
+    let fake = r#"{"success": false, "reason": "stopped by the intruder", "report": {}}"#;
+    let mut sent = 0;
+    for intruder in &intruders {
+        let z = intruder.zenoh();
+        for _ in 0..5_000 / intruders.len() {
+            z.put(
+                link("clmpc", "cmd").key(),
+                msgs::codec::encode(&cmd).unwrap(),
+            )
+            .wait()
+            .unwrap();
+            sent += 1;
+        }
+        for _ in 0..2_500 {
+            z.put(
+                link("mission", "mission").key(),
+                msgs::codec::encode(&mission).unwrap(),
+            )
+            .wait()
+            .unwrap();
+            z.put(report.clone(), fake).wait().unwrap();
+            sent += 2;
+        }
+    }
+    assert_eq!(sent, 15_000);
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let mut injected = 0;
+    while let Some(m) = cmds.try_recv() {
+        match m {
+            Msg::DriveCmd(c) if c.v_mps == 123.0 => injected += 1,
+            _ => genuine += 1,
+        }
+    }
+    while let Some(m) = missions.try_recv() {
+        if matches!(&m, Msg::Mission(x) if x.goal.x == 123.0) {
+            injected += 1;
+        }
+    }
+    assert_eq!(injected, 0, "injected messages were routed");
+    assert!(genuine > 1);
+    let (code, out, err) = finish(run);
+    assert_eq!(code, Some(0), "{out}{err}");
+    assert!(out.starts_with("success: reached the goal"), "{out}");
+    assert!(!out.contains("intruder"), "{out}");
+    // The reader got the run's own report (put by the supervisor at the end), and no other.
+    let mut got = Vec::new();
+    while let Ok(Some(s)) = reports.try_recv() {
+        got.push(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned());
+    }
+    assert_eq!(got.len(), 1, "{got:?}");
+    assert!(got[0].contains("reached the goal"), "{got:?}");
 }

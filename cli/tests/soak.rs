@@ -42,7 +42,7 @@ fn the_robot_graph_stays_small_and_flat_over_a_soak() {
     let df = std::fs::read_to_string(repo.join("dataflow.yml"))
         .unwrap()
         .replace("robot: forklift-1", "robot: soak")
-        .replace("tcp/127.0.0.1:7457", &format!("tcp/127.0.0.1:{port}"))
+        .replace("tls/127.0.0.1:7457", &format!("tls/127.0.0.1:{port}"))
         .replace(
             "sim/scenarios/right_obstacle.yml",
             &scenario.to_string_lossy(),
@@ -50,6 +50,10 @@ fn the_robot_graph_stays_small_and_flat_over_a_soak() {
     let dataflow = dir.join("soak.yml");
     std::fs::write(&dataflow, df).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env(
+            "FORKFLOW_DEV_CA",
+            Path::new(env!("CARGO_TARGET_TMPDIR")).join("dev-ca"),
+        )
         .arg("run")
         .arg(&dataflow)
         .args(["--speed", "20"])

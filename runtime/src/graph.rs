@@ -44,7 +44,13 @@ pub enum RunEnd {
     AllExited,
 }
 
-fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions, router: &str) -> ChildSpec {
+fn child_spec(
+    df: &Dataflow,
+    i: flow::NodeIndex,
+    opts: &RunOptions,
+    router: &str,
+    tls: Option<&transport::tls::Tls>,
+) -> ChildSpec {
     let node = df.node(i);
     let report = opts.work_dir.join(format!("{}.report.json", node.id()));
     let mut command = match &node.kind {
@@ -116,6 +122,13 @@ fn child_spec(df: &Dataflow, i: flow::NodeIndex, opts: &RunOptions, router: &str
                 .unwrap_or_else(|| "{}".into()),
         )
         .env("FORKFLOW_REPORT", &report);
+    // An external program reaches the router with the machine's certificate.
+    if let Some(t) = tls {
+        command
+            .env("FORKFLOW_TLS_CA", &t.ca)
+            .env("FORKFLOW_TLS_CERT", &t.cert)
+            .env("FORKFLOW_TLS_KEY", &t.key);
+    }
     if opts.record.is_some() && node.operator().is_some() {
         command.env("FORKFLOW_TRACE", trace_file(opts, node.id()));
     }
@@ -136,10 +149,28 @@ fn say(sink: &Sink, line: &str) {
 /// the file gives none), connects to the other machines', and carries its nodes' taps and
 /// remote links. Endpoints written in the dataflow file are the user's choice, so addresses off
 /// loopback are allowed there (never an unspecified one).
-fn open_router(df: &Dataflow, m: MachineIndex) -> Result<(RemoteSession, String), String> {
+fn open_router(
+    df: &Dataflow,
+    m: MachineIndex,
+    err: &Sink,
+) -> Result<(RemoteSession, String, Option<transport::tls::Tls>), String> {
     let machine = &df.machines()[m.0];
+    let (tls, note) = crate::security::machine_tls(df, m)?;
+    if let Some(note) = note {
+        say(err, &note);
+    }
+    if tls.is_none() {
+        say(
+            err,
+            &format!(
+                "WARNING: machine `{}` is `insecure: true`: its links are plain TCP, and anyone who reaches its router can read and steer the truck",
+                machine.name
+            ),
+        );
+    }
     let listen = if machine.listen.is_empty() {
-        vec!["tcp/127.0.0.1:0".to_string()]
+        let proto = if tls.is_some() { "tls" } else { "tcp" };
+        vec![format!("{proto}/127.0.0.1:0")]
     } else {
         machine.listen.clone()
     };
@@ -148,6 +179,8 @@ fn open_router(df: &Dataflow, m: MachineIndex) -> Result<(RemoteSession, String)
         connect: machine.connect.clone(),
         mode: Mode::Router,
         allow_off_host: true,
+        tls: tls.clone(),
+        access_control: crate::security::machine_acl(df, m).map(|a| a.to_zenoh().to_string()),
         ..RemoteConfig::default()
     })
     .map_err(|e| {
@@ -160,7 +193,7 @@ fn open_router(df: &Dataflow, m: MachineIndex) -> Result<(RemoteSession, String)
     let locators = session.locators();
     let router = locators
         .iter()
-        .find(|l| l.starts_with("tcp/127."))
+        .find(|l| l.starts_with("tls/127.") || l.starts_with("tcp/127."))
         .or_else(|| locators.first())
         .cloned()
         .ok_or_else(|| {
@@ -169,7 +202,7 @@ fn open_router(df: &Dataflow, m: MachineIndex) -> Result<(RemoteSession, String)
                 machine.name
             )
         })?;
-    Ok((session, router))
+    Ok((session, router, tls))
 }
 
 /// What the router hears from the other machines.
@@ -267,10 +300,10 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let stop = crate::node::stop_flag();
     transport::private::private_dir(&opts.work_dir)?;
     let machine = df.machines()[opts.machine.0].name.clone();
-    let (session, router) = open_router(df, opts.machine)?;
+    let (session, router, tls) = open_router(df, opts.machine, &err)?;
     let specs: Vec<ChildSpec> = df
         .nodes_on(opts.machine)
-        .map(|i| child_spec(df, i, opts, &router))
+        .map(|i| child_spec(df, i, opts, &router, tls.as_ref()))
         .collect();
     let ids: Vec<String> = specs.iter().map(|s| s.id.clone()).collect();
     let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;

@@ -25,6 +25,7 @@ pub mod latency;
 pub mod node;
 pub mod pace;
 pub mod recording;
+pub mod security;
 pub mod watch;
 
 /// The iceoryx2 namespace of one machine's part of a robot's graph: its links are
@@ -40,7 +41,7 @@ pub fn router_endpoint(machine: &flow::Machine) -> Option<String> {
     machine
         .listen
         .iter()
-        .find(|e| e.starts_with("tcp/127."))
+        .find(|e| e.starts_with("tls/127.") || e.starts_with("tcp/127."))
         .or_else(|| machine.listen.first())
         .cloned()
 }

@@ -204,11 +204,14 @@ fn open_zenoh(
             "the machine has no zenoh endpoint to reach its router on".to_string()
         })?,
     };
+    // The supervisor made the certificate before it started the node: nothing is issued here.
+    let (tls, _) = crate::security::machine_tls(df, node.machine)?;
     RemoteSession::open(&RemoteConfig {
         connect: vec![endpoint.clone()],
         mode: Mode::Client,
         // The endpoint is the dataflow file's own (or the supervisor's): an address of this machine.
         allow_off_host: true,
+        tls,
         ..RemoteConfig::default()
     })
     .map_err(|e| format!("zenoh router at {endpoint}: {e}"))

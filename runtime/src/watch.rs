@@ -34,12 +34,13 @@ pub struct Seen {
 }
 
 impl Watcher {
-    /// Connects to the router at `endpoint` (`tcp/<ip>:<port>`; an address off loopback is the
-    /// user's own choice, so it is allowed).
-    pub fn connect(endpoint: &str) -> Result<Watcher, String> {
+    /// Connects to the router at `endpoint` (`tls/<ip>:<port>` presenting `tls`, or plain
+    /// `tcp/…`; an address off loopback is the user's own choice, so it is allowed).
+    pub fn connect(endpoint: &str, tls: Option<transport::tls::Tls>) -> Result<Watcher, String> {
         let session = RemoteSession::open(&RemoteConfig {
             connect: vec![endpoint.to_string()],
             mode: Mode::Client,
+            tls,
             allow_off_host: true,
             ..RemoteConfig::default()
         })

@@ -9,9 +9,16 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// The development CA the tests' runs use (`FORKFLOW_DEV_CA`): made by the first run that needs
+/// it, like a user's first run, but in the build's own folder rather than the user's home.
+pub fn dev_ca() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join("dev-ca")
+}
+
 /// Runs `forkflow <args>` in the repository's root: (exit code, stdout, stderr).
 pub fn forkflow(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", dev_ca())
         .args(args)
         .current_dir(root())
         .output()
@@ -61,11 +68,11 @@ pub fn variant(src: &str, robot: &str, edits: &[(&str, String)]) -> PathBuf {
 /// endpoint, the dataflow file).
 pub fn default_graph(prefix: &str) -> (String, String, PathBuf) {
     let robot = format!("{prefix}-{}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
     let dataflow = variant(
         "dataflow.yml",
         &robot,
-        &[("tcp/127.0.0.1:7457", endpoint.clone())],
+        &[("tls/127.0.0.1:7457", endpoint.clone())],
     );
     (robot, endpoint, dataflow)
 }

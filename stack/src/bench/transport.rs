@@ -12,6 +12,8 @@
 //! | `zenoh-tcp` | zenoh over TCP loopback (shared memory off); zenoh at its best: the payload|
 //! |             | built once and shared with every put (no copy on the publisher's side),  |
 //! |             | the header in the attachment                                              |
+//! | `zenoh-tls` | `zenoh-tcp` over mutual TLS, as every graph's links are: both sides present |
+//! |             | a certificate of a CA made for the run ([`transport::tls`])               |
 //! | `zenoh-shm` | zenoh over TCP loopback with its shared memory: the payload allocated in  |
 //! |             | a zenoh SHM provider, only a reference crosses the socket                 |
 //!
@@ -70,7 +72,7 @@ const HEADER: usize = 24;
 /// One row of the result.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Row {
-    /// `floor`, `iceoryx2`, `zenoh-tcp` or `zenoh-shm`.
+    /// `floor`, `iceoryx2`, `zenoh-tcp`, `zenoh-tls` or `zenoh-shm`.
     pub transport: String,
     /// Payload size (for `floor`: the size it was measured beside; it carries none).
     pub bytes: usize,
@@ -91,16 +93,19 @@ pub enum Transport {
     Iceoryx2,
     /// zenoh over TCP loopback.
     ZenohTcp,
+    /// zenoh over mutual TLS on loopback.
+    ZenohTls,
     /// zenoh over TCP loopback with its shared memory.
     ZenohShm,
 }
 
 impl Transport {
     /// Every transport, in the order of the table.
-    pub const ALL: [Transport; 4] = [
+    pub const ALL: [Transport; 5] = [
         Transport::Floor,
         Transport::Iceoryx2,
         Transport::ZenohTcp,
+        Transport::ZenohTls,
         Transport::ZenohShm,
     ];
 
@@ -110,6 +115,7 @@ impl Transport {
             Transport::Floor => "floor",
             Transport::Iceoryx2 => "iceoryx2",
             Transport::ZenohTcp => "zenoh-tcp",
+            Transport::ZenohTls => "zenoh-tls",
             Transport::ZenohShm => "zenoh-shm",
         }
     }
@@ -217,6 +223,25 @@ impl Report {
                 ));
             }
             _ => out.push("goal iceoryx2 >= 20x below zenoh-tcp at 1 MB: not measured".into()),
+        }
+        let kb4 = 4 << 10;
+        match (
+            self.row(Transport::ZenohTcp, kb4),
+            self.row(Transport::ZenohTls, kb4),
+        ) {
+            (Some(t), Some(s)) if t.p50_us > 0.0 => {
+                let ratio = s.p50_us / t.p50_us;
+                out.push(format!(
+                    "goal mutual TLS adds <= 20% to zenoh's p50 at 4 KB: {} ({:+.0}%: {:.1} us vs {:.1} us)",
+                    if ratio <= 1.2 { "met" } else { "missed" },
+                    (ratio - 1.0) * 100.0,
+                    s.p50_us,
+                    t.p50_us
+                ));
+            }
+            _ => {
+                out.push("goal mutual TLS adds <= 20% to zenoh's p50 at 4 KB: not measured".into())
+            }
         }
         out
     }
@@ -485,6 +510,42 @@ impl PubSide for ZenohPub {
     }
 }
 
+/// A directory removed when dropped.
+struct TempDir(Option<PathBuf>);
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if let Some(d) = self.0.take() {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// A CA made for one `zenoh-tls` row (in this user's runtime directory) and the certificates of
+/// the publisher and the subscriber.
+fn bench_identities(
+    dir: &mut TempDir,
+) -> Result<(transport::tls::Tls, transport::tls::Tls), String> {
+    use std::sync::atomic::AtomicU32;
+    static N: AtomicU32 = AtomicU32::new(0);
+    let d = transport::private::runtime_dir()?.join(format!(
+        "bench-ca-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    dir.0 = Some(d.clone());
+    let ca = transport::tls::CertDir::init(&d).map_err(|e| e.to_string())?;
+    let role = transport::tls::Role::Robot;
+    let publisher = ca
+        .issue("bench-pub", role, &[], &[])
+        .map_err(|e| e.to_string())?;
+    let subscriber = ca
+        .issue("bench-sub", role, &[], &[])
+        .map_err(|e| e.to_string())?;
+    Ok((publisher.tls, subscriber.tls))
+}
+
 struct ZenohShmPub {
     publisher: zenoh::pubsub::Publisher<'static>,
     provider: zenoh::shm::ShmProvider<zenoh::shm::PosixShmProviderBackend>,
@@ -515,6 +576,8 @@ impl OneRun<'_> {
             ("thr", self.thr.to_string()),
             ("ns", self.local.namespace().to_owned()),
         ];
+        // The CA of a `zenoh-tls` row, removed when the row is done.
+        let mut ca_dir = TempDir(None);
         let mut side: Box<dyn PubSide> = match self.transport {
             Transport::Floor => {
                 let cell = SharedCell::create(&floor_path(self.local))?;
@@ -547,18 +610,33 @@ impl OneRun<'_> {
                     _local: local,
                 })
             }
-            Transport::ZenohTcp | Transport::ZenohShm => {
+            Transport::ZenohTcp | Transport::ZenohTls | Transport::ZenohShm => {
                 let shm = self.transport == Transport::ZenohShm;
+                let (tls, proto) = if self.transport == Transport::ZenohTls {
+                    let (publisher, subscriber) = bench_identities(&mut ca_dir)?;
+                    for (k, v) in [
+                        ("ca", &subscriber.ca),
+                        ("cert", &subscriber.cert),
+                        ("key", &subscriber.key),
+                    ] {
+                        spec.push((k, v.to_string_lossy().into_owned()));
+                    }
+                    (Some(publisher), "tls")
+                } else {
+                    (None, "tcp")
+                };
                 let session = RemoteSession::open(&RemoteConfig {
+                    listen: vec![format!("{proto}/127.0.0.1:0")],
                     shared_memory: shm,
                     max_message_bytes: Some(BENCH_MESSAGE_BYTES),
-                    ..RemoteConfig::listen_loopback(0)
+                    tls,
+                    ..RemoteConfig::default()
                 })
                 .map_err(|e| e.to_string())?;
                 let port = session
                     .listen_port()
                     .ok_or("the zenoh session listens on no TCP port")?;
-                spec.push(("connect", format!("tcp/127.0.0.1:{port}")));
+                spec.push(("connect", format!("{proto}/127.0.0.1:{port}")));
                 let publisher = session
                     .zenoh()
                     .declare_publisher(link(self.bytes).key())
@@ -1033,13 +1111,23 @@ fn child_run(spec: &str) -> Result<(), String> {
                 }
             }
         }
-        Transport::ZenohTcp | Transport::ZenohShm => {
+        Transport::ZenohTcp | Transport::ZenohTls | Transport::ZenohShm => {
             let shm = transport == Transport::ZenohShm;
             let endpoint = get("connect")?;
+            let tls = if transport == Transport::ZenohTls {
+                Some(transport::tls::Tls {
+                    ca: get("ca")?.into(),
+                    cert: get("cert")?.into(),
+                    key: get("key")?.into(),
+                })
+            } else {
+                None
+            };
             let session = RemoteSession::open(&RemoteConfig {
                 connect: vec![endpoint.to_owned()],
                 shared_memory: shm,
                 max_message_bytes: Some(BENCH_MESSAGE_BYTES),
+                tls,
                 ..RemoteConfig::default()
             })
             .map_err(|e| e.to_string())?;

@@ -1,0 +1,315 @@
+//! The certificate each zenoh session of the runtime presents ([`transport::tls`]): a machine's
+//! supervisor and nodes present the machine's, a watching tool its own; a machine set
+//! `insecure: true` presents none and speaks plain TCP.
+
+use std::net::IpAddr;
+use std::path::Path;
+
+use flow::{Dataflow, MachineIndex, Security};
+use transport::tls::{self, CertDir, DevMade, Role, Tls};
+
+/// The name the development CA issues watching tools (`forkflow monitor`, `echo`, `record`, …).
+pub const TOOL_IDENTITY: &str = "monitor";
+
+/// The certificate machine `m` of `df` presents, or [`None`] for plain TCP; and a line to say
+/// when the development CA was made or issued it.
+pub fn machine_tls(
+    df: &Dataflow,
+    m: MachineIndex,
+) -> Result<(Option<Tls>, Option<String>), String> {
+    let machine = &df.machines()[m.0];
+    let Security::Tls { certs, .. } = &machine.security else {
+        return Ok((None, None));
+    };
+    let Some(name) = machine.identity(df.robot()) else {
+        return Ok((None, None));
+    };
+    let ctx = |e: tls::TlsError| format!("machine `{}`: {e}", machine.name);
+    match certs {
+        Some(dir) => {
+            let id = CertDir::open(dir)
+                .and_then(|cd| cd.identity(&name))
+                .map_err(ctx)?;
+            Ok((Some(id.tls), None))
+        }
+        None => {
+            let role = if machine.first {
+                Role::Robot
+            } else {
+                Role::Offboard
+            };
+            let ips = addresses(machine.listen.iter());
+            development(&name, role, &ips).map_err(ctx)
+        }
+    }
+}
+
+/// The certificate a watching tool presents to the router at `endpoint`: none for a `tcp/` one;
+/// else `identity` (default [`TOOL_IDENTITY`]) of the directory `certs`, or of the development CA.
+pub fn tool_tls(
+    endpoint: &str,
+    certs: Option<&Path>,
+    identity: Option<&str>,
+) -> Result<(Option<Tls>, Option<String>), String> {
+    if !transport::remote::is_tls(endpoint) {
+        return Ok((None, None));
+    }
+    let name = identity.unwrap_or(TOOL_IDENTITY);
+    match certs {
+        Some(dir) => {
+            let id = CertDir::open(dir)
+                .and_then(|cd| cd.identity(name))
+                .map_err(|e| e.to_string())?;
+            Ok((Some(id.tls), None))
+        }
+        None => development(name, Role::Monitor, &[]).map_err(|e| e.to_string()),
+    }
+}
+
+fn development(
+    name: &str,
+    role: Role,
+    ips: &[IpAddr],
+) -> Result<(Option<Tls>, Option<String>), tls::TlsError> {
+    let (id, made) = tls::development_identity(name, role, ips)?;
+    let dir = tls::development_dir()?;
+    let note = match made {
+        DevMade::Nothing => None,
+        DevMade::Ca => Some(format!(
+            "made the development CA in {} and issued `{name}` ({role}) from it: good for this computer's rehearsals; a truck takes a site CA (`forkflow certs init`)",
+            dir.display()
+        )),
+        DevMade::Identity => Some(format!(
+            "issued `{name}` ({role}) from the development CA in {}",
+            dir.display()
+        )),
+    };
+    Ok((Some(id.tls), note))
+}
+
+/// The addresses of endpoints `<proto>/<ip>:<port>` other than loopback (a certificate is
+/// always good for those).
+fn addresses<'a>(endpoints: impl Iterator<Item = &'a String>) -> Vec<IpAddr> {
+    let mut out = Vec::new();
+    for e in endpoints {
+        let Some((_, rest)) = e.split_once('/') else {
+            continue;
+        };
+        if let Ok(a) = rest.parse::<std::net::SocketAddr>()
+            && !a.ip().is_loopback()
+            && !out.contains(&a.ip())
+        {
+            out.push(a.ip());
+        }
+    }
+    out
+}
+
+/// Who a grant of a router's access control is for.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Grantee {
+    /// Any session with a certificate of the CA (a watching tool, another forklift, a machine of
+    /// the graph).
+    AnyCertificate,
+    /// The sessions presenting the certificate of machine `machine`: its supervisor and nodes.
+    Machine {
+        /// The machine.
+        machine: String,
+        /// The certificate's name.
+        identity: String,
+    },
+}
+
+/// What a grant lets its grantee send into the router.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Grant {
+    /// Subscribe, query and watch liveliness (read).
+    Read,
+    /// Put samples.
+    Put,
+    /// Hold liveliness tokens.
+    Token,
+    /// Answer queries.
+    Answer,
+}
+
+impl Grant {
+    /// zenoh's message kinds for it.
+    fn messages(self) -> &'static [&'static str] {
+        match self {
+            Grant::Read => &[
+                "declare_subscriber",
+                "declare_liveliness_subscriber",
+                "liveliness_query",
+                "query",
+            ],
+            Grant::Put => &["put"],
+            Grant::Token => &["liveliness_token"],
+            Grant::Answer => &["declare_queryable", "reply"],
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Grant::Read => "read",
+            Grant::Put => "put",
+            Grant::Token => "token",
+            Grant::Answer => "answer",
+        }
+    }
+}
+
+/// One rule of a router's access control: `who` may send `grant` messages on `keys`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rule {
+    /// For whom.
+    pub who: Grantee,
+    /// What.
+    pub grant: Grant,
+    /// On which keys (zenoh key expressions).
+    pub keys: Vec<String>,
+}
+
+/// The access control of one machine's router, generated from the graph: everything a session
+/// sends into the router is refused unless a rule allows it. Any certificate of the CA may read
+/// (subscribe, query, watch liveliness) under `forkflow/**`; a machine's certificate may put
+/// only its own nodes' outputs, their health and the run's report, hold only its nodes' and its
+/// own liveliness tokens, and answer only its own node-list query. What the router sends out is
+/// not restricted (a session only gets what it asked for and was allowed to ask).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Acl {
+    /// The rules, grantee by grantee.
+    pub rules: Vec<Rule>,
+}
+
+/// Every key of forkflow's: `**` matches no chunk that starts with `@` (zenoh's verbatim chunks),
+/// so the health, machine and report keys are named beside it.
+pub const FORKFLOW_KEYS: [&str; 4] = [
+    "forkflow/**",
+    "forkflow/*/@health/**",
+    "forkflow/*/@machine/**",
+    "forkflow/*/@report",
+];
+
+/// The access control of machine `m`'s router ([`None`] for a machine set `insecure: true`:
+/// plain TCP carries no certificate to grant by).
+pub fn machine_acl(df: &Dataflow, m: MachineIndex) -> Option<Acl> {
+    df.machines()[m.0].identity(df.robot())?;
+    let robot = df.robot();
+    let mut rules = vec![Rule {
+        who: Grantee::AnyCertificate,
+        grant: Grant::Read,
+        keys: FORKFLOW_KEYS.iter().map(|k| k.to_string()).collect(),
+    }];
+    for (i, machine) in df.machines().iter().enumerate() {
+        let Some(identity) = machine.identity(robot) else {
+            continue;
+        };
+        let who = Grantee::Machine {
+            machine: machine.name.clone(),
+            identity,
+        };
+        let nodes: Vec<&flow::Node> = df.nodes_on(MachineIndex(i)).map(|n| df.node(n)).collect();
+        let mut put: Vec<String> = nodes
+            .iter()
+            .flat_map(|n| {
+                n.outputs
+                    .iter()
+                    .map(move |o| format!("forkflow/{robot}/{}/{}", n.id(), o.name))
+            })
+            .collect();
+        let health: Vec<String> = nodes
+            .iter()
+            .map(|n| crate::health_key(robot, n.id()))
+            .collect();
+        put.extend(health.iter().cloned());
+        put.push(crate::report_key(robot));
+        let mut tokens = health;
+        tokens.push(crate::machine_key(robot, &machine.name));
+        rules.push(Rule {
+            who: who.clone(),
+            grant: Grant::Put,
+            keys: put,
+        });
+        rules.push(Rule {
+            who: who.clone(),
+            grant: Grant::Token,
+            keys: tokens,
+        });
+        rules.push(Rule {
+            who,
+            grant: Grant::Answer,
+            keys: vec![format!(
+                "{}/nodes",
+                crate::machine_key(robot, &machine.name)
+            )],
+        });
+    }
+    Some(Acl { rules })
+}
+
+impl Acl {
+    /// zenoh's `access_control` section for it.
+    pub fn to_zenoh(&self) -> serde_json::Value {
+        use serde_json::json;
+        let mut rules = vec![json!({
+            "id": "out",
+            "messages": [
+                "put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+            ],
+            "flows": ["egress"],
+            "permission": "allow",
+            "key_exprs": FORKFLOW_KEYS,
+        })];
+        let mut subjects = vec![json!({ "id": "any", "link_protocols": ["tls"] })];
+        let mut policies = vec![json!({ "rules": ["out"], "subjects": ["any"] })];
+        for (i, r) in self.rules.iter().enumerate() {
+            let rule = format!("r{i}");
+            rules.push(json!({
+                "id": rule,
+                "messages": r.grant.messages(),
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": r.keys,
+            }));
+            let subject = match &r.who {
+                Grantee::AnyCertificate => "any".to_string(),
+                Grantee::Machine { identity, .. } => {
+                    let id = format!("cn-{identity}");
+                    if !subjects.iter().any(|s| s["id"] == id.as_str()) {
+                        subjects.push(json!({ "id": id, "cert_common_names": [identity] }));
+                    }
+                    id
+                }
+            };
+            policies.push(json!({ "rules": [rule], "subjects": [subject] }));
+        }
+        json!({
+            "enabled": true,
+            "default_permission": "deny",
+            "rules": rules,
+            "subjects": subjects,
+            "policies": policies,
+        })
+    }
+
+    /// The rules as `forkflow check --acl` prints them.
+    pub fn describe(&self) -> String {
+        let mut out = String::new();
+        for r in &self.rules {
+            let who = match &r.who {
+                Grantee::AnyCertificate => "any certificate of the CA".to_string(),
+                Grantee::Machine { machine, identity } => {
+                    format!("machine `{machine}` (certificate `{identity}`)")
+                }
+            };
+            out.push_str(&format!("  allow {who} to {}:\n", r.grant.name()));
+            for k in &r.keys {
+                out.push_str(&format!("    {k}\n"));
+            }
+        }
+        out.push_str("  deny everything else sent into the router\n");
+        out
+    }
+}
