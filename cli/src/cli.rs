@@ -645,6 +645,17 @@ fn check(path: &Path, json: bool, acl: bool) -> u8 {
     if let Err(e) = crate::registry().check_operators(&df) {
         return exit::report(&e);
     }
+    let certs = runtime::security::check_certificates(&df);
+    if !certs.is_empty() {
+        for e in &certs {
+            eprintln!("{}: {e}", path.display());
+        }
+        eprintln!(
+            "error: {} certificate problem(s); nothing was started",
+            certs.len()
+        );
+        return exit::BAD_INPUT;
+    }
     if json {
         let mut v = graph_json(&df);
         if acl {

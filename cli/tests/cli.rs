@@ -539,6 +539,14 @@ fn certs_make_a_ca_issue_list_and_refuse_what_is_wrong_with_exit_2() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("no certificate for `nobody`"), "{err}");
     assert!(err.contains("nothing was started"), "{err}");
+    // `check` says so too, naming the file and the machine.
+    let (code, _, err) = forkflow(&["check", &path.to_string_lossy()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&format!("{}: machine `robot`: ", path.display()))
+            && err.contains("no certificate for `nobody`"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&other);
 }

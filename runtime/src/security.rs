@@ -44,6 +44,25 @@ pub fn machine_tls(
     }
 }
 
+/// Checks the certificate of every machine of `df` that names a certificate directory (the
+/// development CA's are made when a machine runs): present, of that directory's CA, good now.
+pub fn check_certificates(df: &Dataflow) -> Vec<String> {
+    let mut out = Vec::new();
+    for machine in df.machines() {
+        if let (
+            Security::Tls {
+                certs: Some(dir), ..
+            },
+            Some(name),
+        ) = (&machine.security, machine.identity(df.robot()))
+            && let Err(e) = CertDir::open(dir).and_then(|cd| cd.identity(&name))
+        {
+            out.push(format!("machine `{}`: {e}", machine.name));
+        }
+    }
+    out
+}
+
 /// The certificate a watching tool presents to the router at `endpoint`: none for a `tcp/` one;
 /// else `identity` (default [`TOOL_IDENTITY`]) of the directory `certs`, or of the development CA.
 pub fn tool_tls(
