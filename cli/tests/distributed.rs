@@ -324,9 +324,12 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
     //    robot's state, and both print the robot's result.
     let robot = split.start("robot", 5.0);
     let offboard = split.start("offboard", 5.0);
-    let (code, out, err) = robot.finish(Duration::from_secs(90));
-    let on_robot = assert_clean_success("robot", code, &out, &err);
-    assert!(err.contains("machine `offboard` joined"), "{err}");
+    let (code, out, robot_err) = robot.finish(Duration::from_secs(90));
+    let on_robot = assert_clean_success("robot", code, &out, &robot_err);
+    assert!(
+        robot_err.contains("machine `offboard` joined"),
+        "{robot_err}"
+    );
     let (code, out, err) = offboard.finish(Duration::from_secs(30));
     let on_offboard = assert_clean_success("offboard", code, &out, &err);
     assert_eq!(
@@ -334,7 +337,10 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
         "the offboard side prints the robot's result"
     );
     for seen in ["[monitor] t=", "state=Move", "state=Avoid", "→ Arrived"] {
-        assert!(out.contains(seen), "offboard never saw `{seen}`:\n{out}");
+        assert!(
+            out.contains(seen),
+            "offboard never saw `{seen}`:\n{out}\noffboard's stderr:\n{err}\nrobot's stderr:\n{robot_err}"
+        );
     }
 
     // 2. The offboard side dies mid-run (SIGKILL to its supervisor; its nodes follow): the robot
