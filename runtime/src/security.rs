@@ -33,7 +33,8 @@ pub fn machine_tls(
             Ok((Some(id.tls), None))
         }
         None => {
-            let role = if machine.first {
+            // The file's first machine is the robot's own computer.
+            let role = if m.0 == 0 {
                 Role::Robot
             } else {
                 Role::Offboard
@@ -91,7 +92,8 @@ fn development(
     ips: &[IpAddr],
 ) -> Result<(Option<Tls>, Option<String>), tls::TlsError> {
     let (id, made) = tls::development_identity(name, role, ips)?;
-    let dir = tls::development_dir()?;
+    // The CA's certificate sits in the development CA's directory.
+    let dir = id.tls.ca.parent().unwrap_or(Path::new(".")).to_path_buf();
     let note = match made {
         DevMade::Nothing => None,
         DevMade::Ca => Some(format!(

@@ -193,6 +193,22 @@ pub enum TlsError {
     },
 }
 
+/// [`crate::private::private_dir`], its refusal as a [`TlsError`].
+fn private(dir: &Path) -> Result<(), TlsError> {
+    crate::private::private_dir(dir).map_err(|detail| TlsError::Io {
+        path: dir.to_path_buf(),
+        detail,
+    })
+}
+
+/// The private key in `path`.
+fn read_key(path: &Path) -> Result<KeyPair, TlsError> {
+    KeyPair::from_pem(&read_string(path)?).map_err(|e| TlsError::Bad {
+        path: path.to_path_buf(),
+        detail: format!("not a private key: {e}"),
+    })
+}
+
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TlsError + '_ {
     move |e| TlsError::Io {
         path: path.to_path_buf(),
@@ -229,10 +245,7 @@ impl CertDir {
     /// Makes a new CA in `dir` (made mode 0700 if missing; it must be this user's own). Refuses a
     /// directory that already has one.
     pub fn init(dir: &Path) -> Result<CertDir, TlsError> {
-        crate::private::private_dir(dir).map_err(|detail| TlsError::Io {
-            path: dir.to_path_buf(),
-            detail,
-        })?;
+        private(dir)?;
         let cd = CertDir {
             dir: dir.to_path_buf(),
         };
@@ -306,12 +319,7 @@ impl CertDir {
         ips: &[IpAddr],
         hosts: &[String],
     ) -> Result<Identity, TlsError> {
-        let ca_key_path = self.path(CA_KEY);
-        let ca_key_pem = read_string(&ca_key_path)?;
-        let ca_key = KeyPair::from_pem(&ca_key_pem).map_err(|e| TlsError::Bad {
-            path: ca_key_path.clone(),
-            detail: format!("not a private key: {e}"),
-        })?;
+        let ca_key = read_key(&self.path(CA_KEY))?;
         let ca_cert_path = self.path(CA_CERT);
         let ca_pem = read_string(&ca_cert_path)?;
         let issuer = Issuer::from_ca_cert_pem(&ca_pem, &ca_key).map_err(|e| TlsError::Bad {
@@ -376,11 +384,7 @@ impl CertDir {
                 cert.validity().not_after
             )));
         }
-        let key_pem = read_string(&key_path)?;
-        let key = KeyPair::from_pem(&key_pem).map_err(|e| TlsError::Bad {
-            path: key_path.clone(),
-            detail: format!("not a private key: {e}"),
-        })?;
+        let key = read_key(&key_path)?;
         if key.public_key_raw() != cert.public_key().subject_public_key.data.as_ref() {
             return Err(TlsError::Bad {
                 path: key_path.clone(),
@@ -635,10 +639,7 @@ pub fn development_identity_in(
 ) -> Result<(Identity, DevMade), TlsError> {
     let dir = dir.to_path_buf();
     if let Some(parent) = dir.parent() {
-        crate::private::private_dir(parent).map_err(|detail| TlsError::Io {
-            path: parent.to_path_buf(),
-            detail,
-        })?;
+        private(parent)?;
     }
     let lock_path = dir.with_extension("lock");
     let lock = std::fs::OpenOptions::new()
@@ -657,10 +658,7 @@ pub fn development_identity_in(
     let mut made = DevMade::Nothing;
     let cd = match CertDir::open(&dir) {
         Ok(cd) => {
-            crate::private::private_dir(&dir).map_err(|detail| TlsError::Io {
-                path: dir.clone(),
-                detail,
-            })?;
+            private(&dir)?;
             cd
         }
         Err(TlsError::NoCa { .. }) => {

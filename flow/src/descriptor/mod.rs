@@ -129,8 +129,6 @@ pub struct Machine {
     pub connect: Vec<String>,
     /// How its zenoh links are secured.
     pub security: Security,
-    /// Its place in the file's list of machines (the first is the robot's own computer).
-    pub first: bool,
 }
 
 /// How a machine's zenoh links are secured.

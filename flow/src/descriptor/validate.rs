@@ -270,7 +270,6 @@ impl Validator<'_> {
                     certs: None,
                     identity: None,
                 },
-                first: true,
             }];
         };
         let mut out: Vec<Machine> = Vec::new();
@@ -321,7 +320,6 @@ impl Validator<'_> {
                 listen: z.listen.into_iter().map(|s| s.value).collect(),
                 connect: z.connect.into_iter().map(|s| s.value).collect(),
                 security,
-                first: out.is_empty(),
             });
         }
         out
