@@ -125,19 +125,31 @@ pub enum Command {
     /// and subscriber in separate processes; `monitoring` — the control loop's latency with
     /// nobody watching, with `monitor` and with `record` attached, and recorded for replay
     /// (`run --record`); `fleet` — the fleet manager
-    /// at fleet scale (exit 1 if any row has a conflict or a deadlock).
+    /// at fleet scale (exit 1 if any row has a conflict or a deadlock); `sim` — the in-process
+    /// simulator's real-time factor for every shipped scenario and a fixed set of generated
+    /// corridors, with each node's share of the tick (exit 1 if a node failed).
     Bench {
         /// What to measure.
         #[arg(value_enum)]
         what: BenchWhat,
         /// One JSON line per row (transport: transport, bytes, p50_us, p99_us, msgs_per_s;
         /// monitoring: mode, p50_us, p99_us, loops; fleet: nodes, robots, missions_per_hour,
-        /// mean_wait_s, p99_wait_s, conflicts, deadlocks, decision_p50_ms, decision_p99_ms, …).
+        /// mean_wait_s, p99_wait_s, conflicts, deadlocks, decision_p50_ms, decision_p99_ms, …;
+        /// sim: scenario, generated, success, budget, then one summary line).
         #[arg(long)]
         json: bool,
-        /// monitoring: the graph to run (one machine).
+        /// monitoring, sim: the graph to run (one machine).
         #[arg(long, default_value = "dataflow.yml")]
         dataflow: PathBuf,
+        /// sim: the folder of shipped scenarios (`*.yml`).
+        #[arg(long, default_value = "sim/scenarios")]
+        scenarios: PathBuf,
+        /// sim: how many generated corridors to add (cases 0.. of the family of `--seed`).
+        #[arg(long, default_value_t = 10)]
+        generated: usize,
+        /// sim: the generated corridors' family.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
         /// monitoring: the pace of its runs.
         #[arg(long, default_value_t = 5.0)]
         speed: f64,
@@ -410,6 +422,9 @@ pub enum BenchWhat {
     /// 1k- and 10k-node factory maps for 8 simulated hours, with reservations and with
     /// collisions ignored.
     Fleet,
+    /// The simulator in process: the real-time factor of each shipped scenario and of a fixed
+    /// set of generated corridors, and each node's share of the tick.
+    Sim,
 }
 
 /// Runs a command; returns the process exit code.
@@ -478,6 +493,15 @@ pub fn run(cli: Cli) -> u8 {
             quick,
             ..
         } => crate::bench_fleet::run(json, quick),
+        Command::Bench {
+            what: BenchWhat::Sim,
+            json,
+            dataflow,
+            scenarios,
+            generated,
+            seed,
+            ..
+        } => crate::bench_sim::run(&dataflow, &scenarios, generated, seed, json),
         Command::Node {
             id,
             dataflow,

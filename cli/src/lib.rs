@@ -6,6 +6,7 @@
 
 pub mod bench_fleet;
 pub mod bench_monitoring;
+pub mod bench_sim;
 pub mod certs;
 pub mod cli;
 pub mod dashboard;

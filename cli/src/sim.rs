@@ -625,6 +625,7 @@ pub fn fleet(dataflow: &Path, cfg: &stack::FleetSim, json: bool, svg: Option<&Pa
                     world: None,
                     ticks: 0,
                     error: None,
+                    compute: Vec::new(),
                 }
             })
             .collect();

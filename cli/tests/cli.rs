@@ -629,3 +629,86 @@ fn check_acl_prints_the_rules_generated_from_the_graph() {
         "{out}"
     );
 }
+
+#[test]
+fn bench_sim_gives_each_runs_real_time_factor_and_every_nodes_share() {
+    let dir = std::env::temp_dir().join(format!("forkflow-bench-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(
+        common::root().join("sim/scenarios/lateral_offset.yml"),
+        dir.join("lateral_offset.yml"),
+    )
+    .unwrap();
+    let d = dir.to_str().unwrap();
+    let (code, out, err) = forkflow(&[
+        "bench",
+        "sim",
+        "--scenarios",
+        d,
+        "--generated",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    assert_eq!(lines.len(), 3, "two runs and the summary:\n{out}");
+    let order = [
+        "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety",
+    ];
+    for (row, (name, generated)) in lines
+        .iter()
+        .zip([("lateral_offset", false), ("random_1_0", true)])
+    {
+        assert_eq!(row["scenario"], name, "{row}");
+        assert_eq!(row["generated"], generated, "{row}");
+        assert_eq!(row["success"], true, "{row}");
+        let b = &row["budget"];
+        let (sim_s, wall_s) = (
+            b["sim_time_s"].as_f64().unwrap(),
+            b["wall_s"].as_f64().unwrap(),
+        );
+        let rtf = b["real_time_factor"].as_f64().unwrap();
+        assert!((rtf - sim_s / wall_s).abs() < 1e-6 * rtf, "{b}");
+        // One tick per 50 ms of simulated time (the bridge's period), and the stop tick.
+        let ticks = b["ticks"].as_f64().unwrap();
+        assert!(
+            ticks >= sim_s / 0.05 - 0.5 && ticks <= sim_s / 0.05 + 2.5,
+            "{ticks} ticks for {sim_s} s"
+        );
+        let nodes = b["nodes"].as_array().unwrap();
+        let ids: Vec<&str> = nodes.iter().map(|n| n["id"].as_str().unwrap()).collect();
+        assert_eq!(ids, order);
+        // The nodes' work is most of the wall time, and never more than all of it.
+        let shares: f64 = nodes.iter().map(|n| n["share"].as_f64().unwrap()).sum();
+        assert!(shares > 0.5 && shares <= 1.0, "{shares}: {b}");
+        for n in nodes {
+            let (p50, p99) = (n["p50_us"].as_f64().unwrap(), n["p99_us"].as_f64().unwrap());
+            assert!(p50 <= p99, "{n}");
+        }
+        // A tick's p50 is at least the sum of no node's p50 above it: at least the costliest.
+        let top = nodes
+            .iter()
+            .map(|n| n["p50_us"].as_f64().unwrap())
+            .fold(0.0, f64::max);
+        assert!(b["tick_p50_us"].as_f64().unwrap() >= top, "{b}");
+    }
+    let s = &lines[2]["summary"];
+    assert_eq!(s["goal_rtf"], 200.0, "{s}");
+    assert_eq!(s["nodes"].as_array().unwrap().len(), order.len(), "{s}");
+    let (code, _, err) = forkflow(&[
+        "bench",
+        "sim",
+        "--scenarios",
+        "dataflows",
+        "--generated",
+        "0",
+    ]);
+    assert_eq!(
+        code, 2,
+        "a folder of dataflows is no folder of scenarios: {err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,6 +9,7 @@
 use std::collections::VecDeque;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
+use std::time::Instant;
 
 use config::Diagnostics;
 use msgs::Msg;
@@ -49,6 +50,8 @@ struct Slot {
     inputs: Vec<In>,
     /// For each output: the (consumer node, its input index, delay) it feeds.
     routes: Vec<Vec<(usize, usize, u32)>>,
+    /// Wall time of the node's work (its inputs and its tick), ns, one entry per tick.
+    compute_ns: Vec<u64>,
 }
 
 /// Sees every message a node sends, in order (recording, tracing, tests).
@@ -152,6 +155,7 @@ impl InProcess {
                     pending: VecDeque::new(),
                     inputs: (0..node.inputs.len()).map(|k| binding.input(k)).collect(),
                     routes: vec![Vec::new(); node.outputs.len()],
+                    compute_ns: Vec::new(),
                 });
             }
         }
@@ -177,6 +181,18 @@ impl InProcess {
         self.tick
     }
 
+    /// Each node's compute time, in the graph's topological order: its id and the wall time, ns,
+    /// of its work in each tick run so far (delivering its inputs and its tick; not the routing
+    /// of what it sent). Timing never changes what the nodes compute.
+    pub fn compute_times(&self) -> impl Iterator<Item = (&str, &[u64])> {
+        self.order.iter().map(|&n| {
+            (
+                self.slots[n].id.as_str(),
+                self.slots[n].compute_ns.as_slice(),
+            )
+        })
+    }
+
     /// Runs one tick; `Some(finish)` once a node has ended the run.
     pub fn tick(&mut self, observer: &mut dyn Observer) -> Result<Option<Finish>, RunError> {
         let t = self.tick;
@@ -200,7 +216,7 @@ impl InProcess {
                 true
             }
         });
-        let id = slot.id.clone();
+        let started = Instant::now();
         let result = catch_unwind(AssertUnwindSafe(|| -> Result<(), OpError> {
             for (k, m) in &due {
                 slot.op
@@ -208,18 +224,28 @@ impl InProcess {
             }
             slot.op.on_tick(&mut slot.out)
         }));
+        slot.compute_ns
+            .push(u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX));
         match result {
             Ok(Ok(())) => {}
-            Ok(Err(error)) => return Err(RunError::Operator { node: id, error }),
+            Ok(Err(error)) => {
+                return Err(RunError::Operator {
+                    node: slot.id.clone(),
+                    error,
+                });
+            }
             Err(p) => {
                 return Err(RunError::Panic {
-                    node: id,
+                    node: slot.id.clone(),
                     message: panic_message(&p),
                 });
             }
         }
         if let Some(error) = slot.out.take_error() {
-            return Err(RunError::Operator { node: id, error });
+            return Err(RunError::Operator {
+                node: slot.id.clone(),
+                error,
+            });
         }
         if let Some(f) = slot.out.finish.take() {
             self.finished.get_or_insert(f);

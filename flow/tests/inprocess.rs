@@ -137,3 +137,22 @@ fn the_tick_limit_ends_a_run_that_never_finishes() {
     assert_eq!(r, Outcome::TickLimit(10));
     assert_eq!(ex.ticks(), 10);
 }
+
+#[test]
+fn each_node_has_one_compute_time_per_tick_in_the_graphs_order() {
+    let text = common::GOOD.replace("ticks: 5", "ticks: 1000");
+    let df = graph(&text);
+    let mut ex = InProcess::new(&df, &common::registry()).unwrap_or_else(|e| panic!("{e}"));
+    ex.run(7, &mut |_: u64, _: &str, _: &str, _: &Msg| {})
+        .unwrap();
+    let times: Vec<(String, usize)> = ex
+        .compute_times()
+        .map(|(id, ns)| (id.to_string(), ns.len()))
+        .collect();
+    let order: Vec<(String, usize)> = df
+        .order()
+        .iter()
+        .map(|&n| (df.node(n).id().to_string(), 7))
+        .collect();
+    assert_eq!(times, order);
+}

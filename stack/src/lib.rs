@@ -18,7 +18,7 @@ pub mod scenario;
 
 pub use fleet_sim::{FleetRun, FleetSim, ForkliftRun, run_fleet};
 pub use rehearsal::{Rehearsal, run_rehearsal};
-pub use scenario::{ScenarioRun, run_scenario};
+pub use scenario::{NodeTimes, ScenarioRun, run_scenario};
 
 use flow::Registry;
 

@@ -20,6 +20,18 @@ pub struct ScenarioRun {
     pub ticks: u64,
     /// Set when a node failed and the run was cut short.
     pub error: Option<String>,
+    /// Each node's compute time per tick, in the graph's order (`forkflow bench sim`'s budget).
+    pub compute: Vec<NodeTimes>,
+}
+
+/// One node's compute time in each tick of a run, ns (the in-process executor's measure: its
+/// inputs and its tick, without routing).
+#[derive(Debug, Clone)]
+pub struct NodeTimes {
+    /// The node's id.
+    pub id: String,
+    /// One entry per tick.
+    pub ns: Vec<u64>,
 }
 
 impl ScenarioRun {
@@ -127,6 +139,13 @@ pub fn run_scenario(
     let outcome = ex.run(max_ticks, observer);
     let wall = started.elapsed().as_secs_f64();
     let world = slot.lock().ok().and_then(|mut s| s.take());
+    let compute = ex
+        .compute_times()
+        .map(|(id, ns)| NodeTimes {
+            id: id.to_string(),
+            ns: ns.to_vec(),
+        })
+        .collect();
     let (mut report, error) = judged(outcome, scenario, world.as_ref());
     report.wall_time_s = wall;
     Ok(ScenarioRun {
@@ -134,6 +153,7 @@ pub fn run_scenario(
         world,
         ticks: ex.ticks(),
         error,
+        compute,
     })
 }
 

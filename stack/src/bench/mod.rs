@@ -4,4 +4,5 @@
 //!   the bare wake-up floor, publisher and subscriber in separate processes (the program
 //!   re-executes itself as the subscriber: its `main` calls [`transport::main_hook`] first).
 
+pub mod sim;
 pub mod transport;
