@@ -253,8 +253,10 @@ pub fn free_distance_until(
     if grid.cell_of(from).is_none() {
         return 0.0;
     }
-    // No ray inside the grid is longer than its diagonal.
-    let diagonal_m = f64::from(grid.width).hypot(f64::from(grid.height)) * res;
+    // No ray inside the grid is longer than its diagonal (a bound: `sqrt` of the exact integer
+    // sum, not the slower `hypot`, which guards against overflow that u32 sides cannot reach).
+    let (w, h) = (f64::from(grid.width), f64::from(grid.height));
+    let diagonal_m = (w * w + h * h).sqrt() * res;
     let len_m = max_m.min(diagonal_m + res);
     let a = (
         (from.x - grid.origin.x) / res,

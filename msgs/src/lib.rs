@@ -129,6 +129,37 @@ pub struct LaserScan {
 // SAFETY: all fields are zeroable.
 unsafe impl bytemuck::Zeroable for LaserScan {}
 
+/// The beams' directions of a scan in its sensor's frame, `(sin, cos)` of
+/// `angle_min + i · angle_increment` (in `f64`) for beam `i`: computed once and kept while the
+/// scan's angles and beam count stay the same, as they do from one revolution of a scanner to the
+/// next (a thousand `sin_cos` a scan cost more than the rest of reading it). The one definition of
+/// a beam's angle for every reader of scans.
+#[derive(Debug, Clone, Default)]
+pub struct BeamDirections {
+    /// `angle_min` and `angle_increment` (their bits) and the beam count the table is for.
+    key: (u32, u32, usize),
+    dirs: Vec<(f64, f64)>,
+}
+
+impl BeamDirections {
+    /// The directions of `scan`'s beams, one per range.
+    pub fn of(&mut self, scan: &LaserScan) -> &[(f64, f64)] {
+        let key = (
+            scan.angle_min.to_bits(),
+            scan.angle_increment.to_bits(),
+            scan.ranges.len(),
+        );
+        if key != self.key || self.dirs.len() != key.2 {
+            let (a0, inc) = (f64::from(scan.angle_min), f64::from(scan.angle_increment));
+            self.dirs.clear();
+            self.dirs
+                .extend((0..key.2).map(|i| (a0 + i as f64 * inc).sin_cos()));
+            self.key = key;
+        }
+        &self.dirs
+    }
+}
+
 /// Obstacle points from one scan, in the frame of the header.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

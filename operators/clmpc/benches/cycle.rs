@@ -1,5 +1,6 @@
 //! One CLMPC cycle (projection, tolerances, speed law, q/b, solve, outputs) at n = 20, 40, 80
-//! steps over the 2 m horizon: Clarabel updated in place, Clarabel rebuilt every cycle (both in
+//! steps over the 2 m horizon: Clarabel updated in place (beside it the same without iterative
+//! refinement of its KKT solves, a candidate), Clarabel rebuilt every cycle (both in
 //! the sparse and the condensed formulation), and (with `--features osqp`) OSQP updated in place
 //! and warm-started.
 //!
@@ -12,76 +13,15 @@
 //!
 //! A dynamic-corridor case (free-space probe) is measured at n = 20.
 
+mod common;
+
 use clmpc::{
-    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Corridor, Direction, Formulation, Pose,
-    QpBackend, ReferencePath, Status, Strategy,
+    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Corridor, Formulation, Pose, QpBackend,
+    ReferencePath, Status, Strategy,
 };
+use common::{CORRIDOR, input, manoeuvre, params};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-
-fn params(n: usize) -> ClmpcParams {
-    let step_m = 2.0 / n as f64;
-    ClmpcParams {
-        step_m,
-        probe_spacing_m: 0.05,
-        ..ClmpcParams::default()
-    }
-}
-
-fn input<'a>(path: &'a ReferencePath, corridor: Corridor<'a>) -> ClmpcInput<'a> {
-    ClmpcInput {
-        pose: Pose {
-            x_m: 3.0,
-            y_m: 0.8,
-            yaw_rad: -0.1,
-        },
-        speed_mps: 1.0,
-        path: Some(path),
-        direction: Direction::Forward,
-        dt_s: 0.05,
-        corridor,
-        cost_ahead: 0,
-    }
-}
-
-const CORRIDOR: Corridor<'static> = Corridor::Constant {
-    left_m: 1.5,
-    right_m: 1.5,
-};
-
-/// The poses of the closed-loop lateral-offset run (default controller, exact unicycle).
-fn manoeuvre(path: &ReferencePath) -> Vec<Pose> {
-    let mut mpc = Clmpc::new(ClmpcParams::default()).unwrap();
-    let mut pose = Pose {
-        x_m: 0.0,
-        y_m: 1.0,
-        yaw_rad: 0.0,
-    };
-    let mut poses = Vec::new();
-    for _ in 0..240 {
-        poses.push(pose);
-        let out = mpc.step(&ClmpcInput {
-            pose,
-            ..input(path, CORRIDOR)
-        });
-        let (v, w) = (out.command.v_mps, out.command.omega_radps);
-        let yaw1 = pose.yaw_rad + w * 0.05;
-        pose = if w.abs() < 1e-12 {
-            Pose {
-                x_m: pose.x_m + v * 0.05 * pose.yaw_rad.cos(),
-                y_m: pose.y_m + v * 0.05 * pose.yaw_rad.sin(),
-                yaw_rad: yaw1,
-            }
-        } else {
-            Pose {
-                x_m: pose.x_m + v / w * (yaw1.sin() - pose.yaw_rad.sin()),
-                y_m: pose.y_m - v / w * (yaw1.cos() - pose.yaw_rad.cos()),
-                yaw_rad: yaw1,
-            }
-        };
-    }
-    poses
-}
 
 fn bench_backend<B: QpBackend>(
     c: &mut Criterion,
@@ -136,6 +76,16 @@ fn cycle(c: &mut Criterion) {
     let sparse = Formulation::Sparse;
     let condensed = Formulation::Condensed;
     bench_backend(c, "sparse/clarabel_update", sparse, update, &path, &poses);
+    // The candidate: no iterative refinement of the KKT solves.
+    let unrefined = || ClarabelBackend::with_refinement(Strategy::UpdateInPlace, false);
+    bench_backend(
+        c,
+        "sparse/clarabel_update_unrefined",
+        sparse,
+        unrefined,
+        &path,
+        &poses,
+    );
     bench_backend(c, "sparse/clarabel_rebuild", sparse, rebuild, &path, &poses);
     bench_backend(
         c,
@@ -157,6 +107,25 @@ fn cycle(c: &mut Criterion) {
     {
         let osqp = clmpc::backend::OsqpBackend::default;
         bench_backend(c, "sparse/osqp_update", sparse, osqp, &path, &poses);
+        // The same tolerance both ways: Clarabel at OSQP's 1e-5, OSQP at Clarabel's 1e-8.
+        let clarabel_1e5 = || ClarabelBackend::new(Strategy::UpdateInPlace).with_tolerance(1e-5);
+        bench_backend(
+            c,
+            "sparse/clarabel_update_tol1e-5",
+            sparse,
+            clarabel_1e5,
+            &path,
+            &poses,
+        );
+        let osqp_1e8 = || clmpc::backend::OsqpBackend::with_tolerance(1e-8);
+        bench_backend(
+            c,
+            "sparse/osqp_update_tol1e-8",
+            sparse,
+            osqp_1e8,
+            &path,
+            &poses,
+        );
         bench_backend(c, "condensed/osqp_update", condensed, osqp, &path, &poses);
     }
 

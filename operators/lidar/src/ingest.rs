@@ -119,6 +119,7 @@ pub enum ScanError {
 pub struct LidarIngest {
     params: LidarParams,
     totals: ScanTotals,
+    beams: msgs::BeamDirections,
 }
 
 impl LidarIngest {
@@ -128,6 +129,7 @@ impl LidarIngest {
         Ok(Self {
             params,
             totals: ScanTotals::default(),
+            beams: msgs::BeamDirections::default(),
         })
     }
 
@@ -161,7 +163,7 @@ impl LidarIngest {
         ctx: &ScanContext,
         out: &mut ObstaclePoints,
     ) -> Result<ScanStats, ScanError> {
-        match ingest(&self.params, scan, ctx, out) {
+        match ingest(&self.params, scan, self.beams.of(scan), ctx, out) {
             Ok(stats) => {
                 self.totals.scans += 1;
                 self.totals.beams += stats;
@@ -179,9 +181,11 @@ fn finite_pose(p: Pose2) -> bool {
     p.x.is_finite() && p.y.is_finite() && p.yaw.is_finite()
 }
 
+/// `dirs`: the beams' directions ([`msgs::BeamDirections`]).
 fn ingest(
     params: &LidarParams,
     scan: &LaserScan,
+    dirs: &[(f64, f64)],
     ctx: &ScanContext,
     out: &mut ObstaclePoints,
 ) -> Result<ScanStats, ScanError> {
@@ -216,11 +220,8 @@ fn ingest(
         beams: scan.ranges.len() as u64,
         ..ScanStats::default()
     };
-    let angle_min = f64::from(scan.angle_min);
-    let increment = f64::from(scan.angle_increment);
-    for (i, &r) in scan.ranges.iter().enumerate() {
+    for (&r, &(sin, cos)) in scan.ranges.iter().zip(dirs) {
         let r = f64::from(r);
-        let (sin, cos) = (angle_min + i as f64 * increment).sin_cos();
         let (list, point, count) = if r.is_nan() {
             stats.nan += 1;
             continue;

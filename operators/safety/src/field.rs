@@ -175,16 +175,21 @@ fn finite(x: f64) -> f64 {
 /// The scan's returns as points in the body frame (the sensor's mount applied), without the
 /// ones inside `body` grown by `padding_m` (the truck's own chassis, forks and load) and without
 /// beams that saw nothing.
-pub fn to_body_points(scan: &LaserScan, body: Footprint, padding_m: f64, out: &mut Vec<Point2>) {
+pub fn to_body_points(
+    scan: &LaserScan,
+    beams: &mut msgs::BeamDirections,
+    body: Footprint,
+    padding_m: f64,
+    out: &mut Vec<Point2>,
+) {
     out.clear();
     let m = scan.mount;
     let (ms, mc) = m.yaw.sin_cos();
-    for (i, &r) in scan.ranges.iter().enumerate() {
+    for (&r, &(sin, cos)) in scan.ranges.iter().zip(beams.of(scan)) {
         if !(r.is_finite() && r >= scan.range_min && r <= scan.range_max) {
             continue;
         }
-        let a = f64::from(scan.angle_min) + i as f64 * f64::from(scan.angle_increment);
-        let (sx, sy) = (f64::from(r) * a.cos(), f64::from(r) * a.sin());
+        let (sx, sy) = (f64::from(r) * cos, f64::from(r) * sin);
         let p = Point2::new(m.x + mc * sx - ms * sy, m.y + ms * sx + mc * sy);
         if !body.contains(p, padding_m) {
             out.push(p);

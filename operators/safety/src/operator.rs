@@ -58,6 +58,7 @@ pub struct SafetyOp {
     odom: Option<Odometry>,
     scan: Option<Box<LaserScan>>,
     points: Vec<Point2>,
+    beams: msgs::BeamDirections,
     /// Unknown until the bridge says: taken as loaded (the larger field).
     loaded: Option<bool>,
     seq: u64,
@@ -71,6 +72,7 @@ impl SafetyOp {
             odom: None,
             scan: None,
             points: Vec::new(),
+            beams: msgs::BeamDirections::default(),
             loaded: None,
             seq: 0,
         }
@@ -173,7 +175,7 @@ impl Operator for SafetyOp {
             (SCAN, MsgRef::Scan(s)) => {
                 let body = self.guard.params().footprint(self.loaded());
                 let padding = self.guard.params().padding_m;
-                to_body_points(s, body, padding, &mut self.points);
+                to_body_points(s, &mut self.beams, body, padding, &mut self.points);
                 msgs::keep_latest(&mut self.scan, s);
                 let now = s.header.stamp_ns;
                 // A tracker that has fallen silent: said on every scan until it speaks again. No

@@ -17,6 +17,13 @@ pub enum Strategy {
 }
 
 /// Clarabel, with presolve off so that in-place updates are always allowed.
+///
+/// Clarabel refines each KKT solve (residual steps correcting its static regularisation, 1e-8 on
+/// the diagonal). Without it ([`ClarabelBackend::with_refinement`]) the cycle is about 1.6× as
+/// fast for the same iterations and tolerances (`cargo bench -p clmpc --bench peers`), but the
+/// closed loop drives other trajectories, and on one generated corridor of a thousand one of
+/// them reaches a back-out that reverses into a wall: the tracker keeps refinement until that
+/// back-out is fixed (docs/benchmarks.md).
 pub struct ClarabelBackend {
     strategy: Strategy,
     settings: DefaultSettings<f64>,
@@ -41,13 +48,21 @@ impl Default for ClarabelBackend {
 }
 
 impl ClarabelBackend {
-    /// A backend with the given strategy and quiet default settings (tolerances 1e-8).
+    /// A backend with the given strategy, quiet, Clarabel's default tolerances (1e-8) and
+    /// iterative refinement.
     pub fn new(strategy: Strategy) -> Self {
+        Self::with_refinement(strategy, true)
+    }
+
+    /// Like [`ClarabelBackend::new`], with Clarabel's iterative refinement on (its default and
+    /// the tracker's) or off (the faster candidate the benchmarks measure).
+    pub fn with_refinement(strategy: Strategy, refine: bool) -> Self {
         let settings = DefaultSettings::<f64> {
             verbose: false,
             presolve_enable: false,
             input_sparse_dropzeros: false,
             max_iter: 100,
+            iterative_refinement_enable: refine,
             ..DefaultSettings::default()
         };
         Self {
@@ -57,6 +72,15 @@ impl ClarabelBackend {
             x: Vec::new(),
             iterations: 0,
         }
+    }
+
+    /// The same with tolerance `tol` on the duality gap (absolute and relative) and on the
+    /// residuals, instead of Clarabel's 1e-8: for comparing with a peer at its tolerance.
+    pub fn with_tolerance(mut self, tol: f64) -> Self {
+        self.settings.tol_gap_abs = tol;
+        self.settings.tol_gap_rel = tol;
+        self.settings.tol_feas = tol;
+        self
     }
 
     /// The strategy in use.

@@ -25,11 +25,18 @@ impl std::fmt::Debug for OsqpBackend {
 
 impl Default for OsqpBackend {
     fn default() -> Self {
+        Self::with_tolerance(1e-5)
+    }
+}
+
+impl OsqpBackend {
+    /// OSQP with absolute and relative tolerance `eps`, polishing and warm start.
+    pub fn with_tolerance(eps: f64) -> Self {
         Self {
             settings: Settings::default()
                 .verbose(false)
-                .eps_abs(1e-5)
-                .eps_rel(1e-5)
+                .eps_abs(eps)
+                .eps_rel(eps)
                 .polish(true)
                 .warm_start(true)
                 .max_iter(10_000),
