@@ -127,7 +127,9 @@ pub enum Command {
     /// (`run --record`); `fleet` — the fleet manager
     /// at fleet scale (exit 1 if any row has a conflict or a deadlock); `sim` — the in-process
     /// simulator's real-time factor for every shipped scenario and a fixed set of generated
-    /// corridors, with each node's share of the tick (exit 1 if a node failed).
+    /// corridors, with each node's share of the tick (exit 1 if a node failed); `loop` — each
+    /// node's compute per tick in process beside the same as processes (`forkflow run`), and the
+    /// loop's latency against the in-process tick.
     Bench {
         /// What to measure.
         #[arg(value_enum)]
@@ -135,10 +137,12 @@ pub enum Command {
         /// One JSON line per row (transport: transport, bytes, p50_us, p99_us, msgs_per_s;
         /// monitoring: mode, p50_us, p99_us, loops; fleet: nodes, robots, missions_per_hour,
         /// mean_wait_s, p99_wait_s, conflicts, deadlocks, decision_p50_ms, decision_p99_ms, …;
-        /// sim: scenario, generated, success, budget, then one summary line).
+        /// sim: scenario, generated, success, budget, then one summary line; loop: speed, rounds,
+        /// in_process_tick_p50_us, in_process_tick_p99_us, loop_p50_us, loop_p99_us, loops,
+        /// runtime_ratio_p99, nodes).
         #[arg(long)]
         json: bool,
-        /// monitoring, sim: the graph to run (one machine).
+        /// monitoring, sim, loop: the graph to run (one machine).
         #[arg(long, default_value = "dataflow.yml")]
         dataflow: PathBuf,
         /// sim: the folder of shipped scenarios (`*.yml`).
@@ -150,10 +154,10 @@ pub enum Command {
         /// sim: the generated corridors' family.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// monitoring: the pace of its runs.
+        /// monitoring, loop: the pace of its runs.
         #[arg(long, default_value_t = 5.0)]
         speed: f64,
-        /// monitoring: runs of each mode, in turn (the figures are their medians).
+        /// monitoring, loop: runs of each mode, in turn (the figures are their medians).
         #[arg(long, default_value_t = 3)]
         rounds: usize,
         /// fleet: one small case (1k nodes, 10 robots, 1 simulated hour) instead of the table.
@@ -425,6 +429,9 @@ pub enum BenchWhat {
     /// The simulator in process: the real-time factor of each shipped scenario and of a fixed
     /// set of generated corridors, and each node's share of the tick.
     Sim,
+    /// Where the loop's time goes: each node's compute per tick in process and as processes, and
+    /// the loop's latency against the in-process tick.
+    Loop,
 }
 
 /// Runs a command; returns the process exit code.
@@ -502,6 +509,14 @@ pub fn run(cli: Cli) -> u8 {
             seed,
             ..
         } => crate::bench_sim::run(&dataflow, &scenarios, generated, seed, json),
+        Command::Bench {
+            what: BenchWhat::Loop,
+            json,
+            dataflow,
+            speed,
+            rounds,
+            ..
+        } => crate::bench_loop::run(&dataflow, speed, rounds, json),
         Command::Node {
             id,
             dataflow,

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod bench_fleet;
+pub mod bench_loop;
 pub mod bench_monitoring;
 pub mod bench_sim;
 pub mod certs;

@@ -165,6 +165,8 @@ pub fn run_graph_file(
                 let mut r = v["report"].clone();
                 if let Some(o) = r.as_object_mut() {
                     o.insert("pacing".into(), v["pacing"].clone());
+                    o.insert("compute_us".into(), v["compute_us"].clone());
+                    o.insert("loop_latency_us".into(), v["loop_latency_us"].clone());
                 }
                 println!("{r}");
             } else {
@@ -228,6 +230,7 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
         speed,
         tick: Duration::from_millis(tick_ms),
         report: std::env::var_os("FORKFLOW_REPORT").map(Into::into),
+        stats: std::env::var_os("FORKFLOW_STATS").map(Into::into),
         router: std::env::var("FORKFLOW_ZENOH").ok(),
         restarts: std::env::var("FORKFLOW_RESTARTS")
             .ok()
@@ -257,6 +260,15 @@ fn print_process_figures(v: &serde_json::Value) {
                 h["p50_us"], h["p99_us"], h["max_us"], h["n"]
             );
         }
+    }
+    if let Some(nodes) = v["compute_us"].as_object()
+        && !nodes.is_empty()
+    {
+        let list: Vec<String> = nodes
+            .iter()
+            .map(|(n, h)| format!("{n} {}/{}", h["p50_us"], h["p99_us"]))
+            .collect();
+        println!("  compute per tick     (p50/p99 µs) {}", list.join(", "));
     }
     let m = &v["memory"];
     if let Some(peaks) = m["peak_rss_kb"].as_object() {

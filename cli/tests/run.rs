@@ -103,6 +103,36 @@ fn default_graph_as_processes_completes_the_scenario_like_the_in_process_run() {
         run["distance_m"].as_f64().unwrap(),
     );
     assert!((a - b).abs() < 0.05 * a, "sim {a} m, run {b} m");
+    // Each node measured its compute per tick and wrote it at exit: one figure per node, over at
+    // least most of the scenario's ticks (each node ticks on its own clock, from its start to its
+    // stop, so a little longer than the scenario).
+    let compute = run["compute_us"].as_object().expect("compute_us");
+    let ticks = run["sim_time_s"].as_f64().unwrap() / 0.05;
+    for id in [
+        "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety",
+    ] {
+        let h = &compute[id];
+        let n = h["n"].as_f64().unwrap();
+        assert!(
+            n > 0.8 * ticks && n < 3.0 * ticks,
+            "{id}: {n} ticks for {ticks}: {h}"
+        );
+        assert!(
+            h["p50_us"].as_u64().unwrap() <= h["p99_us"].as_u64().unwrap(),
+            "{id}: {h}"
+        );
+    }
+    // The costmap's work (one grid per scan) is far above the mission source's (nothing a tick).
+    assert!(
+        compute["costmap"]["p50_us"].as_u64().unwrap()
+            > compute["mission"]["p50_us"].as_u64().unwrap() + 20,
+        "{compute:?}"
+    );
+    assert_eq!(
+        run["loop_latency_us"]["cmd"]["n"].as_u64().map(|n| n > 0),
+        Some(true),
+        "{run}"
+    );
 }
 
 #[test]

@@ -121,7 +121,8 @@ fn child_spec(
                 .map(|p| p.to_string())
                 .unwrap_or_else(|| "{}".into()),
         )
-        .env("FORKFLOW_REPORT", &report);
+        .env("FORKFLOW_REPORT", &report)
+        .env("FORKFLOW_STATS", stats_file(opts, node.id()));
     // An external program reaches the router with the machine's certificate.
     if let Some(t) = tls {
         command
@@ -291,6 +292,28 @@ fn watch_machines(
     ))
 }
 
+/// Where node `id` writes its operator's compute time per tick at exit.
+fn stats_file(opts: &RunOptions, id: &str) -> PathBuf {
+    opts.work_dir.join(format!("{id}.stats.json"))
+}
+
+/// `{node: {"n", "p50_us", "p99_us", "max_us"}}`: each node's compute time per tick, as it wrote
+/// it at exit (a node that wrote nothing — killed, or an external program — is left out).
+fn compute_of(opts: &RunOptions, ids: &[String]) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for id in ids {
+        let path = stats_file(opts, id);
+        let v = own_file(&path)
+            .then(|| std::fs::read_to_string(&path).ok())
+            .flatten()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+        if let Some(c) = v.as_ref().and_then(|v| v.get("compute_us")) {
+            m.insert(id.clone(), c.clone());
+        }
+    }
+    serde_json::Value::Object(m)
+}
+
 /// Runs the nodes of `opts.machine` as processes until one ends the run (here or on another
 /// machine of the graph), all exit, or the process is told to stop; returns how it ended.
 /// Nothing is left running.
@@ -309,6 +332,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;
     for id in &ids {
         let _ = std::fs::remove_file(opts.work_dir.join(format!("{id}.report.json")));
+        let _ = std::fs::remove_file(stats_file(opts, id));
         remove_traces(opts, id);
     }
     say(
@@ -448,6 +472,12 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
         std::thread::sleep(Duration::from_millis(10));
     };
     sup.stop(Duration::from_secs(2));
+    let mut end = end;
+    if let RunEnd::Finished(v) = &mut end
+        && let Some(o) = v.as_object_mut()
+    {
+        o.insert("compute_us".into(), compute_of(opts, &ids));
+    }
     if let Some(out) = &opts.record {
         record_run(df, opts, &machine, out, &err);
     }

@@ -27,6 +27,8 @@ pub struct NodeOptions {
     pub tick: Duration,
     /// Where to write the run's report if this node ends the run (set by the supervisor).
     pub report: Option<PathBuf>,
+    /// Where to write, at exit, the operator's compute time per tick (set by the supervisor).
+    pub stats: Option<PathBuf>,
     /// The zenoh endpoint of this machine's router (the supervisor's); default: the machine's
     /// first listen endpoint in the dataflow file.
     pub router: Option<String>,
@@ -45,6 +47,7 @@ impl Default for NodeOptions {
             speed: 1.0,
             tick: Duration::from_millis(50),
             report: None,
+            stats: None,
             router: None,
             restarts: 0,
             trace: None,
@@ -250,6 +253,7 @@ pub fn run_node(
     if let NodeExit::Finished(f) = &exit {
         write_report(opts, f, &stats, &pace);
     }
+    write_stats(opts, &stats);
     io.trace(TraceEvent::Stop);
     op.on_stop(&mut out);
     io.flush(&mut out, &mut stats)?;
@@ -510,11 +514,13 @@ fn deliver(
             msg: msg.to_owned(),
         });
     }
-    op.on_input(input.port, msg, out)
-        .map_err(|error| NodeError::Operator {
-            node: io.node.clone(),
-            error,
-        })
+    let started = Instant::now();
+    let r = op.on_input(input.port, msg, out);
+    stats.computed(started.elapsed(), false);
+    r.map_err(|error| NodeError::Operator {
+        node: io.node.clone(),
+        error,
+    })
 }
 
 /// The node's loop: what arrives goes to the operator as it comes, a tick every period, health
@@ -583,7 +589,10 @@ fn drive(
             };
             pace.tick(now, waited);
             io.trace(TraceEvent::Tick);
-            op.on_tick(out).map_err(|e| fail(&io.node, e))?;
+            let started = Instant::now();
+            let r = op.on_tick(out);
+            stats.computed(started.elapsed(), true);
+            r.map_err(|e| fail(&io.node, e))?;
             io.flush(out, stats)?;
             next_tick += period;
             if next_tick < now {
@@ -619,9 +628,25 @@ pub struct NodeStats {
     last_error: String,
     sent_at: crate::latency::StampRing,
     loops: Vec<(String, crate::latency::Histogram)>,
+    /// The operator's compute time per tick: what its inputs since the last tick and the tick
+    /// itself took (as the in-process executor counts a node's tick), without the links.
+    compute: crate::latency::Histogram,
+    /// Of the tick under way, so far.
+    compute_now: Duration,
 }
 
 impl NodeStats {
+    /// The operator spent `d` in a call; `tick` when the call was its tick, which closes the
+    /// tick's sum.
+    fn computed(&mut self, d: Duration, tick: bool) {
+        self.compute_now += d;
+        if tick {
+            self.compute
+                .record_us(self.compute_now.as_micros().min(u128::from(u64::MAX)) as u64);
+            self.compute_now = Duration::ZERO;
+        }
+    }
+
     fn sent(&mut self, stamp_ns: u64, at: Instant) {
         self.msgs_out += 1;
         self.sent_at.sent(stamp_ns, at);
@@ -722,6 +747,13 @@ impl Health {
             let _ = self.session.zenoh().put(self.key.clone(), bytes).wait();
         }
     }
+}
+
+/// `{"compute_us": {"n", "p50_us", "p99_us", "max_us"}}`, for the supervisor's report.
+fn write_stats(opts: &NodeOptions, stats: &NodeStats) {
+    let Some(path) = &opts.stats else { return };
+    let v = serde_json::json!({ "compute_us": stats.compute.summary() });
+    let _ = std::fs::write(path, v.to_string());
 }
 
 fn write_report(opts: &NodeOptions, f: &Finish, stats: &NodeStats, pace: &crate::pace::Pace) {
