@@ -50,36 +50,6 @@ fn parse_run(out: &str) -> Option<ProcessRun> {
     })
 }
 
-/// The scenario of the graph's one `sim_bridge` node (its `scenario` parameter, relative to the
-/// dataflow file).
-fn scenario_of(df: &Dataflow) -> Result<sim::Scenario, config::Diagnostics> {
-    let bridges: Vec<flow::NodeIndex> = df
-        .order()
-        .iter()
-        .copied()
-        .filter(|&i| df.node(i).operator() == Some("sim_bridge"))
-        .collect();
-    let [bridge] = bridges[..] else {
-        return Err(df
-            .source()
-            .error(format!(
-                "bench loop needs exactly one `sim_bridge` node, the graph has {}",
-                bridges.len()
-            ))
-            .into());
-    };
-    let p: sim_bridge::BridgeParams = df.params(bridge)?;
-    let Some(path) = p.scenario else {
-        return Err(df
-            .error_at_node(
-                bridge,
-                "the `sim_bridge` node names no `scenario`".to_string(),
-            )
-            .into());
-    };
-    sim::Scenario::load(df.resolve_path(&path))
-}
-
 /// `forkflow bench loop`: 0 when every run went through, 1 otherwise.
 pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
     if !(speed.is_finite() && speed > 0.0) || rounds == 0 {
@@ -99,7 +69,7 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         );
         return exit::BAD_INPUT;
     }
-    let scenario = match scenario_of(&df) {
+    let scenario = match stack::scenario::graph_scenario(&df) {
         Ok(s) => s,
         Err(e) => return exit::report(&e),
     };

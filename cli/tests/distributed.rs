@@ -331,7 +331,26 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
         "{robot_err}"
     );
     let (code, out, err) = offboard.finish(Duration::from_secs(30));
-    let on_offboard = assert_clean_success("offboard", code, &out, &err);
+    let mut on_offboard = assert_clean_success("offboard", code, &out, &err);
+    let mut on_robot = on_robot;
+    // Each side gives the compute of its own machine's nodes; the rest is the robot's result.
+    let nodes = |r: &mut serde_json::Value| -> Vec<String> {
+        let c = r.as_object_mut().and_then(|o| o.remove("compute_us"));
+        let mut ids: Vec<String> = c
+            .as_ref()
+            .and_then(|c| c.as_object())
+            .map(|o| o.keys().cloned().collect())
+            .unwrap_or_default();
+        ids.sort();
+        ids
+    };
+    assert_eq!(
+        nodes(&mut on_robot),
+        [
+            "bridge", "clmpc", "costmap", "fsm", "lidar", "planner", "safety"
+        ]
+    );
+    assert_eq!(nodes(&mut on_offboard), ["mission", "monitor"]);
     assert_eq!(
         on_offboard, on_robot,
         "the offboard side prints the robot's result"

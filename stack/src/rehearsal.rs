@@ -34,16 +34,7 @@ pub fn run_rehearsal(
     registry: &flow::Registry,
     observer: &mut dyn Observer,
 ) -> Result<Rehearsal, Diagnostics> {
-    let bridges: Vec<NodeIndex> = crate::scenario::nodes_of(df, "can_bridge").collect();
-    let [node] = bridges[..] else {
-        return Err(df
-            .source()
-            .error(format!(
-                "the graph needs exactly one `can_bridge` node to rehearse, it has {}",
-                bridges.len()
-            ))
-            .into());
-    };
+    let node = crate::scenario::the_node(df, "can_bridge", "to rehearse")?;
     let ctx = NodeContext { dataflow: df, node };
     let setup = can_bridge::setup(&ctx)?;
     if setup.params.bus != can_bridge::BusKind::Virtual {

@@ -52,6 +52,38 @@ pub(crate) fn nodes_of<'a>(df: &'a Dataflow, op: &'a str) -> impl Iterator<Item 
         .filter(move |&i| df.node(i).operator() == Some(op))
 }
 
+/// The graph's one node of operator `op`, or the error (at the file) saying how many it has and
+/// that `what` needs exactly one ("to simulate", …).
+pub fn the_node(df: &Dataflow, op: &str, what: &str) -> Result<NodeIndex, Diagnostics> {
+    let found: Vec<NodeIndex> = nodes_of(df, op).collect();
+    match found[..] {
+        [node] => Ok(node),
+        _ => Err(df
+            .source()
+            .error(format!(
+                "the graph needs exactly one `{op}` node {what}, it has {}",
+                found.len()
+            ))
+            .into()),
+    }
+}
+
+/// The scenario of the graph's one `sim_bridge` node: its `scenario` parameter, relative to the
+/// dataflow file (what `forkflow run` simulates).
+pub fn graph_scenario(df: &Dataflow) -> Result<Scenario, Diagnostics> {
+    let bridge = the_node(df, "sim_bridge", "to simulate")?;
+    let p: BridgeParams = df.params(bridge)?;
+    let Some(path) = p.scenario else {
+        return Err(df
+            .error_at_node(
+                bridge,
+                "the `sim_bridge` node names no `scenario`".to_string(),
+            )
+            .into());
+    };
+    Scenario::load(df.resolve_path(&path))
+}
+
 /// Cell size of a site map drawn from a world, m (the costmap's).
 pub const SITE_MAP_RESOLUTION_M: f64 = 0.05;
 
@@ -76,16 +108,7 @@ pub fn run_scenario(
     scenario: &Scenario,
     observer: &mut dyn Observer,
 ) -> Result<ScenarioRun, Diagnostics> {
-    let bridges: Vec<NodeIndex> = nodes_of(df, "sim_bridge").collect();
-    let [bridge] = bridges[..] else {
-        return Err(df
-            .source()
-            .error(format!(
-                "the graph needs exactly one `sim_bridge` node to simulate, it has {}",
-                bridges.len()
-            ))
-            .into());
-    };
+    let bridge = the_node(df, "sim_bridge", "to simulate")?;
     let bp: BridgeParams = df.params(bridge)?;
     let slot: Arc<Mutex<Option<World>>> = Arc::new(Mutex::new(None));
     let mut overrides: Vec<(String, Box<dyn Operator>)> = vec![(
