@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use can_bridge::BridgeStats;
-use flow::{Dataflow, Diagnostics, InProcess, NodeContext, NodeIndex, Observer, Operator};
+use flow::{Dataflow, Diagnostics, InProcess, NodeContext, Observer, Operator};
 use sim::{Report, World};
 
 use can_rehearsal::{DriveStats, build_bridge};
