@@ -53,6 +53,15 @@ pub const BACKOUT_M: f64 = 1.5;
 const BACKOUT_LEAVE_M: f64 = 0.2;
 /// Spacing of the driven path the planner keeps for backing out, m.
 pub const TRAIL_SPACING_M: f64 = 0.05;
+/// Half the box-blur window the back-out path is smoothed with, in trail points (0.5 m a side).
+///
+/// The trail is the pose every 5 cm with the pose's noise in it, a centimetre or two: tracked as
+/// it is, its chords turn by tenths of a radian within 5 cm, curvatures of several rad/m, more
+/// than the truck can steer, and the tracker's first input sits at its curvature limit on
+/// whichever side the last kink pointed — a back-out that turns off its trail and into a wall.
+const BACKOUT_BLUR_HALF: usize = 10;
+/// Every how many trail points the smoothed back-out path keeps one (0.2 m apart).
+const BACKOUT_KEEP_EVERY: usize = 4;
 /// Points of the driven path kept (10 m at [`TRAIL_SPACING_M`]).
 pub const TRAIL_POINTS: usize = 200;
 
@@ -278,6 +287,7 @@ impl LocalPlanner {
             last = p;
         }
         if length >= self.policy.min_progress_m {
+            smooth_backout(&mut out, known.grid);
             out.status = PlanStatus::Found;
             out.target = *out.points.last().unwrap_or(&here);
         } else {
@@ -487,6 +497,34 @@ fn truncate(points: &mut msgs::FixedVec<Point2, { msgs::MAX_PATH_POINTS }>, s_m:
     let _ = points.push(end);
 }
 
+/// The back-out path `out` blurred ([`BACKOUT_BLUR_HALF`], its ends kept, the blur narrowed
+/// wherever a segment would cross a lethal cell of `grid`) and thinned to every
+/// [`BACKOUT_KEEP_EVERY`]th point (the last one kept). Without a grid it stays as it is.
+fn smooth_backout(out: &mut Path, grid: Option<&CostGrid>) {
+    let Some(grid) = grid else { return };
+    let raw: Vec<Point2> = out.points.iter().copied().collect();
+    let not_lethal = Traversability {
+        threshold: cost::LETHAL - 1,
+        allow_unknown: true,
+    };
+    let mut blurred = Vec::with_capacity(raw.len());
+    crate::smooth::smooth_into(
+        &raw,
+        0,
+        BACKOUT_BLUR_HALF,
+        |a, b| crate::segment_clear(grid, not_lethal, a, b),
+        &mut crate::smooth::SmoothBuffers::default(),
+        &mut blurred,
+    );
+    let n = blurred.len();
+    out.points.clear();
+    for (i, &q) in blurred.iter().enumerate() {
+        if (i % BACKOUT_KEEP_EVERY == 0 || i + 1 == n) && out.points.push(q).is_err() {
+            break;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -660,8 +698,45 @@ mod tests {
         assert!(!p.holds());
     }
 
-    /// The back-out path is the driven path, from the forklift back along it, 1.5 m of it; it
-    /// is held for the whole Recover; less than 0.3 m driven is no path to back along.
+    /// The back-out path is the driven path, from the forklift back along it, 1.5 m of it
+    /// (smoothed: within a centimetre of it); it is held for the whole Recover; less than 0.3 m
+    /// driven is no path to back along.
+    #[test]
+    fn a_noisy_trail_gives_a_back_out_path_the_truck_can_steer() {
+        // Straight along x, the pose scattered ±2 cm across (a fixed pseudo-random sequence),
+        // one pose every 5 cm: its raw chords turn by several rad/m.
+        let (g, m) = (grid(|_| false), mission(25.0));
+        let mut p = planner();
+        let mut seed = 7u64;
+        let mut noise = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 33) as f64 / f64::from(1u32 << 31) - 0.5) * 0.04
+        };
+        let mut raw = Vec::new();
+        for i in 0..=60 {
+            let at = pose(1.0 + 0.05 * f64::from(i), noise());
+            raw.push(at.pose.position());
+            path_in(&mut p, NavState::Move, &g, &at, &m);
+        }
+        let turn_per_m = |pts: &[Point2]| {
+            pts.windows(3)
+                .map(|w| {
+                    let a = (w[1].y - w[0].y).atan2(w[1].x - w[0].x);
+                    let b = (w[2].y - w[1].y).atan2(w[2].x - w[1].x);
+                    msgs::wrap_angle(b - a).abs() / w[1].dist(w[0]).max(w[2].dist(w[1]))
+                })
+                .fold(0.0, f64::max)
+        };
+        assert!(turn_per_m(&raw) > 5.0, "the trail is not noisy: {}", turn_per_m(&raw));
+        let out = path_in(&mut p, NavState::Recover, &g, &pose(4.0, 0.0), &m);
+        assert_eq!(out.status, PlanStatus::Found);
+        // The back-out path turns by at most 0.5 rad/m (the truck steers 2 rad/m) and stays
+        // within the trail's scatter.
+        let turn = turn_per_m(&out.points[..]);
+        assert!(turn < 0.5, "{turn} rad/m: {:?}", &out.points[..]);
+        assert!(out.points.iter().all(|q| q.y.abs() <= 0.02), "{:?}", &out.points[..]);
+    }
+
     #[test]
     fn recover_backs_out_along_the_driven_path() {
         let (g, m) = (grid(|_| false), mission(25.0));
@@ -688,11 +763,17 @@ mod tests {
         assert_eq!(out.status, PlanStatus::Found);
         assert_eq!(out.points[0], at.pose.position());
         let len = msgs::polyline::length(&out.points);
-        assert!((len - BACKOUT_M).abs() < 1e-6, "{len}");
-        // Every point on the driven S (within the trail's 5 cm chords), x going back.
+        assert!((len - BACKOUT_M).abs() < 0.01 * BACKOUT_M, "{len}");
+        // Every point on the driven S (the blur over ±0.5 m moves it by y''·0.5²/6 at most,
+        // 0.9 cm on this S), x going back.
         for w in out.points.windows(2) {
             assert!(w[1].x < w[0].x);
-            assert!((w[1].y - y(w[1].x)).abs() < 0.002, "{:?}", w[1]);
+            assert!((w[1].y - y(w[1].x)).abs() < 0.01, "{:?}", w[1]);
+        }
+        // Thinned: a few points, none far apart (the first leg leaves at least 0.2 m).
+        assert!(out.points.len() < 12, "{}", out.points.len());
+        for w in out.points.windows(2) {
+            assert!(w[0].dist(w[1]) > 0.0 && w[0].dist(w[1]) < 0.4, "{w:?}");
         }
         assert!(out.target.x < 4.0 - 1.4 && out.target.x > 4.0 - 1.5);
         // Held while backing: the same path from wherever the forklift is along it.
