@@ -1,6 +1,6 @@
 //! One CLMPC cycle (projection, tolerances, speed law, q/b, solve, outputs) at n = 20, 40, 80
-//! steps over the 2 m horizon: Clarabel updated in place (beside it the same without iterative
-//! refinement of its KKT solves, a candidate), Clarabel rebuilt every cycle (both in
+//! steps over the 2 m horizon: Clarabel updated in place (beside it the same with Clarabel's
+//! default iterative refinement of its KKT solves), Clarabel rebuilt every cycle (both in
 //! the sparse and the condensed formulation), and (with `--features osqp`) OSQP updated in place
 //! and warm-started.
 //!
@@ -76,13 +76,13 @@ fn cycle(c: &mut Criterion) {
     let sparse = Formulation::Sparse;
     let condensed = Formulation::Condensed;
     bench_backend(c, "sparse/clarabel_update", sparse, update, &path, &poses);
-    // The candidate: no iterative refinement of the KKT solves.
-    let unrefined = || ClarabelBackend::with_refinement(Strategy::UpdateInPlace, false);
+    // The baseline: Clarabel's own default, iterative refinement of every KKT solve.
+    let refined = || ClarabelBackend::with_refinement(Strategy::UpdateInPlace, true);
     bench_backend(
         c,
-        "sparse/clarabel_update_unrefined",
+        "sparse/clarabel_update_refined",
         sparse,
-        unrefined,
+        refined,
         &path,
         &poses,
     );

@@ -3,7 +3,7 @@
 //! for a whole manoeuvre, round after round (the first contender of a round rotates), so a
 //! machine whose speed drifts during the run slows every contender alike. Prints each one's
 //! per-cycle median and p99, its mean QP iterations, and its median over the tracker's
-//! (Clarabel at 1e-8 with its iterative refinement).
+//! (Clarabel at 1e-8 without iterative refinement).
 //!
 //! `cargo bench -p clmpc --bench peers` (Clarabel only); `--features osqp` adds OSQP (needs
 //! cmake). `PEERS_ROUNDS` sets the rounds (default 30).
@@ -60,11 +60,11 @@ fn main() {
             contender(&path, sparse, ClarabelBackend::new(update)),
         ),
         (
-            "clarabel 1e-8, no refinement",
+            "clarabel 1e-8, iterative refinement",
             contender(
                 &path,
                 sparse,
-                ClarabelBackend::with_refinement(update, false),
+                ClarabelBackend::with_refinement(update, true),
             ),
         ),
         (
@@ -76,11 +76,11 @@ fn main() {
             ),
         ),
         (
-            "clarabel 1e-5, no refinement",
+            "clarabel 1e-5, iterative refinement",
             contender(
                 &path,
                 sparse,
-                ClarabelBackend::with_refinement(update, false).with_tolerance(1e-5),
+                ClarabelBackend::with_refinement(update, true).with_tolerance(1e-5),
             ),
         ),
     ];

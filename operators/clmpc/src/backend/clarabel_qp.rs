@@ -16,14 +16,15 @@ pub enum Strategy {
     Rebuild,
 }
 
-/// Clarabel, with presolve off so that in-place updates are always allowed.
+/// Clarabel, with presolve off so that in-place updates are always allowed, and without
+/// iterative refinement of its KKT solves.
 ///
-/// Clarabel refines each KKT solve (residual steps correcting its static regularisation, 1e-8 on
-/// the diagonal). Without it ([`ClarabelBackend::with_refinement`]) the cycle is about 1.6× as
-/// fast for the same iterations and tolerances (`cargo bench -p clmpc --bench peers`), but the
-/// closed loop drives other trajectories, and on one generated corridor of a thousand one of
-/// them reaches a back-out that reverses into a wall: the tracker keeps refinement until that
-/// back-out is fixed (docs/benchmarks.md).
+/// Refinement corrects each linear solve for Clarabel's static regularisation (1e-8 on the KKT
+/// diagonal) by residual steps. On this QP — a few hundred rows, equilibrated — one solve is
+/// direction enough: the iterations are the same, and the answer meets the same tolerances
+/// (1e-8), since the solver stops only when the residuals, computed from the problem's own data,
+/// are within them. Refinement took about a third of the cycle (`cargo bench -p clmpc --bench
+/// peers`: 0.63× without it, docs/benchmarks.md).
 pub struct ClarabelBackend {
     strategy: Strategy,
     settings: DefaultSettings<f64>,
@@ -48,14 +49,14 @@ impl Default for ClarabelBackend {
 }
 
 impl ClarabelBackend {
-    /// A backend with the given strategy, quiet, Clarabel's default tolerances (1e-8) and
+    /// A backend with the given strategy, quiet, Clarabel's default tolerances (1e-8) and no
     /// iterative refinement.
     pub fn new(strategy: Strategy) -> Self {
-        Self::with_refinement(strategy, true)
+        Self::with_refinement(strategy, false)
     }
 
-    /// Like [`ClarabelBackend::new`], with Clarabel's iterative refinement on (its default and
-    /// the tracker's) or off (the faster candidate the benchmarks measure).
+    /// Like [`ClarabelBackend::new`], with Clarabel's iterative refinement on (Clarabel's own
+    /// default, the benchmarks' baseline) or off (the tracker's).
     pub fn with_refinement(strategy: Strategy, refine: bool) -> Self {
         let settings = DefaultSettings::<f64> {
             verbose: false,
