@@ -709,7 +709,9 @@ mod tests {
         let mut p = planner();
         let mut seed = 7u64;
         let mut noise = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 33) as f64 / f64::from(1u32 << 31) - 0.5) * 0.04
         };
         let mut raw = Vec::new();
@@ -727,14 +729,22 @@ mod tests {
                 })
                 .fold(0.0, f64::max)
         };
-        assert!(turn_per_m(&raw) > 5.0, "the trail is not noisy: {}", turn_per_m(&raw));
+        assert!(
+            turn_per_m(&raw) > 5.0,
+            "the trail is not noisy: {}",
+            turn_per_m(&raw)
+        );
         let out = path_in(&mut p, NavState::Recover, &g, &pose(4.0, 0.0), &m);
         assert_eq!(out.status, PlanStatus::Found);
         // The back-out path turns by at most 0.5 rad/m (the truck steers 2 rad/m) and stays
         // within the trail's scatter.
         let turn = turn_per_m(&out.points[..]);
         assert!(turn < 0.5, "{turn} rad/m: {:?}", &out.points[..]);
-        assert!(out.points.iter().all(|q| q.y.abs() <= 0.02), "{:?}", &out.points[..]);
+        assert!(
+            out.points.iter().all(|q| q.y.abs() <= 0.02),
+            "{:?}",
+            &out.points[..]
+        );
     }
 
     #[test]
