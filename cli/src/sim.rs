@@ -292,9 +292,13 @@ fn run_one(
             return Err(exit::FAILED);
         }
     }
-    // The world (its whole trace) is not needed past its picture and trace: a batch of a
-    // thousand keeps only the reports.
-    let run = ScenarioRun { world: None, ..run };
+    // The world (its whole trace) and the nodes' per-tick times are not needed past the picture,
+    // the trace and the table: a batch of a thousand keeps only the reports.
+    let run = ScenarioRun {
+        world: None,
+        compute: Vec::new(),
+        ..run
+    };
     Ok(Done { run, notes })
 }
 

@@ -14,8 +14,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use clmpc::{
-    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Formulation, Pose, QpBackend, ReferencePath,
-    Status, Strategy,
+    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Pose, QpBackend, ReferencePath, Status,
+    Strategy,
 };
 use common::{CORRIDOR, input, manoeuvre, params};
 
@@ -88,7 +88,7 @@ fn main() {
     {
         use clmpc::backend::OsqpBackend;
         let condensed = ClmpcParams {
-            formulation: Formulation::Condensed,
+            formulation: clmpc::Formulation::Condensed,
             ..sparse
         };
         contenders.push((
@@ -104,7 +104,6 @@ fn main() {
             contender(&path, sparse, OsqpBackend::with_tolerance(1e-8)),
         ));
     }
-    let _ = Formulation::Sparse;
     let k = contenders.len();
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); k];
     let mut iterations = vec![0u64; k];
