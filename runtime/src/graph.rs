@@ -292,6 +292,18 @@ fn watch_machines(
     ))
 }
 
+/// Tells the other machines of the graph how the run ended. The report is said once: it waits
+/// for room in the links' queues (a dropped one would leave the other side running) and goes
+/// ahead of the data.
+fn tell_others(session: &RemoteSession, df: &Dataflow, report: &serde_json::Value) {
+    let _ = session
+        .zenoh()
+        .put(crate::report_key(df.robot()), report.to_string())
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .priority(zenoh::qos::Priority::InteractiveHigh)
+        .wait();
+}
+
 /// Where node `id` writes its operator's compute time per tick at exit.
 fn stats_file(opts: &RunOptions, id: &str) -> PathBuf {
     opts.work_dir.join(format!("{id}.stats.json"))
@@ -418,10 +430,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                             "reason": reason,
                             "report": serde_json::Value::Null,
                         });
-                        let _ = session
-                            .zenoh()
-                            .put(crate::report_key(df.robot()), v.to_string())
-                            .wait();
+                        tell_others(&session, df, &v);
                         finished = Some(v);
                     }
                     None => say(
@@ -441,11 +450,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
                     {
                         Some(v) => {
-                            // Tell the other machines how the run ended.
-                            let _ = session
-                                .zenoh()
-                                .put(crate::report_key(df.robot()), v.to_string())
-                                .wait();
+                            tell_others(&session, df, &v);
                             finished = Some(v);
                         }
                         None => say(&err, &format!("node `{id}` exited")),
