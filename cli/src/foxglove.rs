@@ -41,21 +41,40 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
             return exit::FAILED;
         }
     };
-    let server = match WebSocketServer::new()
-        .name("forkflow")
-        .bind(host, port)
-        .start_blocking()
-    {
-        Ok(s) => s,
+    // The user's address is the front's, which speaks both names of the protocol; the SDK's
+    // server listens behind it on a loopback port of its own.
+    let listener = match std::net::TcpListener::bind((host, port)) {
+        Ok(l) => l,
         Err(e) => {
             eprintln!("error: cannot listen on {host}:{port}: {e}");
             return exit::FAILED;
         }
     };
+    let server = match WebSocketServer::new()
+        .name("forkflow")
+        .bind("127.0.0.1", 0)
+        .start_blocking()
+    {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: the Foxglove server cannot listen on loopback: {e}");
+            return exit::FAILED;
+        }
+    };
+    let backend = std::net::SocketAddr::from(([127, 0, 0, 1], server.port()));
+    let front = match crate::foxglove_front::Front::start(listener, backend) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: cannot serve {host}:{port}: {e}");
+            return exit::FAILED;
+        }
+    };
     // Tests and scripts read the port from this line (with --port 0, a free one).
     println!(
-        "foxglove: ws://{host}:{} (open it in the Foxglove app); fed from {endpoint}",
-        server.port()
+        "foxglove: ws://{host}:{} (open it in Foxglove or Lichtblick: subprotocols {} and {}); fed from {endpoint}",
+        front.port(),
+        crate::foxglove_front::WEBSOCKET_V1,
+        crate::foxglove_front::SDK_V1,
     );
     let stop = runtime::node::stop_flag();
     let mut channels: HashMap<String, Arc<RawChannel>> = HashMap::new();
@@ -105,6 +124,7 @@ pub fn run(endpoint: &str, host: &str, port: u16, robot: Option<&str>) -> u8 {
             next_note += Duration::from_secs(5);
         }
     }
+    drop(front);
     server.stop().wait_blocking();
     exit::OK
 }

@@ -15,6 +15,7 @@ pub mod exit;
 pub mod fleet;
 pub mod fleet_file;
 pub mod foxglove;
+pub mod foxglove_front;
 pub mod graph;
 pub mod record;
 pub mod route;

@@ -127,6 +127,11 @@ impl Run {
                 break s;
             }
             if Instant::now() > deadline {
+                // What every process of the run was doing when it did not end, for the failure.
+                let threads = threads_below(self.child.id());
+                self.err.lock().unwrap().push_str(&format!(
+                    "[test] no exit within {timeout:?}; threads:\n{threads}"
+                ));
                 let _ = self.child.kill();
                 break self.child.wait().unwrap();
             }
@@ -154,6 +159,59 @@ impl Drop for Run {
             let _ = self.child.wait();
         }
     }
+}
+
+/// Every thread of process `root` and of its descendants: `pid/tid name state wchan`, one a
+/// line (from /proc).
+fn threads_below(root: u32) -> String {
+    let read = |p: String| std::fs::read_to_string(p).unwrap_or_default();
+    let mut parents: Vec<(u32, u32)> = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<u32>().ok()) else {
+            continue;
+        };
+        // `pid (comm) state ppid ...`: the fields after the last ')'.
+        let stat = read(format!("/proc/{pid}/stat"));
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if let Some(ppid) = ppid {
+            parents.push((pid, ppid));
+        }
+    }
+    let mut tree = vec![root];
+    let mut i = 0;
+    while i < tree.len() {
+        let p = tree[i];
+        tree.extend(parents.iter().filter(|(_, pp)| *pp == p).map(|(c, _)| *c));
+        i += 1;
+    }
+    let mut out = String::new();
+    for pid in tree {
+        let cmd = read(format!("/proc/{pid}/cmdline")).replace('\0', " ");
+        out.push_str(&format!("{pid}: {}\n", cmd.trim()));
+        for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let tid = t.file_name().to_string_lossy().into_owned();
+            let base = format!("/proc/{pid}/task/{tid}");
+            let stat = read(format!("{base}/stat"));
+            let state = stat
+                .rsplit_once(')')
+                .and_then(|(_, rest)| rest.split_whitespace().next())
+                .unwrap_or("?")
+                .to_string();
+            out.push_str(&format!(
+                "  {tid} {} {state} {}\n",
+                read(format!("{base}/comm")).trim(),
+                read(format!("{base}/wchan")).trim()
+            ));
+        }
+    }
+    out
 }
 
 fn sh(args: &[&str]) -> bool {
@@ -331,7 +389,12 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
         "{robot_err}"
     );
     let (code, out, err) = offboard.finish(Duration::from_secs(30));
-    let mut on_offboard = assert_clean_success("offboard", code, &out, &err);
+    let mut on_offboard = assert_clean_success(
+        "offboard",
+        code,
+        &out,
+        &format!("{err}\nthe robot's stderr:\n{robot_err}"),
+    );
     let mut on_robot = on_robot;
     // Each side gives the compute of its own machine's nodes; the rest is the robot's result.
     let nodes = |r: &mut serde_json::Value| -> Vec<String> {
@@ -1026,34 +1089,31 @@ fn a_run_recorded_from_its_start_replays_bit_for_bit_as_a_stack_in_place_of_its_
     let _ = std::fs::remove_file(&rec);
 }
 
-#[test]
-fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
-    use tungstenite::Message;
-    use tungstenite::client::IntoClientRequest;
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let (robot, endpoint, dataflow) = default_graph("fox");
-    let run = Run::start(&dataflow, "robot", 1.0, None);
-    // The bridge, once the run's router is up; it prints the port it listens on.
-    let deadline = Instant::now() + Duration::from_secs(30);
-    /// The bridge process, killed whatever happens to the test.
-    struct Fox(std::process::Child);
-    impl Drop for Fox {
-        fn drop(&mut self) {
-            let _ = self.0.kill();
-            let _ = self.0.wait();
-        }
+/// `forkflow foxglove` process, killed whatever happens to the test.
+struct Fox(std::process::Child);
+
+impl Drop for Fox {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
     }
-    let (fox, port) = loop {
+}
+
+/// `forkflow foxglove` fed from `endpoint`, once the run's router there is up, with the port it
+/// listens on (it prints it).
+fn start_foxglove(endpoint: &str, robot: &str) -> (Fox, u16) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
         let mut c = Command::new(env!("CARGO_BIN_EXE_forkflow"))
             .env("FORKFLOW_DEV_CA", common::dev_ca())
             .args([
                 "foxglove",
                 "--connect",
-                &endpoint,
+                endpoint,
                 "--port",
                 "0",
                 "--robot",
-                &robot,
+                robot,
             ])
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -1069,7 +1129,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
             .and_then(|r| r.split_whitespace().next())
             .and_then(|p| p.parse::<u16>().ok())
         {
-            break (Fox(c), port);
+            return (Fox(c), port);
         }
         let _ = c.wait();
         assert!(
@@ -1077,7 +1137,77 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
             "the Foxglove bridge never started: {line}"
         );
         std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn the_open_foxglove_client_from_npm_speaks_foxglove_websocket_v1_and_decodes_a_message() {
+    const TEST: &str =
+        "the_open_foxglove_client_from_npm_speaks_foxglove_websocket_v1_and_decodes_a_message";
+    let dir = match common::npm_client("foxglove") {
+        Ok(d) => d,
+        Err(why) => return common::skip(TEST, &why),
     };
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let (robot, endpoint, dataflow) = default_graph("foxnpm");
+    let run = Run::start(&dataflow, "robot", 1.0, None);
+    let (fox, port) = start_foxglove(&endpoint, &robot);
+    let topic = format!("forkflow/{robot}/fsm/state");
+    let out = Command::new("node")
+        .args(["client.mjs", &format!("ws://127.0.0.1:{port}"), &topic])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    drop(fox);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "the npm client failed: {stdout}\n{}\nthe run's stderr:\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        run.stderr()
+    );
+    let r = json_line(&stdout);
+    // It asked for the published name only, and the server agreed to it.
+    assert_eq!(r["protocol"], "foxglove.websocket.v1", "{r}");
+    assert_eq!(r["server"], "forkflow", "{r}");
+    let channels = r["channels"].as_array().unwrap();
+    let of = |schema: &str| {
+        channels
+            .iter()
+            .find(|c| c["schemaName"] == schema)
+            .map(|c| c["topic"].as_str().unwrap_or("").to_string())
+    };
+    assert_eq!(of("foxglove.FrameTransform").as_deref(), Some("/tf"), "{r}");
+    assert_eq!(
+        of("foxglove.LaserScan"),
+        Some(format!("/{robot}/scan")),
+        "{r}"
+    );
+    assert_eq!(
+        of("foxglove.Grid"),
+        Some(format!("/{robot}/costmap")),
+        "{r}"
+    );
+    let state = channels
+        .iter()
+        .find(|c| c["topic"] == topic.as_str())
+        .unwrap();
+    assert_eq!(state["encoding"], "json", "{r}");
+    assert_eq!(state["schemaName"], "forkflow.fsm_state", "{r}");
+    // Its decoding of the message is the stack's own FSM state.
+    let msg: msgs::Msg = serde_json::from_value(r["message"].clone()).unwrap();
+    assert!(matches!(msg, msgs::Msg::FsmState(_)), "{msg:?}");
+    drop(run);
+}
+
+#[test]
+fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
+    use tungstenite::Message;
+    use tungstenite::client::IntoClientRequest;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let (robot, endpoint, dataflow) = default_graph("fox");
+    let run = Run::start(&dataflow, "robot", 1.0, None);
+    let (fox, port) = start_foxglove(&endpoint, &robot);
     let stream = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
     stream
         .set_read_timeout(Some(Duration::from_secs(1)))

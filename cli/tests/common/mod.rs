@@ -109,3 +109,56 @@ pub fn pids_running(words: &[&str]) -> Vec<u32> {
     }
     found
 }
+
+/// A third-party npm client of the tests (`cli/tests/clients/<name>`: its package.json, lock
+/// and script), installed with `npm ci` under the target directory the first time and whenever
+/// its lock changes; returns the directory to run it from. `Err` says why it cannot be had (no
+/// Node or npm, or the registry unreachable): the caller skips, saying so where it is seen, or
+/// fails where `FORKFLOW_REQUIRE_CLIENTS` is set (CI, which installs them first).
+pub fn npm_client(name: &str) -> Result<PathBuf, String> {
+    let src = root().join("cli/tests/clients").join(name);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("third-party")
+        .join(name);
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let lock = std::fs::read(src.join("package-lock.json")).map_err(|e| e.to_string())?;
+    let installed = std::fs::read(dir.join("node_modules/.forkflow-lock")).ok();
+    for f in std::fs::read_dir(&src)
+        .map_err(|e| e.to_string())?
+        .flatten()
+    {
+        std::fs::copy(f.path(), dir.join(f.file_name())).map_err(|e| e.to_string())?;
+    }
+    if installed.as_deref() != Some(&lock[..]) {
+        let out = Command::new("npm")
+            .args(["ci", "--no-audit", "--no-fund", "--loglevel=error"])
+            .current_dir(&dir)
+            .output()
+            .map_err(|e| format!("no npm ({e})"))?;
+        if !out.status.success() {
+            return Err(format!(
+                "`npm ci` failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
+        }
+        std::fs::write(dir.join("node_modules/.forkflow-lock"), &lock)
+            .map_err(|e| e.to_string())?;
+    }
+    Command::new("node")
+        .arg("--version")
+        .output()
+        .map_err(|e| format!("no node ({e})"))?;
+    Ok(dir)
+}
+
+/// Says on the terminal (past the test harness's capture) that `test` was skipped and why —
+/// or fails it where `FORKFLOW_REQUIRE_CLIENTS` is set.
+pub fn skip(test: &str, why: &str) {
+    use std::io::Write;
+    if std::env::var_os("FORKFLOW_REQUIRE_CLIENTS").is_some() {
+        panic!(
+            "{test}: its third-party client is required here (FORKFLOW_REQUIRE_CLIENTS) but {why}"
+        );
+    }
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
+}
