@@ -12,9 +12,11 @@ robot: forklift-1
 
 machines:
   - name: robot
-    # Plain TCP, said so at start: the fleet manager and `fleet_link` do not speak mutual TLS yet
-    # (docs/known-limits.md). Loopback only; multicast scouting is always off.
-    zenoh: { listen: [tcp/127.0.0.1:7451], insecure: true }
+    # Mutual TLS, as every link: the development CA's `<robot>.robot` certificate unless `certs:`
+    # names the site's (docs/security.md). The `fleet_link` node and a shared simulated world
+    # present the same certificate to the fleet manager, whose router lets it put only this
+    # forklift's progress and footprint. Loopback only; multicast scouting is always off.
+    zenoh: { listen: [tls/127.0.0.1:7451] }
 
 nodes:
   # The world: the simulated forklift (the CAN bridge takes its place on a real truck).
@@ -80,7 +82,7 @@ nodes:
   # The link to the fleet manager (`forkflow fleet`, loopback by default).
   - id: link
     operator: fleet_link
-    params: { connect: tcp/127.0.0.1:7460 }
+    params: { connect: tls/127.0.0.1:7460 }
     inputs:
       progress: mission/progress
 

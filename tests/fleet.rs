@@ -135,10 +135,18 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet
         robots: vec!["forklift-1".into()],
         missions: 1,
         seed: 7,
-        listen: "tcp/127.0.0.1:0".into(),
+        listen: "tls/127.0.0.1:0".into(),
+        certs: None,
+        identity: None,
+        insecure: false,
+        graph: None,
         for_s: Some(for_s),
         speed: 1.0,
     };
+    // The manager and the forklift's link present the development CA's certificates.
+    transport::tls::set_development_dir(
+        std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("dev-ca"),
+    );
     let stop = Arc::new(AtomicBool::new(false));
     let (tx, rx) = std::sync::mpsc::channel();
     let manager = {
@@ -174,7 +182,7 @@ fn over_zenoh(for_s: f64, sim_s: f64, after_s: f64) -> (sim::World, stack::fleet
             (
                 "  # Section 3: the constrained linear MPC",
                 format!(
-                    "  - id: link\n    operator: fleet_link\n    params: {{ connect: tcp/127.0.0.1:{port} }}\n    inputs:\n      progress: mission/progress\n\n  # Section 3: the constrained linear MPC"
+                    "  - id: link\n    operator: fleet_link\n    params: {{ connect: tls/127.0.0.1:{port} }}\n    inputs:\n      progress: mission/progress\n\n  # Section 3: the constrained linear MPC"
                 ),
             ),
         ],

@@ -321,9 +321,20 @@ pub enum Command {
         /// Chooses the missions' stations.
         #[arg(long, default_value_t = 7)]
         seed: u64,
-        /// Where to listen (loopback unless a deployment says otherwise).
+        /// Where to listen (loopback unless a deployment says otherwise): `tls/…`, mutual TLS
+        /// under access control from the fleet; `tcp/…` only with --insecure.
         #[arg(long, default_value = runtime::fleet_link::DEFAULT_FLEET_ENDPOINT)]
         listen: String,
+        /// The directory of the site's certificates (`forkflow certs init`); without it, the
+        /// development CA's (made on first use, said so).
+        #[arg(long)]
+        certs: Option<PathBuf>,
+        /// The manager's certificate in --certs (default `fleet-manager`).
+        #[arg(long)]
+        identity: Option<String>,
+        /// Plain TCP (`--listen tcp/…`): anyone who reaches the router can give orders.
+        #[arg(long)]
+        insecure: bool,
         /// Give up after this long, s of the fleet's time.
         #[arg(long = "for")]
         for_s: Option<f64>,
@@ -631,6 +642,9 @@ pub fn run(cli: Cli) -> u8 {
             missions,
             seed,
             listen,
+            certs,
+            identity,
+            insecure,
             for_s,
             speed,
         } => crate::fleet::run(&stack::fleet_manager::FleetArgs {
@@ -639,6 +653,10 @@ pub fn run(cli: Cli) -> u8 {
             missions,
             seed,
             listen,
+            certs,
+            identity,
+            insecure,
+            graph: None,
             for_s,
             speed,
         }),

@@ -23,6 +23,33 @@ pub fn run(args: &FleetArgs) -> u8 {
         eprintln!("error: --listen {}: {e}", args.listen);
         return exit::BAD_INPUT;
     }
+    let tls = transport::remote::is_tls(&args.listen);
+    if !tls && !args.insecure {
+        eprintln!(
+            "error: --listen {} (add --insecure)",
+            stack::fleet_manager::insecure_refused(&args.listen)
+        );
+        return exit::BAD_INPUT;
+    }
+    if tls && args.insecure {
+        eprintln!(
+            "error: --insecure with --listen {}: plain TCP is `tcp/…`",
+            args.listen
+        );
+        return exit::BAD_INPUT;
+    }
+    if !tls && (args.certs.is_some() || args.identity.is_some()) {
+        eprintln!("error: --certs/--identity on a plain-TCP (--insecure) manager");
+        return exit::BAD_INPUT;
+    }
+    if let Err(e) = runtime::security::fleet_tls(
+        &args.listen,
+        args.certs.as_deref(),
+        args.identity.as_deref(),
+    ) {
+        eprintln!("error: the manager's certificate: {e}");
+        return exit::BAD_INPUT;
+    }
     let stop = std::sync::Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         let _ = signal_hook::flag::register(sig, stop.clone());
@@ -30,7 +57,17 @@ pub fn run(args: &FleetArgs) -> u8 {
     let mut ready = |port: Option<u16>| {
         eprintln!(
             "fleet: listening on {} for {}",
-            port.map_or(args.listen.clone(), |p| format!("tcp/127.0.0.1:{p}")),
+            // With `:0` the port it got.
+            match (
+                port,
+                transport::remote::check_endpoint(&args.listen, false, true)
+            ) {
+                (Some(p), Ok(mut addr)) => {
+                    addr.set_port(p);
+                    format!("{}/{addr}", if tls { "tls" } else { "tcp" })
+                }
+                _ => args.listen.clone(),
+            },
             args.robots.join(", ")
         );
     };

@@ -622,7 +622,28 @@ fn check_acl_prints_the_rules_generated_from_the_graph() {
         out.contains("deny everything else sent into the router"),
         "{out}"
     );
-    let (code, out, _) = forkflow(&["check", "dataflows/fleet_robot.yml", "--acl"]);
+    let insecure = common::variant(
+        "dataflows/fleet_robot.yml",
+        "forklift-1",
+        &[
+            (
+                "zenoh: { listen: [tls/127.0.0.1:7451] }",
+                "zenoh: { listen: [tcp/127.0.0.1:7451], insecure: true }".into(),
+            ),
+            (
+                "params: { connect: tls/127.0.0.1:7460 }",
+                "params: { connect: tcp/127.0.0.1:7460 }".into(),
+            ),
+            (
+                "../maps/factory.geojson",
+                common::root()
+                    .join("maps/factory.geojson")
+                    .to_string_lossy()
+                    .into_owned(),
+            ),
+        ],
+    );
+    let (code, out, _) = forkflow(&["check", &insecure.to_string_lossy(), "--acl"]);
     assert_eq!(code, 0, "{out}");
     assert!(
         out.contains("machine `robot` is `insecure: true`: plain TCP, no access control"),

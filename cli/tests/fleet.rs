@@ -18,6 +18,7 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let bin = env!("CARGO_BIN_EXE_forkflow");
     let manager = Command::new(bin)
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args([
             "fleet",
             "--map",
@@ -36,6 +37,7 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
         .spawn()
         .expect("forkflow fleet");
     let run = Command::new(bin)
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args([
             "run",
             "dataflows/fleet_robot.yml",
@@ -73,6 +75,7 @@ fn three_forklifts_as_processes_share_the_factory_under_the_manager() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let bin = env!("CARGO_BIN_EXE_forkflow");
     let run = Command::new(bin)
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args(["run", "dataflows/fleet.yml", "--speed", "5", "--json"])
         .current_dir(root())
         .stdout(Stdio::piped())
@@ -88,7 +91,7 @@ fn three_forklifts_as_processes_share_the_factory_under_the_manager() {
             "--once",
             "--json",
             "--connect",
-            "tcp/127.0.0.1:7460",
+            "tls/127.0.0.1:7460",
         ]);
         let mut robots: Vec<String> = if code == 0 {
             json_line(&out)["robots"]
@@ -187,6 +190,45 @@ fn a_bad_fleet_file_is_refused_located_with_nothing_started() {
             "{cmd} took long: nothing should start"
         );
     }
+    // Plain TCP is refused unless the file says `insecure: true` (at the endpoint), and so is
+    // `insecure: true` on a TLS endpoint (at the flag); the command line likewise.
+    for (listen, at) in [
+        ("listen: tcp/127.0.0.1:7460", "fleet.yml:3:11"),
+        (
+            "listen: tls/127.0.0.1:7460\n  insecure: true",
+            "fleet.yml:4:13",
+        ),
+    ] {
+        std::fs::write(
+            &file,
+            format!(
+                "fleet:\n  map: {}\n  {listen}\nforklifts:\n  graph: {}\n  robots: [a]\n  time_limit_s: 600\n",
+                maps.display(),
+                graph.display()
+            ),
+        )
+        .unwrap();
+        let (code, out, err) = forkflow(&["check", &path]);
+        assert_eq!(code, 2, "{listen}: {out}{err}");
+        assert!(
+            err.contains(at) && err.contains("insecure"),
+            "{listen}: {err}"
+        );
+    }
+    let maps = maps.to_string_lossy();
+    for (args, says) in [
+        (vec!["--listen", "tcp/127.0.0.1:7460"], "add --insecure"),
+        (
+            vec!["--listen", "tls/127.0.0.1:7460", "--insecure"],
+            "plain TCP is `tcp/…`",
+        ),
+    ] {
+        let mut cmd = vec!["fleet", "--map", &maps, "--robots", "a"];
+        cmd.extend(args.iter().copied());
+        let (code, out, err) = forkflow(&cmd);
+        assert_eq!(code, 2, "{cmd:?}: {out}{err}");
+        assert!(err.contains(says), "{cmd:?}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -273,4 +315,150 @@ fn the_fleet_file_checks_and_draws_the_manager_and_every_forklift() {
             "{out}"
         );
     }
+}
+
+/// The manager's router under access control from the fleet: another forklift's certificate
+/// (forklift-2's) cannot put forklift-1's progress (which would release its reservations or end
+/// its missions), its orders (which would steer it), or its footprint in the shared world; the
+/// same certificate's own progress goes through. A reader on the router with a watching tool's
+/// certificate sees what was let in.
+#[test]
+fn one_forklifts_certificate_cannot_put_anothers_orders_progress_or_footprint() {
+    use msgs::{Msg, MsgKind, MsgRef, zeroed_box};
+    use transport::tls::{Role, development_identity_in};
+    use zenoh::Wait;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let endpoint = format!("tls/127.0.0.1:{}", common::free_port());
+    let mut manager = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
+        .args([
+            "fleet",
+            "--map",
+            "maps/factory.geojson",
+            "--robots",
+            "forklift-1,forklift-2",
+            "--listen",
+            &endpoint,
+            "--for",
+            "60",
+        ])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("forkflow fleet");
+    let session = |name: &str, role: Role| {
+        let (id, _) = development_identity_in(&common::dev_ca(), name, role, &[]).unwrap();
+        transport::RemoteSession::open(&transport::RemoteConfig {
+            connect: vec![endpoint.clone()],
+            mode: transport::Mode::Client,
+            wait_to_connect: true,
+            tls: Some(id.tls),
+            ..transport::RemoteConfig::default()
+        })
+        .unwrap()
+    };
+    let reader = session("fleet-reader", Role::Monitor);
+    let key = |robot: &str, node: &str, output: &str| {
+        transport::LinkName::new(robot, node, output).unwrap()
+    };
+    let progress_1 = key("forklift-1", "fleet-link", "progress");
+    let progress_2 = key("forklift-2", "fleet-link", "progress");
+    let orders_1 = key("forklift-1", "fleet-manager", "orders");
+    let read =
+        |k: &transport::LinkName, kind: MsgKind| reader.subscriber(k, kind, 100_000).unwrap();
+    let (p1, p2, o1) = (
+        read(&progress_1, MsgKind::FleetProgress),
+        read(&progress_2, MsgKind::FleetProgress),
+        read(&orders_1, MsgKind::FleetOrders),
+    );
+    let world = reader
+        .zenoh()
+        .declare_subscriber(runtime::world_key("forklift-1"))
+        .wait()
+        .unwrap();
+    let intruder = session("forklift-2.robot", Role::Robot);
+    let publisher = |k: &transport::LinkName, kind: MsgKind| intruder.publisher(k, kind).unwrap();
+    let (to_p1, to_p2, to_o1) = (
+        publisher(&progress_1, MsgKind::FleetProgress),
+        publisher(&progress_2, MsgKind::FleetProgress),
+        publisher(&orders_1, MsgKind::FleetOrders),
+    );
+    // Marked, to tell them from the manager's own orders to forklift-1.
+    const MARK: f64 = 4321.0;
+    let mut progress = zeroed_box::<msgs::FleetProgress>();
+    progress.grant = 1;
+    progress.along_m = MARK;
+    progress.done = 1;
+    let progress: Msg = progress.into();
+    let mut orders = zeroed_box::<msgs::FleetOrders>();
+    orders.grant = 99;
+    orders.limit_m = MARK;
+    let orders: Msg = orders.into();
+    // Its own progress reaches the reader once the links are up; then the rest is sent.
+    let t0 = Instant::now();
+    let mut own = 0;
+    while own == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "forklift-2's own progress never got through"
+        );
+        let _ = to_p2.publish(progress.as_ref());
+        std::thread::sleep(Duration::from_millis(50));
+        while p2.try_recv().is_some() {
+            own += 1;
+        }
+    }
+    let n = 2_000;
+    let mut sent = [0u32; 3];
+    for _ in 0..n {
+        for (i, (p, m)) in [(&to_p1, &progress), (&to_o1, &orders)]
+            .into_iter()
+            .enumerate()
+        {
+            if matches!(
+                p.publish(m.as_ref()),
+                Ok(transport::remote::Published::Sent { .. })
+            ) {
+                sent[i] += 1;
+            }
+        }
+        intruder
+            .zenoh()
+            .put(runtime::world_key("forklift-1"), vec![0u8; 48])
+            .wait()
+            .unwrap();
+        sent[2] += 1;
+        let _ = to_p2.publish(progress.as_ref());
+    }
+    std::thread::sleep(Duration::from_secs(1));
+    let marked = |s: &transport::RemoteSubscriber| {
+        let mut k = 0;
+        while let Some(m) = s.try_recv() {
+            match m.as_ref() {
+                MsgRef::FleetProgress(p) if p.along_m == MARK => k += 1,
+                MsgRef::FleetOrders(o) if o.limit_m == MARK => k += 1,
+                _ => {}
+            }
+        }
+        k
+    };
+    let mut own_after = 0;
+    while p2.try_recv().is_some() {
+        own_after += 1;
+    }
+    let got = [marked(&p1), marked(&o1), world.drain().count()];
+    let _ = manager.kill();
+    let _ = manager.wait();
+    // Everything was put (a subscriber matched each key), none of it was let in.
+    assert_eq!(sent, [n, n, n], "the intruder's puts did not all go out");
+    assert_eq!(
+        got,
+        [0, 0, 0],
+        "let in: progress, orders, footprints of forklift-1"
+    );
+    assert!(
+        own_after > n as usize / 2,
+        "forklift-2's own progress: {own_after} of {n}"
+    );
 }

@@ -280,7 +280,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
         "--robot",
         &robot,
         "--listen",
-        "tcp/127.0.0.1:0",
+        "tls/127.0.0.1:0",
         "--set",
         "bridge.home=nowhere",
     ]);

@@ -2,7 +2,9 @@
 //! manager's latest orders to the `route` node (`orders` output) and puts the `route` node's
 //! progress on the network (`progress` input), on the keys of [`orders_key`] and
 //! [`progress_key`]. Like a bridge it does I/O; like every zenoh session here it scouts nothing
-//! and connects only where it is told (loopback unless the dataflow says otherwise).
+//! and connects only where it is told (loopback unless the dataflow says otherwise). It presents
+//! its machine's certificate (mutual TLS), and the manager's router lets that certificate put
+//! this robot's progress only ([`crate::security::fleet_acl`]).
 //!
 //! It decides nothing: a forklift that stops hearing the manager keeps the last orders it had,
 //! and so stops at the end of what it was last granted.
@@ -12,6 +14,7 @@ use msgs::{MsgKind, MsgRef};
 use serde::Deserialize;
 use transport::LinkName;
 use transport::remote::{RemoteConfig, RemotePublisher, RemoteSession, RemoteSubscriber};
+use transport::tls::Tls;
 
 /// Ports of the `fleet_link` operator.
 pub const SPEC: OperatorSpec = OperatorSpec {
@@ -44,7 +47,8 @@ pub fn progress_key(robot: &str) -> Result<LinkName, String> {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FleetLinkParams {
-    /// The fleet manager's zenoh endpoint. Default `tcp/127.0.0.1:7460` (`forkflow fleet`'s).
+    /// The fleet manager's zenoh endpoint. Default `tls/127.0.0.1:7460` (`forkflow fleet`'s):
+    /// mutual TLS with the machine's certificate, or `tcp/…` on a machine set `insecure: true`.
     #[serde(default = "default_connect")]
     pub connect: String,
 }
@@ -54,7 +58,7 @@ fn default_connect() -> String {
 }
 
 /// Where `forkflow fleet` listens unless told otherwise.
-pub const DEFAULT_FLEET_ENDPOINT: &str = "tcp/127.0.0.1:7460";
+pub const DEFAULT_FLEET_ENDPOINT: &str = "tls/127.0.0.1:7460";
 
 /// The link.
 pub struct FleetLink {
@@ -78,12 +82,15 @@ struct Plan {
 }
 
 impl Plan {
-    /// The plan of a link for `robot` to the fleet manager at `connect`: refuses what
+    /// The plan of a link for `robot` to the fleet manager at `connect`, presenting `tls` (the
+    /// machine's certificate; none on a machine set `insecure: true`): refuses what
     /// [`FleetLink::open`] would refuse before opening anything (a malformed or off-host
-    /// endpoint, a robot id that makes no key), and opens nothing.
-    fn new(robot: &str, connect: &str) -> Result<Self, String> {
+    /// endpoint, one whose protocol is not the machine's, a robot id that makes no key), and
+    /// opens nothing.
+    fn new(robot: &str, connect: &str, tls: Option<Tls>) -> Result<Self, String> {
         let session = RemoteConfig {
             connect: vec![connect.to_string()],
+            tls,
             ..RemoteConfig::default()
         };
         transport::remote::zenoh_config(&session).map_err(|e| e.to_string())?;
@@ -96,9 +103,9 @@ impl Plan {
 }
 
 impl FleetLink {
-    /// A link for `robot` to the fleet manager at `connect`.
-    pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
-        let plan = Plan::new(robot, connect)?;
+    /// A link for `robot` to the fleet manager at `connect`, presenting `tls`.
+    pub fn open(robot: &str, connect: &str, tls: Option<Tls>) -> Result<Self, String> {
+        let plan = Plan::new(robot, connect, tls)?;
         let session = RemoteSession::open(&plan.session).map_err(|e| e.to_string())?;
         let orders = session
             .subscriber(&plan.orders, MsgKind::FleetOrders, 4)
@@ -118,7 +125,9 @@ impl FleetLink {
 
 fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let p: FleetLinkParams = ctx.params()?;
-    FleetLink::open(ctx.dataflow.robot(), &p.connect)
+    let tls =
+        crate::security::node_tls(ctx.dataflow, ctx.node).map_err(|e| link_error(ctx, &p, e))?;
+    FleetLink::open(ctx.dataflow.robot(), &p.connect, tls)
         .map(|l| Box::new(l) as Box<dyn Operator>)
         .map_err(|e| link_error(ctx, &p, e))
 }
@@ -127,7 +136,8 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
 /// session (what `forkflow check` runs).
 pub fn check(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
     let p: FleetLinkParams = ctx.params()?;
-    Plan::new(ctx.dataflow.robot(), &p.connect)
+    let tls = crate::security::node_tls_unmade(ctx.dataflow, ctx.node);
+    Plan::new(ctx.dataflow.robot(), &p.connect, tls)
         .map(drop)
         .map_err(|e| link_error(ctx, &p, e))
 }

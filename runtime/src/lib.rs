@@ -51,6 +51,13 @@ pub fn health_key(robot: &str, node: &str) -> String {
     format!("forkflow/{robot}/@health/{node}")
 }
 
+/// The key a simulated forklift's footprint goes out on, in a world shared by forklifts that run
+/// as separate graphs (`sim_bridge`'s `shared_world`): its own verbatim key space, which no
+/// dataflow link, tap or `forkflow topics` ever matches.
+pub fn world_key(robot: &str) -> String {
+    format!("forkflow/@world/{robot}")
+}
+
 /// The liveliness token of a machine's supervisor.
 pub fn machine_key(robot: &str, machine: &str) -> String {
     format!("forkflow/{robot}/@machine/{machine}")

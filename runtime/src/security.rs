@@ -45,6 +45,56 @@ pub fn machine_tls(
     }
 }
 
+/// The certificate the sessions a node opens itself present (a `fleet_link`, a shared world):
+/// its machine's, or [`None`] for a machine set `insecure: true`. The supervisor made it before
+/// it started the node.
+pub fn node_tls(df: &Dataflow, node: flow::NodeIndex) -> Result<Option<Tls>, String> {
+    machine_tls(df, df.node(node).machine).map(|(tls, _)| tls)
+}
+
+/// What [`node_tls`] would give, for checking the endpoints of the sessions node `node` opens
+/// against its machine's security (`forkflow check`) without making a certificate: a stand-in
+/// naming no files, or [`None`] for a machine set `insecure: true`.
+pub fn node_tls_unmade(df: &Dataflow, node: flow::NodeIndex) -> Option<Tls> {
+    df.machines()[df.node(node).machine.0]
+        .identity(df.robot())
+        .map(|_| Tls {
+            ca: Default::default(),
+            cert: Default::default(),
+            key: Default::default(),
+        })
+}
+
+/// The name the fleet manager's certificate has unless told otherwise.
+pub const FLEET_IDENTITY: &str = "fleet-manager";
+
+/// The certificate the fleet manager's router presents on `listen`: none for a `tcp/` endpoint;
+/// else `identity` (default [`FLEET_IDENTITY`]) of the directory `certs`, or of the development
+/// CA (role fleet, good for `listen`'s address); and a line to say when the development CA made
+/// it.
+pub fn fleet_tls(
+    listen: &str,
+    certs: Option<&Path>,
+    identity: Option<&str>,
+) -> Result<(Option<Tls>, Option<String>), String> {
+    if !transport::remote::is_tls(listen) {
+        return Ok((None, None));
+    }
+    let name = identity.unwrap_or(FLEET_IDENTITY);
+    match certs {
+        Some(dir) => {
+            let id = CertDir::open(dir)
+                .and_then(|cd| cd.identity(name))
+                .map_err(|e| e.to_string())?;
+            Ok((Some(id.tls), None))
+        }
+        None => {
+            let ips = addresses(std::iter::once(&listen.to_string()));
+            development(name, Role::Fleet, &ips).map_err(|e| e.to_string())
+        }
+    }
+}
+
 /// Checks the certificate of every machine of `df` that names a certificate directory (the
 /// development CA's are made when a machine runs): present, of that directory's CA, good now.
 pub fn check_certificates(df: &Dataflow) -> Vec<String> {
@@ -204,12 +254,14 @@ pub struct Acl {
 }
 
 /// Every key of forkflow's: `**` matches no chunk that starts with `@` (zenoh's verbatim chunks),
-/// so the health, machine and report keys are named beside it.
-pub const FORKFLOW_KEYS: [&str; 4] = [
+/// so the health, machine and report keys, and a shared simulated world's
+/// ([`crate::world_key`]), are named beside it.
+pub const FORKFLOW_KEYS: [&str; 5] = [
     "forkflow/**",
     "forkflow/*/@health/**",
     "forkflow/*/@machine/**",
     "forkflow/*/@report",
+    "forkflow/@world/*",
 ];
 
 /// The access control of machine `m`'s router ([`None`] for a machine set `insecure: true`:
@@ -267,6 +319,68 @@ pub fn machine_acl(df: &Dataflow, m: MachineIndex) -> Option<Acl> {
         });
     }
     Some(Acl { rules })
+}
+
+/// One forklift under the fleet manager, for the manager's access control.
+#[derive(Debug, Clone, Copy)]
+pub struct FleetMember<'a> {
+    /// Its robot id.
+    pub robot: &'a str,
+    /// Its graph, with its robot id set, when the manager knows it (a fleet file): its machines'
+    /// routers connect to the manager's and bring their taps, health and report.
+    pub graph: Option<&'a Dataflow>,
+}
+
+/// The machine name a forklift's graph runs its truck as (`dataflows/fleet_robot.yml`'s), so the
+/// certificate the manager expects of a forklift whose graph it does not know: `<robot>.robot`.
+pub const FORKLIFT_MACHINE: &str = "robot";
+
+/// The access control of the fleet manager's router: any certificate of the CA may read; each
+/// forklift's certificate may put only its own progress and its own footprint in a shared
+/// simulated world and, where its graph is known, what its graph's machines may put on their
+/// own routers ([`machine_acl`]). Nobody may put orders: the manager puts them itself, inside
+/// its router. So one forklift's certificate cannot steer another, or release the other's
+/// reservations with a made-up progress.
+pub fn fleet_acl(members: &[FleetMember<'_>]) -> Acl {
+    let mut rules = vec![Rule {
+        who: Grantee::AnyCertificate,
+        grant: Grant::Read,
+        keys: FORKFLOW_KEYS.iter().map(|k| k.to_string()).collect(),
+    }];
+    for m in members {
+        // (A robot id that makes no key has no progress to put.)
+        let mut own: Vec<String> = crate::fleet_link::progress_key(m.robot)
+            .map(|k| k.key())
+            .into_iter()
+            .collect();
+        own.push(crate::world_key(m.robot));
+        let graph_rules = m
+            .graph
+            .and_then(|df| machine_acl(df, MachineIndex(0)))
+            .map(|a| a.rules)
+            .unwrap_or_default();
+        let mut first: Option<String> = None;
+        for mut r in graph_rules {
+            let Grantee::Machine { identity, .. } = &r.who else {
+                continue;
+            };
+            if r.grant == Grant::Put && first.get_or_insert(identity.clone()) == identity {
+                r.keys.extend(own.iter().cloned());
+            }
+            rules.push(r);
+        }
+        if first.is_none() {
+            rules.push(Rule {
+                who: Grantee::Machine {
+                    machine: FORKLIFT_MACHINE.into(),
+                    identity: format!("{}.{FORKLIFT_MACHINE}", m.robot),
+                },
+                grant: Grant::Put,
+                keys: own,
+            });
+        }
+    }
+    Acl { rules }
 }
 
 impl Acl {
@@ -332,5 +446,71 @@ impl Acl {
         }
         out.push_str("  deny everything else sent into the router\n");
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_forklift_may_put_on_the_managers_router_only_its_progress_and_its_footprint() {
+        let acl = fleet_acl(&[
+            FleetMember {
+                robot: "forklift-1",
+                graph: None,
+            },
+            FleetMember {
+                robot: "forklift-2",
+                graph: None,
+            },
+        ]);
+        let puts: Vec<(String, Vec<String>)> = acl
+            .rules
+            .iter()
+            .filter(|r| r.grant == Grant::Put)
+            .map(|r| match &r.who {
+                Grantee::Machine { identity, .. } => (identity.clone(), r.keys.clone()),
+                Grantee::AnyCertificate => ("any".into(), r.keys.clone()),
+            })
+            .collect();
+        assert_eq!(
+            puts,
+            [
+                (
+                    "forklift-1.robot".to_string(),
+                    vec![
+                        "forkflow/forklift-1/fleet-link/progress".to_string(),
+                        "forkflow/@world/forklift-1".to_string()
+                    ]
+                ),
+                (
+                    "forklift-2.robot".to_string(),
+                    vec![
+                        "forkflow/forklift-2/fleet-link/progress".to_string(),
+                        "forkflow/@world/forklift-2".to_string()
+                    ]
+                ),
+            ]
+        );
+        // Nobody is granted anything on an orders key; everyone reads.
+        let z = acl.to_zenoh();
+        let ingress: Vec<&serde_json::Value> = z["rules"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| r["flows"][0] == "ingress")
+            .collect();
+        assert!(
+            ingress
+                .iter()
+                .flat_map(|r| r["key_exprs"].as_array().unwrap())
+                .all(|k| !k.as_str().unwrap().contains("fleet-manager")),
+            "{z}"
+        );
+        assert_eq!(z["default_permission"], "deny");
+        assert!(acl.rules.iter().any(|r| r.who == Grantee::AnyCertificate
+            && r.grant == Grant::Read
+            && r.keys.contains(&"forkflow/@world/*".to_string())));
     }
 }

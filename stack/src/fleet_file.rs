@@ -9,14 +9,18 @@
 //!   map: ../maps/factory.geojson
 //!   missions: 1                           # per forklift, drawn by `seed`
 //!   seed: 7
-//!   listen: tcp/127.0.0.1:7460            # where the forklifts reach it
+//!   listen: tls/127.0.0.1:7460            # where the forklifts reach it (mutual TLS)
+//!   certs: ../site-ca                     # the site's certificates (default: the development CA)
+//!   identity: fleet-manager               # the manager's certificate (this name by default)
+//!   insecure: false                       # `true` for plain TCP (`tcp/…`), said at start
 //! forklifts:
 //!   graph: fleet_robot.yml                # every forklift's graph
 //!   robots: [forklift-1, forklift-2, forklift-3]   # parked at the map's parking places in order
 //!   time_limit_s: 900                     # each forklift's run ends at this simulated time
 //! ```
 //!
-//! Each forklift is `forkflow run GRAPH --robot R --listen tcp/127.0.0.1:0 --connect LISTEN`
+//! Each forklift is `forkflow run GRAPH --robot R --listen tls/127.0.0.1:0 --connect LISTEN`
+//! (`tcp/` for an insecure manager)
 //! with its graph's `route` node given `home` (its parking place), its `fleet_link` given the
 //! manager's endpoint, and its simulated bridge parked at home, sharing one simulated world with
 //! the others through the manager's router (`sim_bridge`'s `shared_world`).
@@ -52,6 +56,12 @@ struct RawManager {
     seed: u64,
     #[serde(default)]
     listen: Option<Spanned<String>>,
+    #[serde(default)]
+    certs: Option<Spanned<String>>,
+    #[serde(default)]
+    identity: Option<Spanned<String>>,
+    #[serde(default)]
+    insecure: Option<Spanned<bool>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -115,6 +125,33 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
         }
         None => runtime::fleet_link::DEFAULT_FLEET_ENDPOINT.to_string(),
     };
+    let insecure = raw.fleet.insecure.as_ref().is_some_and(|i| i.value);
+    let tls = transport::remote::is_tls(&listen);
+    match (tls, insecure) {
+        (false, false) => errors.push(match &raw.fleet.listen {
+            Some(l) => src.error_at(
+                l.referenced,
+                crate::fleet_manager::insecure_refused(&listen) + " (`insecure: true`)",
+            ),
+            None => src.error("fleet: plain TCP without `insecure: true`"),
+        }),
+        (true, true) => errors.push(src.error_at(
+            raw.fleet
+                .insecure
+                .as_ref()
+                .map_or(raw.fleet.map.referenced, |i| i.referenced),
+            format!("`insecure: true` with the TLS endpoint `{listen}`: write `tcp/…` for plain TCP, or drop `insecure`"),
+        )),
+        _ => {}
+    }
+    if !tls && let Some(c) = raw.fleet.certs.as_ref().or(raw.fleet.identity.as_ref()) {
+        errors.push(src.error_at(
+            c.referenced,
+            "a certificate on a plain-TCP (insecure) manager: drop `certs`/`identity`, or listen on `tls/…`",
+        ));
+    }
+    let certs = raw.fleet.certs.as_ref().map(|c| base.join(&c.value));
+    let identity = raw.fleet.identity.as_ref().map(|i| i.value.clone());
     if raw.fleet.missions == 0 {
         errors.push(src.error("fleet: `missions` must be at least 1"));
     }
@@ -204,10 +241,11 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
                 sets.push(set(b, "shared_world", s(&listen)));
                 sets.push(set(b, "time_limit_s", serde_json::json!(t)));
             }
+            let proto = if tls { "tls" } else { "tcp" };
             let o = Overrides {
                 robot: Some(id.clone()),
                 sets,
-                listen: vec!["tcp/127.0.0.1:0".into()],
+                listen: vec![format!("{proto}/127.0.0.1:0")],
                 connect: vec![listen.clone()],
             };
             (id.clone(), o)
@@ -220,6 +258,10 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
             missions: raw.fleet.missions,
             seed: raw.fleet.seed,
             listen,
+            certs,
+            identity,
+            insecure,
+            graph: Some(graph.clone()),
             for_s: None,
             speed: 1.0,
         },

@@ -3,6 +3,12 @@
 //! manager listens (loopback unless told otherwise), reads each forklift's progress, runs the
 //! dispatcher ([`fleet::Dispatcher`]: missions asked for in turn, granted, carried out in order)
 //! and puts each forklift's orders, 20 times a second.
+//!
+//! Its router speaks mutual TLS (a `tls/` endpoint, the default) with the manager's certificate
+//! (`fleet-manager`, role fleet), under access control from the fleet
+//! ([`runtime::security::fleet_acl`]): each forklift's certificate puts only its own progress
+//! (and its own footprint in a shared simulated world); nobody but the manager puts orders.
+//! Plain TCP only when asked for (`insecure`), said at start.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -71,8 +77,18 @@ pub struct FleetArgs {
     pub missions: usize,
     /// Chooses the stations.
     pub seed: u64,
-    /// Where to listen.
+    /// Where to listen: `tls/…` (mutual TLS) or, with `insecure`, `tcp/…`.
     pub listen: String,
+    /// The directory of the site's certificates (`forkflow certs`); [`None`]: the development
+    /// CA's.
+    pub certs: Option<PathBuf>,
+    /// The manager's certificate's name ([`runtime::security::FLEET_IDENTITY`] unless told).
+    pub identity: Option<String>,
+    /// Plain TCP was asked for: anyone who reaches the router could put orders.
+    pub insecure: bool,
+    /// The forklifts' graph, when known (a fleet file): their routers connect to the manager's,
+    /// and the access control lets each put what its graph's machines put.
+    pub graph: Option<PathBuf>,
     /// Give up after this long, s of the fleet's time.
     pub for_s: Option<f64>,
     /// The pace the forklifts were asked for (their `forkflow run --speed`): the fleet's time is
@@ -113,11 +129,14 @@ pub fn serve(
     }
     let missions =
         fleet::dispatch::random_missions(map, args.robots.len(), args.missions, args.seed)?;
+    let (tls, access_control) = security(args, log)?;
     // A router: it carries the forklifts' links to it, and between the forklifts whatever they
     // share through it (their simulated world, `sim_bridge`'s `shared_world`).
     let session = RemoteSession::open(&RemoteConfig {
         listen: vec![args.listen.clone()],
         mode: transport::Mode::Router,
+        tls,
+        access_control,
         ..RemoteConfig::default()
     })
     .map_err(|e| e.to_string())?;
@@ -187,6 +206,62 @@ pub fn serve(
         missions_done: d.forklifts().iter().map(|f| f.done).collect(),
         granted_m: d.forklifts().iter().map(|f| f.orders.limit_m).collect(),
     })
+}
+
+/// The manager's certificate and its router's access control (zenoh's section, as JSON), or
+/// neither for plain TCP, which must have been asked for (and is said).
+fn security(
+    args: &FleetArgs,
+    log: &mut dyn FnMut(&str),
+) -> Result<(Option<transport::tls::Tls>, Option<String>), String> {
+    let (tls, note) = runtime::security::fleet_tls(
+        &args.listen,
+        args.certs.as_deref(),
+        args.identity.as_deref(),
+    )?;
+    if let Some(n) = note {
+        log(&n);
+    }
+    if tls.is_none() {
+        if !args.insecure {
+            return Err(insecure_refused(&args.listen));
+        }
+        log(&format!(
+            "WARNING: listening on {} in plain TCP (insecure): anyone who reaches it can read the fleet and give the forklifts orders",
+            args.listen
+        ));
+        return Ok((None, None));
+    }
+    let registry = crate::registry();
+    let mut graphs = Vec::new();
+    for r in &args.robots {
+        let Some(path) = &args.graph else { break };
+        let mut df = flow::Dataflow::load(path, &registry).map_err(|e| e.to_string())?;
+        df.apply(&flow::Overrides {
+            robot: Some(r.clone()),
+            ..flow::Overrides::default()
+        })
+        .map_err(|e| format!("{}: forklift `{r}`: {e}", path.display()))?;
+        graphs.push(df);
+    }
+    let members: Vec<runtime::security::FleetMember<'_>> = args
+        .robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| runtime::security::FleetMember {
+            robot: r,
+            graph: graphs.get(i),
+        })
+        .collect();
+    let acl = runtime::security::fleet_acl(&members);
+    Ok((tls, Some(acl.to_zenoh().to_string())))
+}
+
+/// Why a manager on plain TCP is refused unless asked for.
+pub fn insecure_refused(listen: &str) -> String {
+    format!(
+        "{listen}: plain TCP, where anyone who reaches the manager could give the forklifts orders; listen on `tls/…` (mutual TLS, the default), or say `insecure` to mean it"
+    )
 }
 
 #[cfg(test)]

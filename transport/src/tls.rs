@@ -587,9 +587,23 @@ fn replace(path: &Path, bytes: &[u8], mode: u32) -> Result<(), TlsError> {
     std::fs::rename(&tmp, path).map_err(io(path))
 }
 
-/// Where the development CA lives: `$FORKFLOW_DEV_CA` if set, else
-/// `$XDG_DATA_HOME/forkflow/dev-ca`, else `~/.local/share/forkflow/dev-ca`.
+/// The development CA's directory named by the program itself ([`set_development_dir`]).
+static DEVELOPMENT_DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// Names the development CA's directory for this process, ahead of `$FORKFLOW_DEV_CA` (a
+/// program that runs graphs in process, such as a test, without touching its environment).
+/// Only the first call counts; returns whether it did.
+pub fn set_development_dir(dir: PathBuf) -> bool {
+    DEVELOPMENT_DIR.set(dir).is_ok()
+}
+
+/// Where the development CA lives: the directory the program named ([`set_development_dir`]),
+/// else `$FORKFLOW_DEV_CA` if set, else `$XDG_DATA_HOME/forkflow/dev-ca`, else
+/// `~/.local/share/forkflow/dev-ca`.
 pub fn development_dir() -> Result<PathBuf, TlsError> {
+    if let Some(d) = DEVELOPMENT_DIR.get() {
+        return Ok(d.clone());
+    }
     if let Some(d) = std::env::var_os("FORKFLOW_DEV_CA").filter(|d| !d.is_empty()) {
         return Ok(PathBuf::from(d));
     }

@@ -127,12 +127,14 @@ fn load_scenario(ctx: &NodeContext<'_>, path: &str) -> Result<Scenario, flow::Di
 fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
     let (mut bridge, p) = prepare_bridge(ctx)?;
     if let Some(endpoint) = &p.shared_world {
-        let world = shared::SharedWorld::open(ctx.dataflow.robot(), endpoint).map_err(|e| {
-            ctx.error(format!(
-                "node `{}`: shared world at {endpoint}: {e}",
-                ctx.id()
-            ))
-        })?;
+        let world = runtime::security::node_tls(ctx.dataflow, ctx.node)
+            .and_then(|tls| shared::SharedWorld::open(ctx.dataflow.robot(), endpoint, tls))
+            .map_err(|e| {
+                ctx.error(format!(
+                    "node `{}`: shared world at {endpoint}: {e}",
+                    ctx.id()
+                ))
+            })?;
         bridge.seat = Some(Seat::Shared(world));
         bridge.post();
         bridge.ends_at_goal = false;
@@ -145,7 +147,11 @@ fn build_bridge(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagno
 fn check_bridge(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
     let (_, p) = prepare_bridge(ctx)?;
     match &p.shared_world {
-        Some(endpoint) => shared::check_endpoint(endpoint).map_err(|e| {
+        Some(endpoint) => shared::check_endpoint(
+            endpoint,
+            runtime::security::node_tls_unmade(ctx.dataflow, ctx.node),
+        )
+        .map_err(|e| {
             ctx.error(format!(
                 "node `{}`: shared world at {endpoint}: {e}",
                 ctx.id()

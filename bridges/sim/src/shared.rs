@@ -20,12 +20,11 @@ use std::sync::{Arc, Mutex};
 use msgs::Point2;
 use sim::geom::Rect;
 use transport::remote::{RemoteConfig, RemoteSession};
+use transport::tls::Tls;
 use zenoh::Wait;
 
 /// The key a forklift's footprint goes out on.
-pub fn footprint_key(robot: &str) -> String {
-    format!("forkflow/@world/{robot}")
-}
+pub use runtime::world_key as footprint_key;
 
 /// A footprint on the wire: centre x, centre y, half sizes x and y, yaw (f64), then the
 /// posting world's time, ns (u64); little-endian.
@@ -96,29 +95,32 @@ pub struct SharedWorld {
     refused: Arc<AtomicU64>,
 }
 
-/// The session a shared world opens to the router at `connect`.
-fn client_config(connect: &str) -> RemoteConfig {
+/// The session a shared world opens to the router at `connect`, presenting `tls` (the
+/// machine's certificate; none on a machine set `insecure: true`).
+fn client_config(connect: &str, tls: Option<Tls>) -> RemoteConfig {
     RemoteConfig {
         connect: vec![connect.to_string()],
         mode: transport::Mode::Client,
+        tls,
         ..RemoteConfig::default()
     }
 }
 
-/// Whether a shared world could open a session to `connect`, without opening it: the
-/// endpoint as the session's configuration takes or refuses it (`forkflow check`).
-pub fn check_endpoint(connect: &str) -> Result<(), String> {
-    transport::remote::zenoh_config(&client_config(connect))
+/// Whether a shared world could open a session to `connect` presenting `tls`, without opening
+/// it: the endpoint as the session's configuration takes or refuses it (`forkflow check`).
+pub fn check_endpoint(connect: &str, tls: Option<Tls>) -> Result<(), String> {
+    transport::remote::zenoh_config(&client_config(connect, tls))
         .map(drop)
         .map_err(|e| e.to_string())
 }
 
 impl SharedWorld {
-    /// Joins the world shared through the zenoh router at `connect` as `robot`.
-    pub fn open(robot: &str, connect: &str) -> Result<Self, String> {
+    /// Joins the world shared through the zenoh router at `connect` as `robot`, presenting
+    /// `tls` (the router lets a forklift's certificate put only its own footprint).
+    pub fn open(robot: &str, connect: &str, tls: Option<Tls>) -> Result<Self, String> {
         // A client of the router: it carries the footprints between the forklifts. Started
         // before the router, it says so and waits for it.
-        let cfg = client_config(connect);
+        let cfg = client_config(connect, tls);
         let session = match RemoteSession::open(&cfg) {
             Ok(s) => s,
             Err(transport::RemoteError::Config(e)) => return Err(e),
@@ -241,8 +243,8 @@ mod tests {
         })
         .expect("router");
         let at = format!("tcp/127.0.0.1:{}", router.listen_port().expect("port"));
-        let a = SharedWorld::open("forklift-a", &at).expect("a");
-        let b = SharedWorld::open("forklift-b", &at).expect("b");
+        let a = SharedWorld::open("forklift-a", &at, None).expect("a");
+        let b = SharedWorld::open("forklift-b", &at, None).expect("b");
         (router, a, b)
     }
 
@@ -285,7 +287,7 @@ mod tests {
         let at = format!("tcp/127.0.0.1:{port}");
         let waiting = {
             let at = at.clone();
-            std::thread::spawn(move || SharedWorld::open("forklift-a", &at))
+            std::thread::spawn(move || SharedWorld::open("forklift-a", &at, None))
         };
         std::thread::sleep(std::time::Duration::from_millis(500));
         assert!(
@@ -302,7 +304,7 @@ mod tests {
             .join()
             .expect("no panic")
             .expect("opened once the router is up");
-        let b = SharedWorld::open("forklift-b", &at).expect("b");
+        let b = SharedWorld::open("forklift-b", &at, None).expect("b");
         let rb = Rect::new(Point2::new(5.0, 2.0), 2.2, 1.1, -0.5);
         let t0 = std::time::Instant::now();
         while a.others().is_empty() && t0.elapsed() < std::time::Duration::from_secs(20) {
