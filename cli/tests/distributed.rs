@@ -1303,3 +1303,142 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
     drop(fox);
     drop(run);
 }
+
+/// 10 000 random payloads on every key a node of the split graph reads from the network — the
+/// mission (the truck's nodes read it from the offboard machine), and the pose, state and command
+/// (the offboard nodes read them from the truck) — each put with the certificate of the machine
+/// whose key it is, which the routers let through, as they would a compromised computer's: every
+/// node counts each payload of each key it reads as malformed, none is taken for a message,
+/// nothing fails or restarts, and the forklift still reaches its goal.
+#[test]
+fn random_payloads_on_every_key_the_nodes_read_are_counted_malformed_and_the_run_succeeds() {
+    use transport::tls::{Role, development_identity_in};
+    use zenoh::Wait;
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let robot = format!("noise-{}", std::process::id());
+    let (robot_ep, offboard_ep) = (
+        format!("tls/127.0.0.1:{}", free_port()),
+        format!("tls/127.0.0.1:{}", free_port()),
+    );
+    let dataflow = variant(
+        "dataflows/split.yml",
+        &robot,
+        &[
+            (
+                "zenoh: { listen: [tls/127.0.0.1:7457] }",
+                format!("zenoh: {{ listen: [{robot_ep}] }}"),
+            ),
+            (
+                "zenoh: { listen: [tls/127.0.0.1:7458], connect: [tls/127.0.0.1:7457] }",
+                format!("zenoh: {{ listen: [{offboard_ep}], connect: [{robot_ep}] }}"),
+            ),
+        ],
+    );
+    // The keys that cross between the machines, who puts each, and how many of them each node
+    // reads.
+    let df = flow::Dataflow::load(&dataflow, &stack::registry()).unwrap();
+    let mut crossing: Vec<(String, String)> = Vec::new(); // (key, the putting machine)
+    let mut reads: std::collections::BTreeMap<String, u64> = Default::default();
+    for i in 0..df.nodes().len() {
+        let n = df.node(flow::NodeIndex(i));
+        for input in &n.inputs {
+            let from = df.node(input.from);
+            if from.machine == n.machine {
+                continue;
+            }
+            let key = format!(
+                "forkflow/{robot}/{}/{}",
+                from.id(),
+                from.outputs[input.output].name
+            );
+            let machine = df.machines()[from.machine.0].name.clone();
+            if !crossing.iter().any(|(k, _)| *k == key) {
+                crossing.push((key, machine));
+            }
+            *reads.entry(n.id().to_string()).or_default() += 1;
+        }
+    }
+    assert_eq!(crossing.len(), 4, "{crossing:?}");
+    let robot_run = Run::start(&dataflow, "robot", 1.0, None);
+    let offboard_run = Run::start(&dataflow, "offboard", 1.0, None);
+    let counts = |v: &serde_json::Value| -> Vec<(String, u64, bool, u64)> {
+        let mut c: Vec<(String, u64, bool, u64)> = v["robots"][0]["nodes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|n| {
+                (
+                    n["node"].as_str().unwrap_or("").to_string(),
+                    n["malformed"].as_u64().unwrap_or(0),
+                    n["alive"] == true,
+                    n["restarts"].as_u64().unwrap_or(0),
+                )
+            })
+            .collect();
+        c.sort();
+        c
+    };
+    let all_up = |v: &serde_json::Value| {
+        let c = counts(v);
+        c.len() == 9 && c.iter().all(|(_, _, alive, _)| *alive)
+    };
+    monitor_until(&robot_ep, &robot, Duration::from_secs(30), &all_up);
+    let session = |machine: &str, role: Role| {
+        let (id, _) =
+            development_identity_in(&common::dev_ca(), &format!("{robot}.{machine}"), role, &[])
+                .unwrap();
+        transport::RemoteSession::open(&transport::RemoteConfig {
+            connect: vec![robot_ep.clone()],
+            mode: transport::Mode::Client,
+            wait_to_connect: true,
+            tls: Some(id.tls),
+            ..transport::RemoteConfig::default()
+        })
+        .unwrap()
+    };
+    let as_robot = session("robot", Role::Robot);
+    let as_offboard = session("offboard", Role::Offboard);
+    // xorshift64*: lengths 0..600, bytes uniform; every one sent (the put waits for room).
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = || {
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    };
+    const N: u64 = 10_000;
+    for (key, machine) in &crossing {
+        let s = if machine == "robot" {
+            &as_robot
+        } else {
+            &as_offboard
+        };
+        for _ in 0..N {
+            let len = (next() % 600) as usize;
+            let payload: Vec<u8> = (0..len).map(|_| next() as u8).collect();
+            s.zenoh()
+                .put(key.clone(), payload)
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .unwrap();
+        }
+    }
+    let expected = |id: &str| N * reads.get(id).copied().unwrap_or(0);
+    let v = monitor_until(&robot_ep, &robot, Duration::from_secs(30), &|v| {
+        all_up(v)
+            && counts(v)
+                .iter()
+                .all(|(id, malformed, ..)| *malformed >= expected(id))
+    });
+    for (id, malformed, alive, restarts) in counts(&v) {
+        assert_eq!(
+            (malformed, alive, restarts),
+            (expected(&id), true, 0),
+            "node `{id}`: {v}"
+        );
+    }
+    drop((as_robot, as_offboard));
+    let (code, out, err) = robot_run.finish(Duration::from_secs(120));
+    assert_clean_success("the robot, amid the noise", code, &out, &err);
+    drop(offboard_run);
+}

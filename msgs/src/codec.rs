@@ -52,3 +52,14 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     }
     Ok(value)
 }
+
+/// How many cases each of the decoders' fuzz properties runs (the tests of this workspace that
+/// feed random and mutated bytes to a decoder or a loader): `FORKFLOW_FUZZ_CASES` when set to a
+/// number, else `default` (what a test run affords). A long campaign is the same tests with a
+/// large count.
+pub fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("FORKFLOW_FUZZ_CASES")
+        .ok()
+        .and_then(|c| c.trim().parse().ok())
+        .unwrap_or(default)
+}

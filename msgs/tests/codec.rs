@@ -369,7 +369,7 @@ fn mutate(
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(2000)))]
 
     /// Random bytes off the network: refused or decoded, never a panic.
     #[test]

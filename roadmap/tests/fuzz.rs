@@ -6,7 +6,7 @@ use proptest::prelude::*;
 use roadmap::RoadMap;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(400))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(400)))]
 
     #[test]
     fn a_mangled_road_map_is_refused_with_a_place_or_read(

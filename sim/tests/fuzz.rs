@@ -25,7 +25,7 @@ fn shipped() -> Vec<(String, String)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(600))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(600)))]
 
     #[test]
     fn a_mangled_scenario_is_refused_with_a_place_or_read(

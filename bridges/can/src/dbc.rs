@@ -353,14 +353,40 @@ fn parse_error(source: &Source, e: &DbcError) -> Diagnostic {
                 format!("not valid DBC: {}", p.variant.message()),
             )
         }
-        other => Diagnostic {
-            file: source.name().to_string(),
-            line: 0,
-            column: 0,
-            message: format!("not valid DBC: {other}"),
-            snippet: None,
-        },
+        // The parser's other errors carry no position: the line is the first whose inclusion
+        // makes the file fail to parse.
+        other => source.error_at_line(
+            first_failing_line(source.text()),
+            1,
+            format!("not valid DBC: {other}"),
+        ),
     }
+}
+
+/// The first line (1-based) such that the file's lines up to it no longer parse, found by
+/// bisection over whole-line prefixes (DBC is written a statement a line); the last line if
+/// every prefix parses.
+fn first_failing_line(text: &str) -> u32 {
+    let ends: Vec<usize> = text
+        .match_indices('\n')
+        .map(|(i, _)| i + 1)
+        .chain(std::iter::once(text.len()))
+        .collect();
+    let fails = |k: usize| can_dbc::Dbc::try_from(&text[..ends[k - 1]]).is_err();
+    // Invariant: the first `lo` lines parse (0 lines trivially), the first `hi` do not.
+    let (mut lo, mut hi) = (0, ends.len());
+    if !fails(hi) {
+        return hi as u32;
+    }
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if fails(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi as u32
 }
 
 impl SignalLayout {
@@ -477,6 +503,27 @@ impl SignalLayout {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A signal's `start|size` run together (`20|4` → `2004`) is not a syntax error to the
+    /// grammar but a structural one, which the parser reports without a position: it is placed
+    /// at its line all the same.
+    #[test]
+    fn a_structural_error_is_placed_at_its_line() {
+        let bad = " SG_ Counter : 2004@1+ (1,0) [0|15]";
+        let text = SHIPPED_DBC.replacen(" SG_ Counter : 20|4@1+ (1,0) [0|15]", bad, 1);
+        assert_ne!(
+            text, SHIPPED_DBC,
+            "the line to break is in the shipped file"
+        );
+        let line = text.lines().position(|l| l.starts_with(bad)).unwrap() as u32 + 1;
+        let e = Database::parse("x.dbc", &text).err().unwrap();
+        assert!(e.message.contains("not valid DBC"), "{e:?}");
+        assert_eq!(
+            (e.file.as_str(), e.line, e.column),
+            ("x.dbc", line, 1),
+            "{e:?}"
+        );
+    }
 
     fn sig(start: u16, size: u8, order: ByteOrder, signed: bool) -> SignalLayout {
         SignalLayout {

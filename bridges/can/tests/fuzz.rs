@@ -11,7 +11,7 @@ fn can() -> ForkliftCan {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(3000))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(3000)))]
 
     /// A frame of any length and content on each of the protocol's ids (and on none of them):
     /// decoded with its counter, or refused with a reason.

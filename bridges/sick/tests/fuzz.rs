@@ -118,7 +118,7 @@ fn run(framing: Option<Framing>, chunks: &[Vec<u8>]) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(256)))]
 
     #[test]
     fn random_bytes_never_panic_and_stay_bounded(

@@ -9,7 +9,7 @@ use proptest::prelude::*;
 const YAML: &str = "image: site.pgm\nmode: trinary\nresolution: 0.05\norigin: [-1.0, -2.5, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n";
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(ProptestConfig::with_cases(msgs::codec::fuzz_cases(2000)))]
 
     /// A valid small P5 or P2 with bytes flipped or cut, or random bytes: an image whose
     /// pixels are as many as its header says, or an error naming the file.

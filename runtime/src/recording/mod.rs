@@ -33,7 +33,7 @@ mod tracer;
 mod writer;
 
 pub use merge::{RunRecording, write_run_recording};
-pub use reader::{Recorded, Recording, TraceEntry, read, read_recording};
+pub use reader::{Recorded, Recording, TraceEntry, read, read_recording, recording_from_bytes};
 pub use tracer::{Tracer, life_file};
 pub use writer::RecordingWriter;
 
