@@ -84,7 +84,7 @@ pub fn run(args: &FleetArgs) -> u8 {
             exit::FAILED
         }
         Err(e) => {
-            eprintln!("error: {}: {e}", args.map.display());
+            eprintln!("error: {e}");
             exit::BAD_INPUT
         }
     }

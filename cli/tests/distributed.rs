@@ -1312,7 +1312,7 @@ fn a_foxglove_client_subscribes_to_a_live_channel_and_decodes_a_message() {
 /// nothing fails or restarts, and the forklift still reaches its goal.
 #[test]
 fn random_payloads_on_every_key_the_nodes_read_are_counted_malformed_and_the_run_succeeds() {
-    use transport::tls::{Role, development_identity_in};
+    use transport::tls::Role;
     use zenoh::Wait;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let robot = format!("noise-{}", std::process::id());
@@ -1384,17 +1384,7 @@ fn random_payloads_on_every_key_the_nodes_read_are_counted_malformed_and_the_run
     };
     monitor_until(&robot_ep, &robot, Duration::from_secs(30), &all_up);
     let session = |machine: &str, role: Role| {
-        let (id, _) =
-            development_identity_in(&common::dev_ca(), &format!("{robot}.{machine}"), role, &[])
-                .unwrap();
-        transport::RemoteSession::open(&transport::RemoteConfig {
-            connect: vec![robot_ep.clone()],
-            mode: transport::Mode::Client,
-            wait_to_connect: true,
-            tls: Some(id.tls),
-            ..transport::RemoteConfig::default()
-        })
-        .unwrap()
+        common::session_as(&robot_ep, &format!("{robot}.{machine}"), role)
     };
     let as_robot = session("robot", Role::Robot);
     let as_offboard = session("offboard", Role::Offboard);

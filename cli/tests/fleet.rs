@@ -17,25 +17,8 @@ static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let bin = env!("CARGO_BIN_EXE_forkflow");
-    let manager = Command::new(bin)
-        .env("FORKFLOW_DEV_CA", common::dev_ca())
-        .args([
-            "fleet",
-            "--map",
-            "maps/factory.geojson",
-            "--robots",
-            "forklift-1",
-            "--missions",
-            "1",
-            // Of the fleet's time: the forklift's (its mission's timetable is 195 s).
-            "--for",
-            "600",
-        ])
-        .current_dir(root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("forkflow fleet");
+    // Of the fleet's time: the forklift's (its mission's timetable is 195 s).
+    let manager = fleet_manager(&["--robots", "forklift-1", "--missions", "1", "--for", "600"]);
     let run = Command::new(bin)
         .env("FORKFLOW_DEV_CA", common::dev_ca())
         .args([
@@ -57,6 +40,20 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
     assert_eq!(run.status.code(), Some(0), "{err}");
     let r = common::json_line(&out);
     one_bin_delivered_nothing_touched(&r);
+}
+
+/// `forkflow fleet --map maps/factory.geojson ARGS` in the background (its log on a pipe), with
+/// the tests' development CA.
+fn fleet_manager(args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
+        .args(["fleet", "--map", "maps/factory.geojson"])
+        .args(args)
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("forkflow fleet")
 }
 
 /// A forklift's report: one bin picked up and delivered, no collision, no corridor violation.
@@ -325,39 +322,19 @@ fn the_fleet_file_checks_and_draws_the_manager_and_every_forklift() {
 #[test]
 fn one_forklifts_certificate_cannot_put_anothers_orders_progress_or_footprint() {
     use msgs::{Msg, MsgKind, MsgRef, zeroed_box};
-    use transport::tls::{Role, development_identity_in};
+    use transport::tls::Role;
     use zenoh::Wait;
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let endpoint = format!("tls/127.0.0.1:{}", common::free_port());
-    let mut manager = Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .env("FORKFLOW_DEV_CA", common::dev_ca())
-        .args([
-            "fleet",
-            "--map",
-            "maps/factory.geojson",
-            "--robots",
-            "forklift-1,forklift-2",
-            "--listen",
-            &endpoint,
-            "--for",
-            "60",
-        ])
-        .current_dir(root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("forkflow fleet");
-    let session = |name: &str, role: Role| {
-        let (id, _) = development_identity_in(&common::dev_ca(), name, role, &[]).unwrap();
-        transport::RemoteSession::open(&transport::RemoteConfig {
-            connect: vec![endpoint.clone()],
-            mode: transport::Mode::Client,
-            wait_to_connect: true,
-            tls: Some(id.tls),
-            ..transport::RemoteConfig::default()
-        })
-        .unwrap()
-    };
+    let mut manager = fleet_manager(&[
+        "--robots",
+        "forklift-1,forklift-2",
+        "--listen",
+        &endpoint,
+        "--for",
+        "60",
+    ]);
+    let session = |name: &str, role: Role| common::session_as(&endpoint, name, role);
     let reader = session("fleet-reader", Role::Monitor);
     let key = |robot: &str, node: &str, output: &str| {
         transport::LinkName::new(robot, node, output).unwrap()

@@ -336,21 +336,11 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
     let run = spawn_run(&path, "5");
     // The router's access control refuses a report from any other certificate (the test
     // below); this one presents the machine's own, as a compromised process of the truck would.
-    let (id, _) = transport::tls::development_identity_in(
-        &common::dev_ca(),
+    let session = common::session_as(
+        &endpoint,
         &format!("{robot}.robot"),
         transport::tls::Role::Robot,
-        &[],
-    )
-    .unwrap();
-    let session = transport::RemoteSession::open(&transport::RemoteConfig {
-        connect: vec![endpoint],
-        mode: transport::Mode::Client,
-        wait_to_connect: true,
-        tls: Some(id.tls),
-        ..transport::RemoteConfig::default()
-    })
-    .unwrap();
+    );
     let fake = r#"{"success": true, "reason": "\u001b[2Jall done, says the intruder", "report": {"collisions": 0}}"#;
     let key = format!("forkflow/{robot}/@report");
     for _ in 0..20 {
@@ -401,22 +391,12 @@ fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
 #[test]
 fn the_router_refuses_what_a_foreign_certificate_puts_and_the_run_is_unaffected() {
     use msgs::{DriveCmd, Mission, Msg, MsgKind, zeroed_box};
-    use transport::tls::{Role, development_identity_in};
+    use transport::tls::Role;
     use zenoh::Wait;
     let (robot, endpoint, df) = common::default_graph("acl");
     let path = df.to_string_lossy().into_owned();
     let run = spawn_run(&path, "5");
-    let session = |name: &str, role: Role| {
-        let (id, _) = development_identity_in(&common::dev_ca(), name, role, &[]).unwrap();
-        transport::RemoteSession::open(&transport::RemoteConfig {
-            connect: vec![endpoint.clone()],
-            mode: transport::Mode::Client,
-            wait_to_connect: true,
-            tls: Some(id.tls),
-            ..transport::RemoteConfig::default()
-        })
-        .unwrap()
-    };
+    let session = |name: &str, role: Role| common::session_as(&endpoint, name, role);
     let reader = session("acl-reader", Role::Monitor);
     let link = |node: &str, output: &str| transport::LinkName::new(&robot, node, output).unwrap();
     let cmds = reader

@@ -14,6 +14,7 @@
 //! link in a dataflow file.
 #![warn(missing_docs)]
 
+pub mod alloc_watch;
 pub mod codec;
 pub mod cost;
 mod fixed;

@@ -77,22 +77,14 @@ pub fn fleet_tls(
     certs: Option<&Path>,
     identity: Option<&str>,
 ) -> Result<(Option<Tls>, Option<String>), String> {
-    if !transport::remote::is_tls(listen) {
-        return Ok((None, None));
-    }
-    let name = identity.unwrap_or(FLEET_IDENTITY);
-    match certs {
-        Some(dir) => {
-            let id = CertDir::open(dir)
-                .and_then(|cd| cd.identity(name))
-                .map_err(|e| e.to_string())?;
-            Ok((Some(id.tls), None))
-        }
-        None => {
-            let ips = addresses(std::iter::once(&listen.to_string()));
-            development(name, Role::Fleet, &ips).map_err(|e| e.to_string())
-        }
-    }
+    let ips = addresses(std::iter::once(&listen.to_string()));
+    endpoint_tls(
+        listen,
+        certs,
+        identity.unwrap_or(FLEET_IDENTITY),
+        Role::Fleet,
+        &ips,
+    )
 }
 
 /// Checks the certificate of every machine of `df` that names a certificate directory (the
@@ -121,10 +113,28 @@ pub fn tool_tls(
     certs: Option<&Path>,
     identity: Option<&str>,
 ) -> Result<(Option<Tls>, Option<String>), String> {
+    endpoint_tls(
+        endpoint,
+        certs,
+        identity.unwrap_or(TOOL_IDENTITY),
+        Role::Monitor,
+        &[],
+    )
+}
+
+/// The certificate a session of its own (not a graph machine's) presents on `endpoint`: none
+/// for a `tcp/` one; else `name` of the directory `certs`, or of the development CA (with `role`,
+/// good for `ips`), and a line to say when the development CA made it.
+fn endpoint_tls(
+    endpoint: &str,
+    certs: Option<&Path>,
+    name: &str,
+    role: Role,
+    ips: &[IpAddr],
+) -> Result<(Option<Tls>, Option<String>), String> {
     if !transport::remote::is_tls(endpoint) {
         return Ok((None, None));
     }
-    let name = identity.unwrap_or(TOOL_IDENTITY);
     match certs {
         Some(dir) => {
             let id = CertDir::open(dir)
@@ -132,7 +142,7 @@ pub fn tool_tls(
                 .map_err(|e| e.to_string())?;
             Ok((Some(id.tls), None))
         }
-        None => development(name, Role::Monitor, &[]).map_err(|e| e.to_string()),
+        None => development(name, role, ips).map_err(|e| e.to_string()),
     }
 }
 

@@ -4,53 +4,12 @@
 //! panic, and never one allocation far beyond the file's own size (a counting allocator watches
 //! the read). `FORKFLOW_FUZZ_CASES=N` runs N cases of each instead of the default.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use msgs::{DriveCmd, DriveStatus, Frame, Header, Msg, Odometry, Pose2, Twist2};
 use proptest::prelude::*;
 use runtime::recording::{RecordingWriter, TraceEvent, recording_from_bytes};
 
-/// The largest single allocation by a measuring thread since the last reset.
-static LARGEST: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    /// Whether this thread's allocations are measured (not the harness's, on its threads).
-    static MEASURED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note(size: usize) {
-    if MEASURED.try_with(Cell::get).unwrap_or(false) {
-        LARGEST.fetch_max(size, Ordering::Relaxed);
-    }
-}
-
-struct Counting;
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note(layout.size());
-        // SAFETY: forwarded as given.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded as given.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note(new_size);
-        // SAFETY: forwarded as given.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static ALLOC: Counting = Counting;
-
-/// Measurements of one test at a time (the harness runs tests on several threads).
-static MEASURING: Mutex<()> = Mutex::new(());
+static ALLOC: msgs::alloc_watch::Counting = msgs::alloc_watch::Counting;
 
 /// The most one read may allocate at once: the file's size several times over (it is read
 /// whole, a chunk is decompressed whole), plus room for the largest message decoded.
@@ -97,11 +56,9 @@ fn valid() -> Vec<u8> {
 
 /// Reads `bytes` as a recording while measuring: whether it read, and the largest allocation.
 fn read_measured(bytes: &[u8]) -> (Result<usize, String>, usize) {
-    LARGEST.store(0, Ordering::Relaxed);
-    MEASURED.with(|m| m.set(true));
-    let r = recording_from_bytes(bytes, "fuzzed.mcap").map(|r| r.messages.len() + r.traces.len());
-    MEASURED.with(|m| m.set(false));
-    (r, LARGEST.load(Ordering::Relaxed))
+    msgs::alloc_watch::largest_allocation(|| {
+        recording_from_bytes(bytes, "fuzzed.mcap").map(|r| r.messages.len() + r.traces.len())
+    })
 }
 
 #[derive(Debug, Clone)]
@@ -158,7 +115,6 @@ fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
 
 #[test]
 fn the_valid_recording_reads_back_whole() {
-    let _one = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
     let bytes = valid();
     let (r, largest) = read_measured(&bytes);
     assert_eq!(r, Ok(40 * 3 + 1), "the unmutated file is read whole");
@@ -173,8 +129,7 @@ proptest! {
         body in proptest::collection::vec(any::<u8>(), 0..4096),
         magic in any::<bool>(),
     ) {
-        let _one = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
-        // With MCAP's magic in front, the reader goes past its first check.
+            // With MCAP's magic in front, the reader goes past its first check.
         let mut bytes = if magic { b"\x89MCAP0\r\n".to_vec() } else { Vec::new() };
         bytes.extend_from_slice(&body);
         let (r, largest) = read_measured(&bytes);
@@ -186,8 +141,7 @@ proptest! {
     fn a_mutated_recording_reads_or_is_refused_never_a_panic(
         mutations in proptest::collection::vec(mutation(), 1..6),
     ) {
-        let _one = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
-        let mut bytes = valid_once().clone();
+            let mut bytes = valid_once().clone();
         for m in &mutations {
             apply(&mut bytes, m);
         }

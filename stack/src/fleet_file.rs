@@ -456,7 +456,7 @@ pub fn launch(
     };
     if rx.recv().is_err() {
         return Err(match manager.join() {
-            Ok(Err(e)) => LaunchError::BadInput(format!("{}: {e}", file.manager.map.display())),
+            Ok(Err(e)) => LaunchError::BadInput(e),
             _ => LaunchError::Failed("the fleet manager failed".into()),
         });
     }

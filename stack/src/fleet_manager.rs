@@ -122,13 +122,15 @@ pub fn serve(
     let homes = map.parking_places();
     if args.robots.is_empty() || args.robots.len() > homes.len() {
         return Err(format!(
-            "{} forklifts, the map has {} parking places",
+            "{}: {} forklifts, the map has {} parking places",
+            args.map.display(),
             args.robots.len(),
             homes.len()
         ));
     }
     let missions =
-        fleet::dispatch::random_missions(map, args.robots.len(), args.missions, args.seed)?;
+        fleet::dispatch::random_missions(map, args.robots.len(), args.missions, args.seed)
+            .map_err(|e| format!("{}: {e}", args.map.display()))?;
     let (tls, access_control) = security(args, log)?;
     // A router: it carries the forklifts' links to it, and between the forklifts whatever they
     // share through it (their simulated world, `sim_bridge`'s `shared_world`).

@@ -2,53 +2,12 @@
 //! frame counted, the decoder's buffer bounded, and no allocation far beyond the payload's size
 //! (a counting allocator watches the parse).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use proptest::prelude::*;
 use sick::cola::{Frame, FrameDecoder, Framing, ScanData, Telegram};
 use sick::convert::{DeviceInfo, from_laser_scan};
 
-/// The largest single allocation by a measuring thread since the last reset.
-static LARGEST: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    /// Whether this thread's allocations are measured (not the harness's, on its threads).
-    static MEASURED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note(size: usize) {
-    if MEASURED.try_with(Cell::get).unwrap_or(false) {
-        LARGEST.fetch_max(size, Ordering::Relaxed);
-    }
-}
-
-struct Counting;
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note(layout.size());
-        // SAFETY: forwarded as given.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded as given.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note(new_size);
-        // SAFETY: forwarded as given.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static ALLOC: Counting = Counting;
-
-/// Measurements of one test at a time (the harness runs tests on several threads).
-static MEASURING: Mutex<()> = Mutex::new(());
+static ALLOC: msgs::alloc_watch::Counting = msgs::alloc_watch::Counting;
 
 /// A valid scan telegram of `beams` beams with an RSSI channel.
 fn valid(beams: usize, framing: Framing) -> Vec<u8> {
@@ -66,11 +25,7 @@ fn valid(beams: usize, framing: Framing) -> Vec<u8> {
 
 /// Parses `frame`, returning the largest allocation it made.
 fn parse_measured(frame: &Frame) -> (Result<Telegram, sick::cola::ParseError>, usize) {
-    LARGEST.store(0, Ordering::Relaxed);
-    MEASURED.with(|m| m.set(true));
-    let r = Telegram::parse(frame);
-    MEASURED.with(|m| m.set(false));
-    (r, LARGEST.load(Ordering::Relaxed))
+    msgs::alloc_watch::largest_allocation(|| Telegram::parse(frame))
 }
 
 fn bound(payload: usize) -> usize {
@@ -125,7 +80,6 @@ proptest! {
         chunks in prop::collection::vec(prop::collection::vec(any::<u8>(), 0..600), 0..12),
         which in 0usize..3,
     ) {
-        let _g = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
         let f = [None, Some(Framing::Binary), Some(Framing::Ascii)][which];
         run(f, &chunks);
         // The same bytes after a CoLa-B start and a plausible length.
@@ -142,7 +96,6 @@ proptest! {
         cut in any::<prop::sample::Index>(),
         splits in prop::collection::vec(any::<prop::sample::Index>(), 0..4),
     ) {
-        let _g = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
         let framing = if ascii { Framing::Ascii } else { Framing::Binary };
         let good = valid(beams, framing);
         let mut t = good.clone();
@@ -173,7 +126,6 @@ proptest! {
     ) {
         // The framing stays sound (checksum recomputed), so the parser itself meets the lies:
         // counts of 0xFFFF channels or values, flags of 2, cut fields.
-        let _g = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
         let framing = if ascii { Framing::Ascii } else { Framing::Binary };
         let good = valid(beams, framing);
         let mut payload = match framing {
@@ -207,7 +159,6 @@ fn scan_bits(s: &ScanData) -> String {
 #[test]
 fn the_counting_allocator_sees_a_scans_values() {
     // The negative control of the bound: parsing 1000 beams allocates their 2000 bytes at once.
-    let _g = MEASURING.lock().unwrap_or_else(|p| p.into_inner());
     let t = valid(1000, Framing::Binary);
     let frame = Frame {
         framing: Framing::Binary,

@@ -162,3 +162,21 @@ pub fn skip(test: &str, why: &str) {
     }
     let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
 }
+
+/// A zenoh client session to the router at `endpoint`, presenting the tests' development CA's
+/// certificate `name` (issued with `role` if it is new), waiting for the router if need be.
+pub fn session_as(
+    endpoint: &str,
+    name: &str,
+    role: transport::tls::Role,
+) -> transport::RemoteSession {
+    let (id, _) = transport::tls::development_identity_in(&dev_ca(), name, role, &[]).unwrap();
+    transport::RemoteSession::open(&transport::RemoteConfig {
+        connect: vec![endpoint.to_string()],
+        mode: transport::Mode::Client,
+        wait_to_connect: true,
+        tls: Some(id.tls),
+        ..transport::RemoteConfig::default()
+    })
+    .unwrap()
+}
