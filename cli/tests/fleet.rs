@@ -33,10 +33,14 @@ fn a_forklift_run_as_processes_does_the_mission_forkflow_fleet_gives_it() {
         .expect("forkflow run");
     let fleet = manager.wait_with_output().expect("the manager ends");
     let log = String::from_utf8_lossy(&fleet.stderr);
-    assert_eq!(fleet.status.code(), Some(0), "{log}");
-    assert!(log.contains("forklift-1 mission 1 done"), "{log}");
     let out = String::from_utf8_lossy(&run.stdout);
     let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(
+        fleet.status.code(),
+        Some(0),
+        "{log}\nthe forklift's stderr:\n{err}"
+    );
+    assert!(log.contains("forklift-1 mission 1 done"), "{log}");
     assert_eq!(run.status.code(), Some(0), "{err}");
     let r = common::json_line(&out);
     one_bin_delivered_nothing_touched(&r);
