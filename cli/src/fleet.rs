@@ -23,23 +23,23 @@ pub fn run(args: &FleetArgs) -> u8 {
         eprintln!("error: --listen {}: {e}", args.listen);
         return exit::BAD_INPUT;
     }
+    use stack::fleet_manager::{SecurityFault, insecure_refused, security_faults};
     let tls = transport::remote::is_tls(&args.listen);
-    if !tls && !args.insecure {
-        eprintln!(
-            "error: --listen {} (add --insecure)",
-            stack::fleet_manager::insecure_refused(&args.listen)
-        );
-        return exit::BAD_INPUT;
-    }
-    if tls && args.insecure {
-        eprintln!(
-            "error: --insecure with --listen {}: plain TCP is `tcp/…`",
-            args.listen
-        );
-        return exit::BAD_INPUT;
-    }
-    if !tls && (args.certs.is_some() || args.identity.is_some()) {
-        eprintln!("error: --certs/--identity on a plain-TCP (--insecure) manager");
+    let named = args.certs.is_some() || args.identity.is_some();
+    if let Some(&fault) = security_faults(&args.listen, args.insecure, named).first() {
+        match fault {
+            SecurityFault::PlainWithoutInsecure => eprintln!(
+                "error: --listen {} (add --insecure)",
+                insecure_refused(&args.listen)
+            ),
+            SecurityFault::InsecureOnTls => eprintln!(
+                "error: --insecure with --listen {}: plain TCP is `tcp/…`",
+                args.listen
+            ),
+            SecurityFault::CertificateOnPlain => {
+                eprintln!("error: --certs/--identity on a plain-TCP (--insecure) manager")
+            }
+        }
         return exit::BAD_INPUT;
     }
     if let Err(e) = runtime::security::fleet_tls(

@@ -251,6 +251,17 @@ pub struct Rule {
     pub keys: Vec<String>,
 }
 
+impl Rule {
+    /// Any certificate of the CA may read every forkflow key: the first rule of every router.
+    fn anyone_reads() -> Rule {
+        Rule {
+            who: Grantee::AnyCertificate,
+            grant: Grant::Read,
+            keys: FORKFLOW_KEYS.iter().map(|k| k.to_string()).collect(),
+        }
+    }
+}
+
 /// The access control of one machine's router, generated from the graph: everything a session
 /// sends into the router is refused unless a rule allows it. Any certificate of the CA may read
 /// (subscribe, query, watch liveliness) under `forkflow/**`; a machine's certificate may put
@@ -279,11 +290,7 @@ pub const FORKFLOW_KEYS: [&str; 5] = [
 pub fn machine_acl(df: &Dataflow, m: MachineIndex) -> Option<Acl> {
     df.machines()[m.0].identity(df.robot())?;
     let robot = df.robot();
-    let mut rules = vec![Rule {
-        who: Grantee::AnyCertificate,
-        grant: Grant::Read,
-        keys: FORKFLOW_KEYS.iter().map(|k| k.to_string()).collect(),
-    }];
+    let mut rules = vec![Rule::anyone_reads()];
     for (i, machine) in df.machines().iter().enumerate() {
         let Some(identity) = machine.identity(robot) else {
             continue;
@@ -352,11 +359,7 @@ pub const FORKLIFT_MACHINE: &str = "robot";
 /// its router. So one forklift's certificate cannot steer another, or release the other's
 /// reservations with a made-up progress.
 pub fn fleet_acl(members: &[FleetMember<'_>]) -> Acl {
-    let mut rules = vec![Rule {
-        who: Grantee::AnyCertificate,
-        grant: Grant::Read,
-        keys: FORKFLOW_KEYS.iter().map(|k| k.to_string()).collect(),
-    }];
+    let mut rules = vec![Rule::anyone_reads()];
     for m in members {
         // (A robot id that makes no key has no progress to put.)
         let mut own: Vec<String> = crate::fleet_link::progress_key(m.robot)

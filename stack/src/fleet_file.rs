@@ -127,28 +127,29 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
     };
     let insecure = raw.fleet.insecure.as_ref().is_some_and(|i| i.value);
     let tls = transport::remote::is_tls(&listen);
-    match (tls, insecure) {
-        (false, false) => errors.push(match &raw.fleet.listen {
+    let named = raw.fleet.certs.as_ref().or(raw.fleet.identity.as_ref());
+    use crate::fleet_manager::{SecurityFault, security_faults};
+    for fault in security_faults(&listen, insecure, named.is_some()) {
+        match fault {
+        SecurityFault::PlainWithoutInsecure => errors.push(match &raw.fleet.listen {
             Some(l) => src.error_at(
                 l.referenced,
                 crate::fleet_manager::insecure_refused(&listen) + " (`insecure: true`)",
             ),
             None => src.error("fleet: plain TCP without `insecure: true`"),
         }),
-        (true, true) => errors.push(src.error_at(
+        SecurityFault::InsecureOnTls => errors.push(src.error_at(
             raw.fleet
                 .insecure
                 .as_ref()
                 .map_or(raw.fleet.map.referenced, |i| i.referenced),
             format!("`insecure: true` with the TLS endpoint `{listen}`: write `tcp/…` for plain TCP, or drop `insecure`"),
         )),
-        _ => {}
-    }
-    if !tls && let Some(c) = raw.fleet.certs.as_ref().or(raw.fleet.identity.as_ref()) {
-        errors.push(src.error_at(
-            c.referenced,
+        SecurityFault::CertificateOnPlain => errors.push(src.error_at(
+            named.map_or(raw.fleet.map.referenced, |c| c.referenced),
             "a certificate on a plain-TCP (insecure) manager: drop `certs`/`identity`, or listen on `tls/…`",
-        ));
+        )),
+        }
     }
     let certs = raw.fleet.certs.as_ref().map(|c| base.join(&c.value));
     let identity = raw.fleet.identity.as_ref().map(|i| i.value.clone());

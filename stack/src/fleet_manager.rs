@@ -225,7 +225,7 @@ fn security(
         log(&n);
     }
     if tls.is_none() {
-        if !args.insecure {
+        if !security_faults(&args.listen, args.insecure, false).is_empty() {
             return Err(insecure_refused(&args.listen));
         }
         log(&format!(
@@ -257,6 +257,38 @@ fn security(
         .collect();
     let acl = runtime::security::fleet_acl(&members);
     Ok((tls, Some(acl.to_zenoh().to_string())))
+}
+
+/// What is wrong with how a manager is asked to secure its router.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SecurityFault {
+    /// A `tcp/` endpoint without `insecure`.
+    PlainWithoutInsecure,
+    /// `insecure` with a `tls/` endpoint.
+    InsecureOnTls,
+    /// A certificate (`certs`, `identity`) named for a plain-TCP manager.
+    CertificateOnPlain,
+}
+
+/// The faults, in the order they are said, in listening on `listen` with `insecure` and a
+/// certificate named or not (the command line says the first, a fleet file each at its place,
+/// before anything starts).
+pub fn security_faults(
+    listen: &str,
+    insecure: bool,
+    certificate_named: bool,
+) -> Vec<SecurityFault> {
+    let tls = transport::remote::is_tls(listen);
+    let mut out = Vec::new();
+    match (tls, insecure) {
+        (false, false) => out.push(SecurityFault::PlainWithoutInsecure),
+        (true, true) => out.push(SecurityFault::InsecureOnTls),
+        _ => {}
+    }
+    if !tls && certificate_named {
+        out.push(SecurityFault::CertificateOnPlain);
+    }
+    out
 }
 
 /// Why a manager on plain TCP is refused unless asked for.
