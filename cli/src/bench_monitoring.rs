@@ -28,7 +28,7 @@ pub struct Row {
 }
 
 /// Reads `loop latency → cmd  p50 X µs, p99 Y µs, max Z µs (N loops)` from `forkflow run`'s output.
-fn parse_loop(out: &str) -> Option<(f64, f64, u64)> {
+pub(crate) fn parse_loop(out: &str) -> Option<(f64, f64, u64)> {
     let line = out.lines().find(|l| l.contains("loop latency → cmd"))?;
     let words: Vec<&str> = line.split_whitespace().collect();
     let after = |w: &str| -> Option<f64> {

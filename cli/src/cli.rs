@@ -129,7 +129,9 @@ pub enum Command {
     /// simulator's real-time factor for every shipped scenario and a fixed set of generated
     /// corridors, with each node's share of the tick (exit 1 if a node failed); `loop` — each
     /// node's compute per tick in process beside the same as processes (`forkflow run`), and the
-    /// loop's latency against the in-process tick.
+    /// loop's latency against the in-process tick; `ros2` — the loop without and with the ROS 2
+    /// bridge, every topic received through a router the benchmark starts (run it from the
+    /// repository: it runs `dataflow.yml` and `dataflows/ros2.yml`).
     Bench {
         /// What to measure.
         #[arg(value_enum)]
@@ -139,7 +141,8 @@ pub enum Command {
         /// mean_wait_s, p99_wait_s, conflicts, deadlocks, decision_p50_ms, decision_p99_ms, …;
         /// sim: scenario, generated, success, budget, then one summary line; loop: speed, rounds,
         /// in_process_tick_p50_us, in_process_tick_p99_us, loop_p50_us, loop_p99_us, loops,
-        /// runtime_ratio_p99, nodes).
+        /// runtime_ratio_p99, nodes; ros2: bridge, p50_us, p99_us, loops, then topic, messages,
+        /// bytes, per_loop, then p99_ratio, goal_ratio, met).
         #[arg(long)]
         json: bool,
         /// monitoring, sim, loop: the graph to run (one machine).
@@ -154,10 +157,10 @@ pub enum Command {
         /// sim: the generated corridors' family.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// monitoring, loop: the pace of its runs.
+        /// monitoring, loop, ros2: the pace of its runs.
         #[arg(long, default_value_t = 5.0)]
         speed: f64,
-        /// monitoring, loop: runs of each mode, in turn (the figures are their medians).
+        /// monitoring, loop, ros2: runs of each mode, in turn (the figures are their medians).
         #[arg(long, default_value_t = 3)]
         rounds: usize,
         /// fleet: one small case (1k nodes, 10 robots, 1 simulated hour) instead of the table.
@@ -443,6 +446,9 @@ pub enum BenchWhat {
     /// Where the loop's time goes: each node's compute per tick in process and as processes, and
     /// the loop's latency against the in-process tick.
     Loop,
+    /// What the ROS 2 bridge costs the loop: the default graph without and with it
+    /// (`dataflows/ros2.yml`), publishing to a router the benchmark starts and reads through.
+    Ros2,
 }
 
 /// Runs a command; returns the process exit code.
@@ -505,6 +511,13 @@ pub fn run(cli: Cli) -> u8 {
             rounds,
             ..
         } => crate::bench_monitoring::run(&dataflow, speed, rounds, json),
+        Command::Bench {
+            what: BenchWhat::Ros2,
+            json,
+            speed,
+            rounds,
+            ..
+        } => crate::bench_ros2::run(speed, rounds, json),
         Command::Bench {
             what: BenchWhat::Fleet,
             json,

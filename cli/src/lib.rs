@@ -7,6 +7,7 @@
 pub mod bench_fleet;
 pub mod bench_loop;
 pub mod bench_monitoring;
+pub mod bench_ros2;
 pub mod bench_sim;
 pub mod certs;
 pub mod cli;

@@ -107,9 +107,37 @@ impl Inflation {
     }
 }
 
+/// A cost as ROS's occupancy (`nav_msgs/OccupancyGrid`: 0 free to 100 occupied, −1 unknown), by
+/// Nav2's own translation (`costmap_2d`'s publisher): [`FREE`] 0, [`INSCRIBED`] 99, [`LETHAL`]
+/// 100, [`UNKNOWN`] −1, and 1–252 spread over 1–98 (`1 + 97·(c − 1)/251`).
+pub fn occupancy(c: u8) -> i8 {
+    match c {
+        FREE => 0,
+        INSCRIBED => 99,
+        LETHAL => 100,
+        UNKNOWN => -1,
+        // 1 + 97·251/251 = 98 at most: fits.
+        c => (1 + 97 * (u32::from(c) - 1) / 251) as i8,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Nav2's table by hand: 1 → 1, 252 → 1 + 97·251/251 = 98, 128 → 1 + 97·127/251 = 50.08.
+    #[test]
+    fn occupancy_follows_nav2s_translation() {
+        assert_eq!(occupancy(FREE), 0);
+        assert_eq!(occupancy(1), 1);
+        assert_eq!(occupancy(128), 50);
+        assert_eq!(occupancy(252), 98);
+        assert_eq!(occupancy(INSCRIBED), 99);
+        assert_eq!(occupancy(LETHAL), 100);
+        assert_eq!(occupancy(UNKNOWN), -1);
+        // Order is kept: more cost is never less occupied.
+        assert!((1..=254u8).all(|c| occupancy(c) >= occupancy(c - 1)));
+    }
 
     const R40: Inflation = Inflation::paper(0.40);
 

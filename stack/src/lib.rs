@@ -39,6 +39,7 @@ pub fn registry() -> Registry {
     sim_bridge::register(&mut r);
     can_rehearsal::register(&mut r);
     sick::register(&mut r);
+    ros2_bridge::register(&mut r);
     localization::operator::register(&mut r);
     runtime::fleet_link::register(&mut r);
     r

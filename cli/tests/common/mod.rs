@@ -151,6 +151,57 @@ pub fn npm_client(name: &str) -> Result<PathBuf, String> {
     Ok(dir)
 }
 
+/// A third-party Python client of the tests (`cli/tests/clients/<name>`: its pinned
+/// `requirements.txt` and scripts), installed with `pip` into a venv under the target directory the
+/// first time and whenever the requirements change; returns the venv's `python` and the directory
+/// the scripts are in. `Err` says why it cannot be had (no Python with venv, or the registry
+/// unreachable), for [`skip`].
+pub fn pip_client(name: &str) -> Result<(PathBuf, PathBuf), String> {
+    let src = root().join("cli/tests/clients").join(name);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("third-party")
+        .join(name);
+    let reqs = std::fs::read(src.join("requirements.txt")).map_err(|e| e.to_string())?;
+    let python = dir.join("venv/bin/python");
+    let stamp = dir.join("venv/.forkflow-requirements");
+    if std::fs::read(&stamp).ok().as_deref() != Some(&reqs[..]) {
+        let _ = std::fs::remove_dir_all(dir.join("venv"));
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let run = |cmd: &mut Command, what: &str| -> Result<(), String> {
+            let out = cmd.output().map_err(|e| format!("{what}: {e}"))?;
+            if out.status.success() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{what} failed: {}",
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ))
+            }
+        };
+        run(
+            Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(dir.join("venv")),
+            "`python3 -m venv`",
+        )?;
+        run(
+            Command::new(&python)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    "-r",
+                ])
+                .arg(src.join("requirements.txt")),
+            "`pip install`",
+        )?;
+        std::fs::write(&stamp, &reqs).map_err(|e| e.to_string())?;
+    }
+    Ok((python, src))
+}
+
 /// Says on the terminal (past the test harness's capture) that `test` was skipped and why —
 /// or fails it where `FORKFLOW_REQUIRE_CLIENTS` is set.
 pub fn skip(test: &str, why: &str) {

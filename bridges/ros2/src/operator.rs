@@ -1,0 +1,217 @@
+//! The `ros2_bridge` operator: each input it is given goes out as its ROS 2 topic; with
+//! `scan_in`, a ROS 2 lidar driver's scans come in as its `scan` output. Only the conversion
+//! between the graph and the library is here.
+//!
+//! It decides nothing for the truck: a ROS 2 router that is gone loses the topics, not the run
+//! (a failed put is counted); a scan taken from ROS 2 goes through the stack's own checks like
+//! any other.
+
+use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
+use msgs::{MsgKind, MsgRef};
+use sick::clock::ClockSync;
+
+use crate::bridge::{RosNode, RosPublisher, ScanIn};
+use crate::convert::{self, Frames};
+use crate::params::{Ros2Config, Ros2Params};
+use crate::rmw;
+
+/// Ports of `ros2_bridge`.
+pub const SPEC: OperatorSpec = OperatorSpec {
+    name: "ros2_bridge",
+    summary: "the stack as a ROS 2 node over rmw_zenoh: scan, odometry, path, cmd_vel, costmap, tf and state out; a ROS 2 scan in",
+    inputs: &[
+        Port::optional("scan", MsgKind::Scan),
+        Port::optional("pose", MsgKind::Odometry),
+        Port::optional("path", MsgKind::Path),
+        Port::optional("cmd", MsgKind::DriveCmd),
+        Port::optional("grid", MsgKind::Grid),
+        Port::optional("state", MsgKind::FsmState),
+        Port::optional("clock", MsgKind::Odometry),
+    ],
+    outputs: &[Port::optional("scan", MsgKind::Scan)],
+};
+
+const SCAN: In = SPEC.input_id("scan");
+const POSE: In = SPEC.input_id("pose");
+const PATH: In = SPEC.input_id("path");
+const CMD: In = SPEC.input_id("cmd");
+const GRID: In = SPEC.input_id("grid");
+const STATE: In = SPEC.input_id("state");
+const CLOCK: In = SPEC.input_id("clock");
+const SCAN_OUT: Out = SPEC.output_id("scan");
+
+/// Registers `ros2_bridge`: it opens a zenoh session, so `forkflow check` checks its parameters
+/// instead.
+pub fn register(r: &mut Registry) {
+    r.register_io(SPEC, build, check);
+}
+
+fn config(ctx: &NodeContext<'_>) -> Result<Ros2Config, flow::Diagnostic> {
+    let p: Ros2Params = ctx.params()?;
+    p.config(ctx.dataflow.robot())
+        .map_err(|e| ctx.error(format!("node `{}`: {e}", ctx.id())))
+}
+
+fn check(ctx: &NodeContext<'_>) -> Result<(), flow::Diagnostic> {
+    config(ctx).map(drop)
+}
+
+fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
+    let cfg = config(ctx)?;
+    Ros2Bridge::open(&cfg)
+        .map(|b| Box::new(b) as Box<dyn Operator>)
+        .map_err(|e| {
+            ctx.error(format!(
+                "node `{}`: ROS 2 router at {}: {e}",
+                ctx.id(),
+                cfg.session.connect.join(", ")
+            ))
+        })
+}
+
+/// The publishers, one per topic.
+struct Publishers {
+    scan: RosPublisher,
+    pose: RosPublisher,
+    path: RosPublisher,
+    cmd: RosPublisher,
+    grid: RosPublisher,
+    state: RosPublisher,
+    tf: RosPublisher,
+}
+
+/// The bridge.
+pub struct Ros2Bridge {
+    node: RosNode,
+    publishers: Publishers,
+    frames: Frames,
+    scan_in: Option<ScanIn>,
+    mount: msgs::Pose2,
+    clock: Option<ClockSync>,
+    seq: u64,
+    rejected: u64,
+    failed_puts: u64,
+}
+
+impl Ros2Bridge {
+    /// Connects, announces the node and every topic.
+    pub fn open(cfg: &Ros2Config) -> Result<Self, String> {
+        let mut node = RosNode::open(cfg)?;
+        let t = &cfg.topics;
+        let publishers = Publishers {
+            scan: node.publisher(&t.scan, &rmw::LASER_SCAN)?,
+            pose: node.publisher(&t.pose, &rmw::ODOMETRY)?,
+            path: node.publisher(&t.path, &rmw::PATH)?,
+            cmd: node.publisher(&t.cmd, &rmw::TWIST)?,
+            grid: node.publisher(&t.grid, &rmw::OCCUPANCY_GRID)?,
+            state: node.publisher(&t.state, &rmw::STRING)?,
+            tf: node.publisher(&t.tf, &rmw::TF_MESSAGE)?,
+        };
+        let scan_in = match &cfg.scan_in {
+            Some(topic) => Some(node.scan_subscription(topic)?),
+            None => None,
+        };
+        Ok(Self {
+            node,
+            publishers,
+            frames: cfg.frames.clone(),
+            scan_in,
+            mount: cfg.scan_in_mount,
+            clock: None,
+            seq: 0,
+            rejected: 0,
+            failed_puts: 0,
+        })
+    }
+
+    /// The node's session id, as its tokens carry it.
+    pub fn zid(&self) -> &str {
+        &self.node.info().zid
+    }
+
+    fn counted(&mut self, r: Result<(), String>) {
+        if let Err(e) = r {
+            if self.failed_puts == 0 {
+                eprintln!(
+                    "ros2_bridge: a message could not go out ({e}); further ones are counted"
+                );
+            }
+            self.failed_puts += 1;
+        }
+    }
+}
+
+impl Operator for Ros2Bridge {
+    fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
+        let f = &self.frames;
+        let p = &mut self.publishers;
+        let r = match (input, msg) {
+            (SCAN, MsgRef::Scan(s)) => p.scan.put(&convert::scan(s, f)).and_then(|()| {
+                p.tf.put(&crate::cdr::TfMessage {
+                    transforms: vec![convert::mount_tf(s, f)],
+                })
+            }),
+            (POSE, MsgRef::Odometry(o)) => {
+                let tf =
+                    convert::transform(o.header.stamp_ns, f.of(o.header.frame), &f.base, o.pose);
+                p.pose.put(&convert::odometry(o, f)).and_then(|()| {
+                    p.tf.put(&crate::cdr::TfMessage {
+                        transforms: vec![tf],
+                    })
+                })
+            }
+            (PATH, MsgRef::Path(m)) => p.path.put(&convert::path(m, f)),
+            (CMD, MsgRef::DriveCmd(c)) => p.cmd.put(&convert::twist(c)),
+            (GRID, MsgRef::Grid(g)) => p.grid.put(&convert::occupancy(g, f)),
+            (STATE, MsgRef::FsmState(s)) => p.state.put(&convert::state(s)),
+            (CLOCK, MsgRef::Odometry(o)) => {
+                self.clock
+                    .get_or_insert_with(ClockSync::new)
+                    .observe(std::time::Instant::now(), o.header.stamp_ns);
+                Ok(())
+            }
+            (_, m) => return Err(SPEC.unexpected(input, m)),
+        };
+        self.counted(r);
+        Ok(())
+    }
+
+    fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
+        let Some(scan_in) = &self.scan_in else {
+            return Ok(());
+        };
+        while let Some(ros) = scan_in.try_recv() {
+            // With the drive's clock wired, the scan is stamped on it at arrival (as the SICK
+            // driver stamps its scans); without, the ROS stamp stands.
+            let stamp = match &mut self.clock {
+                Some(c) => match c.stamp(std::time::Instant::now()) {
+                    Some(ns) => Some(ns),
+                    // The drive's clock not heard yet: no stamp to give the scan.
+                    None => {
+                        self.rejected += 1;
+                        continue;
+                    }
+                },
+                None => None,
+            };
+            match convert::from_ros_scan(&ros, self.mount, stamp, self.seq) {
+                Ok(scan) => {
+                    self.seq += 1;
+                    out.send(SCAN_OUT, scan);
+                }
+                Err(_) => self.rejected += 1,
+            }
+        }
+        Ok(())
+    }
+
+    /// Dropped: samples on the scan topic of another type, malformed, or past a full queue, and
+    /// puts that failed; rejected: scans that are not a scan's geometry or time.
+    fn counters(&self) -> flow::Counters {
+        flow::Counters {
+            dropped: self.scan_in.as_ref().map_or(0, |s| s.counts.dropped()) + self.failed_puts,
+            rejected: self.rejected,
+            ..flow::Counters::default()
+        }
+    }
+}

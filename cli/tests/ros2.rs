@@ -1,0 +1,324 @@
+//! The stack in ROS 2, tried with clients nobody here wrote: zenoh's own Python binding is the
+//! ROS 2 system's router (standing in for rmw_zenohd) and a ROS 2 node, rosbags decodes and
+//! encodes the messages in CDR (ROS 2 Jazzy's definitions), xxhash checks the publishers' GIDs
+//! (`cli/tests/clients/ros2`, installed from PyPI into a venv under the target directory).
+
+mod common;
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
+
+use serde_json::Value;
+
+/// The Python ROS 2 peer, listening on its own loopback port.
+struct Peer {
+    child: Child,
+    stdin: Option<ChildStdin>,
+    stdout: BufReader<ChildStdout>,
+    port: u16,
+}
+
+impl Peer {
+    /// Starts it (`None`: its client cannot be installed here, said by [`common::skip`]).
+    fn start(test: &str, extra: &[&str]) -> Option<Self> {
+        let (python, dir) = match common::pip_client("ros2") {
+            Ok(p) => p,
+            Err(why) => {
+                common::skip(test, &why);
+                return None;
+            }
+        };
+        let port = common::free_port();
+        let mut child = Command::new(python)
+            .arg(dir.join("ros2_peer.py"))
+            .args(["--port", &port.to_string()])
+            .args(extra)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap();
+        let stdin = child.stdin.take();
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        stdout.read_line(&mut line).unwrap();
+        assert_eq!(
+            line.trim(),
+            format!("ready {port}"),
+            "the ROS 2 peer did not start"
+        );
+        Some(Self {
+            child,
+            stdin,
+            stdout,
+            port,
+        })
+    }
+
+    fn endpoint(&self) -> String {
+        format!("tcp/127.0.0.1:{}", self.port)
+    }
+
+    /// Closes its stdin: it decodes what it recorded and says it in one JSON line.
+    fn finish(mut self) -> Value {
+        drop(self.stdin.take());
+        let mut out = String::new();
+        self.stdout.read_to_string(&mut out).unwrap();
+        let status = self.child.wait().unwrap();
+        assert!(status.success(), "the ROS 2 peer failed: {status}");
+        common::json_line(&out)
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// `forkflow run FILE` as robot `robot`, its router on a free port, the bridge connected to
+/// `ros2`; (the child, the router's endpoint).
+fn spawn_run(file: &str, robot: &str, speed: &str, ros2: &str) -> (Child, String) {
+    let listen = format!("tls/127.0.0.1:{}", common::free_port());
+    let child = Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", common::dev_ca())
+        .args(["run", file, "--speed", speed, "--json", "--robot", robot])
+        .args([
+            "--listen",
+            &listen,
+            "--set",
+            &format!("ros2.connect={ros2}"),
+        ])
+        .current_dir(common::root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    (child, listen)
+}
+
+fn finish_run(run: Child) -> (Value, String) {
+    let o = run.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    (common::json_line(&String::from_utf8_lossy(&o.stdout)), err)
+}
+
+/// The scenario's goal, from its file.
+fn goal() -> (f64, f64) {
+    let text =
+        std::fs::read_to_string(common::root().join("sim/scenarios/right_obstacle.yml")).unwrap();
+    let line = text.lines().find_map(|l| l.strip_prefix("goal:")).unwrap();
+    let v: Vec<f64> = serde_json::from_str(line.trim()).unwrap();
+    (v[0], v[1])
+}
+
+/// dataflows/ros2.yml at 10×: every topic, with its type and hash, its publisher's token and a
+/// well-formed attachment on every sample (GID = xxh3-128 of the token, sequence from 1 with no
+/// gap), at the stack's full rate (one message a tick); and what the messages say is what the
+/// run did — the FSM's transitions and causes, the final pose at the goal, the frames.
+#[test]
+fn the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read() {
+    let test = "the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read";
+    let Some(peer) = Peer::start(test, &[]) else {
+        return;
+    };
+    let robot = format!("rosa-{}", std::process::id());
+    let ns = format!("/rosa_{}", std::process::id());
+    let (run, _) = spawn_run("dataflows/ros2.yml", &robot, "10", &peer.endpoint());
+    let (report, _) = finish_run(run);
+    let ros = peer.finish();
+    assert_eq!(report["success"], true, "{report}");
+    let ticks = report["pacing"]["ticks"].as_u64().unwrap();
+
+    let tokens: Vec<&str> = ros["tokens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap())
+        .collect();
+    let mangled = ns.replace('/', "%");
+    assert!(
+        tokens.iter().any(|t| t.starts_with("@ros2_lv/0/")
+            && t.ends_with(&format!("/0/0/NN/%/{mangled}/forkflow"))),
+        "no node token: {tokens:?}"
+    );
+    let expect = [
+        ("scan", "sensor_msgs/msg/LaserScan"),
+        ("odom", "nav_msgs/msg/Odometry"),
+        ("plan", "nav_msgs/msg/Path"),
+        ("cmd_vel", "geometry_msgs/msg/Twist"),
+        ("costmap", "nav_msgs/msg/OccupancyGrid"),
+        ("state", "std_msgs/msg/String"),
+    ];
+    let topics = &ros["topics"];
+    for (name, ty) in expect
+        .iter()
+        .map(|(n, t)| (format!("{ns}/{n}"), *t))
+        .chain([("/tf".to_string(), "tf2_msgs/msg/TFMessage")])
+    {
+        let t = &topics[&name];
+        assert_eq!(t["type"], ty, "{name}: {t}");
+        assert!(
+            tokens.iter().any(|k| k.contains("/MP/") && k.contains(&format!("/{}/", name.replace('/', "%")))),
+            "{name}: no publisher token"
+        );
+        assert_eq!(t["bad_attachments"], 0, "{name}: {t}");
+        assert_eq!(t["errors"], 0, "{name}: rosbags could not decode some: {t}");
+        assert_eq!(t["gids_are_its_tokens"], true, "{name}: {t}");
+        assert_eq!(t["seq_in_order"], true, "{name}: {t}");
+        assert_eq!(t["first_seq"], 1, "{name}: {t}");
+        // One message a tick (the tf topic two: the pose's and the scan's mount), none lost on
+        // the way: the sequence numbers have no gap.
+        let per_tick = if name == "/tf" { 2 } else { 1 };
+        // (The first few may come before the bridge has joined: at most 2 % of the ticks.)
+        let count = t["count"].as_u64().unwrap();
+        assert_eq!(t["seq_gaps"], 0, "{name}: {t}");
+        assert!(
+            count * 50 >= per_tick * ticks * 49 && count <= per_tick * (ticks + 1),
+            "{name}: {count} messages in {ticks} ticks"
+        );
+    }
+    // The FSM's transitions as the run reported them, word for word.
+    let said: Vec<String> = topics[format!("{ns}/state")]["distinct"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
+    let did: Vec<String> = report["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            format!(
+                "{}: {}",
+                s["state"].as_str().unwrap(),
+                s["cause"].as_str().unwrap()
+            )
+        })
+        .collect();
+    assert_eq!(said, did);
+    // The last pose is at the goal, in the map frame; the scan is the simulated lidar's.
+    let odom = &topics[format!("{ns}/odom")]["last"];
+    let (gx, gy) = goal();
+    let off = ((odom["x"].as_f64().unwrap() - gx).powi(2)
+        + (odom["y"].as_f64().unwrap() - gy).powi(2))
+    .sqrt();
+    assert!(
+        off < 0.2,
+        "the last odometry is {off:.3} m from the goal: {odom}"
+    );
+    assert_eq!(
+        (odom["frame"].as_str(), odom["child"].as_str()),
+        (Some("map"), Some("base_link"))
+    );
+    let scan = &topics[format!("{ns}/scan")]["last"];
+    assert_eq!(scan["frame"], "laser");
+    assert_eq!(scan["beams"], 1081);
+    let last_stamp_s = scan["stamp_ns"].as_f64().unwrap() * 1e-9;
+    assert!(last_stamp_s <= report["sim_time_s"].as_f64().unwrap() + 1e-9);
+    let fov = scan["angle_max"].as_f64().unwrap() - scan["angle_min"].as_f64().unwrap();
+    let inc = scan["angle_increment"].as_f64().unwrap();
+    assert!((fov / inc - 1080.0).abs() < 0.05, "{scan}");
+    assert_eq!(
+        topics["/tf"]["frames"],
+        serde_json::json!(["base_link->laser", "map->base_link"])
+    );
+    // The costmap: a full grid on ROS's scale, with the obstacle lethal; the planner's path was
+    // published while avoiding it; the commands stay within the truck's speed.
+    let grid = &topics[format!("{ns}/costmap")]["last"];
+    assert_eq!(
+        grid["cells"].as_u64(),
+        Some(grid["width"].as_u64().unwrap() * grid["height"].as_u64().unwrap())
+    );
+    assert!(grid["min"].as_i64().unwrap() >= -1 && grid["max"].as_i64().unwrap() <= 100);
+    assert!(
+        topics[format!("{ns}/costmap")]["max_lethal_cells"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+    assert!(topics[format!("{ns}/plan")]["max_poses"].as_u64().unwrap() > 1);
+    let vmax = topics[format!("{ns}/cmd_vel")]["max_speed_mps"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        vmax > 0.1 && vmax <= safety::Limits::default().max_mps + 1e-9,
+        "{vmax}"
+    );
+}
+
+/// tests/fixtures/ros2_scan_in.yml: the lidar stage takes its scans from a ROS 2 topic that the
+/// Python peer publishes (each simulated scan decoded and encoded again by rosbags, as a ROS 2
+/// driver's), and the forklift still sees the obstacle, avoids it and arrives. A LaserScan cut
+/// in half and a String on that topic are dropped and counted by the bridge (its health, as
+/// `forkflow monitor` shows it), and change nothing else.
+#[test]
+fn a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_counted() {
+    let test = "a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_counted";
+    let robot = format!("rosb-{}", std::process::id());
+    let ns = format!("/rosb_{}", std::process::id());
+    let Some(peer) = Peer::start(
+        test,
+        &["--relay", &format!("{ns}/scan"), "/lidar_driver/scan"],
+    ) else {
+        return;
+    };
+    let (mut run, listen) = spawn_run(
+        "tests/fixtures/ros2_scan_in.yml",
+        &robot,
+        "4",
+        &peer.endpoint(),
+    );
+    let mut counted: Option<Value> = None;
+    while run.try_wait().unwrap().is_none() {
+        let (code, out, _) = common::forkflow(&[
+            "monitor",
+            "--once",
+            "--json",
+            "--connect",
+            &listen,
+            "--robot",
+            &robot,
+        ]);
+        if code == 0
+            && let Some(node) = common::json_line(&out)["robots"][0]["nodes"]
+                .as_array()
+                .and_then(|n| n.iter().find(|n| n["node"] == "ros2"))
+            && node["dropped"].as_u64().unwrap_or(0) >= 2
+        {
+            counted = Some(node.clone());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+    }
+    let (report, err) = finish_run(run);
+    let ros = peer.finish();
+    assert_eq!(report["success"], true, "{report}\n{err}");
+    // The obstacle was seen through the ROS 2 scans: the only scans the lidar stage had.
+    assert!(report["avoid_time_s"].as_f64().unwrap() > 0.0, "{report}");
+    assert_eq!(report["collisions"], 0);
+    let ticks = report["pacing"]["ticks"].as_u64().unwrap();
+    let relayed = ros["relayed"].as_u64().unwrap();
+    assert!(
+        relayed + 2 >= ticks,
+        "{relayed} scans relayed in {ticks} ticks"
+    );
+    let node =
+        counted.unwrap_or_else(|| panic!("the bridge never counted the two bad samples\n{err}"));
+    // Both said where they came, and counted (with any scan a full queue pushed out).
+    assert!(
+        err.contains("LaserScan_/RIHS01_64c1")
+            && err.contains("not a LaserScan: unexpected end of input"),
+        "{err}"
+    );
+    assert!(
+        err.contains("scan/std_msgs::msg::dds_::String_/")
+            && err.contains("its key names another type"),
+        "{err}"
+    );
+    assert!(node["dropped"].as_u64().unwrap() >= 2, "{node}\n{err}");
+    assert_eq!(node["rejected"], 0, "{node}\n{err}");
+    let _ = std::io::stderr().flush();
+}
