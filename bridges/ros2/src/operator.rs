@@ -3,12 +3,16 @@
 //! between the graph and the library is here.
 //!
 //! It decides nothing for the truck: a ROS 2 router that is gone loses the topics, not the run
-//! (a failed put is counted); a scan taken from ROS 2 goes through the stack's own checks like
+//! (a failed put is counted), and the publishing is a background thread's; a scan taken from ROS 2 goes through the stack's own checks like
 //! any other.
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
 use msgs::{MsgKind, MsgRef};
 use sick::clock::ClockSync;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError, sync_channel};
 
 use crate::bridge::{RosNode, RosPublisher, ScanIn};
 use crate::convert::{self, Frames};
@@ -80,17 +84,51 @@ struct Publishers {
     tf: RosPublisher,
 }
 
-/// The bridge.
+impl Publishers {
+    /// Converts, encodes and puts one of the stack's messages (on the publishing thread).
+    fn publish(&mut self, msg: &msgs::Msg, f: &Frames) -> Result<(), String> {
+        match msg.as_ref() {
+            MsgRef::Scan(s) => self.scan.put(&convert::scan(s, f)).and_then(|()| {
+                self.tf.put(&crate::cdr::TfMessage {
+                    transforms: vec![convert::mount_tf(s, f)],
+                })
+            }),
+            MsgRef::Odometry(o) => {
+                let tf =
+                    convert::transform(o.header.stamp_ns, f.of(o.header.frame), &f.base, o.pose);
+                self.pose.put(&convert::odometry(o, f)).and_then(|()| {
+                    self.tf.put(&crate::cdr::TfMessage {
+                        transforms: vec![tf],
+                    })
+                })
+            }
+            MsgRef::Path(m) => self.path.put(&convert::path(m, f)),
+            MsgRef::DriveCmd(c) => self.cmd.put(&convert::twist(c)),
+            MsgRef::Grid(g) => self.grid.put(&convert::occupancy(g, f)),
+            MsgRef::FsmState(s) => self.state.put(&convert::state(s)),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Messages waiting for the publishing thread at most; past that they are dropped and counted
+/// (the ROS 2 side loses them, the stack nothing).
+pub const PUBLISH_QUEUE: usize = 64;
+
+/// The bridge. The stack's messages are handed to a thread of its own that converts, encodes
+/// and puts them at background priority ([`runtime::background_thread`]): the control loop's
+/// processes never wait for ROS 2.
 pub struct Ros2Bridge {
     node: RosNode,
-    publishers: Publishers,
-    frames: Frames,
+    to_publish: Option<SyncSender<msgs::Msg>>,
+    publishing: Option<std::thread::JoinHandle<()>>,
+    failed_puts: Arc<AtomicU64>,
+    queue_full: u64,
     scan_in: Option<ScanIn>,
     mount: msgs::Pose2,
     clock: Option<ClockSync>,
     seq: u64,
     rejected: u64,
-    failed_puts: u64,
 }
 
 impl Ros2Bridge {
@@ -98,7 +136,7 @@ impl Ros2Bridge {
     pub fn open(cfg: &Ros2Config) -> Result<Self, String> {
         let mut node = RosNode::open(cfg)?;
         let t = &cfg.topics;
-        let publishers = Publishers {
+        let mut publishers = Publishers {
             scan: node.publisher(&t.scan, &rmw::LASER_SCAN)?,
             pose: node.publisher(&t.pose, &rmw::ODOMETRY)?,
             path: node.publisher(&t.path, &rmw::PATH)?,
@@ -111,16 +149,34 @@ impl Ros2Bridge {
             Some(topic) => Some(node.scan_subscription(topic)?),
             None => None,
         };
+        let (tx, rx) = sync_channel::<msgs::Msg>(PUBLISH_QUEUE);
+        let failed_puts = Arc::new(AtomicU64::new(0));
+        let failed = failed_puts.clone();
+        let frames = cfg.frames.clone();
+        let publishing = std::thread::Builder::new()
+            .name("ros2-publish".into())
+            .spawn(move || {
+                runtime::background_thread();
+                for msg in rx {
+                    if let Err(e) = publishers.publish(&msg, &frames)
+                        && failed.fetch_add(1, Ordering::Relaxed) == 0
+                    {
+                        eprintln!("ros2_bridge: a message could not go out ({e}); further ones are counted");
+                    }
+                }
+            })
+            .map_err(|e| format!("the publishing thread: {e}"))?;
         Ok(Self {
             node,
-            publishers,
-            frames: cfg.frames.clone(),
+            to_publish: Some(tx),
+            publishing: Some(publishing),
+            failed_puts,
+            queue_full: 0,
             scan_in,
             mount: cfg.scan_in_mount,
             clock: None,
             seq: 0,
             rejected: 0,
-            failed_puts: 0,
         })
     }
 
@@ -129,50 +185,45 @@ impl Ros2Bridge {
         &self.node.info().zid
     }
 
-    fn counted(&mut self, r: Result<(), String>) {
-        if let Err(e) = r {
-            if self.failed_puts == 0 {
+    fn hand_over(&mut self, msg: MsgRef<'_>) {
+        let Some(tx) = &self.to_publish else { return };
+        if let Err(TrySendError::Full(_)) = tx.try_send(msg.to_owned()) {
+            if self.queue_full == 0 {
                 eprintln!(
-                    "ros2_bridge: a message could not go out ({e}); further ones are counted"
+                    "ros2_bridge: the publishing thread is behind: messages dropped (counted)"
                 );
             }
-            self.failed_puts += 1;
+            self.queue_full += 1;
+        }
+    }
+}
+
+impl Drop for Ros2Bridge {
+    fn drop(&mut self) {
+        // What was handed over goes out before the session closes.
+        drop(self.to_publish.take());
+        if let Some(t) = self.publishing.take() {
+            let _ = t.join();
         }
     }
 }
 
 impl Operator for Ros2Bridge {
     fn on_input(&mut self, input: In, msg: MsgRef<'_>, _out: &mut Outputs) -> Result<(), OpError> {
-        let f = &self.frames;
-        let p = &mut self.publishers;
-        let r = match (input, msg) {
-            (SCAN, MsgRef::Scan(s)) => p.scan.put(&convert::scan(s, f)).and_then(|()| {
-                p.tf.put(&crate::cdr::TfMessage {
-                    transforms: vec![convert::mount_tf(s, f)],
-                })
-            }),
-            (POSE, MsgRef::Odometry(o)) => {
-                let tf =
-                    convert::transform(o.header.stamp_ns, f.of(o.header.frame), &f.base, o.pose);
-                p.pose.put(&convert::odometry(o, f)).and_then(|()| {
-                    p.tf.put(&crate::cdr::TfMessage {
-                        transforms: vec![tf],
-                    })
-                })
-            }
-            (PATH, MsgRef::Path(m)) => p.path.put(&convert::path(m, f)),
-            (CMD, MsgRef::DriveCmd(c)) => p.cmd.put(&convert::twist(c)),
-            (GRID, MsgRef::Grid(g)) => p.grid.put(&convert::occupancy(g, f)),
-            (STATE, MsgRef::FsmState(s)) => p.state.put(&convert::state(s)),
+        match (input, msg) {
+            (SCAN, MsgRef::Scan(_))
+            | (POSE, MsgRef::Odometry(_))
+            | (PATH, MsgRef::Path(_))
+            | (CMD, MsgRef::DriveCmd(_))
+            | (GRID, MsgRef::Grid(_))
+            | (STATE, MsgRef::FsmState(_)) => self.hand_over(msg),
             (CLOCK, MsgRef::Odometry(o)) => {
                 self.clock
                     .get_or_insert_with(ClockSync::new)
                     .observe(std::time::Instant::now(), o.header.stamp_ns);
-                Ok(())
             }
             (_, m) => return Err(SPEC.unexpected(input, m)),
-        };
-        self.counted(r);
+        }
         Ok(())
     }
 
@@ -205,11 +256,14 @@ impl Operator for Ros2Bridge {
         Ok(())
     }
 
-    /// Dropped: samples on the scan topic of another type, malformed, or past a full queue, and
-    /// puts that failed; rejected: scans that are not a scan's geometry or time.
+    /// Dropped: samples on the scan topic of another type, malformed, or past a full queue;
+    /// messages the publishing thread was too far behind to take, and puts that failed;
+    /// rejected: scans that are not a scan's geometry or time.
     fn counters(&self) -> flow::Counters {
         flow::Counters {
-            dropped: self.scan_in.as_ref().map_or(0, |s| s.counts.dropped()) + self.failed_puts,
+            dropped: self.scan_in.as_ref().map_or(0, |s| s.counts.dropped())
+                + self.queue_full
+                + self.failed_puts.load(Ordering::Relaxed),
             rejected: self.rejected,
             ..flow::Counters::default()
         }
