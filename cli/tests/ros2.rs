@@ -105,15 +105,6 @@ fn finish_run(run: Child) -> (Value, String) {
     (common::json_line(&String::from_utf8_lossy(&o.stdout)), err)
 }
 
-/// The scenario's goal, from its file.
-fn goal() -> (f64, f64) {
-    let text =
-        std::fs::read_to_string(common::root().join("sim/scenarios/right_obstacle.yml")).unwrap();
-    let line = text.lines().find_map(|l| l.strip_prefix("goal:")).unwrap();
-    let v: Vec<f64> = serde_json::from_str(line.trim()).unwrap();
-    (v[0], v[1])
-}
-
 /// dataflows/ros2.yml at 10×: every topic, with its type and hash, its publisher's token and a
 /// well-formed attachment on every sample (GID = xxh3-128 of the token, sequence from 1 with no
 /// gap), at the stack's full rate (one message a tick); and what the messages say is what the
@@ -202,7 +193,7 @@ fn the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read() {
     assert_eq!(said, did);
     // The last pose is at the goal, in the map frame; the scan is the simulated lidar's.
     let odom = &topics[format!("{ns}/odom")]["last"];
-    let (gx, gy) = goal();
+    let (gx, gy) = common::goal_of("sim/scenarios/right_obstacle.yml");
     let off = ((odom["x"].as_f64().unwrap() - gx).powi(2)
         + (odom["y"].as_f64().unwrap() - gy).powi(2))
     .sqrt();

@@ -20,6 +20,7 @@
 #![warn(missing_docs)]
 
 pub mod fleet_link;
+pub mod foxglove_views;
 pub mod graph;
 pub mod latency;
 pub mod node;

@@ -459,12 +459,12 @@ fn replay_traced(
             _ => None,
         }
     };
-    let mut recorded: HashMap<&str, Vec<(usize, &Msg)>> = HashMap::new();
+    let mut recorded: HashMap<&str, Vec<(usize, &Recorded)>> = HashMap::new();
     for r in &rec.messages {
         recorded
             .entry(r.key.as_str())
             .or_default()
-            .push((r.index, &r.msg));
+            .push((r.index, r));
     }
     let registry = crate::registry();
     let mut nodes: Vec<Replaying> = Vec::new();
@@ -562,16 +562,21 @@ fn replay_traced(
                     }
                     None => {
                         fed_recorded += 1;
-                        let m = recorded
+                        let r = recorded
                             .get(key.as_str())
                             .and_then(|v| v.get(index))
-                            .map(|(_, m)| (*m).clone())
+                            .map(|(_, r)| *r)
                             .ok_or_else(|| {
                                 bad(format!(
                                     "the trace of `{id}` refers to message {index} of {key}, which the recording does not hold"
                                 ))
                             })?;
-                        Some(m)
+                        if r.digest.is_some() {
+                            return Err(bad(format!(
+                                "the trace of `{id}` refers to message {index} of {key}, which the recording holds as a digest only, and its sender was not replayed"
+                            )));
+                        }
+                        Some(r.msg.clone())
                     }
                 }
             }
@@ -635,7 +640,6 @@ fn replay_traced(
             n.produced.entry((l, name.to_string())).or_default().push(m);
         }
     }
-    let encode = |m: &Msg| msgs::codec::encode(m).unwrap_or_default();
     let mut results = Vec::new();
     // The difference earliest in the file.
     let mut first: Option<(usize, serde_json::Value)> = None;
@@ -657,7 +661,7 @@ fn replay_traced(
             let all = recorded.get(key.as_str()).map_or(&[][..], |v| &v[..]);
             let mut totals = (0, 0, 0);
             for (l, &reached_stop) in n.stopped.iter().enumerate() {
-                let want: Vec<&(usize, &Msg)> =
+                let want: Vec<&(usize, &Recorded)> =
                     all.iter().filter(|(i, _)| n.life_of(*i) == l).collect();
                 let mut got: &[Msg] = n.produced.get(&(l, o.clone())).map_or(&[][..], |v| &v[..]);
                 if !reached_stop && got.len() > want.len() {
@@ -668,7 +672,7 @@ fn replay_traced(
                 let same = want
                     .iter()
                     .zip(got)
-                    .take_while(|((_, w), g)| encode(w) == encode(g))
+                    .take_while(|((_, w), g)| w.is(g))
                     .count();
                 totals.0 += want.len();
                 totals.1 += got.len();
@@ -683,8 +687,11 @@ fn replay_traced(
                                 "output": o,
                                 "life": l,
                                 "index": same,
-                                "t_s": want.get(same).map(|(_, m)| m.header().stamp_ns as f64 * 1e-9),
-                                "recorded": want.get(same).map(|(_, m)| serde_json::json!(m)),
+                                "t_s": want.get(same).map(|(_, r)| r.msg.header().stamp_ns as f64 * 1e-9),
+                                "recorded": want.get(same).map(|(_, r)| match &r.digest {
+                                    Some(d) => serde_json::json!(d),
+                                    None => serde_json::json!(r.msg),
+                                }),
                                 "replayed": got.get(same).map(|m| serde_json::json!(m)),
                             }),
                         ));

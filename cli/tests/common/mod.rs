@@ -30,6 +30,14 @@ pub fn forkflow(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// A scenario's goal `(x, y)`, from its file's `goal: [x, y]` line.
+pub fn goal_of(scenario: &str) -> (f64, f64) {
+    let text = std::fs::read_to_string(root().join(scenario)).unwrap();
+    let line = text.lines().find_map(|l| l.strip_prefix("goal:")).unwrap();
+    let v: Vec<f64> = serde_json::from_str(line.trim()).unwrap();
+    (v[0], v[1])
+}
+
 /// The first line of `out` that is a JSON object, parsed.
 pub fn json_line(out: &str) -> serde_json::Value {
     let line = out

@@ -90,6 +90,59 @@ fn trace_schema() -> String {
     .to_string()
 }
 
+/// The schema of a channel whose messages are recorded as their [`Digest`]s.
+pub const DIGEST_SCHEMA: &str = "forkflow.digest";
+
+/// Whether messages of `kind` are recorded as [`Digest`]s rather than whole: the lidar stage's
+/// obstacle points, which a replay makes again from the scan and the pose (and checks against the
+/// digest) — whole, they were three quarters of a recording.
+pub fn digested(kind: MsgKind) -> bool {
+    kind == MsgKind::Points
+}
+
+/// A message recorded by what identifies it: its type and header, and the xxh3-64 hash of its
+/// encoding ([`msgs::codec::encode`]), against which a replay checks the one it makes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Digest {
+    /// The message's type, as dataflow files name it.
+    pub kind: String,
+    /// Its header.
+    pub header: msgs::Header,
+    /// xxh3-64 of its encoding, 16 hexadecimal digits.
+    pub xxh3: String,
+}
+
+impl Digest {
+    /// `msg`'s digest.
+    pub fn of(msg: &Msg) -> Digest {
+        Digest {
+            kind: msg.kind().name().to_string(),
+            header: *msg.header(),
+            xxh3: format!("{:016x}", hash_of(msg)),
+        }
+    }
+
+    /// Whether `msg` is the message this is the digest of.
+    pub fn matches(&self, msg: &Msg) -> bool {
+        self.kind == msg.kind().name() && self.xxh3 == format!("{:016x}", hash_of(msg))
+    }
+}
+
+fn hash_of(msg: &Msg) -> u64 {
+    xxhash_rust::xxh3::xxh3_64(&msgs::codec::encode(msg).unwrap_or_default())
+}
+
+/// The JSON Schema of a digest channel.
+fn digest_schema() -> String {
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "forkflow digest",
+        "description": "A message recorded by its type, header and the xxh3-64 of its encoding (a replay makes it again and checks it).",
+        "type": "object",
+    })
+    .to_string()
+}
+
 /// The JSON Schema of a message type's channel (recordings and the Foxglove bridge).
 pub fn schema_of(kind: MsgKind) -> String {
     serde_json::json!({
@@ -166,6 +219,49 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+        let _ = std::fs::remove_file(&path);
+    }
+
+    /// Obstacle points go in as their digest (type, header, xxh3 of the encoding), which knows
+    /// the points it was made of and no others; the pose and the scan also go out on Foxglove's
+    /// channels, which a reader of the recording skips.
+    #[test]
+    fn points_are_recorded_as_their_digest_and_the_3d_panels_channels_are_skipped() {
+        let path = tmp("digest.mcap");
+        let mut w = RecordingWriter::create(&path).unwrap();
+        let mut pts = msgs::zeroed_box::<msgs::ObstaclePoints>();
+        pts.header = Header::new(100_000_000, 2, Frame::Map);
+        pts.hits.push(msgs::Point2::new(1.0, 2.0)).unwrap();
+        let points = Msg::Points(pts.clone());
+        w.write("forkflow/r/lidar/points", &points).unwrap();
+        let odo = Odometry {
+            header: Header::new(100_000_000, 2, Frame::Map),
+            pose: Pose2::new(1.0, 0.0, 0.0),
+            twist: Twist2::default(),
+        };
+        w.write("forkflow/r/bridge/pose", &Msg::from(odo)).unwrap();
+        // Two forkflow messages on two forkflow channels (the panel's /tf not counted).
+        assert_eq!((w.messages(), w.channels()), (2, 2));
+        w.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(
+            text.contains("foxglove.FrameTransform"),
+            "the panel's /tf is in the file"
+        );
+        let back = read(&path).unwrap();
+        assert_eq!(back.len(), 2);
+        let d = back[0].digest.as_ref().expect("points are a digest");
+        assert_eq!(d.kind, "points");
+        assert_eq!(back[0].msg.header(), &pts.header);
+        assert!(back[0].is(&points));
+        let mut other = pts.clone();
+        other.hits[0].x = 1.0 + f64::EPSILON;
+        assert!(
+            !back[0].is(&Msg::Points(other)),
+            "one bit off is another message"
+        );
+        assert!(back[1].digest.is_none() && back[1].is(&Msg::from(odo)));
         let _ = std::fs::remove_file(&path);
     }
 

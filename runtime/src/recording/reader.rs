@@ -5,7 +5,7 @@ use std::path::Path;
 
 use msgs::Msg;
 
-use super::{PROFILE, TRACE_SCHEMA, TraceEvent};
+use super::{DIGEST_SCHEMA, Digest, PROFILE, TRACE_SCHEMA, TraceEvent};
 
 /// One message of a recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -14,10 +14,23 @@ pub struct Recorded {
     pub key: String,
     /// Its log time (its stamp), ns.
     pub log_time: u64,
-    /// The message.
+    /// The message; for one recorded as its digest, a message of its type with its header and
+    /// nothing else.
     pub msg: Msg,
+    /// Set where the recording holds only the message's digest ([`super::digested`]).
+    pub digest: Option<Digest>,
     /// Its place among all the file's messages and trace events (0, 1, …).
     pub index: usize,
+}
+
+impl Recorded {
+    /// Whether `msg` is this recorded message: the same encoding, or the digest's.
+    pub fn is(&self, msg: &Msg) -> bool {
+        match &self.digest {
+            Some(d) => d.matches(msg),
+            None => msgs::codec::encode(&self.msg).ok() == msgs::codec::encode(msg).ok(),
+        }
+    }
 }
 
 /// One event of a node's trace in a recording.
@@ -206,6 +219,10 @@ pub fn recording_from_bytes(bytes: &[u8], where_: &str) -> Result<Recording, Str
             )));
         };
         let schema = schema.as_str();
+        // The 3D panel's channels (Foxglove's schemas) are for viewers only.
+        if schema.starts_with("foxglove.") && encoding == "protobuf" {
+            continue;
+        }
         if !schema.starts_with("forkflow.") || encoding != "json" {
             return Err(format!(
                 "{where_}: channel `{topic}` (schema `{schema}`, encoding `{encoding}`) is not a forkflow channel"
@@ -228,11 +245,36 @@ pub fn recording_from_bytes(bytes: &[u8], where_: &str) -> Result<Recording, Str
             });
             continue;
         }
+        if schema == DIGEST_SCHEMA {
+            let d: Digest = serde_json::from_slice(&data).map_err(undecodable)?;
+            let msg = match msgs::MsgKind::from_name(&d.kind) {
+                Some(msgs::MsgKind::Points) => {
+                    let mut p = msgs::zeroed_box::<msgs::ObstaclePoints>();
+                    p.header = d.header;
+                    Msg::from(p)
+                }
+                _ => {
+                    return Err(format!(
+                        "{where_}: message {} on `{topic}` is a digest of a `{}`, which this version never records so",
+                        header.sequence, d.kind
+                    ));
+                }
+            };
+            out.messages.push(Recorded {
+                key: topic.clone(),
+                log_time: header.log_time,
+                msg,
+                digest: Some(d),
+                index,
+            });
+            continue;
+        }
         let msg: Msg = serde_json::from_slice(&data).map_err(undecodable)?;
         out.messages.push(Recorded {
             key: topic.clone(),
             log_time: header.log_time,
             msg,
+            digest: None,
             index,
         });
     }

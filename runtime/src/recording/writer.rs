@@ -6,9 +6,13 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use foxglove::Encode;
 use msgs::Msg;
 
-use super::{PROFILE, TRACE_SCHEMA, TraceEvent, schema_of, trace_schema};
+use super::{
+    DIGEST_SCHEMA, Digest, PROFILE, TRACE_SCHEMA, TraceEvent, digested, schema_of, trace_schema,
+};
+use crate::foxglove_views::{View, Views};
 
 /// Writes a recording.
 pub struct RecordingWriter {
@@ -19,6 +23,7 @@ pub struct RecordingWriter {
     path: PathBuf,
     messages: u64,
     traced: u64,
+    views: Views,
 }
 
 impl RecordingWriter {
@@ -29,7 +34,7 @@ impl RecordingWriter {
         let part = PathBuf::from(part);
         let file = File::create(&part).map_err(|e| format!("{}: {e}", part.display()))?;
         let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Lz4))
+            .compression(Some(mcap::Compression::Zstd))
             .profile(PROFILE)
             .library(concat!("forkflow ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -42,18 +47,61 @@ impl RecordingWriter {
             path: path.to_path_buf(),
             messages: 0,
             traced: 0,
+            views: Views::default(),
         })
     }
 
-    /// Adds one message seen on `key`.
+    /// Adds one message seen on `key` (`forkflow/<robot>/<node>/<output>`): whole, or as its
+    /// [`Digest`] where the replay makes it again ([`digested`]); and what the 3D panel draws of
+    /// it, on Foxglove's own channels ([`crate::foxglove_views`]).
     pub fn write(&mut self, key: &str, msg: &Msg) -> Result<(), String> {
         let kind = msg.kind();
-        let data = serde_json::to_vec(msg).map_err(|e| format!("{key}: {e}"))?;
-        self.write_json(
-            key,
-            &format!("forkflow.{kind}"),
-            || schema_of(kind),
-            msg.header().stamp_ns,
+        let stamp = msg.header().stamp_ns;
+        if digested(kind) {
+            let d = Digest::of(msg);
+            let data = serde_json::to_vec(&d).map_err(|e| format!("{key}: {e}"))?;
+            self.write_json(key, DIGEST_SCHEMA, super::digest_schema, stamp, &data)?;
+        } else {
+            let data = serde_json::to_vec(msg).map_err(|e| format!("{key}: {e}"))?;
+            self.write_json(
+                key,
+                &format!("forkflow.{kind}"),
+                || schema_of(kind),
+                stamp,
+                &data,
+            )?;
+        }
+        self.messages += 1;
+        if let Some((robot, _, _)) = crate::watch::split_key(key) {
+            let views = self.views.show(robot, msg.as_ref());
+            for (topic, view) in views {
+                match view {
+                    View::Tf(m) => self.write_view(&topic, stamp, &m),
+                    View::Scan(m) => self.write_view(&topic, stamp, &m),
+                    View::Path(m) => self.write_view(&topic, stamp, &m),
+                    View::Footprint(m) => self.write_view(&topic, stamp, &m),
+                    View::Grid(m) => self.write_view(&topic, stamp, &m),
+                }?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One message of a Foxglove schema (protobuf) on `topic`.
+    fn write_view<T: Encode>(&mut self, topic: &str, stamp: u64, m: &T) -> Result<(), String> {
+        let Some(schema) = T::get_schema() else {
+            return Ok(());
+        };
+        let mut data = Vec::with_capacity(m.encoded_len().unwrap_or(256));
+        m.encode(&mut data).map_err(|e| format!("{topic}: {e}"))?;
+        let encoding = T::get_message_encoding();
+        self.write_record(
+            topic,
+            &schema.name,
+            &schema.encoding,
+            || schema.data.to_vec(),
+            &encoding,
+            stamp,
             &data,
         )
     }
@@ -67,6 +115,7 @@ impl RecordingWriter {
     ) -> Result<(), String> {
         let data = serde_json::to_vec(event).map_err(|e| format!("{key}: {e}"))?;
         self.write_json(key, TRACE_SCHEMA, trace_schema, stamp_ns, &data)?;
+        self.messages += 1;
         self.traced += 1;
         Ok(())
     }
@@ -93,13 +142,35 @@ impl RecordingWriter {
         stamp: u64,
         data: &[u8],
     ) -> Result<(), String> {
+        self.write_record(
+            key,
+            schema_name,
+            "jsonschema",
+            || schema().into_bytes(),
+            "json",
+            stamp,
+            data,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn write_record(
+        &mut self,
+        key: &str,
+        schema_name: &str,
+        schema_encoding: &str,
+        schema: impl FnOnce() -> Vec<u8>,
+        message_encoding: &str,
+        stamp: u64,
+        data: &[u8],
+    ) -> Result<(), String> {
         let err = |e: mcap::McapError| format!("{}: {e}", self.part.display());
         let schema = match self.schemas.get(schema_name) {
             Some(&id) => id,
             None => {
                 let id = self
                     .writer
-                    .add_schema(schema_name, "jsonschema", schema().as_bytes())
+                    .add_schema(schema_name, schema_encoding, &schema())
                     .map_err(err)?;
                 self.schemas.insert(schema_name.to_string(), id);
                 id
@@ -110,7 +181,7 @@ impl RecordingWriter {
             None => {
                 let id = self
                     .writer
-                    .add_channel(schema, key, "json", &BTreeMap::new())
+                    .add_channel(schema, key, message_encoding, &BTreeMap::new())
                     .map_err(|e| format!("{}: {e}", self.part.display()))?;
                 (id, 0)
             }
@@ -128,7 +199,6 @@ impl RecordingWriter {
             .map_err(|e| format!("{}: {e}", self.part.display()))?;
         self.channels
             .insert(key.to_string(), (channel, seq.wrapping_add(1)));
-        self.messages += 1;
         Ok(())
     }
 
@@ -142,9 +212,12 @@ impl RecordingWriter {
         self.messages
     }
 
-    /// Channels (keys) so far.
+    /// forkflow's channels (keys) so far; the 3D panel's are not counted.
     pub fn channels(&self) -> usize {
-        self.channels.len()
+        self.channels
+            .keys()
+            .filter(|k| k.starts_with("forkflow/"))
+            .count()
     }
 
     /// Completes the file and gives it its name.
