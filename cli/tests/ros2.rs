@@ -80,6 +80,17 @@ impl Drop for Peer {
 /// `forkflow run FILE` as robot `robot`, its router on a free port, the bridge connected to
 /// `ros2`; (the child, the router's endpoint).
 fn spawn_run(file: &str, robot: &str, speed: &str, ros2: &str) -> (Child, String) {
+    spawn_run_with(file, robot, speed, ros2, &[])
+}
+
+/// [`spawn_run`] with more `--set`s.
+fn spawn_run_with(
+    file: &str,
+    robot: &str,
+    speed: &str,
+    ros2: &str,
+    sets: &[String],
+) -> (Child, String) {
     let listen = format!("tls/127.0.0.1:{}", common::free_port());
     let child = Command::new(env!("CARGO_BIN_EXE_forkflow"))
         .env("FORKFLOW_DEV_CA", common::dev_ca())
@@ -90,6 +101,7 @@ fn spawn_run(file: &str, robot: &str, speed: &str, ros2: &str) -> (Child, String
             "--set",
             &format!("ros2.connect={ros2}"),
         ])
+        .args(sets.iter().flat_map(|s| ["--set", s.as_str()]))
         .current_dir(common::root())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -105,7 +117,7 @@ fn finish_run(run: Child) -> (Value, String) {
     (common::json_line(&String::from_utf8_lossy(&o.stdout)), err)
 }
 
-/// dataflows/ros2.yml at 10×: every topic, with its type and hash, its publisher's token and a
+/// dataflows/ros2.yml at 4×: every topic, with its type and hash, its publisher's token and a
 /// well-formed attachment on every sample (GID = xxh3-128 of the token, sequence from 1 with no
 /// gap), at the stack's full rate (one message a tick); and what the messages say is what the
 /// run did — the FSM's transitions and causes, the final pose at the goal, the frames.
@@ -117,7 +129,9 @@ fn the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read() {
     };
     let robot = format!("rosa-{}", std::process::id());
     let ns = format!("/rosa_{}", std::process::id());
-    let (run, _) = spawn_run("dataflows/ros2.yml", &robot, "10", &peer.endpoint());
+    // At 4×: the bridge's loop is a background thread, which must find idle CPU to keep up
+    // (on the truck, 1×); the other tests of this file run beside it.
+    let (run, _) = spawn_run("dataflows/ros2.yml", &robot, "4", &peer.endpoint());
     let (report, _) = finish_run(run);
     let ros = peer.finish();
     assert_eq!(report["success"], true, "{report}");
@@ -312,4 +326,71 @@ fn a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_count
     assert!(node["dropped"].as_u64().unwrap() >= 2, "{node}\n{err}");
     assert_eq!(node["rejected"], 0, "{node}\n{err}");
     let _ = std::io::stderr().flush();
+}
+
+/// A ROS 2 router that demands mutual TLS (its own CA, not the graph's: here a site CA made with
+/// `forkflow certs`): the bridge given `tls: { ca, cert, key }` joins it and its topics come
+/// through, the FSM's transitions as the run reported them.
+#[test]
+fn the_bridge_joins_a_ros2_router_that_demands_mutual_tls() {
+    let test = "the_bridge_joins_a_ros2_router_that_demands_mutual_tls";
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ros2-ca-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_string_lossy().into_owned();
+    for args in [
+        vec!["certs", "init", &d],
+        vec!["certs", "issue", &d, "ros2-router", "--role", "offboard"],
+        vec!["certs", "issue", &d, "ros2-bridge", "--role", "robot"],
+    ] {
+        let (code, out, err) = common::forkflow(&args);
+        assert_eq!(code, 0, "{args:?}: {out}{err}");
+    }
+    let file = |n: &str| dir.join(n).to_string_lossy().into_owned();
+    let Some(peer) = Peer::start(
+        test,
+        &[
+            "--tls",
+            &file("ca.pem"),
+            &file("ros2-router.pem"),
+            &file("ros2-router.key"),
+        ],
+    ) else {
+        return;
+    };
+    let robot = format!("rosc-{}", std::process::id());
+    let ns = format!("/rosc_{}", std::process::id());
+    let tls = serde_json::json!({"ca": file("ca.pem"), "cert": file("ros2-bridge.pem"), "key": file("ros2-bridge.key")});
+    let endpoint = format!("tls/127.0.0.1:{}", peer.port);
+    let (run, _) = spawn_run_with(
+        "dataflows/ros2.yml",
+        &robot,
+        "4",
+        &endpoint,
+        &[format!("ros2.tls={tls}")],
+    );
+    let (report, _) = finish_run(run);
+    let ros = peer.finish();
+    assert_eq!(report["success"], true, "{report}");
+    let state = &ros["topics"][format!("{ns}/state")];
+    let said: Vec<&str> = state["distinct"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    let last = report["states"].as_array().unwrap().last().unwrap().clone();
+    let arrived = format!(
+        "{}: {}",
+        last["state"].as_str().unwrap(),
+        last["cause"].as_str().unwrap()
+    );
+    assert_eq!(said.last(), Some(&arrived.as_str()), "{state}");
+    assert!(
+        ros["topics"][format!("{ns}/scan")]["count"]
+            .as_u64()
+            .unwrap()
+            > 100
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -192,6 +192,16 @@ pub trait Operator: Send {
         Counters::default()
     }
 
+    /// Whether the operator is off the control loop (a bridge to viewers, which feeds no node):
+    /// run as a process, its node's loop is then a background thread
+    /// (`runtime::background_thread`), scheduled only when the loop's processes leave a core
+    /// idle; what it cannot keep up with its inputs drop (the newest wins), and nothing upstream
+    /// waits. Asked once, after the operator is built; in process it changes nothing. Default
+    /// `false`.
+    fn runs_in_background(&self) -> bool {
+        false
+    }
+
     /// Whether this source's next tick should wait for the graph's answer to its last one, and
     /// for at most how long of wall time; `None` (the default): tick when due.
     ///

@@ -291,6 +291,11 @@ fn build(
         node: ni,
     })
     .map_err(NodeError::Config)?;
+    if op.runs_in_background() {
+        // Off the control loop: this thread, which runs the node's loop, and what it starts from
+        // here on give way to the loop's processes (the threads the factory started keep theirs).
+        crate::background_thread();
+    }
     Ok((ni, op, binding))
 }
 

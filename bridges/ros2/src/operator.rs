@@ -227,6 +227,12 @@ impl Operator for Ros2Bridge {
         Ok(())
     }
 
+    /// Publishing only, it feeds no node: off the loop. Taking a driver's scans (`scan_in`), it
+    /// is the stack's scan source, and stays on it.
+    fn runs_in_background(&self) -> bool {
+        self.scan_in.is_none()
+    }
+
     fn on_tick(&mut self, out: &mut Outputs) -> Result<(), OpError> {
         let Some(scan_in) = &self.scan_in else {
             return Ok(());

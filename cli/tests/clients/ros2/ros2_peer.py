@@ -45,12 +45,24 @@ def main():
     ap.add_argument("--port", type=int, required=True)
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--relay", nargs=2, metavar=("FROM", "TO"))
+    ap.add_argument("--tls", nargs=3, metavar=("CA", "CERT", "KEY"),
+                    help="listen on tls/ with mutual TLS: the CA clients' certificates must be of, and the router's own")
     args = ap.parse_args()
 
     conf = zenoh.Config()
-    for key, value in [
+    proto = "tls" if args.tls else "tcp"
+    tls = []
+    if args.tls:
+        ca, cert, key = args.tls
+        tls = [
+            ("transport/link/tls/root_ca_certificate", json.dumps(ca)),
+            ("transport/link/tls/listen_certificate", json.dumps(cert)),
+            ("transport/link/tls/listen_private_key", json.dumps(key)),
+            ("transport/link/tls/enable_mtls", "true"),
+        ]
+    for key, value in tls + [
         ("mode", '"router"'),
-        ("listen/endpoints", json.dumps([f"tcp/127.0.0.1:{args.port}"])),
+        ("listen/endpoints", json.dumps([f"{proto}/127.0.0.1:{args.port}"])),
         ("connect/endpoints", "[]"),
         ("scouting/multicast/enabled", "false"),
         ("scouting/gossip/enabled", "false"),
