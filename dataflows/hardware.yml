@@ -12,7 +12,7 @@
 # the CAN path through `bridges/can/forklift.dbc`; the world's lidar and localization stand in for
 # the truck's. `forkflow check dataflows/hardware.yml` validates it.
 #
-# What a real truck needs instead:
+# dataflows/truck.yml is the graph for a real truck, with all of the below. What it needs instead:
 #   - `bus: socketcan` and the truck's interface (`interface: can0`, brought up beforehand with
 #     `ip link set can0 up type can bitrate 500000`), in a build with `--features
 #     can-bridge/socketcan`; drop `scenario` (the truck drives in the real world);

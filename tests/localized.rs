@@ -165,3 +165,83 @@ fn off_its_map_localization_is_lost_and_the_fsm_stops_the_truck_saying_why() {
         truth.x
     );
 }
+
+/// `dataflows/route_localized.yml`: the routes on the factory's road map with every stage placed
+/// by the `localization` node on the factory's site map — the aisle and the press spur, a bin
+/// picked up and set down, a closed aisle backed out of and routed around — go as with the
+/// simulator's pose (`dataflows/route.yml`), touching nothing, the pose judged at every tick.
+#[test]
+fn the_routes_go_on_the_localized_pose_as_on_the_simulators() {
+    let localized = graph("route_localized");
+    let truth = graph("route");
+    for name in [
+        "routes/hall_to_press",
+        "routes/pick_and_drop",
+        "routes/closed_aisle",
+    ] {
+        let with_truth = run_on(&truth, name).report;
+        let run = run_on(&localized, name);
+        assert_eq!(run.error, None, "{name}");
+        let r = &run.report;
+        assert!(
+            r.success && with_truth.success,
+            "{name}: {}\n{:?}",
+            r.reason,
+            r.states
+        );
+        assert_eq!(r.deliveries, with_truth.deliveries, "{name}");
+        assert_eq!((r.collisions, r.corridor_violations), (0, 0), "{name}");
+        let e = r
+            .localization
+            .unwrap_or_else(|| panic!("{name}: no localization poses judged"));
+        assert!(e.poses as f64 >= 0.9 * r.sim_time_s / 0.05, "{name}: {e:?}");
+        assert!(e.p99_m <= 0.08 && e.p99_deg <= 1.0, "{name}: {e:?}");
+        println!(
+            "{name:<22} position p50 {:.3} p99 {:.3} max {:.3} m, heading p50 {:.2} p99 {:.2} max {:.2}°, {} poses",
+            e.p50_m, e.p99_m, e.max_m, e.p50_deg, e.p99_deg, e.max_deg, e.poses
+        );
+    }
+}
+
+/// `dataflows/truck.yml`, the graph for a real truck, holds nothing simulated: the drive on
+/// SocketCAN without a scenario, the scans from the SICK driver (not an emulator, not a
+/// simulated world), the pose from localization, the mission from the road map; and every stage
+/// that reads a pose reads the localized one.
+#[test]
+fn the_truck_graph_holds_nothing_simulated() {
+    let df = graph("truck");
+    let op = |id: &str| {
+        df.node(df.find(id).unwrap())
+            .operator()
+            .unwrap()
+            .to_string()
+    };
+    let params = |id: &str| {
+        df.node(df.find(id).unwrap())
+            .params
+            .clone()
+            .unwrap_or_default()
+    };
+    for n in df.nodes() {
+        let o = n.operator().unwrap_or("");
+        assert!(
+            !["sim_bridge", "sick_emulator", "mission_source"].contains(&o),
+            "`{}` is simulated ({o})",
+            n.id()
+        );
+    }
+    assert_eq!(op("bridge"), "can_bridge");
+    assert_eq!(params("bridge")["bus"], "socketcan");
+    assert!(params("bridge").get("scenario").is_none());
+    assert_eq!(op("scanner"), "sick_scanner");
+    assert_eq!(op("localization"), "localization");
+    assert_eq!(op("mission"), "route");
+    for n in df.nodes() {
+        for i in n.inputs.iter().filter(|i| i.name == "pose") {
+            assert_eq!(df.node(i.from).id(), "localization", "`{}`'s pose", n.id());
+        }
+        for i in n.inputs.iter().filter(|i| i.name == "scan") {
+            assert_eq!(df.node(i.from).id(), "scanner", "`{}`'s scan", n.id());
+        }
+    }
+}
