@@ -62,12 +62,37 @@ fn attach(program: &Path, args: &[String], until: Instant) -> Option<Child> {
     None
 }
 
-/// `forkflow bench monitoring`.
-pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
+/// What every benchmark of whole runs checks first (a pace above 0, a round at least) and the
+/// program it runs them with (this one); the exit code to give up with otherwise.
+pub(crate) fn runs_program(speed: f64, rounds: usize) -> Result<std::path::PathBuf, u8> {
     if !(speed.is_finite() && speed > 0.0) || rounds == 0 {
         eprintln!("error: --speed must be a positive number and --rounds at least 1");
-        return exit::BAD_INPUT;
+        return Err(exit::BAD_INPUT);
     }
+    std::env::current_exe().map_err(|e| {
+        eprintln!("error: cannot find the forkflow program: {e}");
+        exit::FAILED
+    })
+}
+
+/// One mode's figures over its runs `(mode, p50, p99, loops)`: the medians of the p50s and the
+/// p99s, and the loops of all of them.
+pub(crate) fn mode_figures(runs: &[(&str, f64, f64, u64)], mode: &str) -> (f64, f64, u64) {
+    let of: Vec<_> = runs.iter().filter(|r| r.0 == mode).collect();
+    let median = |xs: Vec<f64>| stack::bench::sim::median(&xs).unwrap_or(0.0);
+    (
+        median(of.iter().map(|r| r.1).collect()),
+        median(of.iter().map(|r| r.2).collect()),
+        of.iter().map(|r| r.3).sum(),
+    )
+}
+
+/// `forkflow bench monitoring`.
+pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
+    let program = match runs_program(speed, rounds) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
     let df = match crate::graph::load(dataflow) {
         Ok(df) => df,
         Err(code) => return code,
@@ -84,13 +109,6 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             machine.name
         );
         return exit::BAD_INPUT;
-    };
-    let program = match std::env::current_exe() {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return exit::FAILED;
-        }
     };
     let rec = match transport::private::runtime_dir() {
         Ok(d) => d.join(format!("bench-{}.mcap", std::process::id())),
@@ -185,19 +203,15 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
         };
         runs.push((mode, p50, p99, loops));
     }
-    let median = |mut xs: Vec<f64>| -> f64 {
-        xs.sort_by(f64::total_cmp);
-        xs[xs.len() / 2]
-    };
     let rows: Vec<Row> = modes
         .iter()
         .map(|(mode, _, _)| {
-            let of: Vec<_> = runs.iter().filter(|r| r.0 == *mode).collect();
+            let (p50_us, p99_us, loops) = mode_figures(&runs, mode);
             Row {
                 mode,
-                p50_us: median(of.iter().map(|r| r.1).collect()),
-                p99_us: median(of.iter().map(|r| r.2).collect()),
-                loops: of.iter().map(|r| r.3).sum(),
+                p50_us,
+                p99_us,
+                loops,
                 rounds,
             }
         })

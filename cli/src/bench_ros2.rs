@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use transport::remote::{Mode, RemoteConfig, RemoteSession};
 use zenoh::Wait;
 
-use crate::bench_monitoring::parse_loop;
+use crate::bench_monitoring::{mode_figures, parse_loop, runs_program};
 use crate::exit;
 
 /// The goal: the bridge adds at most this to the loop's p99.
@@ -25,16 +25,9 @@ type Received = Arc<Mutex<BTreeMap<String, (u64, u64)>>>;
 
 /// `forkflow bench ros2`.
 pub fn run(speed: f64, rounds: usize, json: bool) -> u8 {
-    if !(speed.is_finite() && speed > 0.0) || rounds == 0 {
-        eprintln!("error: --speed must be a positive number and --rounds at least 1");
-        return exit::BAD_INPUT;
-    }
-    let program = match std::env::current_exe() {
+    let program = match runs_program(speed, rounds) {
         Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return exit::FAILED;
-        }
+        Err(code) => return code,
     };
     // The stand-in for rmw_zenohd, and a subscriber of every topic of domain 0 through it.
     let router = match RemoteSession::open(&RemoteConfig {
@@ -119,19 +112,7 @@ pub fn run(speed: f64, rounds: usize, json: bool) -> u8 {
             }
         }
     }
-    let median = |mut xs: Vec<f64>| -> f64 {
-        xs.sort_by(f64::total_cmp);
-        xs[xs.len() / 2]
-    };
-    let row = |mode: &str| {
-        let of: Vec<_> = runs.iter().filter(|r| r.0 == mode).collect();
-        (
-            median(of.iter().map(|r| r.1).collect()),
-            median(of.iter().map(|r| r.2).collect()),
-            of.iter().map(|r| r.3).sum::<u64>(),
-        )
-    };
-    let (off, on) = (row("off"), row("on"));
+    let (off, on) = (mode_figures(&runs, "off"), mode_figures(&runs, "on"));
     let ratio = on.1 / off.1.max(1.0);
     if json {
         for (mode, (p50, p99, loops)) in [("off", off), ("on", on)] {

@@ -10,6 +10,11 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use serde_json::Value;
 
+/// Held by each test of this file: they run one at a time. The publishing bridge's loop is a
+/// background thread, which keeps the stack's full rate only where a core is left idle (as on
+/// the truck at 1×), and the benchmark saturates the machine.
+static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The Python ROS 2 peer, listening on its own loopback port.
 struct Peer {
     child: Child,
@@ -124,6 +129,7 @@ fn finish_run(run: Child) -> (Value, String) {
 #[test]
 fn the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read() {
     let test = "the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read";
+    let _heavy = HEAVY.lock().unwrap_or_else(|p| p.into_inner());
     let Some(peer) = Peer::start(test, &[]) else {
         return;
     };
@@ -262,6 +268,7 @@ fn the_default_graph_is_a_ros2_node_that_ros2s_own_decoders_read() {
 /// `forkflow monitor` shows it), and change nothing else.
 #[test]
 fn a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_counted() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|p| p.into_inner());
     let test = "a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_counted";
     let robot = format!("rosb-{}", std::process::id());
     let ns = format!("/rosb_{}", std::process::id());
@@ -333,6 +340,7 @@ fn a_scan_from_ros2_drives_the_stack_and_what_is_not_a_scan_is_dropped_and_count
 /// through, the FSM's transitions as the run reported them.
 #[test]
 fn the_bridge_joins_a_ros2_router_that_demands_mutual_tls() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|p| p.into_inner());
     let test = "the_bridge_joins_a_ros2_router_that_demands_mutual_tls";
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("ros2-ca-{}", std::process::id()));
@@ -393,4 +401,64 @@ fn the_bridge_joins_a_ros2_router_that_demands_mutual_tls() {
             > 100
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `forkflow bench ros2` runs the default graph without and with the bridge and receives every
+/// topic through the router it starts: both runs' loops measured, each of the seven topics
+/// received (at most one message a loop, two on `/tf`), the ratio of the p99s what it says; a pace
+/// of 0 is refused.
+#[test]
+fn bench_ros2_measures_the_loop_without_and_with_the_bridge_and_receives_every_topic() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|p| p.into_inner());
+    let (code, out, err) =
+        common::forkflow(&["bench", "ros2", "--speed", "20", "--rounds", "1", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    let mode = |m: &str| {
+        lines
+            .iter()
+            .find(|l| l["bridge"] == m)
+            .unwrap_or_else(|| panic!("no `{m}` row:\n{out}"))
+    };
+    let (off, on) = (mode("off"), mode("on"));
+    assert!(
+        off["loops"].as_u64().unwrap() > 400 && on["loops"].as_u64().unwrap() > 400,
+        "{out}"
+    );
+    let topics: Vec<&Value> = lines.iter().filter(|l| l.get("topic").is_some()).collect();
+    let names: Vec<&str> = topics
+        .iter()
+        .map(|t| t["topic"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "/forklift_1/cmd_vel",
+            "/forklift_1/costmap",
+            "/forklift_1/odom",
+            "/forklift_1/plan",
+            "/forklift_1/scan",
+            "/forklift_1/state",
+            "/tf"
+        ],
+        "{out}"
+    );
+    for t in &topics {
+        let per_loop = t["per_loop"].as_f64().unwrap();
+        let most = if t["topic"] == "/tf" { 2.0 } else { 1.0 };
+        // The bridge runs in the background: on a saturated machine (this test's) it may drop.
+        assert!(per_loop > 0.3 * most && per_loop <= most + 0.02, "{t}");
+    }
+    let summary = lines.last().unwrap();
+    let ratio = on["p99_us"].as_f64().unwrap() / off["p99_us"].as_f64().unwrap();
+    assert!(
+        (summary["p99_ratio"].as_f64().unwrap() - ratio).abs() < 1e-9,
+        "{summary}"
+    );
+    assert_eq!(summary["met"], ratio <= 1.05, "{summary}");
+    let (code, _, err) = common::forkflow(&["bench", "ros2", "--speed", "0"]);
+    assert_eq!(code, 2, "{err}");
 }
