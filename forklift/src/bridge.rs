@@ -317,3 +317,26 @@ mod tests {
         assert_eq!(p.awaiting(), Some(Duration::from_millis(200)));
     }
 }
+
+/// A sensor's pose on the truck, in the body frame, as a bridge's parameters write it
+/// (`mount: { x_m, y_m, theta_rad }`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountParams {
+    /// Ahead of the control point, m. Default 0.
+    #[serde(default)]
+    pub x_m: f64,
+    /// Left of the control point, m. Default 0.
+    #[serde(default)]
+    pub y_m: f64,
+    /// Heading, counter-clockwise from the truck's forward axis, rad. Default 0.
+    #[serde(default)]
+    pub theta_rad: f64,
+}
+
+impl MountParams {
+    /// The mount as a pose.
+    pub fn pose(&self) -> msgs::Pose2 {
+        msgs::Pose2::new(self.x_m, self.y_m, self.theta_rad)
+    }
+}

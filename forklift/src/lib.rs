@@ -12,7 +12,10 @@
 //! - [`forks`]: how high the forks carry a bin and how fast they travel, for the drive controller
 //!   and the simulated forklift alike.
 //! - [`bridge`]: the ports every bridge (the simulated forklift, the CAN drive) offers, so a
-//!   graph swaps one for the other.
+//!   graph swaps one for the other, and how a sensor's mount on the truck is written in a
+//!   bridge's parameters ([`bridge::MountParams`]).
+//! - [`clock`]: the drive's clock at the moment a sensor's reading arrived, for its stamp (the
+//!   SICK driver's scans, a ROS 2 driver's through the ROS 2 bridge).
 //! - [`raytrace`]: exact walks through a [`msgs::CostGrid`] (Amanatides–Woo): the costmap's beam
 //!   clearing and the free distance the planner and the tracker ask of the grid they are given.
 //! - [`edt`]: the exact Euclidean distance transform of a grid (Felzenszwalb–Huttenlocher): the
@@ -24,6 +27,7 @@
 
 pub mod bridge;
 mod clearance;
+pub mod clock;
 pub mod edt;
 pub mod estop;
 mod footprint;

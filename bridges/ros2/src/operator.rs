@@ -7,8 +7,8 @@
 //! any other.
 
 use flow::{In, NodeContext, OpError, Operator, OperatorSpec, Out, Outputs, Port, Registry};
+use forklift::clock::ClockSync;
 use msgs::{MsgKind, MsgRef};
-use sick::clock::ClockSync;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

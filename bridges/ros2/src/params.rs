@@ -118,7 +118,7 @@ pub struct Ros2Params {
     pub scan_in: Option<String>,
     /// Where that lidar sits on the truck.
     #[serde(default)]
-    pub scan_in_mount: sick::params::MountParams,
+    pub scan_in_mount: forklift::bridge::MountParams,
 }
 
 fn default_connect() -> String {
@@ -230,7 +230,6 @@ impl Ros2Params {
                 }
             }
         }
-        let m = self.scan_in_mount;
         Ok(Ros2Config {
             session,
             domain_id: self.domain_id,
@@ -244,7 +243,7 @@ impl Ros2Params {
                 laser: f.laser.clone(),
             },
             scan_in,
-            scan_in_mount: msgs::Pose2::new(m.x_m, m.y_m, m.theta_rad),
+            scan_in_mount: self.scan_in_mount.pose(),
         })
     }
 }

@@ -9,11 +9,10 @@
 //!   publish and stops when the scans go stale.
 //! - [`emulator`]: a scanner on loopback that serves the scans it is given, for rehearsal and
 //!   tests.
-//! - [`clock`]: the drive's clock at the moment a scan was decoded, for its stamp.
+//! - [`forklift::clock`]: the drive's clock at the moment a scan was decoded, for its stamp.
 //! - [`operator`]: the `sick_scanner` and `sick_emulator` dataflow operators.
 #![warn(missing_docs)]
 
-pub mod clock;
 pub mod cola;
 pub mod convert;
 pub mod driver;

@@ -13,20 +13,7 @@ use crate::driver::DriverConfig;
 use crate::emulator::{EmulatorConfig, check_loopback};
 use crate::scanner::ScannerConfig;
 
-/// The sensor's pose on the truck, in the body frame.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MountParams {
-    /// Ahead of the control point, m. Default 0.
-    #[serde(default)]
-    pub x_m: f64,
-    /// Left of the control point, m. Default 0.
-    #[serde(default)]
-    pub y_m: f64,
-    /// Heading, counter-clockwise from the truck's forward axis, rad. Default 0.
-    #[serde(default)]
-    pub theta_rad: f64,
-}
+pub use forklift::bridge::MountParams;
 
 /// Parameters of `sick_scanner`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -141,7 +128,7 @@ impl ScannerParams {
                 ..DriverConfig::default()
             },
             scan: ScanConfig {
-                mount: Pose2::new(m.x_m, m.y_m, m.theta_rad),
+                mount: m.pose(),
                 range_min_m: lo,
                 range_max_m: hi,
                 upside_down: self.upside_down,

@@ -8,7 +8,7 @@
 //! scans come again, they are published again.
 //!
 //! **Stamps.** A scan is stamped with the time it was decoded, on the drive's clock once the
-//! node hears it ([`Scanner::clock_reference`], [`crate::clock::ClockSync`]): what the stack's
+//! node hears it ([`Scanner::clock_reference`], [`forklift::clock::ClockSync`]): what the stack's
 //! other stamps are on. Without a reference, in nanoseconds of the monotonic clock since the
 //! [`Scanner`] started. The scanner's own clock (time since its start-up, in the telegram) is
 //! not used for the stamp.
@@ -87,7 +87,7 @@ pub struct Scanner {
     status: ScannerStatus,
     /// The wait for a first scan passed the timeout and was told.
     told_waiting: bool,
-    clock: crate::clock::ClockSync,
+    clock: forklift::clock::ClockSync,
 }
 
 impl Scanner {
@@ -102,7 +102,7 @@ impl Scanner {
             seq: 0,
             status: ScannerStatus::default(),
             told_waiting: false,
-            clock: crate::clock::ClockSync::new(),
+            clock: forklift::clock::ClockSync::new(),
         })
     }
 

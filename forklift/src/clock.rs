@@ -1,4 +1,5 @@
-//! The graph's clock at the moment a scan was decoded.
+//! The graph's clock at the moment a sensor's reading arrived (a scan decoded by the SICK driver,
+//! one received from a ROS 2 driver).
 //!
 //! A scanner knows only its own time; the stack stamps everything on the drive's clock (the
 //! bridge's odometry stamps: simulated time in a rehearsal, the CAN bridge's tick clock on a
