@@ -4,7 +4,6 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use msgs::Pose2;
 use serde::Deserialize;
 
 use crate::cola::{Framing, Login};
