@@ -7,7 +7,10 @@
 //! which a viewer decodes and plots as is and which reads back into the same message bit for bit
 //! (floating-point numbers are written in their shortest round-tripping form). Log and publish
 //! times are the messages' own stamps (graph time, ns), so a recording is on the graph's clock.
-//! Chunks are LZ4-compressed (JSON of grids and scans shrinks several times). The file is written
+//! The obstacle points, which a replay makes again, are recorded as their [`Digest`] only
+//! ([`digested`]). Beside forkflow's channels, the 3D panel's in Foxglove's own schemas
+//! (protobuf, [`crate::foxglove_views`]), which a reader skips: a recording opens as a scene.
+//! Chunks are zstd-compressed (LZ4 ones are read too). The file is written
 //! beside its final name and renamed when complete: an interrupted recording never leaves a
 //! truncated file under the name asked for. A scan's beams without a return (`inf`) are `null` in
 //! JSON and read back as `inf`.
