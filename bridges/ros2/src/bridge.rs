@@ -56,8 +56,6 @@ pub struct RosPublisher {
     _token: LivelinessToken,
     gid: [u8; 16],
     seq: i64,
-    /// Messages put.
-    pub sent: u64,
 }
 
 impl RosPublisher {
@@ -79,14 +77,7 @@ impl RosPublisher {
             .put(payload)
             .attachment(attachment.encode().to_vec())
             .wait()
-            .map_err(|e| e.to_string())?;
-        self.sent += 1;
-        Ok(())
-    }
-
-    /// The key it puts on.
-    pub fn key(&self) -> &str {
-        self.publisher.key_expr().as_str()
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -183,16 +174,17 @@ impl RosNode {
         })
     }
 
-    fn entity(&mut self, kind: EntityKind, topic: &Name, ty: &RosType) -> (String, u32) {
+    /// The token of the node's next publisher or subscription.
+    fn entity(&mut self, kind: EntityKind, topic: &Name, ty: &RosType) -> String {
         let id = self.next_entity;
         self.next_entity += 1;
-        (rmw::entity_token(&self.info, id, kind, topic, ty, QOS), id)
+        rmw::entity_token(&self.info, id, kind, topic, ty, QOS)
     }
 
     /// A publisher of `ty` on `topic`, announced.
     pub fn publisher(&mut self, topic: &Name, ty: &RosType) -> Result<RosPublisher, String> {
         let key = rmw::data_key(self.info.domain, topic, ty);
-        let (token_key, _) = self.entity(EntityKind::Publisher, topic, ty);
+        let token_key = self.entity(EntityKind::Publisher, topic, ty);
         let publisher = self
             .session
             .zenoh()
@@ -206,14 +198,13 @@ impl RosNode {
             gid: rmw::gid(&token_key),
             _token: token,
             seq: 0,
-            sent: 0,
         })
     }
 
     /// A subscription to `sensor_msgs/LaserScan` on `topic`, announced.
     pub fn scan_subscription(&mut self, topic: &Name) -> Result<ScanIn, String> {
         let key = rmw::any_type_key(self.info.domain, topic);
-        let (token_key, _) = self.entity(EntityKind::Subscription, topic, &rmw::LASER_SCAN);
+        let token_key = self.entity(EntityKind::Subscription, topic, &rmw::LASER_SCAN);
         let queue = Arc::new(ScanQueue::default());
         let counts = Arc::new(InCounts::default());
         let (c, q) = (counts.clone(), queue.clone());
@@ -234,11 +225,6 @@ impl RosNode {
             _subscriber: subscriber,
             _token: token,
         })
-    }
-
-    /// The node's own token and its session's id.
-    pub fn info(&self) -> &NodeInfo {
-        &self.info
     }
 }
 

@@ -119,7 +119,8 @@ pub const PUBLISH_QUEUE: usize = 64;
 /// and puts them at background priority ([`runtime::background_thread`]): the control loop's
 /// processes never wait for ROS 2.
 pub struct Ros2Bridge {
-    node: RosNode,
+    /// Kept open: the session and the node's token (the publishers' are the thread's).
+    _node: RosNode,
     to_publish: Option<SyncSender<msgs::Msg>>,
     publishing: Option<std::thread::JoinHandle<()>>,
     failed_puts: Arc<AtomicU64>,
@@ -167,7 +168,7 @@ impl Ros2Bridge {
             })
             .map_err(|e| format!("the publishing thread: {e}"))?;
         Ok(Self {
-            node,
+            _node: node,
             to_publish: Some(tx),
             publishing: Some(publishing),
             failed_puts,
@@ -178,11 +179,6 @@ impl Ros2Bridge {
             seq: 0,
             rejected: 0,
         })
-    }
-
-    /// The node's session id, as its tokens carry it.
-    pub fn zid(&self) -> &str {
-        &self.node.info().zid
     }
 
     fn hand_over(&mut self, msg: MsgRef<'_>) {
