@@ -462,3 +462,50 @@ fn bench_ros2_measures_the_loop_without_and_with_the_bridge_and_receives_every_t
     let (code, _, err) = common::forkflow(&["bench", "ros2", "--speed", "0"]);
     assert_eq!(code, 2, "{err}");
 }
+
+/// A `ros2_bridge` node whose parameters ROS 2 or the network rule would refuse is refused by
+/// `forkflow check` and `forkflow run` before anything starts: exit 2, at the node, saying which
+/// parameter and why.
+#[test]
+fn bad_ros2_parameters_are_refused_at_their_node_before_anything_starts() {
+    let src = std::fs::read_to_string(common::root().join("dataflows/ros2.yml")).unwrap();
+    let domain = "      domain_id: 0                  # ROS_DOMAIN_ID\n";
+    let connect = "connect: tcp/127.0.0.1:7447";
+    assert!(src.contains(domain) && src.contains(connect));
+    let add = |param: &str| (domain, format!("{domain}      {param}\n"));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let cases: Vec<((&str, String), &str)> = vec![
+        (add("namespace: forklift"), "namespace `forklift`: a namespace starts with `/`"),
+        (add("topics: { scan: sc-an }"), "topics.scan `sc-an`: `-` is not allowed"),
+        (add("node_name: 2d"), "node_name `2d`: a part may not start with a digit"),
+        (add("scan_in: /a//b"), "scan_in `/a//b`: an empty part"),
+        (
+            add("tls: { ca: /no/ca.pem, cert: /no/c.pem, key: /no/c.key }"),
+            "plain TCP on a session with a certificate",
+        ),
+        (
+            (connect, "connect: tls/127.0.0.1:7447\n      tls: { ca: /no/ca.pem, cert: /no/c.pem, key: /no/c.key }".into()),
+            "tls.ca /no/ca.pem: no such file",
+        ),
+        ((connect, "connect: tcp/10.1.2.3:7447".into()), "outside 127.0.0.0/8; set `allow_off_host`"),
+    ];
+    for (i, ((from, to), why)) in cases.iter().enumerate() {
+        let text = src
+            .replacen(from, to, 1)
+            .replace("../sim/", &format!("{}/sim/", common::root().display()));
+        let path = dir.join(format!("ros2-bad-{}-{i}.yml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let p = path.to_string_lossy().into_owned();
+        for cmd in ["check", "run"] {
+            let (code, out, err) = common::forkflow(&[cmd, &p]);
+            assert_eq!(code, 2, "{cmd} {to}: {out}{err}");
+            assert!(
+                err.contains(&format!("{p}:")) && err.contains("node `ros2`"),
+                "{err}"
+            );
+            assert!(err.contains(why), "{to}: {err}");
+            assert!(err.contains("nothing was started"), "{err}");
+        }
+        let _ = std::fs::remove_file(&path);
+    }
+}
