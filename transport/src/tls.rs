@@ -90,8 +90,10 @@ impl std::str::FromStr for Role {
     }
 }
 
-/// What a session presents and whom it trusts: the files zenoh's TLS link reads.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// What a session presents and whom it trusts: the files zenoh's TLS link reads (as a node's
+/// parameters write it: `{ ca, cert, key }`).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Tls {
     /// The CA certificate every peer's certificate must be signed by.
     pub ca: PathBuf,

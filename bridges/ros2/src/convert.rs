@@ -5,8 +5,10 @@ use msgs::{Frame, LaserScan, MAX_BEAMS, Pose2};
 
 use crate::cdr;
 
-/// The ROS frame ids the bridge writes: the stack's frames by their REP 105 names.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// The ROS frame ids the bridge writes: the stack's frames by their REP 105 names (the node's
+/// `frames` parameter, each field optional).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Frames {
     /// The fixed frame poses, paths and the costmap are in. Default `map`.
     pub map: String,

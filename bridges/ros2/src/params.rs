@@ -1,8 +1,6 @@
 //! `ros2_bridge`'s parameters as a dataflow file gives them, and their checks: every refusal
 //! names the parameter and says why.
 
-use std::path::PathBuf;
-
 use serde::Deserialize;
 
 use crate::convert::Frames;
@@ -44,45 +42,6 @@ impl Default for Topics {
     }
 }
 
-/// The frame ids written into the messages.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FrameParams {
-    /// Default `map`.
-    pub map: String,
-    /// Default `odom`.
-    pub odom: String,
-    /// Default `base_link`.
-    pub base: String,
-    /// Default `laser`.
-    pub laser: String,
-}
-
-impl Default for FrameParams {
-    fn default() -> Self {
-        let f = Frames::default();
-        Self {
-            map: f.map,
-            odom: f.odom,
-            base: f.base,
-            laser: f.laser,
-        }
-    }
-}
-
-/// The certificate the bridge presents to a ROS 2 router that demands TLS (the ROS system's own
-/// CA, not forkflow's).
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TlsParams {
-    /// The CA certificate the router's certificate is signed by (PEM).
-    pub ca: PathBuf,
-    /// The bridge's certificate (PEM).
-    pub cert: PathBuf,
-    /// Its private key (PEM).
-    pub key: PathBuf,
-}
-
 /// Parameters of `ros2_bridge`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -94,9 +53,10 @@ pub struct Ros2Params {
     /// Let `connect` be outside 127.0.0.0/8 (a ROS 2 router on another computer). Default false.
     #[serde(default)]
     pub allow_off_host: bool,
-    /// Mutual TLS with the ROS 2 router. Default none (plain TCP, as rmw_zenohd's default).
+    /// Mutual TLS with the ROS 2 router, `{ ca, cert, key }` (PEM files: the ROS system's CA, not
+    /// forkflow's). Default none (plain TCP, as rmw_zenohd's default).
     #[serde(default)]
-    pub tls: Option<TlsParams>,
+    pub tls: Option<transport::tls::Tls>,
     /// `ROS_DOMAIN_ID`. Default 0.
     #[serde(default)]
     pub domain_id: u32,
@@ -111,7 +71,7 @@ pub struct Ros2Params {
     pub topics: Topics,
     /// Frame ids.
     #[serde(default)]
-    pub frames: FrameParams,
+    pub frames: Frames,
     /// Take a `sensor_msgs/LaserScan` from this ROS 2 topic as the stack's `scan` output (a ROS 2
     /// lidar driver). Default none.
     #[serde(default)]
@@ -213,11 +173,7 @@ impl Ros2Params {
         }
         let session = transport::remote::RemoteConfig {
             connect: vec![self.connect.clone()],
-            tls: self.tls.as_ref().map(|t| transport::tls::Tls {
-                ca: t.ca.clone(),
-                cert: t.cert.clone(),
-                key: t.key.clone(),
-            }),
+            tls: self.tls.clone(),
             allow_off_host: self.allow_off_host,
             mode: transport::remote::Mode::Client,
             ..Default::default()
@@ -236,12 +192,7 @@ impl Ros2Params {
             namespace,
             node_name: self.node_name.clone(),
             topics,
-            frames: Frames {
-                map: f.map.clone(),
-                odom: f.odom.clone(),
-                base: f.base.clone(),
-                laser: f.laser.clone(),
-            },
+            frames: f.clone(),
             scan_in,
             scan_in_mount: self.scan_in_mount.pose(),
         })
