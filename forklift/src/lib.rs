@@ -44,5 +44,9 @@ pub const BRAKE_MPS2: f64 = 0.5;
 /// The least time from a return appearing to the drive braking, s: a scan period (50 ms), the
 /// command's tick to the bridge (50 ms) and the drive's lag (0.1 s).
 pub const REACTION_S: f64 = 0.20;
+
+/// Below this forward speed the truck counts as standing, m/s: a back-out or a turn in place
+/// starts only from standing.
+pub const STANDING_MPS: f64 = 0.05;
 pub use footprint::{CORNER_ENLARGE, Footprint};
 pub use raytrace::{free_distance, free_distance_until};

@@ -271,6 +271,12 @@ pub struct Path {
     pub expansions: u32,
     /// Where the path ends (the waypoint, or the sub-target).
     pub target: Point2,
+    /// The path starts with a turn in place: the planner found the way only from another
+    /// heading than the robot's. Turn to [`Path::turn_yaw_rad`] first, then follow `points`.
+    pub turn_first: bool,
+    /// The heading to turn to before following the path, rad (map frame); 0 without
+    /// `turn_first`.
+    pub turn_yaw_rad: f64,
     /// The path, from the robot towards the target.
     pub points: FixedVec<Point2, MAX_PATH_POINTS>,
 }

@@ -179,6 +179,8 @@ pub(crate) struct PathRepr {
     status: PlanStatus,
     expansions: u32,
     target: Point2,
+    turn_first: bool,
+    turn_yaw_rad: f64,
     #[serde(deserialize_with = "bounded::<_, _, MAX_PATH_POINTS>")]
     points: Vec<Point2>,
 }
@@ -191,6 +193,8 @@ impl Wire for Path {
         m.status = r.status;
         m.expansions = r.expansions;
         m.target = r.target;
+        m.turn_first = r.turn_first;
+        m.turn_yaw_rad = r.turn_yaw_rad;
         fill(&mut m.points, &r.points, "path points")?;
         Ok(m)
     }

@@ -147,13 +147,16 @@ fn any_msg() -> impl Strategy<Value = Msg> {
             header(),
             point(),
             0u32..5000,
-            prop::collection::vec(point(), 0..500)
+            prop::collection::vec(point(), 0..500),
+            prop::option::of(-3.0f64..3.0),
         )
-            .prop_map(|(h, t, e, pts)| {
+            .prop_map(|(h, t, e, pts, turn)| {
                 let mut p = zeroed_box::<Path>();
                 p.header = h;
                 p.target = t;
                 p.expansions = e;
+                p.turn_first = turn.is_some();
+                p.turn_yaw_rad = turn.unwrap_or(0.0);
                 p.status = PlanStatus::SubTarget;
                 p.points.extend_from_slice(&pts).unwrap();
                 Msg::from(p)
@@ -320,6 +323,8 @@ fn a_claim_beyond_capacity_is_refused_before_anything_is_read() {
         status: PlanStatus,
         expansions: u32,
         target: Point2,
+        turn_first: bool,
+        turn_yaw_rad: f64,
         points: Vec<Point2>,
     }
     // `Msg`'s variants in order: the path is the fifth.
@@ -338,6 +343,8 @@ fn a_claim_beyond_capacity_is_refused_before_anything_is_read() {
             status: PlanStatus::Found,
             expansions: 1,
             target: Point2::new(1.0, 2.0),
+            turn_first: false,
+            turn_yaw_rad: 0.0,
             points: vec![Point2::new(0.5, 0.5); n],
         }))
         .unwrap()

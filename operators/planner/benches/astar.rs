@@ -159,6 +159,7 @@ fn bench_pose(c: &mut Criterion) {
         },
         neutral_cost: paper.neutral_cost,
         max_expansions: planner::replan::POSE_EXPANSIONS,
+        turn_in_place: false,
     };
     let mut poses = PoseSearch::default();
     let mut out = PlanResult::default();

@@ -87,6 +87,9 @@ pub struct PlanResult {
     pub cost: u32,
     /// The cell rule the path was checked against.
     pub rule: Traversability,
+    /// The path starts with a turn in place to this heading, rad (only a search over poses
+    /// from a standing forklift turns: [`crate::pose::PoseRequest::turn_in_place`]).
+    pub turn_first: Option<f64>,
 }
 
 impl Default for PlanResult {
@@ -103,6 +106,7 @@ impl Default for PlanResult {
                 threshold: cost::FREE,
                 allow_unknown: false,
             },
+            turn_first: None,
         }
     }
 }

@@ -13,11 +13,15 @@
 //! a single pose quickly with discs that cover the rectangle; [`PoseSearch`] looks for a path
 //! whose every pose passes the disc test: A* over `(x, y, heading)` with arcs as moves — a
 //! hybrid A* (Dolgov et al., 2008) — kept forward-only like the cell search, from the forklift's
-//! own heading. The local planner ([`crate::LocalPlanner`]) keeps the cell path wherever the
+//! own heading, and from a standing forklift beginning, where no arc fits, with a turn in place
+//! ([`PoseRequest::turn_in_place`]: the FSM's Rotate turns it before the path is followed).
+//! The local planner ([`crate::LocalPlanner`]) keeps the cell path wherever the
 //! forklift can follow it, so that the paper's path (and its metrics) stay what they were where
 //! there is room, and searches poses only where it cannot: the body does not fit beside the
-//! path, the path leaves at too sharp an angle to the heading, or the cell search did not reach
-//! a waypoint that is free (a gap narrower than its threshold allows).
+//! path, the path leaves at too sharp an angle to the heading, the cell search did not reach
+//! a waypoint that is free (a gap narrower than its threshold allows) or could not start (the
+//! control point in an obstacle's inflation), or the forklift stands in Stop (the cell path is
+//! what the tracker stopped on).
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -230,6 +234,17 @@ const END_HEADING_RAD: f64 = PI / 4.0;
 const NEAR_START_M: f64 = 0.75;
 /// How far behind the start along the corridor's direction a pose may lie, m.
 const BEHIND_M: f64 = 0.3;
+/// A turn in place at the start ([`PoseRequest::turn_in_place`]) goes in steps of one heading
+/// bin of the closed set (7.5°), at most this many each way (90°).
+const TURN_STEPS: usize = 12;
+/// The body is tested every this much of a turn in place, rad: a disc 0.9 m from the control
+/// point moves 2 cm between two tests.
+const TURN_CHECK_RAD: f64 = 0.02;
+/// Cost of a turn in place, m per rad: more than the 0.3 m an arc of 1/m adds per rad
+/// ([`TURN_WEIGHT`]), so that the search arcs where an arc fits and turns where none does.
+const TURN_COST_M_PER_RAD: f64 = 1.0;
+/// Cost of starting with a turn at all, m (the stop, and the turn's time).
+const TURN_START_COST_M: f64 = 0.5;
 
 /// What the pose search is asked.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -250,6 +265,9 @@ pub struct PoseRequest {
     pub neutral_cost: u32,
     /// Most poses expanded before the search gives up.
     pub max_expansions: u32,
+    /// The forklift stands: the path may start with a turn in place ([`PlanResult::turn_first`]),
+    /// tested every [`TURN_CHECK_RAD`] of the way round.
+    pub turn_in_place: bool,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -262,6 +280,8 @@ struct Node {
     curvature: f64,
     travelled: f64,
     parent: u32,
+    /// Reached from the start by a turn in place, not a move.
+    turned: bool,
 }
 
 /// A* over poses with the footprint checked at every move (see the module's documentation),
@@ -287,6 +307,11 @@ fn key(grid: &CostGrid, x: f64, y: f64, yaw: f64, kw: u32, kh: u32) -> Option<u3
     }
     let h = ((yaw.rem_euclid(TAU) / TAU * HEADINGS as f64).round() as usize) % HEADINGS;
     Some(((fy as u32 * kw + fx as u32) * HEADINGS as u32) + h as u32)
+}
+
+/// The heap's order of an A* estimate `f` (micrometres: a total order on the floats).
+fn order(f: f64) -> u64 {
+    (f.max(0.0) * 1e6) as u64
 }
 
 /// The pose after driving `len` along an arc of `curvature` from `(x, y, yaw)`.
@@ -340,7 +365,6 @@ impl PoseSearch {
         };
         let neutral = f64::from(request.neutral_cost.max(1));
         let h = |x: f64, y: f64| HEURISTIC_WEIGHT * (goal.x - x).hypot(goal.y - y);
-        let order = |f: f64| (f.max(0.0) * 1e6) as u64;
         self.nodes.push(Node {
             closed: false,
             g: 0.0,
@@ -350,6 +374,7 @@ impl PoseSearch {
             curvature: 0.0,
             travelled: 0.0,
             parent: 0,
+            turned: false,
         });
         self.slots[k0 as usize] = (stamp, 0);
         self.heap.push(Reverse((order(h(start.x, start.y)), 0)));
@@ -361,6 +386,9 @@ impl PoseSearch {
         };
         let near = check.limits_near(grid, start);
         let far = [check.max_cost; DISCS];
+        if request.turn_in_place {
+            self.push_turns(grid, check, &near, start, h(start.x, start.y), (kw, kh));
+        }
         let mut expansions = 0u32;
         let mut reached = None;
         while let Some(Reverse((_, k))) = self.heap.pop() {
@@ -418,6 +446,7 @@ impl PoseSearch {
                     curvature: c,
                     travelled,
                     parent: k,
+                    turned: false,
                 };
                 let slot = &mut self.slots[m as usize];
                 let i = if slot.0 == stamp {
@@ -449,10 +478,17 @@ impl PoseSearch {
         out.path.clear();
         out.cells.clear();
         out.path.push(start.position());
-        // Each move again in five points along its arc, from its parent's pose.
+        out.turn_first = None;
+        // Each move again in five points along its arc, from its parent's pose; a turn in place
+        // adds no point, only the heading the next move leaves on.
         let mut from = (start.x, start.y, start.yaw);
         for &k in self.chain.iter().rev() {
             let n = self.nodes[k as usize];
+            if n.turned {
+                out.turn_first = Some(wrap_angle(n.yaw));
+                from = (n.x, n.y, n.yaw);
+                continue;
+            }
             for j in 1..=5 {
                 let (x, y, _) = arc(from.0, from.1, from.2, n.curvature, STEP_M * j as f64 / 5.0);
                 out.path.push(Point2::new(x, y));
@@ -466,5 +502,55 @@ impl PoseSearch {
         out.cost = (last.g * 1000.0) as u32;
         out.rule = request.rule;
         true
+    }
+
+    /// The start's turns in place: one heading bin at a time each way, as far as the body stays
+    /// clear (by the start's own limits) at every [`TURN_CHECK_RAD`] of the way, each a node whose
+    /// moves the search then tries like the start's.
+    fn push_turns(
+        &mut self,
+        grid: &CostGrid,
+        check: &FootprintCheck,
+        limits: &[u8; DISCS],
+        start: Pose2,
+        h0: f64,
+        (kw, kh): (u32, u32),
+    ) {
+        let bin = TAU / HEADINGS as f64;
+        let checks = (bin / TURN_CHECK_RAD).ceil() as usize;
+        for sign in [1.0, -1.0] {
+            for step in 1..=TURN_STEPS {
+                let swept = (1..=checks).all(|j| {
+                    let a = (step as f64 - 1.0 + j as f64 / checks as f64) * bin;
+                    check.fits_below(grid, start.x, start.y, start.yaw + sign * a, limits)
+                });
+                if !swept {
+                    break;
+                }
+                let turn = step as f64 * bin;
+                let yaw = start.yaw + sign * turn;
+                let Some(m) = key(grid, start.x, start.y, yaw, kw, kh) else {
+                    break;
+                };
+                if self.slots[m as usize].0 == self.stamp {
+                    continue; // the start's own bin
+                }
+                let g = TURN_START_COST_M + TURN_COST_M_PER_RAD * turn;
+                let i = self.nodes.len() as u32;
+                self.slots[m as usize] = (self.stamp, i);
+                self.nodes.push(Node {
+                    closed: false,
+                    g,
+                    x: start.x,
+                    y: start.y,
+                    yaw,
+                    curvature: 0.0,
+                    travelled: 0.0,
+                    parent: 0,
+                    turned: true,
+                });
+                self.heap.push(Reverse((order(g + h0), i)));
+            }
+        }
     }
 }

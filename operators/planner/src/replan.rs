@@ -140,6 +140,8 @@ pub struct LocalPlanner {
     /// The cell rule of the last plan's path (a path over poses may pass closer to obstacles
     /// than the cell search's threshold: its footprint was checked instead).
     last_rule: Option<Traversability>,
+    /// The FSM's state at the last call.
+    last_state: Option<NavState>,
 }
 
 impl LocalPlanner {
@@ -158,6 +160,7 @@ impl LocalPlanner {
             trail: Vec::with_capacity(TRAIL_POINTS),
             backout: None,
             last_rule: None,
+            last_state: None,
         }
     }
 
@@ -180,12 +183,18 @@ impl LocalPlanner {
 
 impl LocalPlanner {
     /// The path for the FSM's state `state` into `path` (its header left to the caller): in
-    /// Avoid and Stop the held path while it stays good, else a new plan (kept if it reaches the
-    /// waypoint); in Recover the back-out path, made once when Recover begins
+    /// Avoid and Stop the held path while it stays good (none on entering Stop), else a new
+    /// plan (kept if it reaches the waypoint); in Recover the back-out path, made once when Recover begins
     /// ([`ReplanPolicy::backout_m`] of the driven path); in any other state an empty `idle`
     /// path, and nothing held. The driven path is recorded from every state's pose.
     pub fn on_state(&mut self, state: NavState, known: &Known<'_>, path: &mut Path) {
         self.record(state, known);
+        // A stop is planned from afresh: the path held till then could not be followed (the
+        // tracker stopped on it), and from standing the search may turn in place.
+        if state == NavState::Stop && self.last_state != Some(NavState::Stop) {
+            self.held = None;
+        }
+        self.last_state = Some(state);
         if state == NavState::Recover {
             self.held = None;
             if self.backout.is_none() {
@@ -208,7 +217,7 @@ impl LocalPlanner {
                     self.held = Some(h);
                 }
                 None => {
-                    self.plan(known, path);
+                    self.plan(known, state == NavState::Stop, path);
                     // Only a path to the waypoint is kept: behind a blockage, look again every
                     // cycle.
                     if path.status == PlanStatus::Found {
@@ -216,6 +225,13 @@ impl LocalPlanner {
                     }
                 }
             }
+        } else if state == NavState::Rotate
+            && let Some(h) = &mut self.held
+        {
+            // Turning in place towards the held path (it asked for the turn): it is followed
+            // once the forklift faces it, without asking again.
+            h.turn_first = false;
+            h.turn_yaw_rad = 0.0;
         } else {
             self.held = None;
         }
@@ -333,7 +349,10 @@ impl LocalPlanner {
         at_goal || left >= self.policy.replan_remaining_m
     }
 
-    fn plan(&mut self, known: &Known<'_>, out: &mut Path) {
+    /// A new plan into `out`. `stopped`: the FSM is in Stop; if the forklift also stands, the
+    /// search over poses goes first (turning in place where it must), since the cell path is
+    /// what the tracker stopped on, or what a back-out came back from.
+    fn plan(&mut self, known: &Known<'_>, stopped: bool, out: &mut Path) {
         let (Some(grid), Some(pose), Some(mission)) = (known.grid, known.pose, known.mission)
         else {
             out.status = PlanStatus::NoPath;
@@ -392,12 +411,18 @@ impl LocalPlanner {
                 let check =
                     FootprintCheck::new(&Footprint::for_load(mission.loaded), &grid.inflation);
                 let mut result = cells;
+                let standing = pose.twist.v.abs() < forklift::STANDING_MPS;
+                let followable = matches!(cells.status, PlanStatus::Found | PlanStatus::SubTarget);
                 let blocked = cells.status == PlanStatus::SubTarget;
-                let unfit = matches!(cells.status, PlanStatus::Found | PlanStatus::SubTarget)
-                    && check
-                        .misfit(grid, &cells.path, pose.pose.yaw, MISFIT_HALF)
-                        .is_some();
-                if blocked || unfit || cells.status == PlanStatus::NoPath {
+                let unfit = followable
+                    && (stopped && standing
+                        || check
+                            .misfit(grid, &cells.path, pose.pose.yaw, MISFIT_HALF)
+                            .is_some());
+                if blocked
+                    || unfit
+                    || matches!(cells.status, PlanStatus::NoPath | PlanStatus::StartBlocked)
+                {
                     // Forward as the cell search takes it.
                     let along = unit_direction(direction, here, waypoint);
                     let mut pose_request = PoseRequest {
@@ -411,6 +436,7 @@ impl LocalPlanner {
                         },
                         neutral_cost,
                         max_expansions: POSE_EXPANSIONS,
+                        turn_in_place: standing,
                     };
                     // Only a waypoint on a cell the cell search may enter is worth a search
                     // over poses: one in an obstacle's inflation is what sub-targets are for.
@@ -452,12 +478,15 @@ impl LocalPlanner {
                 out.status = result.status;
                 out.expansions = result.expansions;
                 out.target = result.target;
+                out.turn_first = result.turn_first.is_some();
+                out.turn_yaw_rad = result.turn_first.unwrap_or(0.0);
                 let mut tail: Box<Path> = zeroed_box();
                 if fill_path(&mut tail, result, grid, DEFAULT_PATH_SPACING_M).is_err()
                     || out.points.extend_from_slice(&tail.points).is_err()
                 {
                     out.points.clear();
                     out.status = PlanStatus::NoPath;
+                    out.turn_first = false;
                 }
                 if out.status == PlanStatus::SubTarget {
                     let keep = msgs::polyline::length(&out.points) - self.policy.standoff_m;
@@ -469,6 +498,7 @@ impl LocalPlanner {
                         _ => {
                             out.points.clear();
                             out.status = PlanStatus::NoPath;
+                            out.turn_first = false;
                         }
                     }
                 }
@@ -649,8 +679,9 @@ mod tests {
         let mut p = planner();
         let first = path_in(&mut p, NavState::Avoid, &free, &pose(1.0, 0.0), &m);
         // A little along it and 0.2 m off it (under 0.25 m): the same path again.
-        let again = path_in(&mut p, NavState::Stop, &free, &pose(1.3, 0.2), &m);
+        let again = path_in(&mut p, NavState::Avoid, &free, &pose(1.3, 0.2), &m);
         assert_eq!(again.points, first.points);
+
         // 0.3 m off it: planned again, from where the robot is.
         let strayed = path_in(&mut p, NavState::Avoid, &free, &pose(1.3, 0.3), &m);
         assert_ne!(strayed.points, first.points);
@@ -662,6 +693,12 @@ mod tests {
         let around = path_in(&mut p, NavState::Avoid, &blocked, &pose(1.3, 0.3), &m);
         assert_ne!(around.points, held);
         assert!(around.points.iter().all(|q| q.dist(on_path) >= 0.3));
+        // Stopped on it: planned afresh from where the robot stands, then held in Stop.
+        let stopped = path_in(&mut p, NavState::Stop, &blocked, &pose(1.4, 0.3), &m);
+        assert_ne!(stopped.points, around.points);
+        assert!(stopped.points[0].dist(Point2::new(1.4, 0.3)) < 1e-9);
+        let still = path_in(&mut p, NavState::Stop, &blocked, &pose(1.4, 0.3), &m);
+        assert_eq!(still.points, stopped.points);
     }
 
     /// Less than 3 m of a held path left, and it does not end at the goal: planned again, on

@@ -207,3 +207,114 @@ fn a_closed_gap_stays_closed() {
         out.points.last()
     );
 }
+
+/// A gate across the corridor at x 5–5.8 m with a 1.2 m gap round the centre line (0.2 m a
+/// side for the unloaded forklift).
+fn gate_grid() -> Box<CostGrid> {
+    window(&Inflation::paper(0.40), |p| {
+        p.y.abs() > 1.5 || ((5.0..=5.8).contains(&p.x) && p.y.abs() > 0.6)
+    })
+}
+
+fn gate_request(start: Pose2, turn_in_place: bool) -> planner::pose::PoseRequest {
+    planner::pose::PoseRequest {
+        start,
+        goal: Point2::new(7.5, 0.0),
+        direction: Point2::new(1.0, 0.0),
+        goal_tolerance_m: 0.25,
+        rule: planner::Traversability {
+            threshold: msgs::cost::INSCRIBED - 1,
+            allow_unknown: false,
+        },
+        neutral_cost: PlannerParams::default().neutral_cost,
+        max_expansions: planner::replan::POSE_EXPANSIONS,
+        turn_in_place,
+    }
+}
+
+#[test]
+fn a_gap_met_at_an_angle_is_entered_after_a_turn_in_place_and_only_from_standing() {
+    // Standing at (4, 0) turned 0.6 rad to the left, the nose 0.47 m ahead: 0.53 m of travel
+    // before it reaches the gate. In the gap the covering discs (0.433 m + 0.05 m) leave the
+    // control point 0.6 − 0.483 = 0.117 m either side of the centre and about 0.1 rad of
+    // heading; an arc of the search's 1/m takes 0.6 m to come round from 0.6 rad and ends
+    // (1 − cos 0.6) = 0.175 m to the left. No forward path gets in: only a turn first does.
+    let g = gate_grid();
+    let check = unloaded();
+    let start = Pose2::new(4.0, 0.0, 0.6);
+    let mut search = planner::pose::PoseSearch::default();
+    let mut out = planner::PlanResult::default();
+    assert!(!search.search(&g, &check, &gate_request(start, false), &mut out));
+
+    assert!(search.search(&g, &check, &gate_request(start, true), &mut out));
+    let turn = out
+        .turn_first
+        .expect("the path starts with a turn in place");
+    // Whole heading bins of 7.5° to the right of 0.6 rad.
+    let bins = (0.6 - turn) / (std::f64::consts::TAU / 48.0);
+    assert!(
+        bins >= 0.999 && (bins - bins.round()).abs() < 1e-9,
+        "{turn}"
+    );
+    // The turn itself leaves the body clear at every heading on the way.
+    for k in 0..=60 {
+        let yaw = 0.6 + (turn - 0.6) * f64::from(k) / 60.0;
+        assert!(check.fits(&g, 4.0, 0.0, yaw), "at {yaw} rad");
+    }
+    // Then the path leaves along the turned heading, through the gap, the body fitting it.
+    let pts = &out.path;
+    assert!(pts[0].dist(Point2::new(4.0, 0.0)) < 1e-9);
+    let lead = (pts[1].y - pts[0].y).atan2(pts[1].x - pts[0].x);
+    assert!((lead - turn).abs() <= 0.026, "{lead} vs {turn}");
+    assert!(
+        pts.iter()
+            .filter(|q| (5.0..=5.8).contains(&q.x))
+            .all(|q| q.y.abs() < 0.6 - 0.416)
+    );
+    assert!(out.target.dist(Point2::new(7.5, 0.0)) <= 0.25);
+
+    // Where an arc fits (no gate), the search arcs: no turn, though it may.
+    let open = window(&Inflation::paper(0.40), |p| p.y.abs() > 1.5);
+    assert!(search.search(&open, &check, &gate_request(start, true), &mut out));
+    assert_eq!(out.turn_first, None);
+}
+
+#[test]
+fn the_local_planner_asks_for_the_turn_only_of_a_standing_forklift() {
+    let g = gate_grid();
+    let m = mission();
+    let plan = |v: f64| {
+        let at = Odometry {
+            header: Header::new(0, 0, Frame::Map),
+            pose: Pose2::new(4.0, 0.0, 0.6),
+            twist: Twist2 { v, omega: 0.0 },
+        };
+        let mut p = LocalPlanner::new(
+            Planner::new(PlannerParams::default()).unwrap(),
+            ReplanPolicy::default(),
+        );
+        let mut out: Box<Path> = zeroed_box();
+        let known = Known {
+            grid: Some(&g),
+            pose: Some(&at),
+            mission: Some(&m),
+        };
+        p.on_state(NavState::Stop, &known, &mut out);
+        out
+    };
+    let standing = plan(0.0);
+    assert_eq!(standing.status, PlanStatus::Found);
+    assert!(standing.turn_first);
+    // The search's turn (whole heading bins to the right), and the path leaves along it.
+    let bins = (0.6 - standing.turn_yaw_rad) / (std::f64::consts::TAU / 48.0);
+    assert!(
+        bins >= 0.999 && (bins - bins.round()).abs() < 1e-9,
+        "{bins}"
+    );
+    let (a, b) = (standing.points[0], standing.points[1]);
+    assert!(a.dist(Point2::new(4.0, 0.0)) < 1e-9);
+    assert!(((b.y - a.y).atan2(b.x - a.x) - standing.turn_yaw_rad).abs() < 0.03);
+    let moving = plan(0.3);
+    assert!(!moving.turn_first);
+    assert_eq!(moving.turn_yaw_rad, 0.0);
+}
