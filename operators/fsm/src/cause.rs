@@ -48,6 +48,25 @@ pub enum Cause {
         /// Remaining heading error, rad.
         heading_error_rad: f64,
     },
+    /// The planner's path starts with a turn in place (a gap met at an angle, where no arc
+    /// fits): Rotate to its heading, then Avoid along it.
+    TurnFirst {
+        /// The heading turned to, rad.
+        target_yaw_rad: f64,
+        /// How far it was from the forklift's heading, rad (signed, counter-clockwise).
+        heading_error_rad: f64,
+    },
+    /// A turn in place towards the planner's path ended: the forklift faces the path.
+    FacingPath {
+        /// Remaining heading error, rad.
+        heading_error_rad: f64,
+    },
+    /// A turn in place towards the planner's path did not end within
+    /// [`crate::FsmParams::turn_timeout_s`].
+    TurnTimedOut {
+        /// How long it turned, s.
+        waited_s: f64,
+    },
     /// Move ended: something blocks the corridor centre ahead (section 4.2.3).
     ObstacleAhead {
         /// Distance along the centre line from the control point, m.
@@ -196,6 +215,20 @@ impl fmt::Display for Cause {
                     "aligned with the corridor within {:.3} rad",
                     heading_error_rad.abs()
                 )
+            }
+            Cause::TurnFirst {
+                heading_error_rad, ..
+            } => write!(
+                f,
+                "turning in place first: the way through leaves {heading_error_rad:.2} rad off the heading"
+            ),
+            Cause::FacingPath { heading_error_rad } => write!(
+                f,
+                "facing the planner's path within {:.3} rad",
+                heading_error_rad.abs()
+            ),
+            Cause::TurnTimedOut { waited_s } => {
+                write!(f, "turn in place not done after {waited_s:.1} s")
             }
             Cause::ObstacleAhead { distance_m } => {
                 write!(f, "obstacle {distance_m:.1} m ahead on the centre line")

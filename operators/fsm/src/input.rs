@@ -97,6 +97,9 @@ pub struct FsmInput<'a> {
     /// The planner's latest status (from [`msgs::Path::status`]) with that message's stamp.
     /// Only a status stamped after the current state was entered counts.
     pub plan: Option<Stamped<PlanStatus>>,
+    /// The heading the same plan asks to turn to in place before it is followed, rad
+    /// ([`msgs::Path::turn_first`]); `None` when it is followed as it is.
+    pub turn_first: Option<f64>,
     /// The tracker's latest status (from [`msgs::DriveCmd::status`]) with that message's
     /// stamp. Only a status stamped after the current state was entered counts.
     pub drive: Option<Stamped<DriveStatus>>,
@@ -131,6 +134,7 @@ impl<'a> FsmInput<'a> {
             mission: None,
             ahead: PathAhead::UNKNOWN,
             plan: None,
+            turn_first: None,
             drive: None,
             forks: None,
             localization: None,

@@ -9,6 +9,7 @@ use crate::cause::{Backout, Cause, Transition};
 use crate::corridor;
 use crate::input::{FsmInput, Stamped};
 use crate::params::{FsmParams, ParamsError};
+use forklift::STANDING_MPS;
 
 /// The path the tracker follows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -132,7 +133,11 @@ fn secs(from_ns: u64, to_ns: u64) -> f64 {
 /// - **Idle** → a new mission: Rotate if the heading error to the corridor exceeds
 ///   [`FsmParams::rotate_above_rad`], else Move (Arrived if already at the goal).
 /// - **Rotate**: turn in place ([`Command::Rotate`]); → Move within
-///   [`FsmParams::aligned_within_rad`].
+///   [`FsmParams::aligned_within_rad`]. Also (not in the paper) from Avoid, or from Stop where it
+///   would resume Avoid, when the planner's path starts with a turn in place and the forklift
+///   stands ([`FsmParams::turn_first`]: a gap met at an angle, where no arc fits): turn to the
+///   path's heading, then → Avoid along it; → Stop on a safety stop or after
+///   [`FsmParams::turn_timeout_s`]. One such turn per place.
 /// - **Move**: the tracker follows the corridor centre; → Avoid when the centre is blocked
 ///   within [`FsmParams::look_ahead_m`]; → Stop on the tracker's safety stop.
 /// - **Avoid**: the planner runs, the tracker follows its path; → Move once the centre has been
@@ -185,6 +190,10 @@ pub struct Fsm {
     recover_from: Option<Point2>,
     /// Since when the planner has said "start cell blocked" (in Stop).
     wedged_since_ns: Option<u64>,
+    /// The heading of the turn in place towards the planner's path, while Rotate is one.
+    turn_to: Option<f64>,
+    /// Where the last turn towards a path started: one turn per place.
+    turned_at: Option<Point2>,
 }
 
 impl Fsm {
@@ -208,6 +217,8 @@ impl Fsm {
             recoveries: 0,
             recover_from: None,
             wedged_since_ns: None,
+            turn_to: None,
+            turned_at: None,
         })
     }
 
@@ -244,6 +255,13 @@ impl Fsm {
         });
         if self.state == NavState::Recover && self.recover_from.is_none() {
             self.recover_from = Some(position);
+        }
+        if let Some(Transition {
+            cause: Cause::TurnFirst { .. },
+            ..
+        }) = transition
+        {
+            self.turned_at = Some(position);
         }
         let command = match (self.state, input.mission) {
             (NavState::Rotate, Some(m)) => Command::Rotate(self.rotate_cmd(m, input.pose)),
@@ -305,11 +323,16 @@ impl Fsm {
         self.clear = None;
         self.found_since_ns = None;
         self.wedged_since_ns = None;
+        self.turn_to = match cause {
+            Cause::TurnFirst { target_yaw_rad, .. } => Some(target_yaw_rad),
+            _ => None,
+        };
         if t.from == NavState::Recover && to != NavState::Recover {
             // A fresh start from where the back-out ended.
             self.recover_from = None;
             self.stalls = 0;
             self.stall_at = None;
+            self.turned_at = None;
         }
         t
     }
@@ -391,9 +414,41 @@ impl Fsm {
         (target, wrap_angle(target - pose.yaw))
     }
 
+    /// The heading Rotate turns to and the error to it: the planner's path's in a turn towards
+    /// it, else the corridor's.
+    fn rotate_error(&self, mission: &Mission, pose: Pose2) -> (f64, f64) {
+        match self.turn_to {
+            Some(t) => (t, wrap_angle(t - pose.yaw)),
+            None => Self::heading_error(mission, pose),
+        }
+    }
+
+    /// Rotate towards the fresh plan's path, if it asks for a turn in place
+    /// ([`FsmInput::turn_first`]), the forklift stands, it is more than
+    /// [`FsmParams::aligned_within_rad`] off, and it has not turned towards a path here before
+    /// (within [`FsmParams::stall_radius_m`]).
+    fn turn_towards_path(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+        let p = &self.params;
+        let target = input.turn_first.filter(|_| p.turn_first)?;
+        self.fresh(input.plan)?;
+        let here = input.pose.position();
+        let e = wrap_angle(target - input.pose.yaw);
+        let again = self
+            .turned_at
+            .is_some_and(|at| at.dist(here) <= p.stall_radius_m);
+        (input.speed_mps.abs() < STANDING_MPS && e.abs() > p.aligned_within_rad && !again)
+            .then_some((
+                NavState::Rotate,
+                Cause::TurnFirst {
+                    target_yaw_rad: target,
+                    heading_error_rad: e,
+                },
+            ))
+    }
+
     fn rotate_cmd(&self, mission: &Mission, pose: Pose2) -> RotateCmd {
         let p = &self.params;
-        let (target, e) = Self::heading_error(mission, pose);
+        let (target, e) = self.rotate_error(mission, pose);
         let mut omega = (p.rotate_gain_per_s * e).clamp(-p.rotate_max_rps, p.rotate_max_rps);
         if omega.abs() < p.rotate_min_rps {
             omega = p.rotate_min_rps.copysign(e);
@@ -528,7 +583,24 @@ impl Fsm {
     }
 
     fn rotating(&self, mission: &Mission, input: &FsmInput) -> Option<(NavState, Cause)> {
-        let (_, e) = Self::heading_error(mission, input.pose);
+        let (_, e) = self.rotate_error(mission, input.pose);
+        if self.turn_to.is_some() {
+            let waited_s = secs(self.since_ns, input.stamp_ns);
+            return if self.safety_stop(input) {
+                Some((NavState::Stop, Cause::SafetyStop))
+            } else if e.abs() <= self.params.aligned_within_rad {
+                Some((
+                    NavState::Avoid,
+                    Cause::FacingPath {
+                        heading_error_rad: e,
+                    },
+                ))
+            } else if waited_s >= self.params.turn_timeout_s {
+                Some((NavState::Stop, Cause::TurnTimedOut { waited_s }))
+            } else {
+                None
+            };
+        }
         (e.abs() <= self.params.aligned_within_rad).then_some((
             NavState::Move,
             Cause::Aligned {
@@ -555,6 +627,9 @@ impl Fsm {
             && matches!(p.value, PlanStatus::NoPath | PlanStatus::StartBlocked)
         {
             return Some((NavState::Stop, Cause::PlannerFailed { status: p.value }));
+        }
+        if let Some(turn) = self.turn_towards_path(input) {
+            return Some(turn);
         }
         let heard_ns = plan.map_or(self.since_ns, |p| p.stamp_ns.max(self.since_ns));
         let waited_s = secs(heard_ns, now);
@@ -601,13 +676,16 @@ impl Fsm {
             PlanStatus::Found | PlanStatus::SubTarget => {
                 let since = *self.found_since_ns.get_or_insert(now);
                 let held_s = secs(since, now);
-                (held_s >= self.params.resume_hold_s).then_some((
+                if held_s < self.params.resume_hold_s {
+                    return None;
+                }
+                Some(self.turn_towards_path(input).unwrap_or((
                     NavState::Avoid,
                     Cause::PathFound {
                         status: plan.value,
                         held_s,
                     },
-                ))
+                )))
             }
             PlanStatus::NoPath | PlanStatus::StartBlocked => {
                 self.found_since_ns = None;
@@ -670,6 +748,3 @@ impl Fsm {
         self.recoveries
     }
 }
-
-/// Below this speed the forklift counts as standing for a back-out to start, m/s.
-const STANDING_MPS: f64 = 0.05;

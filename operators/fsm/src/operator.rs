@@ -44,6 +44,7 @@ fn build(ctx: &NodeContext<'_>) -> Result<Box<dyn Operator>, flow::Diagnostic> {
         pose: None,
         mission: None,
         plan: None,
+        turn_first: None,
         drive: None,
         forks: None,
         localization: None,
@@ -56,6 +57,7 @@ struct FsmOp {
     pose: Option<Odometry>,
     mission: Option<Mission>,
     plan: Option<Stamped<PlanStatus>>,
+    turn_first: Option<f64>,
     drive: Option<Stamped<DriveStatus>>,
     forks: Option<Stamped<bool>>,
     localization: Option<Stamped<Localization>>,
@@ -70,6 +72,7 @@ impl Operator for FsmOp {
             (PATH, MsgRef::Path(p)) => {
                 if p.status != PlanStatus::Idle {
                     self.plan = Some(Stamped::new(p.status, p.header.stamp_ns));
+                    self.turn_first = p.turn_first.then_some(p.turn_yaw_rad);
                 }
             }
             (CMD, MsgRef::DriveCmd(c)) => {
@@ -99,6 +102,7 @@ impl Operator for FsmOp {
                     mission: self.mission.as_ref(),
                     ahead,
                     plan: self.plan,
+                    turn_first: self.turn_first,
                     drive: self.drive,
                     forks: self.forks,
                     localization: self.localization,

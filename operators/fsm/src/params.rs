@@ -83,6 +83,14 @@ pub struct FsmParams {
     /// [`FsmParams::give_up_after_s`] to give the mission up instead). 0 turns backing out
     /// off. Default 3.
     pub max_recoveries: u32,
+    /// A path the planner can only start on with a turn in place ([`msgs::Path::turn_first`]:
+    /// from a standing forklift, where no arc fits — a gap met at an angle) is turned into
+    /// first (Rotate, then Avoid on the path). `false`: the path is followed as it is (the
+    /// tracker arcs, or safety-stops). Default `true`.
+    pub turn_first: bool,
+    /// A turn in place towards a path that has not ended by then ends in Stop, s (the safety
+    /// layer holds the truck, say). Default 15 s: 90° at the default rates takes about 4 s.
+    pub turn_timeout_s: f64,
 }
 
 impl Default for FsmParams {
@@ -110,6 +118,8 @@ impl Default for FsmParams {
             recover_after_s: 2.0,
             recover_timeout_s: 20.0,
             max_recoveries: 3,
+            turn_first: true,
+            turn_timeout_s: 15.0,
         }
     }
 }
@@ -144,6 +154,7 @@ impl FsmParams {
             ("stall_radius_m", self.stall_radius_m),
             ("recover_after_s", self.recover_after_s),
             ("recover_timeout_s", self.recover_timeout_s),
+            ("turn_timeout_s", self.turn_timeout_s),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {

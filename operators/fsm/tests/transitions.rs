@@ -43,6 +43,8 @@ struct World {
     mission: Option<Box<Mission>>,
     ahead: PathAhead,
     plan: Option<Stamped<PlanStatus>>,
+    /// The turn in place the planner's path asks for, sent with every plan.
+    turn: Option<f64>,
     drive: Option<Stamped<DriveStatus>>,
     /// The mission source's fork command, repeated every tick while set.
     forks: Option<bool>,
@@ -70,6 +72,7 @@ impl World {
             mission: None,
             ahead: PathAhead::CLEAR,
             plan: None,
+            turn: None,
             drive: None,
             forks: None,
             forks_sent: None,
@@ -99,6 +102,7 @@ impl World {
             mission: self.mission.as_deref(),
             ahead: self.ahead,
             plan: self.plan,
+            turn_first: self.turn,
             drive: self.drive,
             forks: self.forks_sent,
             localization: self.localization.map(|l| Stamped::new(l, self.now_ns)),
@@ -859,6 +863,11 @@ fn every_cause_fits_the_message() {
             held_s: 1e6,
         },
         Cause::SafetyStop,
+        Cause::TurnFirst {
+            target_yaw_rad: -PI,
+            heading_error_rad: -PI,
+        },
+        Cause::TurnTimedOut { waited_s: 1e6 },
     ];
     for c in long {
         assert!(c.to_string().len() <= 96, "{c}");
@@ -920,10 +929,11 @@ proptest! {
             let input = FsmInput {
                 stamp_ns: now,
                 pose: Pose2::new(e.x, 0.0, e.yaw),
-                speed_mps: 0.5,
+                speed_mps: if e.dt_ticks % 2 == 0 { 0.0 } else { 0.5 },
                 mission: e.mission.map(|id| &*missions[id as usize - 1]),
                 ahead,
                 plan: e.plan.map(|p| Stamped::new(plans[p as usize], now)),
+                turn_first: e.plan.filter(|p| *p == 1).map(|_| e.yaw + 0.8),
                 drive: e.drive.map(|d| Stamped::new(drives[d as usize], now)),
                 forks: e.forks.map(|f| Stamped::new(f, now)),
                 localization: None,
@@ -1186,4 +1196,113 @@ fn a_blocked_start_backs_out_and_a_closed_way_is_waited_out() {
             "backed out 0.00 m (attempt 1): no driven path to back along".into()
         )
     );
+}
+
+/// In front of a gap met at an angle the planner's path starts with a turn in place: from
+/// standing, Stop turns (Rotate) to the path's heading instead of resuming Avoid, and Avoid
+/// follows once the forklift faces it. One such turn per place; never while moving; never with
+/// `turn_first` off. A turn that is safety-stopped or takes too long ends in Stop.
+#[test]
+fn a_path_that_starts_with_a_turn_is_turned_into_from_standing_once_per_place() {
+    let stopped_with_turn = |params: FsmParams, speed: f64| {
+        let mut w = World::with(params, Pose2::new(0.5, 0.0, 0.0));
+        w.mission = Some(straight(1));
+        w.tick();
+        w.ahead = PathAhead::ahead(1.8);
+        assert_eq!(w.tick().state, NavState::Avoid);
+        w.answer = Some(PlanStatus::Found);
+        w.speed_mps = 0.0;
+        w.drive(DriveStatus::SafetyStop);
+        assert_eq!(w.tick().state, NavState::Stop);
+        w.speed_mps = speed;
+        w.turn = Some(-0.4);
+        w
+    };
+    let mut w = stopped_with_turn(FsmParams::default(), 0.0);
+    let out = w.until_transition(40);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Rotate,
+            "turning in place first: the way through leaves -0.40 rad off the heading".into()
+        )
+    );
+    assert!(!out.run_planner);
+    // Clockwise (the shorter way) at the gain's rate, capped: 1.5 · 0.4 = 0.6 → 0.5 rad/s.
+    let Command::Rotate(r) = out.command else {
+        panic!("{:?}", out.command)
+    };
+    assert_eq!((r.omega_rps, r.target_yaw_rad), (-0.5, -0.4));
+    // The world turns the forklift; the planner's path is the same the whole time.
+    let mut facing = None;
+    for _ in 0..40 {
+        w.pose.yaw -= 0.025;
+        let out = w.tick();
+        if out.transition.is_some() {
+            facing = Some(out);
+            break;
+        }
+    }
+    let out = facing.expect("the turn ends");
+    let (from, to, cause) = transition_of(&out);
+    assert_eq!((from, to), (NavState::Rotate, NavState::Avoid));
+    assert!(
+        cause.starts_with("facing the planner's path within 0.0"),
+        "{cause}"
+    );
+    assert!((w.pose.yaw + 0.4).abs() <= 0.05);
+    assert_eq!(out.command, Command::Track(Reference::PlannerPath));
+    // Stopped again here, the path still asking for a turn (say the heading drifted back): the
+    // second stall at this place backs out; it does not turn again.
+    w.pose.yaw = 0.0;
+    w.drive(DriveStatus::SafetyStop);
+    assert_eq!(w.tick().state, NavState::Stop);
+    let out = w.until_transition(40);
+    assert_eq!(
+        transition_of(&out).2,
+        "stuck: 2 safety stops here; backing out (attempt 1)"
+    );
+    // With more stalls allowed before a back-out, Avoid resumes on the path as it is.
+    let patient = FsmParams {
+        recover_after_stalls: 3,
+        ..FsmParams::default()
+    };
+    let mut w = stopped_with_turn(patient, 0.0);
+    assert_eq!(w.until_transition(40).state, NavState::Rotate);
+    w.pose.yaw = -0.4;
+    assert_eq!(w.tick().state, NavState::Avoid);
+    w.pose.yaw = 0.0;
+    w.drive(DriveStatus::SafetyStop);
+    assert_eq!(w.tick().state, NavState::Stop);
+    assert_eq!(w.until_transition(40).state, NavState::Avoid, "{:?}", w.log);
+
+    // Moving, or with the turn off: Avoid resumes on the path as it is.
+    let mut w = stopped_with_turn(FsmParams::default(), 0.2);
+    assert_eq!(w.until_transition(40).state, NavState::Avoid);
+    let off = FsmParams {
+        turn_first: false,
+        ..FsmParams::default()
+    };
+    let mut w = stopped_with_turn(off, 0.0);
+    assert_eq!(w.until_transition(40).state, NavState::Avoid);
+
+    // A turn the safety layer holds (nothing turns): Stop after the timeout, and why.
+    let mut w = stopped_with_turn(FsmParams::default(), 0.0);
+    assert_eq!(w.until_transition(40).state, NavState::Rotate);
+    let out = w.until_transition(400);
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Rotate,
+            NavState::Stop,
+            "turn in place not done after 15.0 s".into()
+        )
+    );
+    // A safety stop during the turn: Stop at once.
+    let mut w = stopped_with_turn(FsmParams::default(), 0.0);
+    assert_eq!(w.until_transition(40).state, NavState::Rotate);
+    w.drive(DriveStatus::SafetyStop);
+    let out = w.tick();
+    assert_eq!((out.state, out.cause), (NavState::Stop, Cause::SafetyStop));
 }
