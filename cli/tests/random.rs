@@ -173,3 +173,30 @@ fn the_generated_family_reaches_every_goal_through_gaps_down_to_the_minimum() {
     assert!(narrowest_loaded < 1.32, "{narrowest_loaded}");
     assert!(closed >= 5, "{closed}");
 }
+
+/// A generated case kept by name (`cli/tests/scenarios/turn_before_gap.yml`, seed 1 case 9):
+/// stopped at an angle beside a box, where the tracker's QP has no solution and backing out is
+/// blocked, the forklift reaches its goal by turning in place towards the planner's path first
+/// (without the turn it waited there until the time limit), touching nothing.
+#[test]
+fn stopped_at_an_angle_beside_a_box_the_forklift_turns_in_place_and_gets_through() {
+    let file = root().join("cli/tests/scenarios/turn_before_gap.yml");
+    let (code, out, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
+    assert_eq!(code, 0, "{err}\n{out}");
+    let v = &lines_without_wall_time(&out)[0];
+    assert_eq!(v["success"], true, "{v}");
+    assert_eq!(v["collisions"], 0);
+    assert_eq!(v["corridor_violations"], 0);
+    let states = v["states"].as_array().expect("states");
+    let turned = states.windows(2).any(|w| {
+        w[0]["state"] == "rotate"
+            && w[0]["cause"]
+                .as_str()
+                .is_some_and(|c| c.starts_with("turning in place first: the way through leaves"))
+            && w[1]["state"] == "avoid"
+            && w[1]["cause"]
+                .as_str()
+                .is_some_and(|c| c.starts_with("facing the planner's path within"))
+    });
+    assert!(turned, "{states:?}");
+}
