@@ -1,7 +1,7 @@
 image: factory.pgm
 mode: trinary
 resolution: 0.05
-origin: [-1.3, 2.2, 0]
+origin: [-1.325, 2.175, 0]
 negate: 0
 occupied_thresh: 0.65
 free_thresh: 0.196

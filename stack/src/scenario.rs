@@ -93,7 +93,8 @@ pub fn site_map(world: &World) -> Result<localization::OccupancyMap, String> {
     let segs: Vec<(msgs::Point2, msgs::Point2)> =
         world.static_segments().iter().map(|s| (s.a, s.b)).collect();
     let bounds = localization::map::Bounds::around(&segs, 1.0)
-        .ok_or_else(|| "the world has no static segment to draw a map from".to_string())?;
+        .ok_or_else(|| "the world has no static segment to draw a map from".to_string())?
+        .centred_on_multiples(SITE_MAP_RESOLUTION_M);
     localization::map::rasterize(&segs, bounds, SITE_MAP_RESOLUTION_M).map_err(|e| e.to_string())
 }
 

@@ -37,6 +37,20 @@ impl Bounds {
             .all(|v| v.is_finite())
             .then_some(b)
     }
+
+    /// These bounds with `min` moved down (by less than one and a half cells) so that the cells
+    /// of a map at `resolution_m` from there have their centres on multiples of the resolution.
+    /// A wall on a round coordinate then runs through its cells' centres; on a cell boundary it
+    /// would be drawn in the cells on one side of it, half a cell off — a bias every scan
+    /// matched to the map inherits (0.025 m at 0.05 m cells).
+    pub fn centred_on_multiples(self, resolution_m: f64) -> Bounds {
+        // Rounded to the nanometre, so that a map file says `-1.325`, not `-1.3250000000000002`.
+        let snap = |v: f64| (((v / resolution_m).floor() - 0.5) * resolution_m * 1e9).round() / 1e9;
+        Bounds {
+            min: Point2::new(snap(self.min.x), snap(self.min.y)),
+            max: self.max,
+        }
+    }
 }
 
 /// A map of `bounds` at `resolution_m` (origin at `bounds.min`, yaw 0; the sides rounded up to
