@@ -31,11 +31,14 @@ fn every_shipped_scenario_goes_as_with_the_simulators_pose_on_the_localized_pose
             e.poses,
             r.sim_time_s
         );
-        // Where boxes fix the pose along the corridor it is within 5 cm at the 99th percentile;
-        // in a corridor with only its walls (lateral_offset, misaligned) nothing does, and the
-        // wheel odometry's drift along it shows (under 8 cm on these runs). The heading: 1°.
-        assert!(e.p99_m <= 0.08, "{name}: {e:?}");
+        // The goals: within 5 cm at the 99th percentile and 1°; at the median within 2 cm where
+        // boxes fix the pose along the corridor — in one with only its walls (lateral_offset,
+        // misaligned) nothing does, and the wheel odometry's drift along it shows (0.023 m at
+        // the median on these runs; under 3 cm asked).
+        assert!(e.p99_m <= 0.05, "{name}: {e:?}");
         assert!(e.p99_deg <= 1.0, "{name}: {e:?}");
+        let bare = matches!(name.as_str(), "lateral_offset" | "misaligned");
+        assert!(e.p50_m <= if bare { 0.03 } else { 0.02 }, "{name}: {e:?}");
         rows.push((name, e));
     }
     for (name, e) in &rows {
@@ -44,9 +47,10 @@ fn every_shipped_scenario_goes_as_with_the_simulators_pose_on_the_localized_pose
             e.p50_m, e.p99_m, e.max_m, e.p50_deg, e.p99_deg, e.max_deg, e.poses
         );
     }
-    // Most of them meet the 5 cm.
-    let within = rows.iter().filter(|(_, e)| e.p99_m <= 0.05).count();
-    assert!(within * 3 >= rows.len() * 2, "{rows:?}");
+    // Where boxes fix the pose, most are within a centimetre at the median (the map's walls
+    // through its cells' centres, the match refined between lattice points: before, 2–3 cm).
+    let close = rows.iter().filter(|(_, e)| e.p50_m <= 0.01).count();
+    assert!(close * 3 >= rows.len() * 2, "{rows:?}");
 }
 
 /// The truck drives off its map: localization on a site map that ends 6 m down the corridor.
@@ -78,7 +82,9 @@ fn off_its_map_localization_is_lost_and_the_fsm_stops_the_truck_saying_why() {
             Some((a, b))
         })
         .collect();
-    let bounds = localization::map::Bounds::around(&segs, 1.0).unwrap();
+    let bounds = localization::map::Bounds::around(&segs, 1.0)
+        .unwrap()
+        .centred_on_multiples(0.05);
     let site = localization::map::rasterize(&segs, bounds, 0.05).unwrap();
     let st = scenario.start;
     let params: localization::operator::LocalizationParams = serde_json::from_value(
@@ -195,7 +201,8 @@ fn the_routes_go_on_the_localized_pose_as_on_the_simulators() {
             .localization
             .unwrap_or_else(|| panic!("{name}: no localization poses judged"));
         assert!(e.poses as f64 >= 0.9 * r.sim_time_s / 0.05, "{name}: {e:?}");
-        assert!(e.p99_m <= 0.08 && e.p99_deg <= 1.0, "{name}: {e:?}");
+        assert!(e.p99_m <= 0.05 && e.p99_deg <= 1.0, "{name}: {e:?}");
+        assert!(e.p50_m <= 0.02, "{name}: {e:?}");
         println!(
             "{name:<22} position p50 {:.3} p99 {:.3} max {:.3} m, heading p50 {:.2} p99 {:.2} max {:.2}°, {} poses",
             e.p50_m, e.p99_m, e.max_m, e.p50_deg, e.p99_deg, e.max_deg, e.poses

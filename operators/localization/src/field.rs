@@ -125,6 +125,47 @@ impl LikelihoodField {
         self.likelihood(gx as u32, gy as u32).unwrap_or(0.0)
     }
 
+    /// The distance from `p` (map frame) to the nearest occupied cell's centre, m, interpolated
+    /// bilinearly between the four cell centres round `p`, with its gradient (map frame, per m):
+    /// the smooth surface a scan is refined on between the matcher's lattice points. `None`
+    /// outside the map, or where a cell round `p` has no obstacle at all.
+    pub fn distance_between_centres(&self, p: Point2) -> Option<(f64, Point2)> {
+        let r = self.resolution_m;
+        let (s, c) = self.origin.yaw.sin_cos();
+        let (dx, dy) = (p.x - self.origin.x, p.y - self.origin.y);
+        let u = (c * dx + s * dy) / r - 0.5;
+        let v = (-s * dx + c * dy) / r - 0.5;
+        let (iu, iv) = (u.floor(), v.floor());
+        if iu < 0.0
+            || iv < 0.0
+            || iu + 1.0 >= f64::from(self.width)
+            || iv + 1.0 >= f64::from(self.height)
+        {
+            return None;
+        }
+        let (fu, fv) = (u - iu, v - iv);
+        let at = |ix: f64, iy: f64| {
+            f64::from(self.distance_m[iy as usize * self.width as usize + ix as usize])
+        };
+        let (d00, d10, d01, d11) = (
+            at(iu, iv),
+            at(iu + 1.0, iv),
+            at(iu, iv + 1.0),
+            at(iu + 1.0, iv + 1.0),
+        );
+        if !(d00.is_finite() && d10.is_finite() && d01.is_finite() && d11.is_finite()) {
+            return None;
+        }
+        let d = d00 * (1.0 - fu) * (1.0 - fv)
+            + d10 * fu * (1.0 - fv)
+            + d01 * (1.0 - fu) * fv
+            + d11 * fu * fv;
+        // Per cell of the grid frame, then per metre of the map frame.
+        let gu = ((d10 - d00) * (1.0 - fv) + (d11 - d01) * fv) / r;
+        let gv = ((d01 - d00) * (1.0 - fu) + (d11 - d10) * fu) / r;
+        Some((d, Point2::new(c * gu - s * gv, s * gu + c * gv)))
+    }
+
     /// The quantised likelihoods, row-major, row 0 at the lowest y.
     pub fn quantised(&self) -> &[u16] {
         &self.likelihood

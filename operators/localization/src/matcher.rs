@@ -429,7 +429,9 @@ impl Matcher {
         let rot = self.rotate(points, predicted, window)?;
         let mut evaluations = 0u64;
         let best = self.branch_and_bound(&rot, &mut evaluations);
-        Ok(self.finish(&rot, best, evaluations))
+        let mut m = self.finish(&rot, best, evaluations);
+        m.refined = self.refine(points, m.refined);
+        Ok(m)
     }
 
     /// The best pose by scoring every candidate of the window: the oracle of
@@ -459,7 +461,94 @@ impl Matcher {
                 }
             }
         }
-        Ok(self.finish(&rot, best, evaluations))
+        let mut m = self.finish(&rot, best, evaluations);
+        m.refined = self.refine(points, m.refined);
+        Ok(m)
+    }
+
+    /// `start` moved to where `points` lie closest to the map's obstacles: Gauss–Newton on the
+    /// squared distances to the nearest occupied cell, interpolated between cell centres
+    /// ([`LikelihoodField::distance_between_centres`]), over the points within [`REFINE_INLIER_SIGMAS`] σ_hit of
+    /// one at `start` (the others are not on the map). Each step is damped (a direction the
+    /// points do not fix, along a bare corridor, stays where it was) and kept only if it lowers
+    /// the sum; a result more than a cell or an angular step from `start` — out of the lattice
+    /// point's own basin — is refused, and `start` returned, as it is with fewer than
+    /// [`REFINE_MIN_POINTS`] points on the map.
+    pub fn refine(&self, points: &[Point2], start: Pose2) -> Pose2 {
+        let cutoff = REFINE_INLIER_SIGMAS * self.params.sigma_hit_m;
+        let inliers: Vec<Point2> = points
+            .iter()
+            .copied()
+            .filter(|&q| {
+                self.field
+                    .distance_between_centres(start.transform(q))
+                    .is_some_and(|(d, _)| d <= cutoff)
+            })
+            .collect();
+        if inliers.len() < REFINE_MIN_POINTS {
+            return start;
+        }
+        let cost = |pose: Pose2| -> f64 {
+            inliers
+                .iter()
+                .map(|&q| {
+                    let d = self
+                        .field
+                        .distance_between_centres(pose.transform(q))
+                        .map_or(cutoff, |(d, _)| d.min(cutoff));
+                    d * d
+                })
+                .sum()
+        };
+        let res = self.field.resolution_m();
+        let delta = self.params.angular_step_deg.to_radians();
+        let mut pose = start;
+        let mut now = cost(pose);
+        for _ in 0..REFINE_ITERATIONS {
+            let (s, c) = pose.yaw.sin_cos();
+            let mut h = [[0.0f64; 3]; 3];
+            let mut g = [0.0f64; 3];
+            for &q in &inliers {
+                let Some((d, grad)) = self.field.distance_between_centres(pose.transform(q)) else {
+                    continue;
+                };
+                let j = [
+                    grad.x,
+                    grad.y,
+                    grad.x * (-s * q.x - c * q.y) + grad.y * (c * q.x - s * q.y),
+                ];
+                for r in 0..3 {
+                    g[r] += j[r] * d;
+                    for k in 0..3 {
+                        h[r][k] += j[r] * j[k];
+                    }
+                }
+            }
+            let damping = 1e-3 * (h[0][0] + h[1][1] + h[2][2]) + 1e-9;
+            for (r, row) in h.iter_mut().enumerate() {
+                row[r] += damping;
+            }
+            let Some(step) = solve3(&h, &[-g[0], -g[1], -g[2]]) else {
+                break;
+            };
+            let next = Pose2::new(pose.x + step[0], pose.y + step[1], pose.yaw + step[2]);
+            let then = cost(next);
+            if then >= now {
+                break;
+            }
+            let small = step[0].hypot(step[1]) < 1e-5 && step[2].abs() < 1e-6;
+            (pose, now) = (next, then);
+            if small {
+                break;
+            }
+        }
+        let far = (pose.x - start.x).hypot(pose.y - start.y) > res
+            || wrap_angle(pose.yaw - start.yaw).abs() > delta;
+        if far {
+            start
+        } else {
+            Pose2::new(pose.x, pose.y, wrap_angle(pose.yaw))
+        }
     }
 
     /// The mean likelihood of `points` at `pose` (map frame) and its quality, without a search.
@@ -778,6 +867,36 @@ fn to_grid(origin: Pose2, pose: Pose2) -> Pose2 {
     let (s, c) = origin.yaw.sin_cos();
     let (dx, dy) = (pose.x - origin.x, pose.y - origin.y);
     Pose2::new(c * dx + s * dy, -s * dx + c * dy, pose.yaw - origin.yaw)
+}
+
+/// Points farther than this many σ_hit from an obstacle at the lattice's best pose take no part
+/// in its refinement ([`Matcher::refine`]).
+pub const REFINE_INLIER_SIGMAS: f64 = 2.0;
+/// Fewest points on the map for a refinement.
+pub const REFINE_MIN_POINTS: usize = 10;
+/// Most Gauss–Newton steps of a refinement.
+pub const REFINE_ITERATIONS: usize = 10;
+
+/// `x` with `a·x = b` (Cramer's rule), `None` when `a` is singular.
+fn solve3(a: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    if !d.is_normal() {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (col, xc) in x.iter_mut().enumerate() {
+        let mut m = *a;
+        for r in 0..3 {
+            m[r][col] = b[r];
+        }
+        *xc = det(&m) / d;
+    }
+    Some(x)
 }
 
 /// `pose` (grid frame) in the map frame.

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{boxed, l_world, map_of, scan};
-use localization::map::{FREE, OCCUPIED};
+use localization::map::{Bounds, FREE, OCCUPIED};
 use localization::{Matcher, MatcherParams, OccupancyMap, SearchWindow, scan_points};
 use msgs::{Point2, Pose2, wrap_angle};
 use proptest::prelude::*;
@@ -252,4 +252,80 @@ fn a_map_turned_by_its_origin_matches_the_same() {
     let (ex, ey, et) = err(r.refined, truth);
     assert!(ex.hypot(ey) <= 0.05 && et <= 0.005, "{r:?}");
     assert!(r.quality > 0.95, "{r:?}");
+}
+
+/// A site map drawn with its cell centres on multiples of the resolution puts a wall at a round
+/// coordinate through its cells' centres; drawn from a plain margin it lies on their edges, and
+/// the occupied cells sit half a cell to one side of it.
+#[test]
+fn a_map_centred_on_multiples_draws_a_round_wall_through_its_cells_centres() {
+    let wall = [(Point2::new(0.0, 1.0), Point2::new(4.0, 1.0))];
+    let centre_y = |b: Bounds| {
+        let site = localization::map::rasterize(&wall, b, 0.05).unwrap();
+        let rows: Vec<u32> = (0..site.height())
+            .filter(|&iy| {
+                (0..site.width()).any(|ix| {
+                    site.get(ix, iy)
+                        .is_some_and(localization::OccupancyMap::is_occupied)
+                })
+            })
+            .collect();
+        assert_eq!(rows.len(), 1, "one row: {rows:?}");
+        site.origin().y + (f64::from(rows[0]) + 0.5) * 0.05
+    };
+    let plain = Bounds::around(&wall, 1.0).unwrap();
+    assert!(
+        (centre_y(plain) - 1.025).abs() < 1e-9,
+        "{}",
+        centre_y(plain)
+    );
+    let centred = plain.centred_on_multiples(0.05);
+    assert!(
+        (centre_y(centred) - 1.0).abs() < 1e-9,
+        "{}",
+        centre_y(centred)
+    );
+    assert!(centred.min.x <= plain.min.x && plain.min.x - centred.min.x < 0.075 + 1e-9);
+}
+
+/// Between lattice points: from the lattice's best pose, up to half a cell and half an angular
+/// step off the truth, the refinement on the interpolated distances lands within 3 mm and 0.02°
+/// of it on a map whose walls run through cell centres.
+#[test]
+fn the_refinement_lands_between_lattice_points_on_the_truth() {
+    let world = l_world();
+    let bounds = Bounds::around(&world, 1.0)
+        .unwrap()
+        .centred_on_multiples(0.05);
+    let site = localization::map::rasterize(&world, bounds, 0.05).unwrap();
+    let p = MatcherParams::default();
+    let m = Matcher::new(&site, p).unwrap();
+    let mut worst_lattice: f64 = 0.0;
+    for truth in [
+        Pose2::new(6.013, 0.221, 0.1013),
+        Pose2::new(9.987, 3.019, 1.4021),
+        Pose2::new(2.018, -0.386, -0.2017),
+    ] {
+        let s = scan(&world, truth, 1081, 0);
+        let mut pts = Vec::new();
+        scan_points(&s, &p, &mut pts);
+        let predicted = Pose2::new(truth.x + 0.117, truth.y - 0.092, truth.yaw + 0.0313);
+        let r = m.match_scan(&pts, predicted, p.tracking_window()).unwrap();
+        let (ex, ey, _) = err(r.pose, truth);
+        worst_lattice = worst_lattice.max(ex.hypot(ey));
+        let (rx, ry, rt) = err(r.refined, truth);
+        assert!(
+            rx.hypot(ry) <= 0.003 && rt <= 0.02f64.to_radians(),
+            "{truth:?}: lattice {:?}, refined {:?}",
+            r.pose,
+            r.refined
+        );
+        // Brute force gives the same lattice pose, so the same refinement.
+        let b = m
+            .match_brute_force(&pts, predicted, p.tracking_window())
+            .unwrap();
+        assert_eq!(b.refined, r.refined);
+    }
+    // The lattice alone is off by more than the refinement's bound somewhere.
+    assert!(worst_lattice > 0.01, "{worst_lattice}");
 }
