@@ -166,6 +166,18 @@ impl World {
         w
     }
 
+    /// With `params`: mission 1 on the straight corridor from standstill, one tick to Move, then
+    /// an obstacle 1.8 m ahead: Avoid, the planner answering `found` whenever asked.
+    fn avoiding_with(params: FsmParams) -> Self {
+        let mut w = World::with(params, Pose2::new(0.5, 0.0, 0.0));
+        w.mission = Some(straight(1));
+        w.tick();
+        w.ahead = PathAhead::ahead(1.8);
+        assert_eq!(w.tick().state, NavState::Avoid);
+        w.answer = Some(PlanStatus::Found);
+        w
+    }
+
     /// As `moving`, then an obstacle 1.8 m ahead: Avoid, with a path found.
     fn avoiding() -> Self {
         let mut w = World::moving();
@@ -1089,12 +1101,7 @@ fn stuck_twice_at_one_place_backs_out_a_bounded_number_of_times() {
         max_recoveries: 2,
         ..FsmParams::default()
     };
-    let mut w = World::with(params, Pose2::new(0.5, 0.0, 0.0));
-    w.mission = Some(straight(1));
-    w.tick();
-    w.ahead = PathAhead::ahead(1.8);
-    assert_eq!(w.tick().state, NavState::Avoid);
-    w.answer = Some(PlanStatus::Found);
+    let mut w = World::avoiding_with(params);
     // One stall: Avoid → Stop → (a path held 1 s) → Avoid, from standstill.
     let stall = |w: &mut World| {
         w.speed_mps = 0.0;
@@ -1205,12 +1212,7 @@ fn a_blocked_start_backs_out_and_a_closed_way_is_waited_out() {
 #[test]
 fn a_path_that_starts_with_a_turn_is_turned_into_from_standing_once_per_place() {
     let stopped_with_turn = |params: FsmParams, speed: f64| {
-        let mut w = World::with(params, Pose2::new(0.5, 0.0, 0.0));
-        w.mission = Some(straight(1));
-        w.tick();
-        w.ahead = PathAhead::ahead(1.8);
-        assert_eq!(w.tick().state, NavState::Avoid);
-        w.answer = Some(PlanStatus::Found);
+        let mut w = World::avoiding_with(params);
         w.speed_mps = 0.0;
         w.drive(DriveStatus::SafetyStop);
         assert_eq!(w.tick().state, NavState::Stop);
