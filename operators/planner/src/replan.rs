@@ -414,13 +414,15 @@ impl LocalPlanner {
                 let standing = pose.twist.v.abs() < forklift::STANDING_MPS;
                 let followable = matches!(cells.status, PlanStatus::Found | PlanStatus::SubTarget);
                 let blocked = cells.status == PlanStatus::SubTarget;
-                let unfit = followable
+                // A followable cell path is replaced by one over poses where the forklift could
+                // not follow it, or where it stands stopped (it is what the tracker stopped on).
+                let replace = followable
                     && (stopped && standing
                         || check
                             .misfit(grid, &cells.path, pose.pose.yaw, MISFIT_HALF)
                             .is_some());
                 if blocked
-                    || unfit
+                    || replace
                     || matches!(cells.status, PlanStatus::NoPath | PlanStatus::StartBlocked)
                 {
                     // Forward as the cell search takes it.
@@ -455,7 +457,7 @@ impl LocalPlanner {
                             && self
                                 .poses
                                 .search(grid, &check, &pose_request, &mut self.posed))
-                            || (unfit && {
+                            || (replace && {
                                 pose_request.goal = cells.target;
                                 self.poses
                                     .search(grid, &check, &pose_request, &mut self.posed)
