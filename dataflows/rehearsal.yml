@@ -16,6 +16,10 @@
 # input, the bridge's odometry), as it would on the truck, and the pose is the localization
 # node's (the world's own pose is only the judge: the bridge's `estimate` input).
 #
+# Its processes are the truck's (dataflows/truck.yml): the stack from localization to the tracker
+# in one (`process: stack`), the bridge, the scanner's driver, the emulator and the safety layer
+# one each.
+#
 # Run it at the wall clock's pace, as the hardware would run: `forkflow run dataflows/rehearsal.yml`.
 robot: forklift-1
 
@@ -68,6 +72,7 @@ nodes:
   # it sends no pose and the FSM stops, saying so.
   - id: localization
     operator: localization
+    process: stack
     params:
       map: ../maps/right_obstacle.yaml   # forkflow sim sim/scenarios/right_obstacle.yml --export-map …
       filter: { initial_pose: [0.5, 0.0, 0.0] }
@@ -80,6 +85,7 @@ nodes:
   # the road map instead: the `route` operator).
   - id: mission
     operator: mission_source
+    process: stack
     params: { scenario: ../sim/scenarios/right_obstacle.yml }
     inputs:
       pose: bridge/odom   # only for the stamps: the mission goes out before there is a map pose
@@ -87,6 +93,7 @@ nodes:
   # Section 2.1: lidar beams → obstacle points in the map frame.
   - id: lidar
     operator: lidar
+    process: stack
     inputs:
       scan: scanner/scan
       pose: localization/pose
@@ -95,6 +102,7 @@ nodes:
   # Section 2.1: obstacle, corridor and inflation layers (eq. 1).
   - id: costmap
     operator: costmap
+    process: stack
     inputs:
       points: lidar/points
       pose: localization/pose
@@ -103,6 +111,7 @@ nodes:
   # Section 4.2.3: Rotate / Move / Avoid / Stop.
   - id: fsm
     operator: fsm
+    process: stack
     inputs:
       pose: localization/pose
       mission: mission/mission
@@ -114,6 +123,7 @@ nodes:
   # Section 2.3: A* on the costmap (eq. 2), in the Avoid state.
   - id: planner
     operator: planner
+    process: stack
     # A 2 m box blur keeps the A* path's bends within what the tracker can follow.
     params: { smoothing_window_m: 2.0 }
     inputs:
@@ -125,6 +135,7 @@ nodes:
   # Section 3: the constrained linear MPC (eq. 3–5), solved with Clarabel.
   - id: clmpc
     operator: clmpc
+    process: stack
     inputs:
       pose: localization/pose
       mission: mission/mission

@@ -30,6 +30,13 @@
 #     offboard machines, if any, as in dataflows/split.yml;
 #   - run at `--speed 1` (the default): on SocketCAN the bridge's clock is its tick count ×
 #     period_ms, and every stamp of the graph is on it.
+#
+# Processes: the stack from localization to the tracker shares one process (`process: stack`,
+# one thread: a tick through it wakes it once, not once per stage); the drive's bridge, the
+# scanner's driver and the safety layer keep one each, so a failed stack process leaves the
+# bridge to command zero and say why, and the safety layer to watch the drive
+# (docs/processes.md#several-nodes-in-one-process). Drop the `process:` lines for one process
+# per node.
 robot: forklift-1
 
 machines:
@@ -71,6 +78,7 @@ nodes:
   # no pose, and the FSM stops the truck saying why.
   - id: localization
     operator: localization
+    process: stack
     params: { map: ../maps/factory.yaml }
     inputs:
       scan: scanner/scan
@@ -80,6 +88,7 @@ nodes:
   # The mission: the route on the road map, a leg at a time.
   - id: mission
     operator: route
+    process: stack
     params: { map: ../maps/factory.geojson, from: j_hall, to: h_press1 }
     inputs:
       pose: { from: localization/pose, delay: 1 }
@@ -88,6 +97,7 @@ nodes:
 
   - id: lidar
     operator: lidar
+    process: stack
     inputs:
       scan: scanner/scan
       pose: localization/pose
@@ -95,6 +105,7 @@ nodes:
 
   - id: costmap
     operator: costmap
+    process: stack
     inputs:
       points: lidar/points
       pose: localization/pose
@@ -102,6 +113,7 @@ nodes:
 
   - id: fsm
     operator: fsm
+    process: stack
     inputs:
       pose: localization/pose
       mission: mission/mission
@@ -113,6 +125,7 @@ nodes:
 
   - id: planner
     operator: planner
+    process: stack
     params: { smoothing_window_m: 2.0 }
     inputs:
       grid: costmap/grid
@@ -122,6 +135,7 @@ nodes:
 
   - id: clmpc
     operator: clmpc
+    process: stack
     inputs:
       pose: localization/pose
       mission: mission/mission

@@ -243,6 +243,23 @@ fn the_truck_graph_holds_nothing_simulated() {
     assert_eq!(op("scanner"), "sick_scanner");
     assert_eq!(op("localization"), "localization");
     assert_eq!(op("mission"), "route");
+    // The stack shares a process; the drivers and the safety layer have their own.
+    let procs: Vec<(String, Vec<&str>)> = df
+        .processes_on(flow::MachineIndex(0))
+        .into_iter()
+        .map(|p| {
+            let ids = p.nodes.iter().map(|&i| df.node(i).id()).collect();
+            (p.name, ids)
+        })
+        .collect();
+    assert!(procs.contains(&("bridge".into(), vec!["bridge"])), "{procs:?}");
+    assert!(procs.contains(&("scanner".into(), vec!["scanner"])), "{procs:?}");
+    assert!(procs.contains(&("safety".into(), vec!["safety"])), "{procs:?}");
+    let stack = procs.iter().find(|p| p.0 == "stack").expect("a stack process");
+    for id in ["localization", "mission", "lidar", "costmap", "fsm", "planner", "clmpc"] {
+        assert!(stack.1.contains(&id), "{id} not in {stack:?}");
+    }
+    assert_eq!(procs.len(), 4, "{procs:?}");
     for n in df.nodes() {
         for i in n.inputs.iter().filter(|i| i.name == "pose") {
             assert_eq!(df.node(i.from).id(), "localization", "`{}`'s pose", n.id());

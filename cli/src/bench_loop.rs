@@ -1,8 +1,9 @@
 //! `forkflow bench loop`: where the control loop's time goes. The graph's scenario runs once in
 //! process (each node's compute per tick, [`stack::bench::sim`]) and then as processes
 //! (`forkflow run --json`: each node's compute per tick as it measured it, and the bridge's scan
-//! → command latency); side by side, with what the runtime adds: the loop's p99 as processes over
-//! the in-process tick's p99 (the sum of every node's compute in a tick).
+//! → command latency), once with the file's processes and once with every node in one process
+//! (`--process *=stack`); side by side, with what the runtime adds: the loop's p99 as processes
+//! over the in-process tick's p99 (the sum of every node's compute in a tick).
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -90,120 +91,184 @@ pub fn run(dataflow: &Path, speed: f64, rounds: usize, json: bool) -> u8 {
             return exit::FAILED;
         }
     };
-    let mut runs = Vec::new();
+    // The file's processes (one per node unless it groups them), then every node in one process
+    // (`--process *=stack`), in turn round by round so a drift of the machine hits both alike.
+    let modes: [(&str, &[&str]); 2] = [
+        ("the file's processes", &[]),
+        ("one process", &["--process", "*=stack"]),
+    ];
+    let mut runs: Vec<Vec<ProcessRun>> = vec![Vec::new(); modes.len()];
     for round in 0..rounds {
-        if !json {
-            eprintln!(
-                "bench loop: run {} of {rounds} as processes (--speed {speed})",
-                round + 1
-            );
-        }
-        let out = Command::new(&program)
-            .arg("run")
-            .arg(dataflow)
-            .arg("--speed")
-            .arg(speed.to_string())
-            .arg("--json")
-            .stdin(Stdio::null())
-            .stderr(Stdio::null())
-            .output();
-        match out
-            .ok()
-            .and_then(|o| parse_run(&String::from_utf8_lossy(&o.stdout)))
-        {
-            Some(r) => runs.push(r),
-            None => {
-                eprintln!("error: run {} as processes gave no report", round + 1);
-                return exit::FAILED;
+        for (m, (name, args)) in modes.iter().enumerate() {
+            if !json {
+                eprintln!(
+                    "bench loop: run {} of {rounds}, {name} (--speed {speed})",
+                    round + 1
+                );
+            }
+            let out = Command::new(&program)
+                .arg("run")
+                .arg(dataflow)
+                .args(*args)
+                .arg("--speed")
+                .arg(speed.to_string())
+                .arg("--json")
+                .stdin(Stdio::null())
+                .stderr(Stdio::null())
+                .output();
+            match out
+                .ok()
+                .and_then(|o| parse_run(&String::from_utf8_lossy(&o.stdout)))
+            {
+                Some(r) => runs[m].push(r),
+                None => {
+                    eprintln!("error: run {} ({name}) gave no report", round + 1);
+                    return exit::FAILED;
+                }
             }
         }
     }
-    report(&inproc, &runs, speed, json);
+    let modes: Vec<(&str, Vec<ProcessRun>)> = modes.iter().map(|m| m.0).zip(runs).collect();
+    report(&inproc, &modes, speed, json);
     exit::OK
 }
 
-fn report(inproc: &Budget, runs: &[ProcessRun], speed: f64, json: bool) {
-    // Each node's figure as processes: the median over the runs.
-    let of = |id: &str, pick: fn(&(String, f64, f64)) -> f64| -> Option<f64> {
-        let xs: Vec<f64> = runs
+/// A mode's figures: the median over its runs.
+struct Medians<'a> {
+    runs: &'a [ProcessRun],
+    loop_p50: f64,
+    loop_p99: f64,
+    loops: u64,
+    ratio: f64,
+}
+
+impl<'a> Medians<'a> {
+    fn of(runs: &'a [ProcessRun], inproc: &Budget) -> Self {
+        let loop_p99 =
+            median(&runs.iter().map(|r| r.loop_p99_us).collect::<Vec<_>>()).unwrap_or(0.0);
+        Self {
+            runs,
+            loop_p50: median(&runs.iter().map(|r| r.loop_p50_us).collect::<Vec<_>>())
+                .unwrap_or(0.0),
+            loop_p99,
+            loops: runs.iter().map(|r| r.loops).sum(),
+            ratio: if inproc.tick_p99_us > 0.0 {
+                loop_p99 / inproc.tick_p99_us
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+
+    /// Node `id`'s figure (`pick`: p50 or p99) as processes: the median over the runs.
+    fn node(&self, id: &str, pick: fn(&(String, f64, f64)) -> f64) -> Option<f64> {
+        let xs: Vec<f64> = self
+            .runs
             .iter()
             .filter_map(|r| r.nodes.iter().find(|n| n.0 == id).map(pick))
             .collect();
         median(&xs)
-    };
-    let loop_p50 = median(&runs.iter().map(|r| r.loop_p50_us).collect::<Vec<_>>()).unwrap_or(0.0);
-    let loop_p99 = median(&runs.iter().map(|r| r.loop_p99_us).collect::<Vec<_>>()).unwrap_or(0.0);
-    let loops: u64 = runs.iter().map(|r| r.loops).sum();
-    let ratio = if inproc.tick_p99_us > 0.0 {
-        loop_p99 / inproc.tick_p99_us
-    } else {
-        f64::INFINITY
-    };
+    }
+}
+
+fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: bool) {
+    let ms: Vec<(&str, Medians<'_>)> = modes
+        .iter()
+        .map(|(name, runs)| (*name, Medians::of(runs, inproc)))
+        .collect();
     if json {
-        let nodes: Vec<serde_json::Value> = inproc
-            .nodes
-            .iter()
-            .map(|n| {
-                serde_json::json!({
-                    "id": n.id,
-                    "in_process_p50_us": n.p50_us,
-                    "in_process_p99_us": n.p99_us,
-                    "processes_p50_us": of(&n.id, |x| x.1),
-                    "processes_p99_us": of(&n.id, |x| x.2),
+        let mode = |m: &Medians<'_>| {
+            let nodes: Vec<serde_json::Value> = inproc
+                .nodes
+                .iter()
+                .map(|n| {
+                    serde_json::json!({
+                        "id": n.id,
+                        "in_process_p50_us": n.p50_us,
+                        "in_process_p99_us": n.p99_us,
+                        "processes_p50_us": m.node(&n.id, |x| x.1),
+                        "processes_p99_us": m.node(&n.id, |x| x.2),
+                    })
                 })
+                .collect();
+            serde_json::json!({
+                "loop_p50_us": m.loop_p50,
+                "loop_p99_us": m.loop_p99,
+                "loops": m.loops,
+                "runtime_ratio_p99": m.ratio,
+                "nodes": nodes,
             })
-            .collect();
-        let v = serde_json::json!({
+        };
+        let mut v = serde_json::json!({
             "speed": speed,
-            "rounds": runs.len(),
+            "rounds": ms[0].1.runs.len(),
             "in_process_tick_p50_us": inproc.tick_p50_us,
             "in_process_tick_p99_us": inproc.tick_p99_us,
-            "loop_p50_us": loop_p50,
-            "loop_p99_us": loop_p99,
-            "loops": loops,
-            "runtime_ratio_p99": ratio,
-            "nodes": nodes,
+            "one_process": mode(&ms[1].1),
         });
+        // The file's processes at the top level, as before there were two modes.
+        if let (Some(o), serde_json::Value::Object(file)) = (v.as_object_mut(), mode(&ms[0].1)) {
+            o.extend(file);
+        }
         println!("{v}");
         return;
     }
     println!(
-        "bench loop: compute per tick in process and as processes (--speed {speed}, median of {} run(s)), µs",
-        runs.len()
+        "bench loop: compute per tick in process and as processes (--speed {speed}, median of {} run(s) each), µs",
+        ms[0].1.runs.len()
     );
     println!(
-        "{:<12} {:>12} {:>12} {:>12} {:>12} {:>9}",
-        "node", "in-proc p50", "in-proc p99", "procs p50", "procs p99", "p99 ratio"
+        "{:<12} {:>21} | {:>29} | {:>29}",
+        "", "in process", ms[0].0, ms[1].0
+    );
+    println!(
+        "{:<12} {:>10} {:>10} | {:>10} {:>10} {:>7} | {:>10} {:>10} {:>7}",
+        "node", "p50", "p99", "p50", "p99", "ratio", "p50", "p99", "ratio"
     );
     let cell = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.0}"));
     for n in &inproc.nodes {
-        let p99 = of(&n.id, |x| x.2);
-        let r = p99
-            .filter(|_| n.p99_us > 0.0)
-            .map_or("-".to_string(), |p| format!("{:.2}x", p / n.p99_us));
-        println!(
-            "{:<12} {:>12.1} {:>12.1} {:>12} {:>12} {:>9}",
-            n.id,
-            n.p50_us,
-            n.p99_us,
-            cell(of(&n.id, |x| x.1)),
-            cell(p99),
-            r
+        let mut line = format!("{:<12} {:>10.1} {:>10.1}", n.id, n.p50_us, n.p99_us);
+        for (_, m) in &ms {
+            let p99 = m.node(&n.id, |x| x.2);
+            let r = p99
+                .filter(|_| n.p99_us > 0.0)
+                .map_or("-".to_string(), |p| format!("{:.2}x", p / n.p99_us));
+            line += &format!(
+                " | {:>10} {:>10} {:>7}",
+                cell(m.node(&n.id, |x| x.1)),
+                cell(p99),
+                r
+            );
+        }
+        println!("{line}");
+    }
+    let mut line = format!(
+        "{:<12} {:>10.1} {:>10.1}",
+        "loop", inproc.tick_p50_us, inproc.tick_p99_us
+    );
+    for (_, m) in &ms {
+        line += &format!(
+            " | {:>10.0} {:>10.0} {:>6.2}x",
+            m.loop_p50, m.loop_p99, m.ratio
         );
     }
+    println!("{line}");
     println!(
-        "{:<12} {:>12.1} {:>12.1} {:>12.0} {:>12.0} {:>8.2}x   (in process: the tick, all nodes; as processes: scan → command, {loops} loops)",
-        "loop", inproc.tick_p50_us, inproc.tick_p99_us, loop_p50, loop_p99, ratio
+        "(loop: in process the tick, all nodes; as processes the bridge's scan → command, {} and {} loops)",
+        ms[0].1.loops, ms[1].1.loops
     );
     let verdict = |ok: bool| if ok { "met" } else { "not met" };
-    println!(
-        "goal: the runtime adds <= {GOAL_RATIO}x to the tick's p99: {} ({ratio:.2}x); the loop's p99 <= {:.0} ms at --speed 1: {}",
-        verdict(ratio <= GOAL_RATIO),
-        GOAL_LOOP_P99_US / 1e3,
-        if speed == 1.0 {
-            verdict(loop_p99 <= GOAL_LOOP_P99_US).to_string()
-        } else {
-            format!("not measured (--speed {speed})")
-        }
-    );
+    for (name, m) in &ms {
+        println!(
+            "goal, {name}: the runtime adds <= {GOAL_RATIO}x to the tick's p99: {} ({:.2}x); the loop's p99 <= {:.0} ms at --speed 1: {}",
+            verdict(m.ratio <= GOAL_RATIO),
+            m.ratio,
+            GOAL_LOOP_P99_US / 1e3,
+            if speed == 1.0 {
+                verdict(m.loop_p99 <= GOAL_LOOP_P99_US).to_string()
+            } else {
+                format!("not measured (--speed {speed})")
+            }
+        );
+    }
 }

@@ -220,10 +220,12 @@ pub enum Command {
         #[arg(long = "for")]
         for_s: Option<f64>,
     },
-    /// Run one node of a graph (what `forkflow run` starts for each built-in operator).
+    /// Run one process of a graph: one node, or the nodes that share a process (what `forkflow
+    /// run` starts for each process of built-in operators).
     Node {
-        /// The node's id.
-        id: String,
+        /// The nodes' ids (several: they share this process and its one thread).
+        #[arg(required = true, value_name = "ID")]
+        ids: Vec<String>,
         /// The dataflow file.
         #[arg(long, default_value = "dataflow.yml")]
         dataflow: PathBuf,
@@ -542,12 +544,12 @@ pub fn run(cli: Cli) -> u8 {
             ..
         } => crate::bench_loop::run(&dataflow, speed, rounds, json),
         Command::Node {
-            id,
+            ids,
             dataflow,
             speed,
             tick_ms,
             overrides,
-        } => crate::run::node(&id, &dataflow, speed, tick_ms, &overrides),
+        } => crate::run::node(&ids, &dataflow, speed, tick_ms, &overrides),
         Command::Monitor {
             connect,
             robot,
@@ -837,8 +839,14 @@ mod tests {
             ],
             listen: vec!["tls/127.0.0.1:0".into()],
             connect: vec!["tls/127.0.0.1:7460".into()],
+            processes: vec![
+                ("*".into(), "stack".into()),
+                ("bridge".into(), "sim".into()),
+            ],
         };
         assert_eq!(OverrideArgs::from_args(&o.to_args()), Ok(o));
+        assert!(OverrideArgs::from_args(&["--process".into(), "planner".into()]).is_err());
+        assert!(OverrideArgs::from_args(&["--process".into(), "a=b c".into()]).is_err());
         assert_eq!(OverrideArgs::from_args(&[]), Ok(flow::Overrides::default()));
         assert!(OverrideArgs::from_args(&["--speed".into(), "5".into()]).is_err());
         assert!(OverrideArgs::from_args(&["--set".into(), "no-equals".into()]).is_err());

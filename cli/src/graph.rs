@@ -27,6 +27,11 @@ pub struct OverrideArgs {
     /// repeatable.
     #[arg(long)]
     pub connect: Vec<String>,
+    /// Run node NODE in process NAME with the other nodes of its machine put there
+    /// (`process:` in the file; `*` for every built-in node: one process for the machine);
+    /// repeatable.
+    #[arg(long = "process", value_name = "NODE=NAME")]
+    pub process: Vec<String>,
 }
 
 impl OverrideArgs {
@@ -44,7 +49,7 @@ impl OverrideArgs {
             .overrides()
     }
 
-    /// The overrides, or the error for a malformed `--set`.
+    /// The overrides, or the error for a malformed `--set` or `--process`.
     pub fn overrides(&self) -> Result<flow::Overrides, String> {
         Ok(flow::Overrides {
             robot: self.robot.clone(),
@@ -55,6 +60,11 @@ impl OverrideArgs {
                 .collect::<Result<_, _>>()?,
             listen: self.listen.clone(),
             connect: self.connect.clone(),
+            processes: self
+                .process
+                .iter()
+                .map(|s| flow::Overrides::parse_process(s))
+                .collect::<Result<_, _>>()?,
         })
     }
 }

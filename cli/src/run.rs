@@ -4,7 +4,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use runtime::graph::{RunEnd, RunOptions, default_work_dir, run_graph};
-use runtime::node::{NodeExit, NodeOptions, run_node, stop_flag};
+use runtime::node::{NodeExit, NodeOptions, run_nodes, stop_flag};
 
 use crate::exit;
 use crate::graph::OverrideArgs;
@@ -211,7 +211,7 @@ pub fn run_graph_file(
 }
 
 /// `forkflow node`: returns the exit code.
-pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &OverrideArgs) -> u8 {
+pub fn node(ids: &[String], dataflow: &Path, speed: f64, tick_ms: u64, args: &OverrideArgs) -> u8 {
     if let Err(code) = check_speed(speed, tick_ms) {
         return code;
     }
@@ -230,15 +230,16 @@ pub fn node(id: &str, dataflow: &Path, speed: f64, tick_ms: u64, args: &Override
         speed,
         tick: Duration::from_millis(tick_ms),
         report: std::env::var_os("FORKFLOW_REPORT").map(Into::into),
-        stats: std::env::var_os("FORKFLOW_STATS").map(Into::into),
+        stats_dir: std::env::var_os("FORKFLOW_STATS_DIR").map(Into::into),
         router: std::env::var("FORKFLOW_ZENOH").ok(),
         restarts: std::env::var("FORKFLOW_RESTARTS")
             .ok()
             .and_then(|r| r.parse().ok())
             .unwrap_or(0),
-        trace: std::env::var_os("FORKFLOW_TRACE").map(Into::into),
+        trace_dir: std::env::var_os("FORKFLOW_TRACE_DIR").map(Into::into),
     };
-    match run_node(&df, &crate::registry(), id, &opts, stop_flag()) {
+    let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
+    match run_nodes(&df, &crate::registry(), &ids, &opts, stop_flag()) {
         Ok(NodeExit::Finished(_)) | Ok(NodeExit::Stopped) => exit::OK,
         Err(e) => {
             eprintln!("{e}");

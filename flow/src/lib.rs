@@ -19,8 +19,8 @@ pub mod registry;
 pub mod supervisor;
 
 pub use descriptor::{
-    Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Overrides, Restart,
-    Security, is_key_safe,
+    Dataflow, Input, Machine, MachineIndex, Node, NodeIndex, NodeKind, Output, Overrides, Process,
+    Restart, Security, is_key_safe,
 };
 pub use inprocess::{InProcess, Observer, Outcome, RunError};
 pub use operator::{Counters, Finish, OpError, Operator, Outputs};

@@ -5,7 +5,7 @@ mod common;
 use std::path::PathBuf;
 
 use config::Source;
-use flow::{Dataflow, Diagnostics, NodeKind, Restart, Security};
+use flow::{Dataflow, Diagnostics, NodeKind, Overrides, Restart, Security};
 
 fn load(text: &str) -> Result<Dataflow, Diagnostics> {
     Dataflow::from_source(
@@ -366,7 +366,6 @@ fn bad_params_are_located_inside_the_params() {
 
 #[test]
 fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_nothing() {
-    use flow::Overrides;
     // NODE.KEY=VALUE: JSON when it is JSON, else a string; anything else refused.
     assert_eq!(
         Overrides::parse_set("double.gain=3.5").unwrap(),
@@ -388,6 +387,7 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
         ],
         listen: vec!["tls/127.0.0.1:0".into()],
         connect: vec!["tls/127.0.0.1:7460".into()],
+        processes: vec![("*".into(), "all".into())],
     };
     // What `forkflow run` hands its nodes reads back the same (a string "7" stays a string).
     let args = o.to_args();
@@ -427,6 +427,9 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
     assert_eq!(df.machines()[0].connect, ["tls/127.0.0.1:7460"]);
     let p: serde_json::Value = df.params(df.find("double").unwrap()).unwrap();
     assert_eq!(p, serde_json::json!({ "gain": 3.5 }));
+    let procs = df.processes_on(flow::MachineIndex(0));
+    assert_eq!(procs.len(), 1, "{procs:?}");
+    assert_eq!(procs[0].nodes.len(), 3);
     // Other nodes keep their params as written.
     let p: serde_json::Value = df.params(df.find("src").unwrap()).unwrap();
     assert_eq!(p, serde_json::json!({ "ticks": 5, "step_ns": 50000000 }));
@@ -481,4 +484,117 @@ fn overrides_from_the_command_line_change_the_robot_params_and_endpoints_or_noth
         })
         .expect_err("two machines");
     assert!(e.contains("2 machines"), "{e}");
+}
+
+/// `GOOD` with `extra` lines added to node `id`'s entry.
+fn good_with(id: &str, extra: &str) -> String {
+    let at = common::GOOD
+        .find(&format!("  - id: {id}\n"))
+        .expect("a node of GOOD");
+    let end = common::GOOD[at + 1..]
+        .find("  - id:")
+        .map_or(common::GOOD.len(), |e| at + 1 + e);
+    format!("{}{extra}{}", &common::GOOD[..end], &common::GOOD[end..])
+}
+
+#[test]
+fn nodes_that_name_one_process_share_it_and_the_rest_have_their_own() {
+    let text = good_with("src", "    process: pipe\n    restart: on-failure\n");
+    let text = text.replacen(
+        "      odom: src/odom\n",
+        "      odom: src/odom\n    process: pipe\n    restart: { on-failure: 1 }\n",
+        1,
+    );
+    let df = load(&text).unwrap();
+    let procs = df.processes_on(flow::MachineIndex(0));
+    let names: Vec<(&str, Vec<&str>)> = procs
+        .iter()
+        .map(|p| {
+            (
+                p.name.as_str(),
+                p.nodes.iter().map(|&i| df.node(i).id()).collect(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        names,
+        [("pipe", vec!["src", "double"]), ("sum", vec!["sum"])]
+    );
+    assert!(procs[0].is_shared(&df) && !procs[1].is_shared(&df));
+    // They fail together: the strictest of their policies.
+    assert_eq!(procs[0].restart(&df), Restart::OnFailure { max: 1 });
+    assert_eq!(procs[1].restart(&df), Restart::Never);
+    assert_eq!(df.process_of(df.find("double").unwrap()).name, "pipe");
+    let never = text.replacen("    restart: on-failure\n", "", 1);
+    let df = load(&never).unwrap();
+    assert_eq!(
+        df.processes_on(flow::MachineIndex(0))[0].restart(&df),
+        Restart::Never
+    );
+}
+
+#[test]
+fn a_process_name_that_cannot_be_one_is_refused_where_it_is_written() {
+    let (l, c, m) = refusal(&good_with("sum", "    process: a/b\n"));
+    assert_eq!((l, c), (15, 14), "{m}");
+    assert!(m.contains("process name `a/b`"), "{m}");
+    let (l, _, m) = refusal(&good_with("sum", "    process: double\n"));
+    assert_eq!(l, 15);
+    assert!(
+        m.contains("node `double` has that id and is not in it"),
+        "{m}"
+    );
+    // A node may name the process after itself.
+    assert!(load(&good_with("sum", "    process: sum\n")).is_ok());
+    let ext = "nodes:\n  - id: a\n    executable: ./prog\n    process: p\n";
+    let (l, c, m) = refusal(ext);
+    assert_eq!((l, c), (4, 14));
+    assert!(
+        m.contains("an external program runs as a process of its own"),
+        "{m}"
+    );
+    let two = "machines:\n  - name: a\n  - name: b\nnodes:\n  - id: x\n    operator: source\n    machine: a\n    process: p\n  - id: y\n    operator: source\n    machine: b\n    process: p\n";
+    let (l, c, m) = refusal(two);
+    assert_eq!((l, c), (12, 14));
+    assert!(
+        m.contains("process `p` runs node `x` on machine `a`; a process runs on one machine"),
+        "{m}"
+    );
+}
+
+#[test]
+fn process_overrides_group_nodes_or_are_refused_leaving_the_graph_as_it_was() {
+    for (s, ok) in [
+        ("*=stack", true),
+        ("planner=p", true),
+        ("planner", false),
+        ("a=b/c", false),
+        ("=x", false),
+    ] {
+        assert_eq!(Overrides::parse_process(s).is_ok(), ok, "{s}");
+    }
+    let mut df = load(common::GOOD).unwrap();
+    df.apply(&Overrides {
+        processes: vec![
+            ("src".into(), "pipe".into()),
+            ("double".into(), "pipe".into()),
+        ],
+        ..Overrides::default()
+    })
+    .unwrap();
+    assert_eq!(df.processes_on(flow::MachineIndex(0)).len(), 2);
+    for (bad, says) in [
+        (("nope", "p"), "no node `nope`"),
+        (("src", "sum"), "node `sum` has that id"),
+    ] {
+        let mut df = load(common::GOOD).unwrap();
+        let e = df
+            .apply(&Overrides {
+                processes: vec![(bad.0.into(), bad.1.into())],
+                ..Overrides::default()
+            })
+            .expect_err("refused");
+        assert!(e.contains(says), "{e}");
+        assert_eq!(df.processes_on(flow::MachineIndex(0)).len(), 3);
+    }
 }

@@ -44,20 +44,22 @@ pub enum RunEnd {
     AllExited,
 }
 
+/// The command that runs process `p` of the graph, with the node API in its environment.
 fn child_spec(
     df: &Dataflow,
-    i: flow::NodeIndex,
+    p: &flow::Process,
     opts: &RunOptions,
     router: &str,
     tls: Option<&transport::tls::Tls>,
 ) -> ChildSpec {
+    let i = p.nodes[0];
     let node = df.node(i);
-    let report = opts.work_dir.join(format!("{}.report.json", node.id()));
+    let report = opts.work_dir.join(format!("{}.report.json", p.name));
     let mut command = match &node.kind {
         NodeKind::Operator(_) => {
             let mut c = Command::new(&opts.program);
-            c.arg("node")
-                .arg(node.id())
+            c.arg("node");
+            c.args(p.nodes.iter().map(|&n| df.node(n).id()))
                 .arg("--dataflow")
                 .arg(&opts.dataflow);
             c.arg("--speed")
@@ -65,6 +67,10 @@ fn child_spec(
                 .arg("--tick-ms")
                 .arg(opts.tick_ms.to_string())
                 .args(opts.overrides.to_args());
+            c.env("FORKFLOW_STATS_DIR", &opts.work_dir);
+            if opts.record.is_some() {
+                c.env("FORKFLOW_TRACE_DIR", &opts.work_dir);
+            }
             c
         }
         NodeKind::Executable { path, args } => {
@@ -73,6 +79,25 @@ fn child_spec(
             c
         }
     };
+    command
+        .env("FORKFLOW_REPORT", &report)
+        .env("FORKFLOW_ROBOT", df.robot())
+        .env("FORKFLOW_DATAFLOW", &opts.dataflow)
+        .env(
+            "FORKFLOW_NAMESPACE",
+            crate::namespace(df.robot(), &df.machines()[node.machine.0].name),
+        )
+        .env("FORKFLOW_ZENOH", router);
+    if p.is_shared(df) {
+        // Built-in operators only: they read their own ports and parameters from the file.
+        let ids: Vec<&str> = p.nodes.iter().map(|&n| df.node(n).id()).collect();
+        command.env("FORKFLOW_NODE", ids.join(","));
+        return ChildSpec {
+            id: p.name.clone(),
+            command,
+            restart: p.restart(df),
+        };
+    }
     // The node API: what an external program (and a built-in node) is told about itself.
     let inputs: Vec<String> = node
         .inputs
@@ -105,13 +130,6 @@ fn child_spec(
         .collect();
     command
         .env("FORKFLOW_NODE", node.id())
-        .env("FORKFLOW_ROBOT", df.robot())
-        .env("FORKFLOW_DATAFLOW", &opts.dataflow)
-        .env(
-            "FORKFLOW_NAMESPACE",
-            crate::namespace(df.robot(), &df.machines()[node.machine.0].name),
-        )
-        .env("FORKFLOW_ZENOH", router)
         .env("FORKFLOW_INPUTS", inputs.join(","))
         .env("FORKFLOW_OUTPUTS", outputs.join(","))
         .env(
@@ -121,7 +139,6 @@ fn child_spec(
                 .map(|p| p.to_string())
                 .unwrap_or_else(|| "{}".into()),
         )
-        .env("FORKFLOW_REPORT", &report)
         .env("FORKFLOW_STATS", stats_file(opts, node.id()));
     // An external program reaches the router with the machine's certificate.
     if let Some(t) = tls {
@@ -129,9 +146,6 @@ fn child_spec(
             .env("FORKFLOW_TLS_CA", &t.ca)
             .env("FORKFLOW_TLS_CERT", &t.cert)
             .env("FORKFLOW_TLS_KEY", &t.key);
-    }
-    if opts.record.is_some() && node.operator().is_some() {
-        command.env("FORKFLOW_TRACE", trace_file(opts, node.id()));
     }
     ChildSpec {
         id: node.id().to_string(),
@@ -306,7 +320,7 @@ fn tell_others(session: &RemoteSession, df: &Dataflow, report: &serde_json::Valu
 
 /// Where node `id` writes its operator's compute time per tick at exit.
 fn stats_file(opts: &RunOptions, id: &str) -> PathBuf {
-    opts.work_dir.join(format!("{id}.stats.json"))
+    crate::node::stats_file(&opts.work_dir, id)
 }
 
 /// `{node: {"n", "p50_us", "p99_us", "max_us"}}`: each node's compute time per tick, as it wrote
@@ -336,27 +350,49 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     transport::private::private_dir(&opts.work_dir)?;
     let machine = df.machines()[opts.machine.0].name.clone();
     let (session, router, tls) = open_router(df, opts.machine, &err)?;
-    let specs: Vec<ChildSpec> = df
-        .nodes_on(opts.machine)
-        .map(|i| child_spec(df, i, opts, &router, tls.as_ref()))
+    let processes = df.processes_on(opts.machine);
+    let specs: Vec<ChildSpec> = processes
+        .iter()
+        .map(|p| child_spec(df, p, opts, &router, tls.as_ref()))
         .collect();
-    let ids: Vec<String> = specs.iter().map(|s| s.id.clone()).collect();
+    // The supervisor's children are the processes; the nodes are what they run.
+    let procs: Vec<String> = specs.iter().map(|s| s.id.clone()).collect();
+    let ids: Vec<String> = df
+        .nodes_on(opts.machine)
+        .map(|i| df.node(i).id().to_string())
+        .collect();
     let (_watch, remote) = watch_machines(&session, df, &machine, &ids)?;
+    for p in &procs {
+        let _ = std::fs::remove_file(opts.work_dir.join(format!("{p}.report.json")));
+    }
     for id in &ids {
-        let _ = std::fs::remove_file(opts.work_dir.join(format!("{id}.report.json")));
         let _ = std::fs::remove_file(stats_file(opts, id));
         remove_traces(opts, id);
     }
+    let shared: Vec<String> = processes
+        .iter()
+        .filter(|p| p.is_shared(df))
+        .map(|p| {
+            let ids: Vec<&str> = p.nodes.iter().map(|&n| df.node(n).id()).collect();
+            format!("process `{}`: {}", p.name, ids.join(", "))
+        })
+        .collect();
     say(
         &err,
         &format!(
-            "starting {} node(s) on machine `{machine}` (zenoh router at {router}): {}",
+            "starting {} node(s) on machine `{machine}` in {} process(es) (zenoh router at {router}): {}{}",
             ids.len(),
-            ids.join(", ")
+            procs.len(),
+            ids.join(", "),
+            if shared.is_empty() {
+                String::new()
+            } else {
+                format!("; {}", shared.join("; "))
+            }
         ),
     );
     let mut sup = Supervisor::start(specs, out, err.clone()).map_err(|e| e.to_string())?;
-    let mut memory = Memory::default();
+    let memory = MemorySampler::start();
     let mut next_sample = Instant::now();
     let mut others: Vec<String> = Vec::new();
     let mut lost: Vec<String> = Vec::new();
@@ -411,6 +447,34 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                     status,
                     restart,
                 } => match restart {
+                    // A shared process's nodes fail, and restart, together.
+                    _ if let Some(p) =
+                        processes.iter().find(|p| p.name == id && p.is_shared(df)) =>
+                    {
+                        let ids: Vec<&str> = p.nodes.iter().map(|&n| df.node(n).id()).collect();
+                        let what = format!("process `{id}` (nodes {})", ids.join(", "));
+                        match restart {
+                            Some(n) => say(
+                                &err,
+                                &format!(
+                                    "{what} failed ({status}); restarting in {:.1} s (restart {n}) — the bridge's watchdog holds the forklift meanwhile",
+                                    sup.restart_delay().as_secs_f64()
+                                ),
+                            ),
+                            None if is_bridge(df, opts.machine, &id) => {
+                                let reason = format!(
+                                    "{what}, which runs the bridge, failed ({status}) and is not restarted: nothing drives the forklift"
+                                );
+                                finished = Some(bridge_lost(&session, df, &err, reason));
+                            }
+                            None => say(
+                                &err,
+                                &format!(
+                                    "{what} failed ({status}); not restarted (a process restarts only when each of its nodes may) — the bridge's watchdog keeps the forklift stopped"
+                                ),
+                            ),
+                        }
+                    }
                     Some(n) => say(
                         &err,
                         &format!(
@@ -418,20 +482,13 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                             sup.restart_delay().as_secs_f64()
                         ),
                     ),
-                    None if is_bridge(df, &id) => {
+                    None if is_bridge(df, opts.machine, &id) => {
                         // Nothing drives the forklift any more (and a simulated world is gone):
                         // the run ends here, failed, saying why.
                         let reason = format!(
                             "the bridge `{id}` failed ({status}) and is not restarted: nothing drives the forklift"
                         );
-                        say(&err, &reason);
-                        let v = serde_json::json!({
-                            "success": false,
-                            "reason": reason,
-                            "report": serde_json::Value::Null,
-                        });
-                        tell_others(&session, df, &v);
-                        finished = Some(v);
+                        finished = Some(bridge_lost(&session, df, &err, reason));
                     }
                     None => say(
                         &err,
@@ -459,11 +516,12 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
             }
         }
         if Instant::now() >= next_sample {
-            memory.sample(&sup, &ids);
+            memory.sample(&sup, &procs);
             next_sample = Instant::now() + Duration::from_millis(500);
         }
         if let Some(mut v) = finished {
-            memory.sample(&sup, &ids);
+            memory.sample(&sup, &procs);
+            let memory = memory.finish();
             if let Some(o) = v.as_object_mut() {
                 o.insert("machine".into(), machine.clone().into());
                 o.insert("memory".into(), memory.json());
@@ -471,7 +529,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
             }
             break RunEnd::Finished(v);
         }
-        if sup.running() == 0 && !ids.is_empty() {
+        if sup.running() == 0 && !procs.is_empty() {
             break RunEnd::AllExited;
         }
         std::thread::sleep(Duration::from_millis(10));
@@ -497,7 +555,7 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
 
 /// Where node `id` keeps its trace while the run is recorded for replay.
 fn trace_file(opts: &RunOptions, id: &str) -> PathBuf {
-    opts.work_dir.join(format!("{id}.trace"))
+    crate::node::trace_file(&opts.work_dir, id)
 }
 
 /// The recording of a run recorded for replay, made from its nodes' trace files; said how it went.
@@ -604,11 +662,33 @@ fn run_metadata(
     .collect()
 }
 
-/// Whether node `id` is the graph's bridge to the drive (the simulated forklift or the CAN bus).
-fn is_bridge(df: &Dataflow, id: &str) -> bool {
-    df.find(id)
-        .and_then(|i| df.node(i).operator())
-        .is_some_and(|op| matches!(op, "sim_bridge" | "can_bridge"))
+/// The run's end when the process of the bridge failed for good: said, told to the other
+/// machines, failed.
+fn bridge_lost(
+    session: &RemoteSession,
+    df: &Dataflow,
+    err: &Sink,
+    reason: String,
+) -> serde_json::Value {
+    say(err, &reason);
+    let v = serde_json::json!({
+        "success": false,
+        "reason": reason,
+        "report": serde_json::Value::Null,
+    });
+    tell_others(session, df, &v);
+    v
+}
+
+/// Whether process `name` of machine `m` runs the graph's bridge to the drive (the simulated
+/// forklift or the CAN bus).
+fn is_bridge(df: &Dataflow, m: MachineIndex, name: &str) -> bool {
+    df.processes_on(m)
+        .iter()
+        .filter(|p| p.name == name)
+        .flat_map(|p| p.nodes.iter())
+        .filter_map(|&i| df.node(i).operator())
+        .any(|op| matches!(op, "sim_bridge" | "can_bridge"))
 }
 
 /// Resident memory of the machine's processes (the nodes and this supervisor), sampled while
@@ -626,16 +706,65 @@ struct Memory {
     by_minute_kb: Vec<u64>,
 }
 
+/// [`Memory`] sampled on a thread of its own that gives way to the control loop
+/// ([`crate::background_thread`]): reading a process's `smaps_rollup` walks its page tables,
+/// which for processes mapping shared memory costs as much as a node's tick.
+struct MemorySampler {
+    tx: Option<mpsc::SyncSender<Vec<(String, u32)>>>,
+    thread: Option<std::thread::JoinHandle<Memory>>,
+}
+
+impl MemorySampler {
+    fn start() -> Self {
+        // A sample asked for while the thread is still behind on two is skipped.
+        let (tx, rx) = mpsc::sync_channel::<Vec<(String, u32)>>(2);
+        let thread = std::thread::Builder::new()
+            .name("memory".into())
+            .spawn(move || {
+                crate::background_thread();
+                let mut m = Memory::default();
+                while let Ok(pids) = rx.recv() {
+                    m.sample(&pids);
+                }
+                m
+            })
+            .ok();
+        Self {
+            tx: Some(tx),
+            thread,
+        }
+    }
+
+    /// Asks for a sample of the supervisor's processes `procs` (and this one).
+    fn sample(&self, sup: &Supervisor, procs: &[String]) {
+        let pids = procs
+            .iter()
+            .filter_map(|id| sup.pid(id).map(|p| (id.clone(), p)))
+            .chain(std::iter::once((
+                "forkflow-run".to_string(),
+                std::process::id(),
+            )))
+            .collect();
+        if let Some(tx) = &self.tx {
+            let _ = tx.try_send(pids);
+        }
+    }
+
+    /// Every sample asked for taken: the figures.
+    fn finish(mut self) -> Memory {
+        self.tx = None;
+        self.thread
+            .take()
+            .and_then(|t| t.join().ok())
+            .unwrap_or_default()
+    }
+}
+
 impl Memory {
-    fn sample(&mut self, sup: &Supervisor, ids: &[String]) {
+    fn sample(&mut self, pids: &[(String, u32)]) {
         let mut total = 0u64;
         let mut seen = 0;
-        let me = std::process::id();
-        for (id, pid) in ids
-            .iter()
-            .filter_map(|id| sup.pid(id).map(|p| (id.as_str(), p)))
-            .chain(std::iter::once(("forkflow-run", me)))
-        {
+        for (id, pid) in pids.iter().map(|(id, p)| (id.as_str(), *p)) {
             if let Some(hwm) = proc_kb(pid, "status", "VmHWM:") {
                 match self.peak_kb.iter_mut().find(|(n, _)| n == id) {
                     Some((_, p)) => *p = (*p).max(hwm),

@@ -1,6 +1,7 @@
-//! One node as a process: `forkflow node <id> --dataflow <file>`.
+//! One process of a graph: `forkflow node <id>… --dataflow <file>`, one node or several that
+//! share it.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -25,20 +26,22 @@ pub struct NodeOptions {
     pub speed: f64,
     /// The graph's tick (the bridge's period), default 50 ms.
     pub tick: Duration,
-    /// Where to write the run's report if this node ends the run (set by the supervisor).
+    /// Where to write the run's report if a node of this process ends the run (set by the
+    /// supervisor).
     pub report: Option<PathBuf>,
-    /// Where to write, at exit, the operator's compute time per tick (set by the supervisor).
-    pub stats: Option<PathBuf>,
+    /// The folder where each node writes, at exit, its operator's compute time per tick
+    /// ([`stats_file`]; set by the supervisor).
+    pub stats_dir: Option<PathBuf>,
     /// The zenoh endpoint of this machine's router (the supervisor's); default: the machine's
     /// first listen endpoint in the dataflow file.
     pub router: Option<String>,
     /// How many times the supervisor restarted this node before (reported in its health).
     pub restarts: u32,
-    /// The run is recorded for an exact replay (`forkflow run --record`): the node writes every
-    /// call its operator gets and every message it sends to this file (a restarted node to
-    /// [`crate::recording::life_file`]; [`crate::recording::Tracer`]); the supervisor makes the
-    /// recording of them at the end.
-    pub trace: Option<PathBuf>,
+    /// The run is recorded for an exact replay (`forkflow run --record`): each node writes every
+    /// call its operator gets and every message it sends to its [`trace_file`] in this folder (a
+    /// restarted node to [`crate::recording::life_file`]; [`crate::recording::Tracer`]); the
+    /// supervisor makes the recording of them at the end.
+    pub trace_dir: Option<PathBuf>,
 }
 
 impl Default for NodeOptions {
@@ -47,10 +50,10 @@ impl Default for NodeOptions {
             speed: 1.0,
             tick: Duration::from_millis(50),
             report: None,
-            stats: None,
+            stats_dir: None,
             router: None,
             restarts: 0,
-            trace: None,
+            trace_dir: None,
         }
     }
 }
@@ -228,39 +231,185 @@ pub fn run_node(
     opts: &NodeOptions,
     stop: Arc<AtomicBool>,
 ) -> Result<NodeExit, NodeError> {
-    let (ni, mut op, binding) = build(df, registry, id)?;
-    let mut io = NodeIo::open(df, ni, opts, &binding)?;
-    let waiter = Waiter::new().map_err(|e| io.link_err(e))?;
+    run_nodes(df, registry, &[id], opts, stop)
+}
+
+/// Runs nodes `ids` of `df` in this process, on this thread, until one of their operators ends
+/// the run or `stop` is set: one process of the graph ([`flow::Process`]), one node or several
+/// that share it. Every node keeps its own links, tick, health and statistics, as it would in
+/// a process of its own; the thread waits on all their inputs at once, so a tick that passes
+/// through them wakes it once rather than once per node.
+pub fn run_nodes(
+    df: &Dataflow,
+    registry: &Registry,
+    ids: &[&str],
+    opts: &NodeOptions,
+    stop: Arc<AtomicBool>,
+) -> Result<NodeExit, NodeError> {
+    if ids.is_empty() {
+        return Err(NodeError::Config(
+            df.source().error("no node given to run".to_string()),
+        ));
+    }
+    let mut states = Vec::new();
+    let mut built = Vec::new();
+    for id in ids {
+        let (ni, op, binding) = build(df, registry, id)?;
+        if op.runs_in_background() && ids.len() > 1 {
+            return Err(NodeError::Config(df.error_at_node(
+                ni,
+                format!(
+                    "node `{id}` runs off the control loop (in the background): give it a process of its own"
+                ),
+            )));
+        }
+        built.push((ni, binding));
+        states.push(op);
+    }
+    let zenoh = open_process_zenoh(df, &built, ids, opts)?;
+    let mut ios = Vec::new();
+    for (ni, binding) in &built {
+        ios.push(NodeIo::open(df, *ni, opts, binding, zenoh.as_ref())?);
+    }
+    let waiter = Waiter::new().map_err(|e| NodeError::Link {
+        node: ids.join(","),
+        what: e.to_string(),
+    })?;
+    // What each entry of the wait list is: (node, input), in the order they are added.
+    let entries: Vec<(usize, usize)> = ios
+        .iter()
+        .enumerate()
+        .flat_map(|(m, io)| (0..io.inputs.len()).map(move |k| (m, k)))
+        .collect();
+    quiet_links_on_this_thread(df, &built, &mut ios, &entries);
     let mut list = waiter.list();
-    for input in &io.inputs {
-        match &input.link {
+    for &(m, k) in &entries {
+        let io = &ios[m];
+        match &io.inputs[k].link {
             InputPort::Local(s) => list.add_local(s),
             InputPort::Remote(s) => list.add_remote(s),
         }
         .map_err(|e| io.link_err(e))?;
     }
-    io.trace(TraceEvent::Start);
-    let mut out = binding.outputs();
-    let mut stats = NodeStats {
-        restarts: opts.restarts,
-        ..NodeStats::default()
-    };
-    let mut pace = crate::pace::Pace::new(opts.speed, opts.tick);
-    let exit = drive(
-        &mut *op, &io, &mut list, &mut out, &mut stats, &mut pace, opts, &stop,
-    )?;
+    let now = Instant::now();
+    let mut members: Vec<Member> = states
+        .into_iter()
+        .zip(&built)
+        .map(|(op, (_, binding))| Member {
+            op,
+            out: binding.outputs(),
+            stats: NodeStats {
+                restarts: opts.restarts,
+                ..NodeStats::default()
+            },
+            pace: crate::pace::Pace::new(opts.speed, opts.tick),
+            next_tick: now,
+            next_health: now,
+            held_until: None,
+        })
+        .collect();
+    for io in &ios {
+        io.trace(TraceEvent::Start);
+    }
+    let exit = drive(&mut members, &ios, &entries, &mut list, opts, &stop)?;
     drop(list);
-    if let NodeExit::Finished(f) = &exit {
-        write_report(opts, f, &stats, &pace);
+    if let (NodeExit::Finished(f), Some(k)) = &exit {
+        write_report(opts, f, &members[*k].stats, &members[*k].pace);
     }
-    write_stats(opts, &stats);
-    io.trace(TraceEvent::Stop);
-    op.on_stop(&mut out);
-    io.flush(&mut out, &mut stats)?;
-    if let Some(t) = io.tracer.take() {
-        t.close().map_err(|e| io.link_err(e))?;
+    for (m, io) in members.iter_mut().zip(ios.iter_mut()) {
+        write_stats(opts, &io.node, &m.stats);
+        io.trace(TraceEvent::Stop);
+        m.op.on_stop(&mut m.out);
+        io.flush(&mut m.out, &mut m.stats, &mut Vec::new())?;
+        if let Some(t) = io.tracer.take() {
+            t.close().map_err(|e| io.link_err(e))?;
+        }
     }
-    Ok(exit)
+    Ok(exit.0)
+}
+
+/// Links whose every reader on this machine is a node of this process: their sends wake no one
+/// (the thread drains the readers itself, [`Publisher::on_this_thread`]). `entries[e]` is
+/// (node, input) of wait-list entry `e`.
+fn quiet_links_on_this_thread(
+    df: &Dataflow,
+    built: &[(NodeIndex, Binding)],
+    ios: &mut [NodeIo],
+    entries: &[(usize, usize)],
+) {
+    let member = |n: NodeIndex| built.iter().position(|(i, _)| *i == n);
+    for (m, io) in ios.iter_mut().enumerate() {
+        let from = built[m].0;
+        let machine = df.node(from).machine;
+        for (k, p) in io.publishers.iter_mut().enumerate() {
+            let readers: Vec<(NodeIndex, usize)> = df
+                .links()
+                .filter(|(to, inp)| {
+                    inp.from == from && inp.output == k && df.node(*to).machine == machine
+                })
+                .map(|(to, inp)| {
+                    let at = df.node(to).inputs.iter().position(|x| std::ptr::eq(x, inp));
+                    (to, at.unwrap_or(usize::MAX))
+                })
+                .collect();
+            let on_this_thread: Option<Vec<usize>> = readers
+                .iter()
+                .map(|&(to, at)| {
+                    let r = member(to)?;
+                    entries.iter().position(|&e| e == (r, at))
+                })
+                .collect();
+            if let Some(list) = on_this_thread {
+                p.local.set_notify(false);
+                p.on_this_thread = list;
+            }
+        }
+    }
+}
+
+/// The zenoh session of a process's nodes (their taps, remote inputs and health), shared by
+/// them; [`None`] with a warning when the router cannot be reached and no node needs it for an
+/// input.
+fn open_process_zenoh(
+    df: &Dataflow,
+    built: &[(NodeIndex, Binding)],
+    ids: &[&str],
+    opts: &NodeOptions,
+) -> Result<Option<RemoteSession>, NodeError> {
+    let Some(&(ni, _)) = built.first() else {
+        return Ok(None);
+    };
+    let node = df.node(ni);
+    let remote_inputs = built.iter().any(|(i, _)| {
+        let n = df.node(*i);
+        n.inputs
+            .iter()
+            .any(|inp| df.node(inp.from).machine != n.machine)
+    });
+    match open_zenoh(df, node, opts) {
+        Ok(s) => Ok(Some(s)),
+        Err(what) if remote_inputs => Err(NodeError::Link {
+            node: ids.join(","),
+            what,
+        }),
+        Err(e) => {
+            eprintln!("warning: {e}; this process runs without monitoring taps");
+            Ok(None)
+        }
+    }
+}
+
+/// What changes as one node of a process runs: its operator, its outputs waiting to be sent,
+/// its statistics and its tick.
+struct Member {
+    op: Box<dyn Operator>,
+    out: Outputs,
+    stats: NodeStats,
+    pace: crate::pace::Pace,
+    next_tick: Instant,
+    next_health: Instant,
+    /// While the due tick is held for the operator's answer: until when at the latest.
+    held_until: Option<Instant>,
 }
 
 /// Node `id`'s operator, built from its parameters, and its ports resolved against its spec.
@@ -303,6 +452,9 @@ fn build(
 struct Publisher {
     local: LocalPublisher,
     tap: Option<Tap>,
+    /// When every reader of the output on this machine runs on this thread: their entries in
+    /// the wait list, drained after a send without a wake-up ([`LocalPublisher::set_notify`]).
+    on_this_thread: Vec<usize>,
 }
 
 /// One linked input of a node: its name (for the statistics and the trace), the operator's
@@ -347,6 +499,7 @@ impl NodeIo {
         ni: NodeIndex,
         opts: &NodeOptions,
         binding: &Binding,
+        zenoh: Option<&RemoteSession>,
     ) -> Result<Self, NodeError> {
         let node = df.node(ni);
         let id = node.id();
@@ -358,19 +511,7 @@ impl NodeIo {
         let cfg = LocalConfig::new(&crate::namespace(df.robot(), machine))
             .map_err(|e| link_err(e.to_string()))?;
         let local = Local::open(&cfg, id).map_err(|e| link_err(e.to_string()))?;
-        let remote_inputs = node
-            .inputs
-            .iter()
-            .filter(|inp| df.node(inp.from).machine != node.machine)
-            .count();
-        let zenoh = match open_zenoh(df, node, opts) {
-            Ok(s) => Some(s),
-            Err(e) if remote_inputs > 0 => return Err(link_err(e)),
-            Err(e) => {
-                eprintln!("warning: {e}; this node runs without monitoring taps");
-                None
-            }
-        };
+        let zenoh = zenoh.cloned();
         let qos = LocalQos::default();
         let mut publishers = Vec::new();
         let mut watchers = None;
@@ -399,7 +540,11 @@ impl NodeIo {
                 }
                 None => None,
             };
-            publishers.push(Publisher { local: p, tap });
+            publishers.push(Publisher {
+                local: p,
+                tap,
+                on_this_thread: Vec::new(),
+            });
         }
         let mut inputs = Vec::new();
         for (k, inp) in node.inputs.iter().enumerate() {
@@ -423,10 +568,13 @@ impl NodeIo {
                 link,
             });
         }
-        let tracer = match &opts.trace {
-            Some(path) => Some(
-                crate::recording::Tracer::open(&crate::recording::life_file(path, opts.restarts))
-                    .map_err(link_err)?,
+        let tracer = match &opts.trace_dir {
+            Some(dir) => Some(
+                crate::recording::Tracer::open(&crate::recording::life_file(
+                    &trace_file(dir, id),
+                    opts.restarts,
+                ))
+                .map_err(link_err)?,
             ),
             None => None,
         };
@@ -459,8 +607,14 @@ impl NodeIo {
     }
 
     /// Sends what the operator put in `out`: every local reader first (the control loop never
-    /// waits for a tap's encoding), then the trace's copy, then the taps.
-    fn flush(&self, out: &mut Outputs, stats: &mut NodeStats) -> Result<(), NodeError> {
+    /// waits for a tap's encoding), then the trace's copy, then the taps. The readers on this
+    /// thread are added to `drain`.
+    fn flush(
+        &self,
+        out: &mut Outputs,
+        stats: &mut NodeStats,
+        drain: &mut Vec<usize>,
+    ) -> Result<(), NodeError> {
         if let Some(error) = out.take_error() {
             return Err(NodeError::Operator {
                 node: self.node.clone(),
@@ -471,10 +625,15 @@ impl NodeIo {
         let sent: Vec<(usize, msgs::Msg)> = out.drain_indexed().collect();
         for (k, msg) in &sent {
             // One copy into a loaned shared-memory block; readers use it in place.
-            self.publishers[*k]
-                .local
+            let p = &self.publishers[*k];
+            p.local
                 .send_copy(msg.as_ref())
                 .map_err(|e| self.link_err(e))?;
+            for &i in &p.on_this_thread {
+                if !drain.contains(&i) {
+                    drain.push(i);
+                }
+            }
             stats.sent(msg.header().stamp_ns, now);
         }
         if let Some(t) = &self.tracer {
@@ -505,14 +664,12 @@ impl NodeIo {
 
 /// `msg`, arrived on `input`: counted, traced for a recorded run, handed to the operator.
 fn deliver(
-    op: &mut dyn Operator,
+    m: &mut Member,
     io: &NodeIo,
     input: &WiredInput,
     msg: msgs::MsgRef<'_>,
-    out: &mut Outputs,
-    stats: &mut NodeStats,
 ) -> Result<(), NodeError> {
-    stats.received(&input.name, msg.header().stamp_ns);
+    m.stats.received(&input.name, msg.header().stamp_ns);
     if io.tracer.is_some() {
         io.trace(TraceEvent::Input {
             input: input.name.clone(),
@@ -520,41 +677,82 @@ fn deliver(
         });
     }
     let started = Instant::now();
-    let r = op.on_input(input.port, msg, out);
-    stats.computed(started.elapsed(), false);
+    let r = m.op.on_input(input.port, msg, &mut m.out);
+    m.stats.computed(started.elapsed(), false);
     r.map_err(|error| NodeError::Operator {
         node: io.node.clone(),
         error,
     })
 }
 
-/// The node's loop: what arrives goes to the operator as it comes, a tick every period, health
-/// once a second; until the operator ends the run or `stop` is set. Above real time a tick the
-/// operator holds ([`Operator::awaiting`]) waits for what it awaits, up to the bound it gives.
-#[allow(clippy::too_many_arguments)]
+/// Drains wait-list entries `ready`: each message to its node's operator, what it sends sent
+/// (readers on this thread added to `drain`).
+fn deliver_ready(
+    members: &mut [Member],
+    ios: &[NodeIo],
+    entries: &[(usize, usize)],
+    ready: &[usize],
+    drain: &mut Vec<usize>,
+) -> Result<(), NodeError> {
+    for &i in ready {
+        let Some(&(m, k)) = entries.get(i) else {
+            continue;
+        };
+        let (member, io) = (&mut members[m], &ios[m]);
+        let input = &io.inputs[k];
+        loop {
+            match &input.link {
+                InputPort::Local(sub) => match sub.receive() {
+                    // Read in place from its shared-memory block.
+                    Ok(Some(sample)) => deliver(member, io, input, sample.msg())?,
+                    _ => break,
+                },
+                InputPort::Remote(sub) => match sub.try_recv() {
+                    Some(msg) => deliver(member, io, input, msg.as_ref())?,
+                    None => break,
+                },
+            }
+            io.flush(&mut member.out, &mut member.stats, drain)?;
+        }
+    }
+    Ok(())
+}
+
+/// The process's loop: what arrives goes to its node's operator as it comes, each node's tick
+/// every period, each node's health once a second; until an operator ends the run (returned
+/// with its node) or `stop` is set. Above real time a tick the operator holds
+/// ([`Operator::awaiting`]) waits for what it awaits, up to the bound it gives, while the
+/// process's other nodes go on.
 fn drive(
-    op: &mut dyn Operator,
-    io: &NodeIo,
+    members: &mut [Member],
+    ios: &[NodeIo],
+    entries: &[(usize, usize)],
     list: &mut transport::WaitList<'_>,
-    out: &mut Outputs,
-    stats: &mut NodeStats,
-    pace: &mut crate::pace::Pace,
     opts: &NodeOptions,
     stop: &AtomicBool,
-) -> Result<NodeExit, NodeError> {
+) -> Result<(NodeExit, Option<usize>), NodeError> {
     let fail = |node: &str, error: flow::OpError| NodeError::Operator {
         node: node.to_string(),
         error,
     };
     let period = Duration::from_secs_f64(opts.tick.as_secs_f64() / opts.speed.max(1e-3));
-    let mut next_tick = Instant::now();
-    let mut next_health = Instant::now();
-    // While the due tick is held for the operator's answer: until when at the latest.
-    let mut held_until: Option<Instant> = None;
     let mut ready: Vec<usize> = Vec::new();
+    // Inputs of this thread's nodes that a send here filled without waking anyone.
+    let mut drain: Vec<usize> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
-        let timeout = held_until
-            .unwrap_or(next_tick)
+        if !drain.is_empty() {
+            // Drained before anything else is waited for: the rest of the tick's chain.
+            std::mem::swap(&mut ready, &mut drain);
+            drain.clear();
+            deliver_ready(members, ios, entries, &ready, &mut drain)?;
+            continue;
+        }
+        let due = members
+            .iter()
+            .map(|m| m.held_until.unwrap_or(m.next_tick))
+            .min()
+            .unwrap_or_else(Instant::now);
+        let timeout = due
             .saturating_duration_since(Instant::now())
             .min(Duration::from_millis(100));
         ready.clear();
@@ -563,61 +761,48 @@ fn drive(
                 ready.push(i); // an input can be signalled twice in one wait
             }
         })
-        .map_err(|e| io.link_err(e))?;
-        for &i in &ready {
-            let input = &io.inputs[i];
-            loop {
-                match &input.link {
-                    InputPort::Local(sub) => match sub.receive() {
-                        // Read in place from its shared-memory block.
-                        Ok(Some(sample)) => deliver(op, io, input, sample.msg(), out, stats)?,
-                        _ => break,
-                    },
-                    InputPort::Remote(sub) => match sub.try_recv() {
-                        Some(msg) => deliver(op, io, input, msg.as_ref(), out, stats)?,
-                        None => break,
-                    },
+        .map_err(|e| ios[0].link_err(e))?;
+        deliver_ready(members, ios, entries, &ready, &mut drain)?;
+        for (k, (m, io)) in members.iter_mut().zip(ios).enumerate() {
+            let now = Instant::now();
+            // Asked only of a due tick, and only above real time.
+            let awaits = (now >= m.next_tick && m.pace.waits())
+                .then(|| m.op.awaiting())
+                .flatten();
+            let hold =
+                awaits.is_some_and(|bound| now < *m.held_until.get_or_insert(m.next_tick + bound));
+            if now >= m.next_tick && !hold {
+                let waited = match m.held_until.take() {
+                    Some(_) => now - m.next_tick,
+                    None => Duration::ZERO,
+                };
+                m.pace.tick(now, waited);
+                io.trace(TraceEvent::Tick);
+                let started = Instant::now();
+                let r = m.op.on_tick(&mut m.out);
+                m.stats.computed(started.elapsed(), true);
+                r.map_err(|e| fail(&io.node, e))?;
+                io.flush(&mut m.out, &mut m.stats, &mut drain)?;
+                m.next_tick += period;
+                if m.next_tick < now {
+                    m.next_tick = now + period; // fell behind (or waited): do not burst to catch up
                 }
-                io.flush(out, stats)?;
             }
-        }
-        let now = Instant::now();
-        // Asked only of a due tick, and only above real time.
-        let awaits = (now >= next_tick && pace.waits())
-            .then(|| op.awaiting())
-            .flatten();
-        let hold = awaits.is_some_and(|bound| now < *held_until.get_or_insert(next_tick + bound));
-        if now >= next_tick && !hold {
-            let waited = match held_until.take() {
-                Some(_) => now - next_tick,
-                None => Duration::ZERO,
-            };
-            pace.tick(now, waited);
-            io.trace(TraceEvent::Tick);
-            let started = Instant::now();
-            let r = op.on_tick(out);
-            stats.computed(started.elapsed(), true);
-            r.map_err(|e| fail(&io.node, e))?;
-            io.flush(out, stats)?;
-            next_tick += period;
-            if next_tick < now {
-                next_tick = now + period; // fell behind (or waited): do not burst to catch up
+            if now >= m.next_health {
+                if let Some(h) = &io.health {
+                    h.publish(&m.stats, m.op.counters(), io.dropped_on_links());
+                }
+                if let Some(line) = m.pace.slow_line(now) {
+                    eprintln!("{line}");
+                }
+                m.next_health = now + Duration::from_secs(1);
             }
-        }
-        if now >= next_health {
-            if let Some(h) = &io.health {
-                h.publish(stats, op.counters(), io.dropped_on_links());
+            if let Some(f) = m.out.take_finish() {
+                return Ok((NodeExit::Finished(f), Some(k)));
             }
-            if let Some(line) = pace.slow_line(now) {
-                eprintln!("{line}");
-            }
-            next_health = now + Duration::from_secs(1);
-        }
-        if let Some(f) = out.take_finish() {
-            return Ok(NodeExit::Finished(f));
         }
     }
-    Ok(NodeExit::Stopped)
+    Ok((NodeExit::Stopped, None))
 }
 
 /// How many messages a remote input queues before it drops its oldest.
@@ -754,11 +939,24 @@ impl Health {
     }
 }
 
-/// `{"compute_us": {"n", "p50_us", "p99_us", "max_us"}}`, for the supervisor's report.
-fn write_stats(opts: &NodeOptions, stats: &NodeStats) {
-    let Some(path) = &opts.stats else { return };
+/// Where node `id` writes its operator's compute time per tick at exit, in the run's folder
+/// `dir` (read back by the supervisor).
+pub fn stats_file(dir: &Path, id: &str) -> PathBuf {
+    dir.join(format!("{id}.stats.json"))
+}
+
+/// Where node `id` keeps its trace in the run's folder `dir` while the run is recorded for
+/// replay.
+pub fn trace_file(dir: &Path, id: &str) -> PathBuf {
+    dir.join(format!("{id}.trace"))
+}
+
+/// `{"compute_us": {"n", "p50_us", "p99_us", "max_us"}}` of node `id`, for the supervisor's
+/// report.
+fn write_stats(opts: &NodeOptions, id: &str, stats: &NodeStats) {
+    let Some(dir) = &opts.stats_dir else { return };
     let v = serde_json::json!({ "compute_us": stats.compute.summary() });
-    let _ = std::fs::write(path, v.to_string());
+    let _ = std::fs::write(stats_file(dir, id), v.to_string());
 }
 
 fn write_report(opts: &NodeOptions, f: &Finish, stats: &NodeStats, pace: &crate::pace::Pace) {

@@ -248,6 +248,7 @@ pub fn load(path: &Path) -> Result<FleetFile, Diagnostics> {
                 sets,
                 listen: vec![format!("{proto}/127.0.0.1:0")],
                 connect: vec![listen.clone()],
+                ..Overrides::default()
             };
             (id.clone(), o)
         })

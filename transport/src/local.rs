@@ -454,6 +454,7 @@ impl Local {
             link: link.key(),
             publisher,
             notifier,
+            notify: Cell::new(true),
             tag,
             max_len,
             seq: Cell::new(0),
@@ -517,6 +518,8 @@ struct PubPort {
     link: String,
     publisher: Publisher<ipc::Service, [u8], LinkHeader>,
     notifier: Notifier<ipc::Service>,
+    /// Whether a send notifies the readers' listeners ([`LocalPublisher::set_notify`]).
+    notify: Cell<bool>,
     tag: u32,
     max_len: usize,
     seq: Cell<u64>,
@@ -585,9 +588,11 @@ impl PubPort {
             .send()
             .map_err(ice(format!("{}: sending", self.link)))?;
         self.seq.set(seq + 1);
-        self.notifier
-            .notify()
-            .map_err(ice(format!("{}: notifying", self.link)))?;
+        if self.notify.get() {
+            self.notifier
+                .notify()
+                .map_err(ice(format!("{}: notifying", self.link)))?;
+        }
         Ok(reached)
     }
 }
@@ -603,6 +608,12 @@ impl LocalPublisher {
     /// Loans a zeroed `T` in shared memory: write the message through the [`Loan`] (it derefs to
     /// `&mut T`) and [`Loan::send`] it. No copy is made of it, here or at the subscriber.
     pub fn loan<T: FlatMsg>(&self) -> Result<Loan<'_, T>, LocalError> {
+        self.loan_zeroed(true)
+    }
+
+    /// [`LocalPublisher::loan`], the block zeroed first only when `zero`: a block not zeroed
+    /// must be overwritten whole ([`Loan::overwrite`]) before it is read.
+    fn loan_zeroed<T: FlatMsg>(&self, zero: bool) -> Result<Loan<'_, T>, LocalError> {
         if T::KIND != self.kind {
             return Err(LocalError::WrongKind {
                 link: self.port.link.clone(),
@@ -610,12 +621,19 @@ impl LocalPublisher {
                 asked: T::KIND.to_string(),
             });
         }
-        let sample = self.port.loan(size_of::<T>(), true)?;
+        let sample = self.port.loan(size_of::<T>(), zero)?;
         Ok(Loan {
             sample,
             port: &self.port,
             _t: PhantomData,
         })
+    }
+
+    /// Sends `m` copied into a block (the copy writes every byte of it: no zeroing first).
+    fn send_overwritten<T: FlatMsg>(&self, m: &T) -> Result<usize, LocalError> {
+        let mut loan = self.loan_zeroed::<T>(false)?;
+        loan.overwrite(m);
+        loan.send()
     }
 
     /// Sends a copy of `msg` (one copy into shared memory, for a producer that did not build
@@ -624,11 +642,7 @@ impl LocalPublisher {
         macro_rules! copy {
             ($($variant:ident),*) => {
                 match msg {
-                    $( MsgRef::$variant(m) => {
-                        let mut loan = self.loan()?;
-                        msgs::copy_into(&mut *loan, m);
-                        loan.send()
-                    } )*
+                    $( MsgRef::$variant(m) => self.send_overwritten(m), )*
                 }
             };
         }
@@ -660,6 +674,14 @@ impl LocalPublisher {
     pub fn sent(&self) -> u64 {
         self.port.seq.get()
     }
+
+    /// Whether a send wakes the readers (on by default). Off only where every reader runs on
+    /// the sender's own thread, which then drains them itself after sending: a wake-up through
+    /// the kernel would only wake that thread again. A reader waiting in another thread or
+    /// process would not wake.
+    pub fn set_notify(&self, on: bool) {
+        self.port.notify.set(on);
+    }
 }
 
 /// A message being written in place in shared memory; derefs to `&mut T`. Dropping it without
@@ -671,6 +693,22 @@ pub struct Loan<'p, T: FlatMsg> {
 }
 
 impl<T: FlatMsg> Loan<'_, T> {
+    /// Writes `src` over the whole block, byte for byte, without reading what was there.
+    fn overwrite(&mut self, src: &T) {
+        let payload = self.sample.payload_mut();
+        debug_assert_eq!(payload.len(), size_of::<T>());
+        // SAFETY: the payload is `size_of::<T>()` writable bytes (loaned so), and `src` is a
+        // `T`, valid for as many bytes of reading; the two cannot overlap (the block is ours
+        // until sent). No reference to the block's old bytes as a `T` is made.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                (src as *const T).cast::<u8>(),
+                payload.as_mut_ptr(),
+                size_of::<T>(),
+            )
+        };
+    }
+
     /// Sends the message; returns the number of subscribers it reached.
     pub fn send(self) -> Result<usize, LocalError> {
         self.port.send(self.sample)

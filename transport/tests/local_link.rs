@@ -269,3 +269,61 @@ fn grid_and_scan_are_read_in_place_from_shared_memory() {
     let purged = Local::purge_namespace(&LocalConfig::new(&ns).unwrap()).unwrap();
     assert!(purged.is_some(), "a node is left in the namespace");
 }
+
+/// A publisher told its readers run on its own thread sends without waking them: the message is
+/// there to receive, a wait does not return for it; told otherwise, the next send wakes the
+/// reader again. Copies into blocks that held bigger messages before arrive as sent, with
+/// nothing of the earlier ones.
+#[test]
+fn a_quiet_send_wakes_no_reader_and_copies_overwrite_reused_blocks_whole() {
+    let ns = namespace("quiet");
+    let local = Local::open(&LocalConfig::new(&ns).unwrap(), "one").unwrap();
+    let publisher = local
+        .publisher(&grid_link(), MsgKind::Grid, &lossless())
+        .unwrap();
+    let sub = local
+        .subscriber(&grid_link(), MsgKind::Grid, &lossless())
+        .unwrap();
+    let grid = |n: usize, fill: u8| {
+        let mut g = msgs::zeroed_box::<CostGrid>();
+        g.width = n as u32;
+        g.height = 1;
+        g.header.seq = n as u64;
+        g.cells.resize(n, fill).unwrap();
+        g
+    };
+    // Let the subscriber see the publisher first (a send before that reaches nobody).
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while publisher.send_copy(MsgRef::Grid(&grid(1, 1))).unwrap() == 0 {
+        assert!(Instant::now() < deadline, "the subscriber never connected");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    while sub.receive().unwrap().is_some() {}
+    while sub.wait(Duration::from_millis(1)).unwrap() {}
+    // Big messages, then small ones through the same blocks.
+    for (n, fill) in [(160_000, 9u8), (160_000, 8), (100, 3), (7, 4)] {
+        publisher.set_notify(false);
+        publisher.send_copy(MsgRef::Grid(&grid(n, fill))).unwrap();
+        assert!(
+            !sub.wait(Duration::from_millis(30)).unwrap(),
+            "a quiet send woke the reader"
+        );
+        let got = sub.receive().unwrap().expect("the message is there");
+        let MsgRef::Grid(g) = got.msg() else {
+            panic!("not a grid")
+        };
+        assert_eq!(
+            (g.width, g.header.seq, g.cells.len()),
+            (n as u32, n as u64, n)
+        );
+        assert!(g.cells.iter().all(|&c| c == fill));
+        drop(got);
+        publisher.set_notify(true);
+        publisher.send_copy(MsgRef::Grid(&grid(n, fill))).unwrap();
+        assert!(
+            sub.wait(Duration::from_secs(2)).unwrap(),
+            "a send did not wake the reader"
+        );
+        assert!(sub.receive().unwrap().is_some());
+    }
+}

@@ -20,6 +20,8 @@
 //!       odom: { from: bridge/odom, delay: 1 }   # delivered one tick later: breaks a cycle
 //!     outputs: [points]              # optional for built-ins: default all of its outputs
 //!     restart: on-failure            # never (default) | on-failure | { on-failure: N }
+//!     process: stack                 # optional: share one process (one thread) with the other
+//!                                    # nodes of this machine that name it
 //!   - id: logger
 //!     executable: ./my_logger        # an external program (docs/operators.md)
 //!     args: [--verbose]
@@ -216,6 +218,9 @@ pub struct Node {
     pub outputs: Vec<Output>,
     /// What happens when it fails.
     pub restart: Restart,
+    /// The process it shares with other nodes of its machine (`process: NAME`), or [`None`]:
+    /// a process of its own. See [`Dataflow::processes_on`].
+    pub process: Option<String>,
     /// Its parameters as written (for external programs, passed as JSON).
     pub params: Option<serde_json::Value>,
     raw_index: usize,
@@ -243,6 +248,97 @@ impl Node {
     pub fn output_index(&self, name: &str) -> Option<usize> {
         self.outputs.iter().position(|o| o.name == name)
     }
+}
+
+/// One process of a machine: the nodes it runs, one after another on one thread
+/// ([`Dataflow::processes_on`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Process {
+    /// Its name: the `process:` its nodes share, or the id of the one node it runs.
+    pub name: String,
+    /// Its nodes, in the graph's order.
+    pub nodes: Vec<NodeIndex>,
+}
+
+impl Process {
+    /// Whether it runs nodes that named it (`process: NAME`), rather than one node of its own.
+    pub fn is_shared(&self, df: &Dataflow) -> bool {
+        self.nodes
+            .first()
+            .is_some_and(|&i| df.node(i).process.is_some())
+    }
+
+    /// What the supervisor does when it fails: its nodes fail together, so it restarts only if
+    /// every one of them may be restarted, and at most as often as the strictest allows.
+    pub fn restart(&self, df: &Dataflow) -> Restart {
+        self.nodes
+            .iter()
+            .map(|&i| df.node(i).restart)
+            .reduce(|a, b| match (a, b) {
+                (Restart::OnFailure { max: x }, Restart::OnFailure { max: y }) => {
+                    Restart::OnFailure { max: x.min(y) }
+                }
+                _ => Restart::Never,
+            })
+            .unwrap_or_default()
+    }
+}
+
+/// What is wrong with the nodes' `process:` names: (node, message) for each refusal. A shared
+/// process holds built-in operators of one machine, and its name is no other node's id (a
+/// process is named like the node it runs when it runs one).
+fn process_errors(nodes: &[Node], machines: &[Machine]) -> Vec<(usize, String)> {
+    let mut errors = Vec::new();
+    let mut first: std::collections::HashMap<&str, usize> = Default::default();
+    for (i, n) in nodes.iter().enumerate() {
+        let Some(p) = n.process.as_deref() else {
+            continue;
+        };
+        if !is_key_safe(p) {
+            errors.push((
+                i,
+                format!("process name `{p}`: use letters, digits, `_` and `-` only"),
+            ));
+            continue;
+        }
+        if n.operator().is_none() {
+            errors.push((
+                i,
+                format!(
+                    "node `{}`: an external program runs as a process of its own; drop `process:`",
+                    n.id
+                ),
+            ));
+            continue;
+        }
+        if let Some(other) = nodes
+            .iter()
+            .find(|o| o.id == p && o.process.as_deref() != Some(p))
+        {
+            errors.push((
+                i,
+                format!(
+                    "process `{p}`: node `{}` has that id and is not in it; name the process otherwise",
+                    other.id
+                ),
+            ));
+            continue;
+        }
+        match first.get(p) {
+            Some(&f) if nodes[f].machine != n.machine => errors.push((
+                i,
+                format!(
+                    "node `{}`: process `{p}` runs node `{}` on machine `{}`; a process runs on one machine",
+                    n.id, nodes[f].id, machines[nodes[f].machine.0].name
+                ),
+            )),
+            Some(_) => {}
+            None => {
+                first.insert(p, i);
+            }
+        }
+    }
+    errors
 }
 
 /// A validated dataflow graph.
@@ -328,8 +424,8 @@ impl Dataflow {
             .map(MachineIndex)
     }
 
-    /// Applies changes given on the command line: the robot id, node parameters, and the
-    /// endpoints of the graph's only machine. Refused (nothing changed) when an id is not
+    /// Applies changes given on the command line: the robot id, node parameters, the processes
+    /// nodes run in, and the endpoints of the graph's only machine. Refused (nothing changed) when an id is not
     /// key-safe, a node does not exist, a node is an external program, or an endpoint is
     /// malformed.
     pub fn apply(&mut self, o: &Overrides) -> Result<(), String> {
@@ -361,6 +457,27 @@ impl Dataflow {
             };
             map.insert(key.clone(), value.clone());
             node.overridden = true;
+        }
+        for (id, process) in &o.processes {
+            let all = id == "*";
+            if !all && next.find(id).is_none() {
+                let known: Vec<&str> = next.nodes.iter().map(|n| n.id.as_str()).collect();
+                return Err(format!(
+                    "--process {id}={process}: no node `{id}` (nodes: {}, or `*` for every built-in one)",
+                    known.join(", ")
+                ));
+            }
+            for n in next.nodes.iter_mut() {
+                if n.id == *id || (all && n.operator().is_some()) {
+                    n.process = Some(process.clone());
+                }
+            }
+        }
+        if let Some((_, msg)) = process_errors(&next.nodes, &next.machines)
+            .into_iter()
+            .next()
+        {
+            return Err(format!("--process: {msg}"));
         }
         if !o.listen.is_empty() || !o.connect.is_empty() {
             if next.machines.len() != 1 {
@@ -437,6 +554,40 @@ impl Dataflow {
         } else {
             self.base_dir.join(p)
         }
+    }
+
+    /// The processes that run machine `m`'s nodes: one per `process:` name its nodes share, and
+    /// one for each other node; in the graph's order of their first node.
+    pub fn processes_on(&self, m: MachineIndex) -> Vec<Process> {
+        let mut out: Vec<Process> = Vec::new();
+        for i in self.nodes_on(m) {
+            let node = &self.nodes[i.0];
+            match &node.process {
+                Some(p) => match out.iter_mut().find(|x| &x.name == p && x.is_shared(self)) {
+                    Some(x) => x.nodes.push(i),
+                    None => out.push(Process {
+                        name: p.clone(),
+                        nodes: vec![i],
+                    }),
+                },
+                None => out.push(Process {
+                    name: node.id.clone(),
+                    nodes: vec![i],
+                }),
+            }
+        }
+        out
+    }
+
+    /// The process that runs node `i` ([`Dataflow::processes_on`]).
+    pub fn process_of(&self, i: NodeIndex) -> Process {
+        self.processes_on(self.nodes[i.0].machine)
+            .into_iter()
+            .find(|p| p.nodes.contains(&i))
+            .unwrap_or_else(|| Process {
+                name: self.nodes[i.0].id.clone(),
+                nodes: vec![i],
+            })
     }
 
     /// The nodes placed on machine `m`.

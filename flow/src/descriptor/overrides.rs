@@ -1,4 +1,5 @@
-//! The command line's changes to a dataflow (`--robot`, `--set`, `--listen`, `--connect`), and
+//! The command line's changes to a dataflow (`--robot`, `--set`, `--listen`, `--connect`,
+//! `--process`), and
 //! the same as arguments again.
 
 use super::is_key_safe;
@@ -17,6 +18,8 @@ pub struct Overrides {
     pub listen: Vec<String>,
     /// Endpoints the machine connects to as well as the file's.
     pub connect: Vec<String>,
+    /// Processes nodes run in: (node id or `*` for every built-in node, process name).
+    pub processes: Vec<(String, String)>,
 }
 
 impl Overrides {
@@ -35,6 +38,19 @@ impl Overrides {
         let value = serde_json::from_str(value)
             .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
         Ok((node.to_string(), key.to_string(), value))
+    }
+
+    /// Parses `NODE=NAME` (`--process`): node NODE (`*`: every built-in node) runs in process
+    /// NAME.
+    pub fn parse_process(s: &str) -> Result<(String, String), String> {
+        match s.split_once('=') {
+            Some((node, name)) if (node == "*" || is_key_safe(node)) && is_key_safe(name) => {
+                Ok((node.to_string(), name.to_string()))
+            }
+            _ => Err(format!(
+                "--process `{s}`: expected NODE=NAME (NODE a node id or `*`; NAME of letters, digits, `_` and `-`)"
+            )),
+        }
     }
 
     /// Nothing to change.
@@ -66,11 +82,14 @@ impl Overrides {
         for e in &self.connect {
             a.extend(["--connect".to_string(), e.clone()]);
         }
+        for (n, p) in &self.processes {
+            a.extend(["--process".to_string(), format!("{n}={p}")]);
+        }
         a
     }
 
     /// [`Overrides::to_args`] read back (a recorded run's overrides): `--robot R`, `--set
-    /// NODE.KEY=VALUE`, `--listen E` and `--connect E`, each flag followed by its value (also as
+    /// NODE.KEY=VALUE`, `--listen E`, `--connect E` and `--process NODE=NAME`, each flag followed by its value (also as
     /// `--flag=value`); anything else is an error that names it.
     pub fn from_args(args: &[String]) -> Result<Self, String> {
         let mut o = Overrides::default();
@@ -94,6 +113,7 @@ impl Overrides {
                 "--set" => o.sets.push(Overrides::parse_set(&value()?)?),
                 "--listen" => o.listen.push(value()?),
                 "--connect" => o.connect.push(value()?),
+                "--process" => o.processes.push(Overrides::parse_process(&value()?)?),
                 other => return Err(format!("unexpected argument `{other}`")),
             }
         }

@@ -62,6 +62,8 @@ pub(super) struct RawNode {
     pub(super) outputs: Option<Spanned<RawOutputs>>,
     #[serde(default)]
     pub(super) restart: Option<Spanned<Restart>>,
+    #[serde(default)]
+    pub(super) process: Option<Spanned<String>>,
 }
 
 #[derive(Debug)]

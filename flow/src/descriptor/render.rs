@@ -93,6 +93,26 @@ impl Dataflow {
                 outs.join(", ")
             );
         }
+        for (mi, m) in self.machines.iter().enumerate() {
+            let procs = self.processes_on(super::MachineIndex(mi));
+            let shared: Vec<String> = procs
+                .iter()
+                .filter(|p| p.is_shared(self))
+                .map(|p| {
+                    let ids: Vec<&str> = p.nodes.iter().map(|&i| self.nodes[i.0].id()).collect();
+                    format!("{} [{}]", p.name, ids.join(", "))
+                })
+                .collect();
+            if !shared.is_empty() {
+                s += &format!(
+                    "processes on {}: {} ({} shared: {}; each other node its own)\n",
+                    m.name,
+                    procs.len(),
+                    shared.len(),
+                    shared.join(", ")
+                );
+            }
+        }
         s += "links:\n";
         for (to, inp) in self.links() {
             let from = &self.nodes[inp.from.0];

@@ -153,6 +153,7 @@ impl Validator<'_> {
                 inputs: Vec::new(),
                 outputs,
                 restart: n.restart.as_ref().map(|r| r.value).unwrap_or_default(),
+                process: n.process.as_ref().map(|p| p.value.clone()),
                 params: n.params.as_ref().map(|p| p.value.clone()),
                 raw_index: i,
                 loc: n.id.referenced,
@@ -252,6 +253,13 @@ impl Validator<'_> {
             nodes[i].inputs = inputs;
         }
 
+        for (i, msg) in super::process_errors(&nodes, &machines) {
+            let loc = raw_nodes[i]
+                .process
+                .as_ref()
+                .map_or(raw_nodes[i].id.referenced, |p| p.referenced);
+            self.err(loc, msg);
+        }
         let order = self.order(&nodes);
         if self.errors.is_empty() {
             Ok((robot, machines, nodes, order))
