@@ -252,11 +252,31 @@ fn the_truck_graph_holds_nothing_simulated() {
             (p.name, ids)
         })
         .collect();
-    assert!(procs.contains(&("bridge".into(), vec!["bridge"])), "{procs:?}");
-    assert!(procs.contains(&("scanner".into(), vec!["scanner"])), "{procs:?}");
-    assert!(procs.contains(&("safety".into(), vec!["safety"])), "{procs:?}");
-    let stack = procs.iter().find(|p| p.0 == "stack").expect("a stack process");
-    for id in ["localization", "mission", "lidar", "costmap", "fsm", "planner", "clmpc"] {
+    assert!(
+        procs.contains(&("bridge".into(), vec!["bridge"])),
+        "{procs:?}"
+    );
+    assert!(
+        procs.contains(&("scanner".into(), vec!["scanner"])),
+        "{procs:?}"
+    );
+    assert!(
+        procs.contains(&("safety".into(), vec!["safety"])),
+        "{procs:?}"
+    );
+    let stack = procs
+        .iter()
+        .find(|p| p.0 == "stack")
+        .expect("a stack process");
+    for id in [
+        "localization",
+        "mission",
+        "lidar",
+        "costmap",
+        "fsm",
+        "planner",
+        "clmpc",
+    ] {
         assert!(stack.1.contains(&id), "{id} not in {stack:?}");
     }
     assert_eq!(procs.len(), 4, "{procs:?}");

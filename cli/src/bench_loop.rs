@@ -22,6 +22,8 @@ const GOAL_LOOP_P99_US: f64 = 2000.0;
 #[derive(Debug, Clone, Default)]
 struct ProcessRun {
     nodes: Vec<(String, f64, f64)>,
+    /// Each local hop: ("<node>.<input>", "<node>/<output>", p50, p99).
+    hops: Vec<(String, String, f64, f64)>,
     loop_p50_us: f64,
     loop_p99_us: f64,
     loops: u64,
@@ -42,9 +44,23 @@ fn parse_run(out: &str) -> Option<ProcessRun> {
             )
         })
         .collect();
+    let hops = v["hop_us"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(to, h)| {
+            (
+                to.clone(),
+                h["from"].as_str().unwrap_or("").to_string(),
+                h["p50_us"].as_f64().unwrap_or(0.0),
+                h["p99_us"].as_f64().unwrap_or(0.0),
+            )
+        })
+        .collect();
     let l = &v["loop_latency_us"]["cmd"];
     Some(ProcessRun {
         nodes,
+        hops,
         loop_p50_us: l["p50_us"].as_f64()?,
         loop_p99_us: l["p99_us"].as_f64()?,
         loops: l["n"].as_u64().unwrap_or(0),
@@ -160,6 +176,19 @@ impl<'a> Medians<'a> {
         }
     }
 
+    /// Hop `to`'s (p50, p99): the medians over the runs.
+    fn hop(&self, to: &str) -> (Option<f64>, Option<f64>) {
+        let of = |pick: fn(&(String, String, f64, f64)) -> f64| {
+            let xs: Vec<f64> = self
+                .runs
+                .iter()
+                .filter_map(|r| r.hops.iter().find(|h| h.0 == to).map(pick))
+                .collect();
+            median(&xs)
+        };
+        (of(|h| h.2), of(|h| h.3))
+    }
+
     /// Node `id`'s figure (`pick`: p50 or p99) as processes: the median over the runs.
     fn node(&self, id: &str, pick: fn(&(String, f64, f64)) -> f64) -> Option<f64> {
         let xs: Vec<f64> = self
@@ -169,6 +198,18 @@ impl<'a> Medians<'a> {
             .collect();
         median(&xs)
     }
+}
+
+/// Every hop a mode's runs measured: ("<node>.<input>", "<node>/<output>"), by name.
+fn hop_names(m: &Medians<'_>) -> Vec<(String, String)> {
+    let mut names: Vec<(String, String)> = m
+        .runs
+        .iter()
+        .flat_map(|r| r.hops.iter().map(|h| (h.0.clone(), h.1.clone())))
+        .collect();
+    names.sort();
+    names.dedup();
+    names
 }
 
 fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: bool) {
@@ -191,7 +232,18 @@ fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: 
                     })
                 })
                 .collect();
+            let hops: serde_json::Map<String, serde_json::Value> = hop_names(m)
+                .into_iter()
+                .map(|(to, from)| {
+                    let (p50, p99) = m.hop(&to);
+                    (
+                        to,
+                        serde_json::json!({ "from": from, "p50_us": p50, "p99_us": p99 }),
+                    )
+                })
+                .collect();
             serde_json::json!({
+                "hops": hops,
                 "loop_p50_us": m.loop_p50,
                 "loop_p99_us": m.loop_p99,
                 "loops": m.loops,
@@ -257,6 +309,18 @@ fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: 
         "(loop: in process the tick, all nodes; as processes the bridge's scan → command, {} and {} loops)",
         ms[0].1.loops, ms[1].1.loops
     );
+    println!(
+        "hops, µs (from the send to the reader taking the message)  {:>21} | {:>21}",
+        ms[0].0, ms[1].0
+    );
+    for (to, from) in hop_names(&ms[0].1) {
+        let mut line = format!("{:<58}", format!("{from} → {to}"));
+        for (_, m) in &ms {
+            let (p50, p99) = m.hop(&to);
+            line += &format!(" {:>10} {:>10} |", cell(p50), cell(p99));
+        }
+        println!("{}", line.trim_end_matches(" |"));
+    }
     let verdict = |ok: bool| if ok { "met" } else { "not met" };
     for (name, m) in &ms {
         println!(

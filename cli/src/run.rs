@@ -166,6 +166,7 @@ pub fn run_graph_file(
                 if let Some(o) = r.as_object_mut() {
                     o.insert("pacing".into(), v["pacing"].clone());
                     o.insert("compute_us".into(), v["compute_us"].clone());
+                    o.insert("hop_us".into(), v["hop_us"].clone());
                     o.insert("loop_latency_us".into(), v["loop_latency_us"].clone());
                 }
                 println!("{r}");
@@ -270,6 +271,39 @@ fn print_process_figures(v: &serde_json::Value) {
             .map(|(n, h)| format!("{n} {}/{}", h["p50_us"], h["p99_us"]))
             .collect();
         println!("  compute per tick     (p50/p99 µs) {}", list.join(", "));
+    }
+    if let Some(hops) = v["hop_us"].as_object()
+        && !hops.is_empty()
+    {
+        let list: Vec<String> = hops
+            .iter()
+            .map(|(to, h)| {
+                format!(
+                    "{} → {to} {}/{}",
+                    h["from"].as_str().unwrap_or("?"),
+                    h["p50_us"],
+                    h["p99_us"]
+                )
+            })
+            .collect();
+        // Several to a line: one per link of the machine.
+        let mut lines = vec![String::new()];
+        for item in list {
+            let last = lines.last().map_or(0, String::len);
+            if last > 0 && last + item.len() > 72 {
+                lines.push(String::new());
+            }
+            if let Some(l) = lines.last_mut() {
+                if !l.is_empty() {
+                    l.push_str(", ");
+                }
+                l.push_str(&item);
+            }
+        }
+        for (i, l) in lines.iter().enumerate() {
+            let head = if i == 0 { "hops (p50/p99 µs)" } else { "" };
+            println!("  {head:<20} {l}");
+        }
     }
     let m = &v["memory"];
     if let Some(peaks) = m["peak_rss_kb"].as_object() {

@@ -323,21 +323,45 @@ fn stats_file(opts: &RunOptions, id: &str) -> PathBuf {
     crate::node::stats_file(&opts.work_dir, id)
 }
 
-/// `{node: {"n", "p50_us", "p99_us", "max_us"}}`: each node's compute time per tick, as it wrote
-/// it at exit (a node that wrote nothing — killed, or an external program — is left out).
-fn compute_of(opts: &RunOptions, ids: &[String]) -> serde_json::Value {
-    let mut m = serde_json::Map::new();
+/// Each node's figures as it wrote them at exit (a node that wrote nothing — killed, or an
+/// external program — is left out): `{node: {"n", "p50_us", "p99_us", "max_us"}}`, its compute
+/// per tick, and `{"<node>.<input>": {"from": "<node>/<output>", "n", "p50_us", …}}`, each local
+/// hop (from the send to the reader taking the message).
+fn figures_of(
+    df: &Dataflow,
+    opts: &RunOptions,
+    ids: &[String],
+) -> (serde_json::Value, serde_json::Value) {
+    let (mut compute, mut hops) = (serde_json::Map::new(), serde_json::Map::new());
     for id in ids {
         let path = stats_file(opts, id);
-        let v = own_file(&path)
+        let Some(v) = own_file(&path)
             .then(|| std::fs::read_to_string(&path).ok())
             .flatten()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-        if let Some(c) = v.as_ref().and_then(|v| v.get("compute_us")) {
-            m.insert(id.clone(), c.clone());
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        else {
+            continue;
+        };
+        if let Some(c) = v.get("compute_us") {
+            compute.insert(id.clone(), c.clone());
+        }
+        let node = df.find(id).map(|i| df.node(i));
+        for (input, h) in v["hop_us"].as_object().into_iter().flatten() {
+            let Some(inp) = node.and_then(|n| n.inputs.iter().find(|x| &x.name == input)) else {
+                continue;
+            };
+            let src = df.node(inp.from);
+            let mut h = h.clone();
+            if let Some(o) = h.as_object_mut() {
+                o.insert(
+                    "from".into(),
+                    format!("{}/{}", src.id(), src.outputs[inp.output].name).into(),
+                );
+            }
+            hops.insert(format!("{id}.{input}"), h);
         }
     }
-    serde_json::Value::Object(m)
+    (compute.into(), hops.into())
 }
 
 /// Runs the nodes of `opts.machine` as processes until one ends the run (here or on another
@@ -539,7 +563,9 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
     if let RunEnd::Finished(v) = &mut end
         && let Some(o) = v.as_object_mut()
     {
-        o.insert("compute_us".into(), compute_of(opts, &ids));
+        let (compute, hops) = figures_of(df, opts, &ids);
+        o.insert("compute_us".into(), compute);
+        o.insert("hop_us".into(), hops);
     }
     if let Some(out) = &opts.record {
         record_run(df, opts, &machine, out, &err);

@@ -704,7 +704,11 @@ fn deliver_ready(
             match &input.link {
                 InputPort::Local(sub) => match sub.receive() {
                     // Read in place from its shared-memory block.
-                    Ok(Some(sample)) => deliver(member, io, input, sample.msg())?,
+                    Ok(Some(sample)) => {
+                        let took = transport::monotonic_ns().saturating_sub(sample.sent_ns());
+                        member.stats.hop(k, &input.name, took / 1000);
+                        deliver(member, io, input, sample.msg())?
+                    }
                     _ => break,
                 },
                 InputPort::Remote(sub) => match sub.try_recv() {
@@ -763,7 +767,8 @@ fn drive(
         })
         .map_err(|e| ios[0].link_err(e))?;
         deliver_ready(members, ios, entries, &ready, &mut drain)?;
-        for (k, (m, io)) in members.iter_mut().zip(ios).enumerate() {
+        for k in 0..members.len() {
+            let (m, io) = (&mut members[k], &ios[k]);
             let now = Instant::now();
             // Asked only of a due tick, and only above real time.
             let awaits = (now >= m.next_tick && m.pace.waits())
@@ -800,6 +805,13 @@ fn drive(
             if let Some(f) = m.out.take_finish() {
                 return Ok((NodeExit::Finished(f), Some(k)));
             }
+            // What the tick sent to this thread's nodes goes through them before the next
+            // node's tick: the chain it starts (the bridge's scan to the command) is the loop.
+            while !drain.is_empty() {
+                std::mem::swap(&mut ready, &mut drain);
+                drain.clear();
+                deliver_ready(members, ios, entries, &ready, &mut drain)?;
+            }
         }
     }
     Ok((NodeExit::Stopped, None))
@@ -821,6 +833,9 @@ pub struct NodeStats {
     /// The operator's compute time per tick: what its inputs since the last tick and the tick
     /// itself took (as the in-process executor counts a node's tick), without the links.
     compute: crate::latency::Histogram,
+    /// Each local input's hop: from its publisher's send to this node taking the message, by
+    /// input index (its name beside it).
+    hops: Vec<Option<(String, crate::latency::Histogram)>>,
     /// Of the tick under way, so far.
     compute_now: Duration,
 }
@@ -835,6 +850,17 @@ impl NodeStats {
                 .record_us(self.compute_now.as_micros().min(u128::from(u64::MAX)) as u64);
             self.compute_now = Duration::ZERO;
         }
+    }
+
+    /// A message of local input `k` (`name`) reached the operator `us` after it was sent.
+    fn hop(&mut self, k: usize, name: &str, us: u64) {
+        if self.hops.len() <= k {
+            self.hops.resize_with(k + 1, || None);
+        }
+        self.hops[k]
+            .get_or_insert_with(|| (name.to_string(), crate::latency::Histogram::default()))
+            .1
+            .record_us(us);
     }
 
     fn sent(&mut self, stamp_ns: u64, at: Instant) {
@@ -951,11 +977,17 @@ pub fn trace_file(dir: &Path, id: &str) -> PathBuf {
     dir.join(format!("{id}.trace"))
 }
 
-/// `{"compute_us": {"n", "p50_us", "p99_us", "max_us"}}` of node `id`, for the supervisor's
-/// report.
+/// `{"compute_us": {"n", "p50_us", "p99_us", "max_us"}, "hop_us": {input: {…}}}` of node `id`,
+/// for the supervisor's report.
 fn write_stats(opts: &NodeOptions, id: &str, stats: &NodeStats) {
     let Some(dir) = &opts.stats_dir else { return };
-    let v = serde_json::json!({ "compute_us": stats.compute.summary() });
+    let hops: serde_json::Map<String, serde_json::Value> = stats
+        .hops
+        .iter()
+        .flatten()
+        .map(|(name, h)| (name.clone(), h.summary()))
+        .collect();
+    let v = serde_json::json!({ "compute_us": stats.compute.summary(), "hop_us": hops });
     let _ = std::fs::write(stats_file(dir, id), v.to_string());
 }
 

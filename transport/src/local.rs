@@ -80,6 +80,8 @@ pub struct LinkHeader {
     tag: u32,
     len: u64,
     seq: u64,
+    /// When it was sent: [`crate::monotonic_ns`], one clock for every process of the computer.
+    sent_ns: u64,
 }
 
 /// A local link could not be set up or used.
@@ -583,6 +585,7 @@ impl PubPort {
             tag: self.tag,
             len: sample.payload().len() as u64,
             seq,
+            sent_ns: crate::monotonic_ns(),
         };
         let reached = sample
             .send()
@@ -974,6 +977,12 @@ impl Received {
     /// The publisher's sequence number of this message.
     pub fn seq(&self) -> u64 {
         self.sample.user_header().seq
+    }
+
+    /// When the publisher sent it ([`crate::monotonic_ns`]): the time since is how long the
+    /// message took to reach its reader, the wake-up included.
+    pub fn sent_ns(&self) -> u64 {
+        self.sample.user_header().sent_ns
     }
 
     /// The address range of the sample's payload in shared memory (for checks and tests).
