@@ -414,6 +414,29 @@ fn the_split_graph_runs_on_two_machines_and_the_robot_survives_losing_the_offboa
         ]
     );
     assert_eq!(nodes(&mut on_offboard), ["mission", "monitor"]);
+    // … and the hops of its own machine's links: the robot's local chain; none offboard, whose
+    // nodes' inputs all come over zenoh.
+    let hops = |r: &mut serde_json::Value| -> Vec<String> {
+        let h = r.as_object_mut().and_then(|o| o.remove("hop_us"));
+        h.as_ref()
+            .and_then(|h| h.as_object())
+            .map(|o| o.keys().cloned().collect())
+            .unwrap_or_default()
+    };
+    let on_robot_hops = hops(&mut on_robot);
+    for hop in [
+        "lidar.scan",
+        "costmap.points",
+        "fsm.grid",
+        "clmpc.path",
+        "bridge.cmd",
+    ] {
+        assert!(
+            on_robot_hops.iter().any(|h| h == hop),
+            "{hop}: {on_robot_hops:?}"
+        );
+    }
+    assert_eq!(hops(&mut on_offboard), Vec::<String>::new());
     assert_eq!(
         on_offboard, on_robot,
         "the offboard side prints the robot's result"
