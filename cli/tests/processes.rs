@@ -6,7 +6,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{default_graph, forkflow, json_line, pids_running, variant};
+use common::{default_graph, finish, forkflow, json_line, kill, pids_running, spawn_run, variant};
 
 const NODES: [&str; 8] = [
     "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety",
@@ -94,7 +94,7 @@ fn a_shared_process_fails_as_one_and_restarts_only_when_each_of_its_nodes_may() 
         ],
     );
     let path = df.to_string_lossy().into_owned();
-    let run = spawn(&path, &[]);
+    let run = spawn_run(&path, "2", &[]);
     let pid = wait_for(&["node", "lidar", "costmap", "--dataflow", &path]);
     std::thread::sleep(Duration::from_millis(1500));
     assert!(kill(pid));
@@ -112,7 +112,7 @@ fn a_shared_process_fails_as_one_and_restarts_only_when_each_of_its_nodes_may() 
     // The bridge in a process with the rest: no restart (the bridge's is `never`), the end.
     let (_, _, df) = default_graph("stackdies");
     let path = df.to_string_lossy().into_owned();
-    let run = spawn(&path, &["--process", "*=stack"]);
+    let run = spawn_run(&path, "2", &["--process", "*=stack"]);
     let mut words = vec!["node"];
     words.extend(NODES);
     words.extend(["--dataflow", &path]);
@@ -150,18 +150,6 @@ fn a_process_given_wrong_on_the_command_line_is_refused_before_anything_starts()
     }
 }
 
-/// `forkflow run FILE --speed 2 ARGS` in the background, its output kept.
-fn spawn(path: &str, args: &[&str]) -> std::process::Child {
-    std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .env("FORKFLOW_DEV_CA", common::dev_ca())
-        .args(["run", path, "--speed", "2"])
-        .args(args)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 /// The pid of the process whose command line holds `words`, once it runs.
 fn wait_for(words: &[&str]) -> u32 {
     let t0 = Instant::now();
@@ -175,20 +163,4 @@ fn wait_for(words: &[&str]) -> u32 {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-}
-
-fn kill(pid: u32) -> bool {
-    std::process::Command::new("kill")
-        .args(["-9", &pid.to_string()])
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
-fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
-    let o = run.wait_with_output().unwrap();
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{forkflow, json_line};
+use common::{finish, forkflow, json_line, spawn_run};
 
 /// Both graphs are the same robot (`forklift-1`), so they share its links: they run one after
 /// the other, in one test.
@@ -294,7 +294,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     let (_, _, df) = common::default_graph("nobridge");
     let path = df.to_string_lossy().into_owned();
     let t0 = std::time::Instant::now();
-    let run = spawn_run(&path, "2");
+    let run = spawn_run(&path, "2", &[]);
     let bridge = loop {
         assert!(
             t0.elapsed() < std::time::Duration::from_secs(30),
@@ -306,11 +306,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
         std::thread::sleep(std::time::Duration::from_millis(50));
     };
     std::thread::sleep(std::time::Duration::from_millis(500));
-    let killed = std::process::Command::new("kill")
-        .args(["-9", &bridge.to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    assert!(common::kill(bridge));
     let (code, out, err) = finish(run);
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
@@ -333,7 +329,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
 fn a_report_from_the_network_does_not_end_a_one_machine_run() {
     let (robot, endpoint, df) = common::default_graph("fakereport");
     let path = df.to_string_lossy().into_owned();
-    let run = spawn_run(&path, "5");
+    let run = spawn_run(&path, "5", &[]);
     // The router's access control refuses a report from any other certificate (the test
     // below); this one presents the machine's own, as a compromised process of the truck would.
     let session = common::session_as(
@@ -361,27 +357,6 @@ fn a_report_from_the_network_does_not_end_a_one_machine_run() {
     assert!(!err.contains("the run ended on another machine"), "{err}");
 }
 
-/// `forkflow run FILE --speed SPEED` in the background, its output kept.
-fn spawn_run(path: &str, speed: &str) -> std::process::Child {
-    std::process::Command::new(env!("CARGO_BIN_EXE_forkflow"))
-        .env("FORKFLOW_DEV_CA", common::dev_ca())
-        .args(["run", path, "--speed", speed])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-/// Waits for a [`spawn_run`] to end: its exit code, stdout and stderr.
-fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
-    let o = run.wait_with_output().unwrap();
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
-
 /// The router's access control, generated from the graph: a session with a certificate of the
 /// CA that is not the machine's — a watching tool's, or another forklift's — may read, but what
 /// it puts on the graph's keys (commands, a mission, a report) goes nowhere: a reader of those
@@ -395,7 +370,7 @@ fn the_router_refuses_what_a_foreign_certificate_puts_and_the_run_is_unaffected(
     use zenoh::Wait;
     let (robot, endpoint, df) = common::default_graph("acl");
     let path = df.to_string_lossy().into_owned();
-    let run = spawn_run(&path, "5");
+    let run = spawn_run(&path, "5", &[]);
     let session = |name: &str, role: Role| common::session_as(&endpoint, name, role);
     let reader = session("acl-reader", Role::Monitor);
     let link = |node: &str, output: &str| transport::LinkName::new(&robot, node, output).unwrap();

@@ -470,57 +470,49 @@ pub fn run_graph(df: &Dataflow, opts: &RunOptions) -> Result<RunEnd, String> {
                     id,
                     status,
                     restart,
-                } => match restart {
+                } => {
                     // A shared process's nodes fail, and restart, together.
-                    _ if let Some(p) =
-                        processes.iter().find(|p| p.name == id && p.is_shared(df)) =>
-                    {
-                        let ids: Vec<&str> = p.nodes.iter().map(|&n| df.node(n).id()).collect();
-                        let what = format!("process `{id}` (nodes {})", ids.join(", "));
-                        match restart {
-                            Some(n) => say(
-                                &err,
-                                &format!(
-                                    "{what} failed ({status}); restarting in {:.1} s (restart {n}) — the bridge's watchdog holds the forklift meanwhile",
-                                    sup.restart_delay().as_secs_f64()
-                                ),
+                    let shared = processes
+                        .iter()
+                        .find(|p| p.name == id && p.is_shared(df))
+                        .map(|p| {
+                            let ids: Vec<&str> = p.nodes.iter().map(|&n| df.node(n).id()).collect();
+                            format!("process `{id}` (nodes {})", ids.join(", "))
+                        });
+                    let what = shared.clone().unwrap_or_else(|| format!("node `{id}`"));
+                    match restart {
+                        Some(n) => say(
+                            &err,
+                            &format!(
+                                "{what} failed ({status}); restarting in {:.1} s (restart {n}) — the bridge's watchdog holds the forklift meanwhile",
+                                sup.restart_delay().as_secs_f64()
                             ),
-                            None if is_bridge(df, opts.machine, &id) => {
-                                let reason = format!(
-                                    "{what}, which runs the bridge, failed ({status}) and is not restarted: nothing drives the forklift"
-                                );
-                                finished = Some(bridge_lost(&session, df, &err, reason));
-                            }
-                            None => say(
-                                &err,
-                                &format!(
-                                    "{what} failed ({status}); not restarted (a process restarts only when each of its nodes may) — the bridge's watchdog keeps the forklift stopped"
-                                ),
-                            ),
+                        ),
+                        None if is_bridge(df, opts.machine, &id) => {
+                            // Nothing drives the forklift any more (and a simulated world is
+                            // gone): the run ends here, failed, saying why.
+                            let who = match &shared {
+                                Some(p) => format!("{p}, which runs the bridge,"),
+                                None => format!("the bridge `{id}`"),
+                            };
+                            let reason = format!(
+                                "{who} failed ({status}) and is not restarted: nothing drives the forklift"
+                            );
+                            finished = Some(bridge_lost(&session, df, &err, reason));
                         }
-                    }
-                    Some(n) => say(
-                        &err,
-                        &format!(
-                            "node `{id}` failed ({status}); restarting in {:.1} s (restart {n}) — the bridge's watchdog holds the forklift meanwhile",
-                            sup.restart_delay().as_secs_f64()
+                        None => say(
+                            &err,
+                            &format!(
+                                "{what} failed ({status}); not restarted{} — the bridge's watchdog keeps the forklift stopped",
+                                if shared.is_some() {
+                                    " (a process restarts only when each of its nodes may)"
+                                } else {
+                                    ""
+                                }
+                            ),
                         ),
-                    ),
-                    None if is_bridge(df, opts.machine, &id) => {
-                        // Nothing drives the forklift any more (and a simulated world is gone):
-                        // the run ends here, failed, saying why.
-                        let reason = format!(
-                            "the bridge `{id}` failed ({status}) and is not restarted: nothing drives the forklift"
-                        );
-                        finished = Some(bridge_lost(&session, df, &err, reason));
                     }
-                    None => say(
-                        &err,
-                        &format!(
-                            "node `{id}` failed ({status}); not restarted — the bridge's watchdog keeps the forklift stopped"
-                        ),
-                    ),
-                },
+                }
                 Event::Finished { id } => {
                     let path = opts.work_dir.join(format!("{id}.report.json"));
                     // Only a file the node wrote: a regular file of this user's (the work dir

@@ -85,6 +85,36 @@ pub fn default_graph(prefix: &str) -> (String, String, PathBuf) {
     (robot, endpoint, dataflow)
 }
 
+/// `forkflow run FILE --speed SPEED ARGS` in the background, its output kept.
+pub fn spawn_run(path: &str, speed: &str, args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_forkflow"))
+        .env("FORKFLOW_DEV_CA", dev_ca())
+        .args(["run", path, "--speed", speed])
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for a [`spawn_run`] to end: its exit code, stdout and stderr.
+pub fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
+    let o = run.wait_with_output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// `kill -9 PID`; whether it was sent.
+pub fn kill(pid: u32) -> bool {
+    Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
 /// A TCP port of 127.0.0.1 that was free a moment ago.
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
