@@ -4,9 +4,11 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::{default_graph, finish, forkflow, json_line, kill, pids_running, spawn_run, variant};
+use common::{
+    default_graph, finish, forkflow, json_line, kill, pids_running, spawn_run, variant, wait_for,
+};
 
 const NODES: [&str; 8] = [
     "bridge", "mission", "lidar", "costmap", "fsm", "planner", "clmpc", "safety",
@@ -147,20 +149,5 @@ fn a_process_given_wrong_on_the_command_line_is_refused_before_anything_starts()
         assert_eq!(code, 2, "{arg}: {out}{err}");
         assert!(err.contains(says), "{arg}: {err}");
         assert!(!err.contains("starting"), "{arg}: {err}");
-    }
-}
-
-/// The pid of the process whose command line holds `words`, once it runs.
-fn wait_for(words: &[&str]) -> u32 {
-    let t0 = Instant::now();
-    loop {
-        if let Some(&pid) = pids_running(words).first() {
-            return pid;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "{words:?} never started"
-        );
-        std::thread::sleep(Duration::from_millis(20));
     }
 }

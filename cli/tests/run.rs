@@ -295,16 +295,7 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     let path = df.to_string_lossy().into_owned();
     let t0 = std::time::Instant::now();
     let run = spawn_run(&path, "2", &[]);
-    let bridge = loop {
-        assert!(
-            t0.elapsed() < std::time::Duration::from_secs(30),
-            "the bridge never started"
-        );
-        if let Some(pid) = common::pids_running(&["node", "bridge", "--dataflow", &path]).first() {
-            break *pid;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    };
+    let bridge = common::wait_for(&["node", "bridge", "--dataflow", &path]);
     std::thread::sleep(std::time::Duration::from_millis(500));
     assert!(common::kill(bridge));
     let (code, out, err) = finish(run);

@@ -107,6 +107,21 @@ pub fn finish(run: std::process::Child) -> (Option<i32>, String, String) {
     )
 }
 
+/// The pid of the process whose command line holds `words`, once it runs (30 s at most).
+pub fn wait_for(words: &[&str]) -> u32 {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(&pid) = pids_running(words).first() {
+            return pid;
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "{words:?} never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// `kill -9 PID`; whether it was sent.
 pub fn kill(pid: u32) -> bool {
     Command::new("kill")
