@@ -27,6 +27,8 @@ struct ProcessRun {
     loop_p50_us: f64,
     loop_p99_us: f64,
     loops: u64,
+    /// Times the bridge's watchdog held the forklift (no fresh command in time).
+    watchdog_stops: u64,
 }
 
 /// Reads `forkflow run --json`'s line.
@@ -64,6 +66,7 @@ fn parse_run(out: &str) -> Option<ProcessRun> {
         loop_p50_us: l["p50_us"].as_f64()?,
         loop_p99_us: l["p99_us"].as_f64()?,
         loops: l["n"].as_u64().unwrap_or(0),
+        watchdog_stops: v["watchdog_stops"].as_array().map_or(0, |w| w.len() as u64),
     })
 }
 
@@ -155,6 +158,7 @@ struct Medians<'a> {
     loop_p50: f64,
     loop_p99: f64,
     loops: u64,
+    watchdog_stops: u64,
     ratio: f64,
 }
 
@@ -168,6 +172,7 @@ impl<'a> Medians<'a> {
                 .unwrap_or(0.0),
             loop_p99,
             loops: runs.iter().map(|r| r.loops).sum(),
+            watchdog_stops: runs.iter().map(|r| r.watchdog_stops).sum(),
             ratio: if inproc.tick_p99_us > 0.0 {
                 loop_p99 / inproc.tick_p99_us
             } else {
@@ -247,6 +252,7 @@ fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: 
                 "loop_p50_us": m.loop_p50,
                 "loop_p99_us": m.loop_p99,
                 "loops": m.loops,
+                "watchdog_stops": m.watchdog_stops,
                 "runtime_ratio_p99": m.ratio,
                 "nodes": nodes,
             })
@@ -321,6 +327,10 @@ fn report(inproc: &Budget, modes: &[(&str, Vec<ProcessRun>)], speed: f64, json: 
         }
         println!("{}", line.trim_end_matches(" |"));
     }
+    println!(
+        "watchdog stops (all runs): {} {}, {} {}",
+        ms[0].0, ms[0].1.watchdog_stops, ms[1].0, ms[1].1.watchdog_stops
+    );
     let verdict = |ok: bool| if ok { "met" } else { "not met" };
     for (name, m) in &ms {
         println!(

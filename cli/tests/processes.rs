@@ -151,3 +151,47 @@ fn a_process_given_wrong_on_the_command_line_is_refused_before_anything_starts()
         assert!(!err.contains("starting"), "{arg}: {err}");
     }
 }
+
+/// `forkflow bench loop` runs the graph in process, as a process per node and as one process,
+/// and gives each layout's loop, nodes and hops (a smoke run: one round, fast).
+#[test]
+fn bench_loop_puts_a_process_per_node_beside_one_process_with_every_node_and_hop() {
+    let (_, _, df) = default_graph("benchloop");
+    let path = df.to_string_lossy().into_owned();
+    let (code, out, err) = forkflow(&[
+        "bench",
+        "loop",
+        "--dataflow",
+        &path,
+        "--speed",
+        "20",
+        "--rounds",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    let v = json_line(&out);
+    assert_eq!(v["rounds"], 1, "{v}");
+    for mode in [&v, &v["one_process"]] {
+        assert!(mode["loops"].as_u64().unwrap() > 100, "{mode}");
+        let (p50, p99) = (
+            mode["loop_p50_us"].as_f64().unwrap(),
+            mode["loop_p99_us"].as_f64().unwrap(),
+        );
+        assert!(0.0 < p50 && p50 <= p99, "{mode}");
+        assert!(mode["watchdog_stops"].as_u64().is_some(), "{mode}");
+        let nodes = mode["nodes"].as_array().unwrap();
+        let ids: Vec<&str> = nodes.iter().filter_map(|n| n["id"].as_str()).collect();
+        for id in NODES {
+            assert!(ids.contains(&id), "{id} missing: {mode}");
+        }
+        assert!(
+            nodes
+                .iter()
+                .all(|n| n["processes_p50_us"].as_f64().is_some()),
+            "{mode}"
+        );
+        assert_eq!(mode["hops"]["fsm.grid"]["from"], "costmap/grid", "{mode}");
+        assert_eq!(mode["hops"]["bridge.cmd"]["from"], "safety/cmd", "{mode}");
+    }
+}
