@@ -766,13 +766,15 @@ fn check(path: &Path, json: bool, acl: bool) -> u8 {
     exit::OK
 }
 
-/// The validated graph as JSON: robot, machines, nodes (with outputs) and links.
+/// The validated graph as JSON: robot, machines, nodes (with outputs and the process each runs
+/// in) and links.
 pub fn graph_json(df: &Dataflow) -> serde_json::Value {
     let nodes: Vec<serde_json::Value> = df
         .order()
         .iter()
         .map(|&i| {
             let n = df.node(i);
+            let process = df.process_of(i).name;
             let (kind, what) = match &n.kind {
                 flow::NodeKind::Operator(o) => ("operator", o.clone()),
                 flow::NodeKind::Executable { path, .. } => ("executable", path.clone()),
@@ -781,6 +783,7 @@ pub fn graph_json(df: &Dataflow) -> serde_json::Value {
                 "id": n.id(),
                 kind: what,
                 "machine": df.machines()[n.machine.0].name,
+                "process": process,
                 "outputs": n.outputs.iter().map(|o| serde_json::json!({"name": o.name, "type": o.kind.name()})).collect::<Vec<_>>(),
             })
         })

@@ -54,6 +54,24 @@ fn check_json_names_every_node_and_link() {
     );
     // The 24 of the stack, the safety layer's 5 inputs and its status to the bridge.
     assert_eq!(v["links"].as_array().unwrap().len(), 30);
+    // A process per node here; the truck's graph runs its stack in one.
+    for n in v["nodes"].as_array().unwrap() {
+        assert_eq!(n["process"], n["id"], "{n}");
+    }
+    let (code, out, _) = forkflow(&["check", "--json", "dataflows/truck.yml"]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let process = |id: &str| {
+        v["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["id"] == id)
+            .map(|n| n["process"].clone())
+    };
+    assert_eq!(process("costmap"), Some("stack".into()));
+    assert_eq!(process("clmpc"), Some("stack".into()));
+    assert_eq!(process("safety"), Some("safety".into()));
 }
 
 /// Position (line, column) of `value` on the `nth` line (from 0) of `fixture` that contains
