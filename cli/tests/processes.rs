@@ -7,7 +7,7 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    default_graph, finish, forkflow, json_line, kill, pids_running, spawn_run, variant, wait_for,
+    default_graph, forkflow, json_line, kill_mid_run, pids_running, spawn_run, variant, wait_for,
 };
 
 const NODES: [&str; 8] = [
@@ -97,10 +97,11 @@ fn a_shared_process_fails_as_one_and_restarts_only_when_each_of_its_nodes_may() 
     );
     let path = df.to_string_lossy().into_owned();
     let run = spawn_run(&path, "2", &[]);
-    let pid = wait_for(&["node", "lidar", "costmap", "--dataflow", &path]);
-    std::thread::sleep(Duration::from_millis(1500));
-    assert!(kill(pid));
-    let (code, out, err) = finish(run);
+    let (code, out, err) = kill_mid_run(
+        run,
+        &["node", "lidar", "costmap", "--dataflow", &path],
+        Duration::from_millis(1500),
+    );
     assert_eq!(code, Some(0), "{out}{err}");
     assert!(
         err.contains(
@@ -118,14 +119,15 @@ fn a_shared_process_fails_as_one_and_restarts_only_when_each_of_its_nodes_may() 
     let mut words = vec!["node"];
     words.extend(NODES);
     words.extend(["--dataflow", &path]);
-    let pid = wait_for(&words);
+    wait_for(&words);
     // One process runs them all: no node has one of its own.
     for id in NODES {
-        assert!(pids_running(&["node", id, "--dataflow", &path]).is_empty() || id == "bridge");
+        assert!(
+            pids_running(&["node", id, "--dataflow", &path]).is_empty(),
+            "{id}"
+        );
     }
-    std::thread::sleep(Duration::from_millis(500));
-    assert!(kill(pid));
-    let (code, out, err) = finish(run);
+    let (code, out, err) = kill_mid_run(run, &words, Duration::from_millis(500));
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
         out.contains(

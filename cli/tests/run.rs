@@ -295,10 +295,11 @@ fn a_bridge_that_fails_and_is_not_restarted_ends_the_run_saying_why() {
     let path = df.to_string_lossy().into_owned();
     let t0 = std::time::Instant::now();
     let run = spawn_run(&path, "2", &[]);
-    let bridge = common::wait_for(&["node", "bridge", "--dataflow", &path]);
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    assert!(common::kill(bridge));
-    let (code, out, err) = finish(run);
+    let (code, out, err) = common::kill_mid_run(
+        run,
+        &["node", "bridge", "--dataflow", &path],
+        std::time::Duration::from_millis(500),
+    );
     assert_eq!(code, Some(1), "{out}{err}");
     assert!(
         out.contains(

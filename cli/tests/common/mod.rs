@@ -122,6 +122,19 @@ pub fn wait_for(words: &[&str]) -> u32 {
     }
 }
 
+/// Kills (`-9`) the process whose command line holds `words` once it has run for `after`, then
+/// waits for `run` to end: its exit code, stdout and stderr.
+pub fn kill_mid_run(
+    run: std::process::Child,
+    words: &[&str],
+    after: std::time::Duration,
+) -> (Option<i32>, String, String) {
+    let pid = wait_for(words);
+    std::thread::sleep(after);
+    assert!(kill(pid), "{words:?} could not be killed");
+    finish(run)
+}
+
 /// `kill -9 PID`; whether it was sent.
 pub fn kill(pid: u32) -> bool {
     Command::new("kill")
