@@ -63,12 +63,7 @@ fn the_default_graph_in_one_process_completes_the_scenario_each_node_measured_an
         "{run}"
     );
     // Each node traced what its operator got: the replay in process gives the same outputs.
-    let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
-    assert_eq!(code, 0, "{out}{err}");
-    let r = json_line(&out);
-    let n = r["recorded"].as_u64().unwrap();
-    assert!(n > 400, "{r}");
-    assert_eq!(r["identical"], n, "{r}");
+    common::assert_replays_identically(&rec_s, 400);
     let _ = std::fs::remove_file(&rec);
 }
 

@@ -180,13 +180,7 @@ fn a_simulated_run_recorded_as_mcap_replays_bit_for_bit_and_bad_files_are_refuse
     ]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(json_line(&out)["success"], true);
-    let (code, out, err) = forkflow(&["replay", &rec_s, "--json"]);
-    assert_eq!(code, 0, "{out}{err}");
-    let r = json_line(&out);
-    let n = r["recorded"].as_u64().unwrap();
-    assert!(n > 400, "{r}");
-    assert_eq!(r["identical"], n, "{r}");
-    assert_eq!(r["first_difference"], serde_json::Value::Null, "{r}");
+    common::assert_replays_identically(&rec_s, 400);
     // Into a graph with an active node (the fleet link opens a zenoh session): refused, exit 2,
     // nothing built, unless asked for.
     let (code, out, err) = forkflow(&["replay", &rec_s, "--dataflow", "dataflows/fleet_robot.yml"]);

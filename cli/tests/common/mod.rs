@@ -85,6 +85,19 @@ pub fn default_graph(prefix: &str) -> (String, String, PathBuf) {
     (robot, endpoint, dataflow)
 }
 
+/// `forkflow replay RECORDING --json` gives every recorded output again, byte for byte (more
+/// than `at_least` of them); its report.
+pub fn assert_replays_identically(recording: &str, at_least: u64) -> serde_json::Value {
+    let (code, out, err) = forkflow(&["replay", recording, "--json"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let r = json_line(&out);
+    let n = r["recorded"].as_u64().unwrap();
+    assert!(n > at_least, "{r}");
+    assert_eq!(r["identical"], n, "{r}");
+    assert_eq!(r["first_difference"], serde_json::Value::Null, "{r}");
+    r
+}
+
 /// `forkflow run FILE --speed SPEED ARGS` in the background, its output kept.
 pub fn spawn_run(path: &str, speed: &str, args: &[&str]) -> std::process::Child {
     Command::new(env!("CARGO_BIN_EXE_forkflow"))
