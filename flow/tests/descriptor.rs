@@ -525,6 +525,21 @@ fn nodes_that_name_one_process_share_it_and_the_rest_have_their_own() {
     assert_eq!(procs[0].restart(&df), Restart::OnFailure { max: 1 });
     assert_eq!(procs[1].restart(&df), Restart::Never);
     assert_eq!(df.process_of(df.find("double").unwrap()).name, "pipe");
+    // Drawn inside their machine, inside their process; the others beside it.
+    let m = df.to_mermaid();
+    let inside = "    subgraph p_local_pipe[\"process: pipe\"]\n      src[\"src<br/><small>source</small>\"]\n      double[\"double<br/><small>scale</small>\"]\n    end\n";
+    assert!(m.contains(inside), "{m}");
+    assert!(
+        m.contains("\n    sum[\"sum<br/><small>sink</small>\"]\n"),
+        "{m}"
+    );
+    assert!(m.contains("src -->|\"odom: odometry\"| double"), "{m}");
+    assert!(
+        df.summary()
+            .contains("processes on local: 2 (1 shared: pipe [src, double]"),
+        "{}",
+        df.summary()
+    );
     let never = text.replacen("    restart: on-failure\n", "", 1);
     let df = load(&never).unwrap();
     assert_eq!(

@@ -3,7 +3,22 @@
 use super::{Dataflow, NodeKind};
 
 impl Dataflow {
-    /// The graph as a Mermaid flowchart (one subgraph per machine; delayed links dotted).
+    /// One node's box in a Mermaid chart: its id over its operator or program.
+    fn mermaid_box(&self, prefix: &str, n: &super::Node, indent: &str) -> String {
+        let what = match &n.kind {
+            NodeKind::Operator(o) => o.clone(),
+            NodeKind::Executable { path, .. } => format!("exec {path}"),
+        };
+        format!(
+            "{indent}{}[\"{}<br/><small>{}</small>\"]\n",
+            Self::mermaid_node(prefix, &n.id),
+            n.id,
+            what
+        )
+    }
+
+    /// The graph as a Mermaid flowchart (one subgraph per machine, and in it one per shared
+    /// process; delayed links dotted).
     pub fn to_mermaid(&self) -> String {
         String::from("flowchart LR\n") + &self.mermaid_body("")
     }
@@ -28,17 +43,23 @@ impl Dataflow {
                 "  subgraph {}[\"{title}\"]\n",
                 mermaid_id(&format!("{prefix}m_{}", m.name)),
             );
+            // Nodes that share a process are drawn inside it.
+            let procs = self.processes_on(super::MachineIndex(mi));
             for n in self.nodes.iter().filter(|n| n.machine.0 == mi) {
-                let what = match &n.kind {
-                    NodeKind::Operator(o) => o.clone(),
-                    NodeKind::Executable { path, .. } => format!("exec {path}"),
-                };
+                if n.process.is_none() {
+                    s += &self.mermaid_box(prefix, n, "    ");
+                }
+            }
+            for p in procs.iter().filter(|p| p.is_shared(self)) {
                 s += &format!(
-                    "    {}[\"{}<br/><small>{}</small>\"]\n",
-                    Self::mermaid_node(prefix, &n.id),
-                    n.id,
-                    what
+                    "    subgraph {}[\"process: {}\"]\n",
+                    mermaid_id(&format!("{prefix}p_{}_{}", m.name, p.name)),
+                    p.name
                 );
+                for &i in &p.nodes {
+                    s += &self.mermaid_box(prefix, &self.nodes[i.0], "      ");
+                }
+                s += "    end\n";
             }
             s += "  end\n";
         }
