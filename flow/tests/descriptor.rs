@@ -568,13 +568,15 @@ fn a_process_name_that_cannot_be_one_is_refused_where_it_is_written() {
         m.contains("an external program runs as a process of its own"),
         "{m}"
     );
+    // A process is a machine's: one name on two machines is one process on each.
     let two = "machines:\n  - name: a\n  - name: b\nnodes:\n  - id: x\n    operator: source\n    machine: a\n    process: p\n  - id: y\n    operator: source\n    machine: b\n    process: p\n";
-    let (l, c, m) = refusal(two);
-    assert_eq!((l, c), (12, 14));
-    assert!(
-        m.contains("process `p` runs node `x` on machine `a`; a process runs on one machine"),
-        "{m}"
-    );
+    let df = load(two).unwrap();
+    for m in [0, 1] {
+        let procs = df.processes_on(flow::MachineIndex(m));
+        assert_eq!(procs.len(), 1);
+        assert_eq!((procs[0].name.as_str(), procs[0].nodes.len()), ("p", 1));
+        assert!(procs[0].is_shared(&df));
+    }
 }
 
 #[test]

@@ -285,11 +285,11 @@ impl Process {
 }
 
 /// What is wrong with the nodes' `process:` names: (node, message) for each refusal. A shared
-/// process holds built-in operators of one machine, and its name is no other node's id (a
-/// process is named like the node it runs when it runs one).
-fn process_errors(nodes: &[Node], machines: &[Machine]) -> Vec<(usize, String)> {
+/// process holds built-in operators, and its name is no other node's id (a process is named like
+/// the node it runs when it runs one). A process is a machine's: nodes of two machines that name
+/// the same one run in one process on each.
+fn process_errors(nodes: &[Node]) -> Vec<(usize, String)> {
     let mut errors = Vec::new();
-    let mut first: std::collections::HashMap<&str, usize> = Default::default();
     for (i, n) in nodes.iter().enumerate() {
         let Some(p) = n.process.as_deref() else {
             continue;
@@ -322,20 +322,6 @@ fn process_errors(nodes: &[Node], machines: &[Machine]) -> Vec<(usize, String)> 
                     other.id
                 ),
             ));
-            continue;
-        }
-        match first.get(p) {
-            Some(&f) if nodes[f].machine != n.machine => errors.push((
-                i,
-                format!(
-                    "node `{}`: process `{p}` runs node `{}` on machine `{}`; a process runs on one machine",
-                    n.id, nodes[f].id, machines[nodes[f].machine.0].name
-                ),
-            )),
-            Some(_) => {}
-            None => {
-                first.insert(p, i);
-            }
         }
     }
     errors
@@ -473,7 +459,7 @@ impl Dataflow {
                 }
             }
         }
-        if let Some((_, msg)) = process_errors(&next.nodes, &next.machines)
+        if let Some((_, msg)) = process_errors(&next.nodes)
             .into_iter()
             .next()
         {

@@ -253,7 +253,7 @@ impl Validator<'_> {
             nodes[i].inputs = inputs;
         }
 
-        for (i, msg) in super::process_errors(&nodes, &machines) {
+        for (i, msg) in super::process_errors(&nodes) {
             let loc = raw_nodes[i]
                 .process
                 .as_ref()
