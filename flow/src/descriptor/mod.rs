@@ -459,10 +459,7 @@ impl Dataflow {
                 }
             }
         }
-        if let Some((_, msg)) = process_errors(&next.nodes)
-            .into_iter()
-            .next()
-        {
+        if let Some((_, msg)) = process_errors(&next.nodes).into_iter().next() {
             return Err(format!("--process: {msg}"));
         }
         if !o.listen.is_empty() || !o.connect.is_empty() {
