@@ -355,12 +355,50 @@ impl Split {
     }
 
     fn start(&self, machine: &str, speed: f64) -> Run {
+        self.start_with(machine, speed, &[])
+    }
+
+    /// [`Split::start`] with `more` arguments.
+    fn start_with(&self, machine: &str, speed: f64, more: &[&str]) -> Run {
         let ns = self.hosts.as_ref().map(|h| match machine {
             "robot" => h.names[0].as_str(),
             _ => h.names[1].as_str(),
         });
-        Run::start(&self.dataflow, machine, speed, ns)
+        Run::start_with(&self.dataflow, machine, speed, ns, more)
     }
+}
+
+/// A process is a machine's: `--process '*=stack'` on both machines of the split graph runs one
+/// process on each, the links between them over zenoh in that process's one wait.
+#[test]
+fn the_split_graph_with_one_process_per_machine_reaches_the_goal_on_both() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
+    let split = Split::new(&format!("splitone-{}", std::process::id()));
+    let one = ["--process", "*=stack"];
+    let robot = split.start_with("robot", 5.0, &one);
+    let offboard = split.start_with("offboard", 5.0, &one);
+    let (code, out, robot_err) = robot.finish(Duration::from_secs(90));
+    let mut on_robot = assert_clean_success("robot", code, &out, &robot_err);
+    assert!(
+        robot_err.contains("starting 7 node(s) on machine `robot` in 1 process(es)"),
+        "{robot_err}"
+    );
+    let (code, out, err) = offboard.finish(Duration::from_secs(30));
+    let mut on_offboard = assert_clean_success("offboard", code, &out, &err);
+    assert!(
+        err.contains("starting 2 node(s) on machine `offboard` in 1 process(es)"),
+        "{err}"
+    );
+    for r in [&mut on_robot, &mut on_offboard] {
+        let o = r.as_object_mut().unwrap();
+        o.remove("compute_us");
+        o.remove("hop_us");
+    }
+    assert_eq!(
+        on_offboard, on_robot,
+        "the offboard side prints the robot's result"
+    );
+    drop(split);
 }
 
 fn assert_clean_success(who: &str, code: i32, out: &str, err: &str) -> serde_json::Value {
