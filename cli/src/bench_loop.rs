@@ -164,12 +164,11 @@ struct Medians<'a> {
 
 impl<'a> Medians<'a> {
     fn of(runs: &'a [ProcessRun], inproc: &Budget) -> Self {
-        let loop_p99 =
-            median(&runs.iter().map(|r| r.loop_p99_us).collect::<Vec<_>>()).unwrap_or(0.0);
+        let over = |f: fn(&ProcessRun) -> f64| median_over(runs, |r| Some(f(r))).unwrap_or(0.0);
+        let loop_p99 = over(|r| r.loop_p99_us);
         Self {
             runs,
-            loop_p50: median(&runs.iter().map(|r| r.loop_p50_us).collect::<Vec<_>>())
-                .unwrap_or(0.0),
+            loop_p50: over(|r| r.loop_p50_us),
             loop_p99,
             loops: runs.iter().map(|r| r.loops).sum(),
             watchdog_stops: runs.iter().map(|r| r.watchdog_stops).sum(),
@@ -184,25 +183,20 @@ impl<'a> Medians<'a> {
     /// Hop `to`'s (p50, p99): the medians over the runs.
     fn hop(&self, to: &str) -> (Option<f64>, Option<f64>) {
         let of = |pick: fn(&(String, String, f64, f64)) -> f64| {
-            let xs: Vec<f64> = self
-                .runs
-                .iter()
-                .filter_map(|r| r.hops.iter().find(|h| h.0 == to).map(pick))
-                .collect();
-            median(&xs)
+            median_over(self.runs, |r| r.hops.iter().find(|h| h.0 == to).map(pick))
         };
         (of(|h| h.2), of(|h| h.3))
     }
 
     /// Node `id`'s figure (`pick`: p50 or p99) as processes: the median over the runs.
     fn node(&self, id: &str, pick: fn(&(String, f64, f64)) -> f64) -> Option<f64> {
-        let xs: Vec<f64> = self
-            .runs
-            .iter()
-            .filter_map(|r| r.nodes.iter().find(|n| n.0 == id).map(pick))
-            .collect();
-        median(&xs)
+        median_over(self.runs, |r| r.nodes.iter().find(|n| n.0 == id).map(pick))
     }
+}
+
+/// The median of `f` over the runs that have it.
+fn median_over(runs: &[ProcessRun], f: impl Fn(&ProcessRun) -> Option<f64>) -> Option<f64> {
+    median(&runs.iter().filter_map(f).collect::<Vec<_>>())
 }
 
 /// Every hop a mode's runs measured: ("<node>.<input>", "<node>/<output>"), by name.

@@ -722,6 +722,24 @@ fn deliver_ready(
     Ok(())
 }
 
+/// Delivers what sends on this thread left in `drain`, and what those deliveries send in turn,
+/// breadth first (a node gets every input of a round before the next round), until nothing is
+/// left; `ready` is scratch.
+fn drain_all(
+    members: &mut [Member],
+    ios: &[NodeIo],
+    entries: &[(usize, usize)],
+    ready: &mut Vec<usize>,
+    drain: &mut Vec<usize>,
+) -> Result<(), NodeError> {
+    while !drain.is_empty() {
+        std::mem::swap(ready, drain);
+        drain.clear();
+        deliver_ready(members, ios, entries, ready, drain)?;
+    }
+    Ok(())
+}
+
 /// The process's loop: what arrives goes to its node's operator as it comes, each node's tick
 /// every period, each node's health once a second; until an operator ends the run (returned
 /// with its node) or `stop` is set. Above real time a tick the operator holds
@@ -744,13 +762,6 @@ fn drive(
     // Inputs of this thread's nodes that a send here filled without waking anyone.
     let mut drain: Vec<usize> = Vec::new();
     while !stop.load(Ordering::Relaxed) {
-        if !drain.is_empty() {
-            // Drained before anything else is waited for: the rest of the tick's chain.
-            std::mem::swap(&mut ready, &mut drain);
-            drain.clear();
-            deliver_ready(members, ios, entries, &ready, &mut drain)?;
-            continue;
-        }
         let due = members
             .iter()
             .map(|m| m.held_until.unwrap_or(m.next_tick))
@@ -767,6 +778,7 @@ fn drive(
         })
         .map_err(|e| ios[0].link_err(e))?;
         deliver_ready(members, ios, entries, &ready, &mut drain)?;
+        drain_all(members, ios, entries, &mut ready, &mut drain)?;
         for k in 0..members.len() {
             let (m, io) = (&mut members[k], &ios[k]);
             let now = Instant::now();
@@ -807,11 +819,7 @@ fn drive(
             }
             // What the tick sent to this thread's nodes goes through them before the next
             // node's tick: the chain it starts (the bridge's scan to the command) is the loop.
-            while !drain.is_empty() {
-                std::mem::swap(&mut ready, &mut drain);
-                drain.clear();
-                deliver_ready(members, ios, entries, &ready, &mut drain)?;
-            }
+            drain_all(members, ios, entries, &mut ready, &mut drain)?;
         }
     }
     Ok((NodeExit::Stopped, None))
