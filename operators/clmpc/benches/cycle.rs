@@ -16,8 +16,8 @@
 mod common;
 
 use clmpc::{
-    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Corridor, Formulation, Pose, QpBackend,
-    ReferencePath, Status, Strategy,
+    BandedIpm, ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Corridor, Formulation, Pose,
+    QpBackend, ReferencePath, Status, Strategy,
 };
 use common::{CORRIDOR, input, manoeuvre, params};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -75,6 +75,14 @@ fn cycle(c: &mut Criterion) {
     let rebuild = || ClarabelBackend::new(Strategy::Rebuild);
     let sparse = Formulation::Sparse;
     let condensed = Formulation::Condensed;
+    bench_backend(
+        c,
+        "sparse/banded_ipm",
+        sparse,
+        BandedIpm::default,
+        &path,
+        &poses,
+    );
     bench_backend(c, "sparse/clarabel_update", sparse, update, &path, &poses);
     // The baseline: Clarabel's own default, iterative refinement of every KKT solve.
     let refined = || ClarabelBackend::with_refinement(Strategy::UpdateInPlace, true);

@@ -2,39 +2,67 @@
 //! cycle at n = 20 over the 240 states of the lateral-offset manoeuvre, each contender in turn
 //! for a whole manoeuvre, round after round (the first contender of a round rotates), so a
 //! machine whose speed drifts during the run slows every contender alike. Prints each one's
-//! per-cycle median and p99, its mean QP iterations, and its median over the tracker's
-//! (Clarabel at 1e-8 without iterative refinement).
+//! per-cycle median and p99, its mean QP iterations, and its median over Clarabel's at 1e-8
+//! (without iterative refinement, the tracker's fallback). The tracker's own solver is the
+//! banded interior-point method (`BandedIpm`, Clarabel behind it), at the same tolerance.
 //!
 //! `cargo bench -p clmpc --bench peers` (Clarabel only); `--features osqp` adds OSQP (needs
-//! cmake). `PEERS_ROUNDS` sets the rounds (default 30).
+//! cmake). `PEERS_ROUNDS` sets the rounds (default 30); `PEERS_ONLY=TEXT` keeps the contenders
+//! whose name contains it (for a profiler).
 
 mod common;
 
 use std::hint::black_box;
 use std::time::Instant;
 
+use clmpc::backend::{Changed, QpView};
 use clmpc::{
-    ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Pose, QpBackend, ReferencePath, Status,
-    Strategy,
+    BandedIpm, ClarabelBackend, Clmpc, ClmpcInput, ClmpcParams, Pose, QpBackend, QpStatus,
+    ReferencePath, Status, Strategy,
 };
 use common::{CORRIDOR, input, manoeuvre, params};
 
-/// One contender: a name and a cycle that returns its QP iterations.
-type Cycle<'a> = Box<dyn FnMut(Pose) -> u32 + 'a>;
+/// One contender: a cycle that returns its QP iterations and the time spent in the solver (µs).
+type Cycle<'a> = Box<dyn FnMut(Pose) -> (u32, f64) + 'a>;
+
+/// A backend that times its solves.
+struct Timed<B> {
+    inner: B,
+    last_us: f64,
+}
+
+impl<B: QpBackend> QpBackend for Timed<B> {
+    fn solve(&mut self, qp: QpView<'_>, changed: Changed) -> QpStatus {
+        let t = Instant::now();
+        let status = self.inner.solve(qp, changed);
+        self.last_us = t.elapsed().as_secs_f64() * 1e6;
+        status
+    }
+    fn solution(&self) -> &[f64] {
+        self.inner.solution()
+    }
+    fn iterations(&self) -> u32 {
+        self.inner.iterations()
+    }
+}
 
 fn contender<'a, B: QpBackend + 'a>(
     path: &'a ReferencePath,
     p: ClmpcParams,
     backend: B,
 ) -> Cycle<'a> {
-    let mut mpc = Clmpc::with_backend(p, backend).expect("the benchmark's parameters are valid");
+    let timed = Timed {
+        inner: backend,
+        last_us: 0.0,
+    };
+    let mut mpc = Clmpc::with_backend(p, timed).expect("the benchmark's parameters are valid");
     Box::new(move |pose| {
         let out = mpc.step(&ClmpcInput {
             pose,
             ..input(path, CORRIDOR)
         });
         assert_eq!(out.status, Status::Solved);
-        black_box(out.qp_iterations)
+        black_box((out.qp_iterations, mpc.backend().last_us))
     })
 }
 
@@ -56,8 +84,20 @@ fn main() {
     #[allow(unused_mut)]
     let mut contenders: Vec<(&str, Cycle<'_>)> = vec![
         (
-            "clarabel 1e-8 (the tracker's)",
+            "clarabel 1e-8",
             contender(&path, sparse, ClarabelBackend::new(update)),
+        ),
+        (
+            "banded IPM 1e-8 (the tracker's)",
+            contender(&path, sparse, BandedIpm::default()),
+        ),
+        (
+            "banded IPM 1e-8, refinement",
+            contender(&path, sparse, BandedIpm::default().with_refinement(true)),
+        ),
+        (
+            "banded IPM 1e-5",
+            contender(&path, sparse, BandedIpm::default().with_tolerance(1e-5)),
         ),
         (
             "clarabel 1e-8, iterative refinement",
@@ -104,9 +144,13 @@ fn main() {
             contender(&path, sparse, OsqpBackend::with_tolerance(1e-8)),
         ));
     }
+    if let Ok(only) = std::env::var("PEERS_ONLY") {
+        contenders.retain(|(name, _)| name.contains(only.as_str()));
+    }
     let k = contenders.len();
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); k];
     let mut iterations = vec![0u64; k];
+    let mut solver_us: Vec<Vec<f64>> = vec![Vec::new(); k];
     // One untimed manoeuvre each: first builds, caches.
     for (_, cycle) in contenders.iter_mut() {
         for &pose in &poses {
@@ -119,9 +163,10 @@ fn main() {
             let cycle = &mut contenders[c].1;
             for &pose in &poses {
                 let t = Instant::now();
-                let it = cycle(pose);
+                let (it, qp_us) = cycle(pose);
                 times[c].push(t.elapsed().as_secs_f64() * 1e6);
                 iterations[c] += u64::from(it);
+                solver_us[c].push(qp_us);
             }
         }
     }
@@ -130,20 +175,23 @@ fn main() {
         poses.len()
     );
     println!(
-        "{:<34} {:>10} {:>10} {:>11} {:>9}",
-        "solver", "p50 µs", "p99 µs", "iterations", "p50 ratio"
+        "{:<34} {:>10} {:>10} {:>13} {:>11} {:>9}",
+        "solver", "p50 µs", "p99 µs", "in solver µs", "iterations", "p50 ratio"
     );
     let mut medians = Vec::new();
-    for t in times.iter_mut() {
+    for t in times.iter_mut().chain(solver_us.iter_mut()) {
         t.sort_by(f64::total_cmp);
+    }
+    for t in &times {
         medians.push(quantile(t, 0.5));
     }
     for (c, (name, _)) in contenders.iter().enumerate() {
         println!(
-            "{:<34} {:>10.1} {:>10.1} {:>11.1} {:>8.2}x",
+            "{:<34} {:>10.1} {:>10.1} {:>13.1} {:>11.1} {:>8.2}x",
             name,
             medians[c],
             quantile(&times[c], 0.99),
+            quantile(&solver_us[c], 0.5),
             iterations[c] as f64 / times[c].len() as f64,
             medians[c] / medians[0]
         );

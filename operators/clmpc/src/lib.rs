@@ -3,7 +3,8 @@
 //! The controller of the paper's section 3: a linear spatial model of the lateral and heading
 //! errors (eq. 3), a quadratic cost in the predicted errors and the curvature commands, and the
 //! four footprint corners kept inside the corridor tolerances at every predicted step (eq. 4–5).
-//! The QP is solved with Clarabel. The output is the curvature `u₀` (yaw per metre travelled),
+//! The QP is solved by an interior-point method on its banded KKT system ([`BandedIpm`]), with
+//! Clarabel deciding every QP that method does not solve (infeasible ones above all). The output is the curvature `u₀` (yaw per metre travelled),
 //! turned into `ω = u₀·|v|` with a speed from a separate law (curvature, cost ahead, end of path,
 //! acceleration ramp).
 //!
@@ -59,7 +60,7 @@ mod qp_sparse;
 mod speed;
 pub mod tracker;
 
-pub use backend::{ClarabelBackend, QpBackend, QpStatus, Strategy};
+pub use backend::{BandedIpm, ClarabelBackend, QpBackend, QpStatus, Strategy};
 pub use corridor::{Corridor, FreeSpace, Tolerances};
 pub use footprint::{Arms, Corners, FootprintCorners};
 pub use forklift::Footprint;
@@ -227,7 +228,7 @@ impl ClmpcOutput {
 
 /// The controller: the QP built once, updated each cycle, and the little state the speed
 /// ramp and the rate term need.
-pub struct Clmpc<B: QpBackend = ClarabelBackend> {
+pub struct Clmpc<B: QpBackend = BandedIpm> {
     params: ClmpcParams,
     footprint: Footprint,
     qp: Qp,
@@ -252,10 +253,11 @@ impl<B: QpBackend> std::fmt::Debug for Clmpc<B> {
     }
 }
 
-impl Clmpc<ClarabelBackend> {
-    /// A controller with the Clarabel backend, updating the QP in place.
+impl Clmpc<BandedIpm> {
+    /// A controller with the default backend: the interior-point method on the banded KKT
+    /// system, Clarabel (updated in place) for every QP it does not solve itself.
     pub fn new(params: ClmpcParams) -> Result<Self, ClmpcError> {
-        Self::with_backend(params, ClarabelBackend::default())
+        Self::with_backend(params, BandedIpm::default())
     }
 }
 

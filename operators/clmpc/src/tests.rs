@@ -113,7 +113,7 @@ fn corner_constraints_hold_at_every_predicted_step_of_solved_qps() {
 #[test]
 fn update_in_place_and_rebuild_give_the_same_solution() {
     let path = straight();
-    let mut a = Clmpc::new(ClmpcParams::default()).unwrap();
+    let mut a = Clmpc::with_backend(ClmpcParams::default(), ClarabelBackend::default()).unwrap();
     let mut b = Clmpc::with_backend(
         ClmpcParams::default(),
         ClarabelBackend::new(Strategy::Rebuild),
@@ -283,4 +283,112 @@ fn osqp_peer_agrees_with_clarabel() {
             }
         }
     }
+}
+
+#[test]
+fn the_banded_method_agrees_with_clarabel_and_hands_it_what_it_cannot_solve() {
+    // Curved path, free-space corridor with a bollard, both formulations and directions, from
+    // inside the corridor to poses whose horizon is infeasible.
+    let path = ReferencePath::new(&[(0.0, 0.0), (3.0, 0.0), (6.0, 1.0), (12.0, 1.0)]).unwrap();
+    let gap = |from: (f64, f64), dir: (f64, f64), max_m: f64| -> f64 {
+        let mut d = 0.0;
+        while d < max_m {
+            let (x, y) = (from.0 + d * dir.0, from.1 + d * dir.1);
+            if !(-1.2..2.0).contains(&y) || ((4.0..4.4).contains(&x) && y < -0.1) {
+                return d;
+            }
+            d += 0.01;
+        }
+        max_m
+    };
+    let narrow = Corridor::Constant {
+        left_m: 0.45,
+        right_m: 0.45,
+    };
+    let (mut solved, mut infeasible, mut missed) = (0, 0, 0);
+    let (mut most_iterations, mut before_handing_over) = (0, 0);
+    for formulation in [Formulation::Sparse, Formulation::Condensed] {
+        let p = ClmpcParams {
+            formulation,
+            ..ClmpcParams::default()
+        };
+        let mut a = Clmpc::with_backend(p, ClarabelBackend::default()).unwrap();
+        let mut b = Clmpc::with_backend(p, BandedIpm::default()).unwrap();
+        for (i, (x, y, th)) in [
+            (1.0, 1.0, 0.0),
+            (2.0, 0.7, -0.2),
+            (2.5, -0.2, 0.3),
+            (3.0, 0.2, -0.3),
+            (3.5, 0.4, 0.0),
+            (4.0, 0.0, 0.05),
+            (5.0, 1.0, 0.5),
+            (1.0, 0.0, 0.2),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for direction in [Direction::Forward, Direction::Reverse] {
+                for corridor in [CORRIDOR, Corridor::FreeSpace(&gap), narrow] {
+                    let reverse = direction == Direction::Reverse;
+                    let inp = ClmpcInput {
+                        direction,
+                        speed_mps: if reverse { -1.0 } else { 1.0 },
+                        ..input(
+                            &path,
+                            Pose {
+                                x_m: x,
+                                y_m: y,
+                                yaw_rad: if reverse {
+                                    th + std::f64::consts::PI
+                                } else {
+                                    th
+                                },
+                            },
+                            corridor,
+                        )
+                    };
+                    let before = b.backend().counts().1;
+                    let (oa, ob) = (a.step(&inp), b.step(&inp));
+                    if b.backend().counts().1 > before && oa.qp_status == Some(QpStatus::Solved) {
+                        missed += 1;
+                        eprintln!("missed: {formulation:?} case {i} {direction:?} {corridor:?}");
+                    }
+                    assert_eq!(oa.status, ob.status, "case {i} {direction:?}");
+                    assert_eq!(oa.qp_status, ob.qp_status, "case {i} {direction:?}");
+                    solved += usize::from(oa.status == Status::Solved);
+                    if b.backend().counts().1 == before {
+                        most_iterations = most_iterations.max(ob.qp_iterations);
+                    } else {
+                        before_handing_over =
+                            before_handing_over.max(ob.qp_iterations - oa.qp_iterations);
+                    }
+                    infeasible += usize::from(oa.qp_status == Some(QpStatus::Infeasible));
+                    for (sa, sb) in oa.horizon.iter().zip(&ob.horizon) {
+                        assert!(
+                            (sa.u_per_m - sb.u_per_m).abs() < 1e-5,
+                            "case {i} {direction:?}: {sa:?} vs {sb:?}"
+                        );
+                    }
+                    assert!((oa.command.omega_radps - ob.command.omega_radps).abs() < 1e-5);
+                }
+            }
+        }
+        let (own, handed) = b.backend().counts();
+        // Every feasible QP solved by the banded method itself; what it handed over is what
+        // Clarabel then found infeasible.
+        assert!(own > 0 && handed > 0, "{own} solved, {handed} handed over");
+        eprintln!(
+            "{formulation:?}: band {:?}, {own} solved, {handed} handed over",
+            b.backend().band()
+        );
+    }
+    assert!(
+        solved >= 40 && infeasible >= 4,
+        "{solved} solved, {infeasible} infeasible"
+    );
+    assert_eq!(
+        missed, 0,
+        "QPs Clarabel solved that the banded method handed over"
+    );
+    eprintln!("at most {most_iterations} iterations, {before_handing_over} before handing over");
 }

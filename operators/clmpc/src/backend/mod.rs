@@ -1,10 +1,14 @@
-//! QP solvers behind one trait. [`ClarabelBackend`] is the default; an OSQP peer sits beside it
-//! behind the `osqp` cargo feature (for the benchmark).
+//! QP solvers behind one trait. [`BandedIpm`] is the default: an interior-point method on the
+//! tracker's banded KKT system that hands every QP it does not solve to [`ClarabelBackend`]
+//! (infeasible ones included); an OSQP peer sits beside them behind the `osqp` cargo feature (for
+//! the benchmark).
 
+mod banded_ipm;
 mod clarabel_qp;
 #[cfg(feature = "osqp")]
 mod osqp_qp;
 
+pub use banded_ipm::{BandedIpm, MAX_ITERATIONS};
 pub use clarabel_qp::{ClarabelBackend, Strategy};
 #[cfg(feature = "osqp")]
 pub use osqp_qp::OsqpBackend;
