@@ -65,16 +65,21 @@ impl SideClearance {
 
 /// The free space beside the straight line through `at` along the unit `tangent`, from
 /// `lead_m` ahead to `trail_m` behind: at the origin and at points every `spacing_m` at most
-/// (the ends included), `free(from, dir, max_m)` is asked for the free distance across the line
-/// to each side, at most `max_m`, and each part keeps the smallest it got (the origin counts to
-/// both). An answer that is not a finite distance counts as 0 (blocked).
+/// (the ends included), `free(from, dir, max_m, stop_m)` is asked for the free distance across
+/// the line to each side, at most `max_m`, and each part keeps the smallest it got (the origin
+/// counts to both). An answer that is not a finite distance counts as 0 (blocked).
+///
+/// `stop_m` is the smallest answer that side and part has had so far: `free` may answer any
+/// value at least `stop_m` instead of a distance at least `stop_m` (a ray walk can end there,
+/// [`crate::free_distance_within`]), which changes no minimum — the result is the same as with
+/// every probe walked to the end.
 ///
 /// Probing across the straight line, not across a path that bends, is what the body is: a
 /// forklift whose control point is on a bend of its path still has its ends on the tangent, so
 /// on the outside of the bend its ends come closer to a wall than the path does (the tail
 /// swing of a turn), and on the inside they stay farther from it.
 pub fn side_clearance(
-    free: impl Fn(Point2, Point2, f64) -> f64,
+    free: impl Fn(Point2, Point2, f64, f64) -> f64,
     at: Point2,
     tangent: Point2,
     lead_m: f64,
@@ -91,11 +96,12 @@ pub fn side_clearance(
             0.0
         }
     };
-    let probe = |along: f64| {
+    // Each side keeps the smallest answer so far, and asks the next probe only below it.
+    let probe = |along: f64, (l, r): (f64, f64)| {
         let from = Point2::new(at.x + along * tangent.x, at.y + along * tangent.y);
         (
-            clean(free(from, normal, max_m)),
-            clean(free(from, away, max_m)),
+            l.min(clean(free(from, normal, max_m, l))),
+            r.min(clean(free(from, away, max_m, r))),
         )
     };
     let steps = |len: f64| {
@@ -105,16 +111,13 @@ pub fn side_clearance(
             0
         }
     };
-    let min = |(l, r): (f64, f64), (pl, pr): (f64, f64)| (l.min(pl), r.min(pr));
-    let here = probe(0.0);
+    let here = probe(0.0, (f64::INFINITY, f64::INFINITY));
     let n = steps(lead_m);
-    let (left_lead_m, right_lead_m) = (1..=n)
-        .map(|j| probe(lead_m * j as f64 / n as f64))
-        .fold(here, min);
+    let (left_lead_m, right_lead_m) =
+        (1..=n).fold(here, |m, j| probe(lead_m * j as f64 / n as f64, m));
     let n = steps(trail_m);
-    let (left_trail_m, right_trail_m) = (1..=n)
-        .map(|j| probe(-trail_m * j as f64 / n as f64))
-        .fold(here, min);
+    let (left_trail_m, right_trail_m) =
+        (1..=n).fold(here, |m, j| probe(-trail_m * j as f64 / n as f64, m));
     SideClearance {
         left_lead_m,
         left_trail_m,
@@ -127,8 +130,9 @@ pub fn side_clearance(
 mod tests {
     use super::*;
 
-    /// Walls at y = ±1 and a box x ∈ [2, 3], y ≥ 0.4, probed in 1 mm steps.
-    fn free(from: Point2, dir: Point2, max_m: f64) -> f64 {
+    /// Walls at y = ±1 and a box x ∈ [2, 3], y ≥ 0.4, probed in 1 mm steps (to the end: the
+    /// stop is a permission, not a duty).
+    fn free(from: Point2, dir: Point2, max_m: f64, _stop_m: f64) -> f64 {
         let mut d = 0.0;
         while d < max_m {
             let (x, y) = (from.x + d * dir.x, from.y + d * dir.y);
@@ -171,7 +175,7 @@ mod tests {
 
     #[test]
     fn nonsense_answers_count_as_blocked() {
-        let along_x = |free: fn(Point2, Point2, f64) -> f64| {
+        let along_x = |free: fn(Point2, Point2, f64, f64) -> f64| {
             side_clearance(
                 free,
                 Point2::new(0.0, 0.0),
@@ -183,9 +187,75 @@ mod tests {
             )
         };
         assert_eq!(
-            along_x(|_, _, _| f64::NAN),
+            along_x(|_, _, _, _| f64::NAN),
             SideClearance::uniform(0.0, 0.0)
         );
-        assert_eq!(along_x(|_, _, _| 9.0), SideClearance::uniform(3.0, 3.0));
+        assert_eq!(along_x(|_, _, _, _| 9.0), SideClearance::uniform(3.0, 3.0));
+    }
+
+    /// Probes stopped at the smallest answer so far give, bit for bit, what probes walked to
+    /// the end give: random boxes in a grid, random lines, the tracker's and the planner's
+    /// spacings.
+    #[test]
+    fn stopped_probes_give_exactly_the_full_probes_minimum() {
+        use msgs::{CostGrid, cost};
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let mut g = msgs::zeroed_box::<CostGrid>();
+        (g.width, g.height, g.resolution_m) = (120, 120, 0.05);
+        g.origin = Point2::new(-3.0, -3.0);
+        g.cells.resize(120 * 120, cost::FREE).unwrap();
+        let (stopped_early, probes) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
+        for round in 0..40 {
+            g.cells.fill(cost::FREE);
+            for _ in 0..6 {
+                let (x0, y0) = (rng.random_range(0..110usize), rng.random_range(0..110usize));
+                let (bw, bh) = (rng.random_range(1..12usize), rng.random_range(1..12usize));
+                for y in y0..(y0 + bh).min(120) {
+                    for x in x0..(x0 + bw).min(120) {
+                        g.cells[y * 120 + x] = cost::LETHAL;
+                    }
+                }
+            }
+            for _ in 0..50 {
+                let at = Point2::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0));
+                let a: f64 = rng.random_range(-3.2..3.2);
+                let t = Point2::new(a.cos(), a.sin());
+                let (spacing, max) = if round % 2 == 0 {
+                    (0.1, 3.0)
+                } else {
+                    (0.05, 0.5)
+                };
+                let full = side_clearance(
+                    |f, d, m, _| crate::free_distance(&g, f, d, m),
+                    at,
+                    t,
+                    0.45,
+                    0.92,
+                    spacing,
+                    max,
+                );
+                let stopped = side_clearance(
+                    |f, d, m, stop| {
+                        probes.set(probes.get() + 1);
+                        let v = crate::free_distance_within(&g, f, d, m, stop);
+                        if v.to_bits() != crate::free_distance(&g, f, d, m).to_bits() {
+                            stopped_early.set(stopped_early.get() + 1);
+                        }
+                        v
+                    },
+                    at,
+                    t,
+                    0.45,
+                    0.92,
+                    spacing,
+                    max,
+                );
+                assert_eq!(format!("{full:?}"), format!("{stopped:?}"), "{at:?} {t:?}");
+            }
+        }
+        // The stop did happen (and so could have changed something).
+        let (early, all) = (stopped_early.get(), probes.get());
+        assert!(early * 10 > all, "{early} of {all} probes stopped early");
     }
 }

@@ -235,6 +235,22 @@ pub fn free_distance(grid: &CostGrid, from: Point2, dir: Point2, max_m: f64) -> 
     free_distance_until(grid, from, dir, max_m, |c| c == cost::LETHAL)
 }
 
+/// [`free_distance`] for a caller that only needs to know distances under `stop_m`: the same
+/// answer, bit for bit, where it is less than `stop_m`; otherwise some value at least `stop_m`
+/// (the walk ends at the first cell it enters `stop_m` or more from `from`). The ray is the same
+/// as [`free_distance`]'s — the same segment, the same crossings — so taking the minimum of
+/// several probes through it, each stopped at the smallest answer so far, gives exactly the
+/// minimum of the full probes ([`crate::side_clearance`]).
+pub fn free_distance_within(
+    grid: &CostGrid,
+    from: Point2,
+    dir: Point2,
+    max_m: f64,
+    stop_m: f64,
+) -> f64 {
+    walk_until(grid, from, dir, max_m, stop_m, |c| c == cost::LETHAL)
+}
+
 /// Like [`free_distance`], but the ray stops at the first cell whose cost `blocks` (for example
 /// `|c| c >= cost::INSCRIBED` to keep the inscribed band too). A cell missing from a malformed
 /// grid (fewer cells than `width × height`) blocks.
@@ -243,6 +259,19 @@ pub fn free_distance_until(
     from: Point2,
     dir: Point2,
     max_m: f64,
+    blocks: impl FnMut(u8) -> bool,
+) -> f64 {
+    walk_until(grid, from, dir, max_m, f64::INFINITY, blocks)
+}
+
+/// The walk of [`free_distance_until`], ending early (with `stop_m`) at the first cell entered
+/// `stop_m` or more along the ray.
+fn walk_until(
+    grid: &CostGrid,
+    from: Point2,
+    dir: Point2,
+    max_m: f64,
+    stop_m: f64,
     mut blocks: impl FnMut(u8) -> bool,
 ) -> f64 {
     let res = grid.resolution_m;
@@ -268,9 +297,13 @@ pub fn free_distance_until(
         return 0.0;
     };
     for (ix, iy, t) in walk.by_ref() {
+        let entry_m = t * len_m;
+        if entry_m >= stop_m {
+            return stop_m;
+        }
         match grid.cost(ix, iy) {
             Some(c) if !blocks(c) => {}
-            _ => return t * len_m,
+            _ => return entry_m,
         }
     }
     walk.t_exit() * len_m

@@ -13,6 +13,20 @@ pub trait FreeSpace {
     /// Distance (m) from `from` along the unit vector `dir` to the first lethal cell, at most
     /// `max_m`; 0 if `from` itself is lethal. Both points in the path's frame, metres.
     fn free_distance(&self, from: (f64, f64), dir: (f64, f64), max_m: f64) -> f64;
+
+    /// The same for a caller that only needs distances under `stop_m`: exactly
+    /// [`FreeSpace::free_distance`] where that is less than `stop_m`, otherwise any value at
+    /// least `stop_m` (the probe may end there). By default the full probe.
+    fn free_distance_within(
+        &self,
+        from: (f64, f64),
+        dir: (f64, f64),
+        max_m: f64,
+        stop_m: f64,
+    ) -> f64 {
+        let _ = stop_m;
+        self.free_distance(from, dir, max_m)
+    }
 }
 
 impl<F> FreeSpace for F
@@ -93,8 +107,8 @@ pub(crate) fn tolerances(
         }
         Corridor::FreeSpace(space) => {
             let end = path.length_m();
-            let free = |from: Point2, dir: Point2, max_m: f64| {
-                space.free_distance((from.x, from.y), (dir.x, dir.y), max_m)
+            let free = |from: Point2, dir: Point2, max_m: f64, stop_m: f64| {
+                space.free_distance_within((from.x, from.y), (dir.x, dir.y), max_m, stop_m)
             };
             for (k, tol) in out.iter_mut().enumerate() {
                 let s = (s0 + ((k + 1) as f64) * ds).min(end);

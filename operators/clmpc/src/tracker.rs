@@ -207,6 +207,22 @@ impl FreeSpace for GridFreeSpace<'_> {
             max_m,
         )
     }
+
+    fn free_distance_within(
+        &self,
+        from: (f64, f64),
+        dir: (f64, f64),
+        max_m: f64,
+        stop_m: f64,
+    ) -> f64 {
+        forklift::free_distance_within(
+            self.0,
+            Point2::new(from.0, from.1),
+            Point2::new(dir.0, dir.1),
+            max_m,
+            stop_m,
+        )
+    }
 }
 
 /// One cycle: the controller, and its margin-free twin when the margin alone is what fails.

@@ -165,7 +165,9 @@ impl FootprintCheck {
     pub fn body_fits(&self, grid: &CostGrid, at: Point2, tangent: Point2) -> bool {
         let need = self.half_width_m + BODY_SLACK_M;
         forklift::side_clearance(
-            |from, dir, max_m| forklift::free_distance(grid, from, dir, max_m),
+            |from, dir, max_m, stop_m| {
+                forklift::free_distance_within(grid, from, dir, max_m, stop_m)
+            },
             at,
             tangent,
             self.lead_m,
