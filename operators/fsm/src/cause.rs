@@ -86,6 +86,18 @@ pub enum Cause {
     /// The tracker's predictive safety stop (section 3): no command keeps the footprint inside
     /// the corridor over its horizon.
     SafetyStop,
+    /// Move came to the end of the corridor's centre line and stands there, the goal farther
+    /// than its tolerance (beside the robot: an avoidance left it too far off the line to come
+    /// back before the end); or Avoid at the end of a path to the goal, still not there. Backs
+    /// out for a run-up ([`Cause::RunUp`]) and comes again on the planner's path.
+    ShortOfGoal {
+        /// At the end of the planner's path (Avoid), not of the centre line (Move).
+        planner_path: bool,
+        /// Distance to the goal, m.
+        distance_m: f64,
+        /// The arrival tolerance, m.
+        tolerance_m: f64,
+    },
     /// Stop ended: the planner has a path again (Figure 15).
     PathFound {
         /// What it reported ([`PlanStatus::Found`] or [`PlanStatus::SubTarget`]).
@@ -128,6 +140,12 @@ pub enum Cause {
     Stuck {
         /// Safety stops in a row there.
         stalls: u32,
+        /// Which back-out of the mission this is (from 1).
+        attempt: u32,
+    },
+    /// Standing short of the goal ([`Cause::ShortOfGoal`]): backing out (Recover) for a run-up,
+    /// to come to the goal on the planner's path from farther back.
+    RunUp {
         /// Which back-out of the mission this is (from 1).
         attempt: u32,
     },
@@ -242,6 +260,19 @@ impl fmt::Display for Cause {
                 write!(f, "planner: no answer for {waited_s:.1} s")
             }
             Cause::SafetyStop => write!(f, "safety stop: tracker QP infeasible over its horizon"),
+            Cause::ShortOfGoal {
+                planner_path,
+                distance_m,
+                tolerance_m,
+            } => write!(
+                f,
+                "end of the {} {distance_m:.2} m from the goal (arrival within {tolerance_m:.2} m)",
+                if planner_path {
+                    "planner's path"
+                } else {
+                    "centre line"
+                }
+            ),
             Cause::PathFound { status, held_s } => {
                 let what = if status == PlanStatus::SubTarget {
                     "path to a sub-target"
@@ -263,6 +294,10 @@ impl fmt::Display for Cause {
             Cause::Stuck { stalls, attempt } => write!(
                 f,
                 "stuck: {stalls} safety stops here; backing out (attempt {attempt})"
+            ),
+            Cause::RunUp { attempt } => write!(
+                f,
+                "short of the goal; backing out for a run-up (attempt {attempt})"
             ),
             Cause::Wedged { waited_s, attempt } => write!(
                 f,

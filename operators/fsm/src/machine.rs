@@ -184,6 +184,9 @@ pub struct Fsm {
     /// Safety stops in a row at one place, and where the first of them was.
     stalls: u32,
     stall_at: Option<Point2>,
+    /// Whether the mission once stood short of its goal ([`Cause::ShortOfGoal`]): from then on
+    /// it comes to the goal on the planner's path (to the goal itself), not the centre line.
+    approach: bool,
     /// Back-outs of the current mission.
     recoveries: u32,
     /// Where the current back-out started.
@@ -213,6 +216,7 @@ impl Fsm {
             found_since_ns: None,
             mission_since_ns: 0,
             stalls: 0,
+            approach: false,
             stall_at: None,
             recoveries: 0,
             recover_from: None,
@@ -251,6 +255,7 @@ impl Fsm {
 
         let transition = self.decide(input).map(|(to, cause)| {
             self.count_stall(to, cause, position);
+            self.approach |= matches!(cause, Cause::ShortOfGoal { .. });
             self.enter(to, cause, now)
         });
         if self.state == NavState::Recover && self.recover_from.is_none() {
@@ -400,13 +405,17 @@ impl Fsm {
             .params
             .arrival_max_speed_mps
             .is_none_or(|v| input.speed_mps.abs() <= v);
-        // A mission may ask for a tighter tolerance (docking at a station).
-        let tol = if mission.goal_tolerance_m > 0.0 {
+        (d <= self.goal_tolerance(mission) && slow).then_some(d)
+    }
+
+    /// The arrival tolerance: the mission's if it asks for one (docking at a station), else the
+    /// parameter's.
+    fn goal_tolerance(&self, mission: &Mission) -> f64 {
+        if mission.goal_tolerance_m > 0.0 {
             mission.goal_tolerance_m
         } else {
             self.params.goal_tolerance_m
-        };
-        (d <= tol && slow).then_some(d)
+        }
     }
 
     fn heading_error(mission: &Mission, pose: Pose2) -> (f64, f64) {
@@ -532,8 +541,8 @@ impl Fsm {
         }
         match self.state {
             NavState::Rotate => self.rotating(mission, input),
-            NavState::Move => self.moving(input),
-            NavState::Avoid => self.avoiding(input),
+            NavState::Move => self.moving(mission, input),
+            NavState::Avoid => self.avoiding(mission, input),
             NavState::Stop => self.stopped(input),
             NavState::Recover => self.recovering(input),
             NavState::Idle | NavState::Arrived | NavState::Forks => None,
@@ -544,6 +553,7 @@ impl Fsm {
         let id = mission.id;
         self.mission_id = Some(id);
         self.mission_since_ns = input.stamp_ns;
+        self.approach = false;
         self.recoveries = 0;
         self.stalls = 0;
         self.stall_at = None;
@@ -609,15 +619,31 @@ impl Fsm {
         ))
     }
 
-    fn moving(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+    fn moving(&self, mission: &Mission, input: &FsmInput) -> Option<(NavState, Cause)> {
         if self.safety_stop(input) {
             return Some((NavState::Stop, Cause::SafetyStop));
+        }
+        if let Some(short) = self.short_of_goal(mission, input) {
+            return Some((NavState::Stop, short));
         }
         let d = input.ahead.blocked_within(self.params.look_ahead_m)?;
         Some((NavState::Avoid, Cause::ObstacleAhead { distance_m: d }))
     }
 
-    fn avoiding(&self, input: &FsmInput) -> Option<(NavState, Cause)> {
+    /// The tracker at the end of its reference (it reports Idle there) with the robot standing,
+    /// not at the goal (`decide` tried that first): nothing more would come of it.
+    fn short_of_goal(&self, mission: &Mission, input: &FsmInput) -> Option<Cause> {
+        let ended = self
+            .fresh(input.drive)
+            .is_some_and(|d| d.value == DriveStatus::Idle);
+        (ended && input.speed_mps.abs() < STANDING_MPS).then(|| Cause::ShortOfGoal {
+            planner_path: self.state == NavState::Avoid,
+            distance_m: input.pose.position().dist(mission.goal),
+            tolerance_m: self.goal_tolerance(mission),
+        })
+    }
+
+    fn avoiding(&self, mission: &Mission, input: &FsmInput) -> Option<(NavState, Cause)> {
         let now = input.stamp_ns;
         if self.safety_stop(input) {
             return Some((NavState::Stop, Cause::SafetyStop));
@@ -628,6 +654,13 @@ impl Fsm {
         {
             return Some((NavState::Stop, Cause::PlannerFailed { status: p.value }));
         }
+        // At the end of a path to the goal itself (not of one to a sub-target short of a
+        // blockage, where standing is waiting) and still not there.
+        if plan.is_some_and(|p| p.value == PlanStatus::Found)
+            && let Some(short) = self.short_of_goal(mission, input)
+        {
+            return Some((NavState::Stop, short));
+        }
         if let Some(turn) = self.turn_towards_path(input) {
             return Some(turn);
         }
@@ -635,6 +668,9 @@ impl Fsm {
         let waited_s = secs(heard_ns, now);
         if waited_s >= self.params.plan_timeout_s {
             return Some((NavState::Stop, Cause::PlannerSilent { waited_s }));
+        }
+        if self.approach {
+            return None;
         }
         self.clear_held(now).map(|cause| (NavState::Move, cause))
     }
@@ -645,13 +681,20 @@ impl Fsm {
         if self.params.give_up_after_s.is_some_and(|g| waited_s >= g) {
             return Some((NavState::Stop, Cause::GaveUp { waited_s }));
         }
-        if let Some(cause) = self.clear_held(now) {
+        if !self.approach
+            && let Some(cause) = self.clear_held(now)
+        {
             return Some((NavState::Move, cause));
         }
         let p = &self.params;
         // Once every back-out is used, being stuck is said once per stop, and waited out.
         let standing =
             input.speed_mps.abs() < STANDING_MPS && !matches!(self.cause, Cause::StillStuck { .. });
+        if standing && matches!(self.cause, Cause::ShortOfGoal { .. }) {
+            return Some(self.back_out(Cause::RunUp {
+                attempt: self.recoveries + 1,
+            }));
+        }
         if self.stalls >= p.recover_after_stalls && standing {
             let stalls = self.stalls;
             return Some(self.back_out(Cause::Stuck {

@@ -977,6 +977,7 @@ proptest! {
             let expected = match out.state {
                 NavState::Move => Some(Reference::CorridorCentre),
                 NavState::Avoid => Some(Reference::PlannerPath),
+                NavState::Recover => Some(Reference::BackOut),
                 _ => None,
             };
             prop_assert_eq!(out.reference(), expected);
@@ -984,7 +985,7 @@ proptest! {
             if out.state == NavState::Forks {
                 prop_assert_eq!(out.command, Command::Hold);
             }
-            prop_assert_eq!(out.run_planner, out.state == NavState::Avoid || (out.state == NavState::Stop && !out.gave_up));
+            prop_assert_eq!(out.run_planner, matches!(out.state, NavState::Avoid | NavState::Recover) || (out.state == NavState::Stop && !out.gave_up));
             prev = out.state;
             prev_id = out.mission_id;
         }
@@ -1307,4 +1308,87 @@ fn a_path_that_starts_with_a_turn_is_turned_into_from_standing_once_per_place() 
     w.drive(DriveStatus::SafetyStop);
     let out = w.tick();
     assert_eq!((out.state, out.cause), (NavState::Stop, Cause::SafetyStop));
+}
+
+/// Move at the end of the centre line, standing 0.35 m beside the goal (the tracker reports
+/// Idle there): it says so, backs out for a run-up, and then comes to the goal on the planner's
+/// path — the centre line clear for a second no longer sends it back to Move. Standing at the
+/// end of a path to a sub-target (short of a blockage) is waiting, not short of the goal.
+#[test]
+fn standing_short_of_the_goal_backs_out_and_comes_again_on_the_planners_path() {
+    let mut w = World::moving();
+    w.quiet(5);
+    // Still moving at the end: not yet.
+    w.pose = Pose2::new(19.0, 0.35, 0.0);
+    w.drive(DriveStatus::Idle);
+    w.speed_mps = 0.2;
+    w.quiet(3);
+    w.speed_mps = 0.0;
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Move,
+            NavState::Stop,
+            "end of the centre line 0.35 m from the goal (arrival within 0.20 m)".into()
+        )
+    );
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Stop,
+            NavState::Recover,
+            "short of the goal; backing out for a run-up (attempt 1)".into()
+        )
+    );
+    assert_eq!(out.command, Command::Track(Reference::BackOut));
+    assert_eq!(w.fsm.recoveries(), 1);
+    w.speed_mps = -0.3;
+    w.quiet(20);
+    w.drive(DriveStatus::Idle);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Recover,
+            NavState::Stop,
+            "backed out 0.32 m (attempt 1): done".into()
+        )
+    );
+    w.speed_mps = 0.0;
+    // The centre line is clear, but it waits for the planner's path, and then follows it.
+    w.quiet(30);
+    w.plan(PlanStatus::Found);
+    let out = w.until_transition(40);
+    assert_eq!(out.state, NavState::Avoid, "{:?}", w.log);
+    assert_eq!(out.command, Command::Track(Reference::PlannerPath));
+    w.speed_mps = 0.5;
+    w.drive(DriveStatus::Tracking);
+    w.quiet(30);
+    // There (within 0.20 m): arrived.
+    w.pose = Pose2::new(19.0, 0.1, 0.0);
+    w.speed_mps = 0.0;
+    let out = w.tick();
+    assert_eq!(out.state, NavState::Arrived, "{:?}", w.log);
+
+    // In Avoid on a path to a sub-target: standing at its end is waiting.
+    let mut w = World::avoiding();
+    w.plan(PlanStatus::SubTarget);
+    w.speed_mps = 0.0;
+    w.drive(DriveStatus::Idle);
+    w.quiet(40);
+    // On a path to the goal itself, standing at its end beside the goal is short of it.
+    w.pose = Pose2::new(19.0, -0.3, 0.0);
+    w.plan(PlanStatus::Found);
+    w.drive(DriveStatus::Idle);
+    let out = w.tick();
+    assert_eq!(
+        transition_of(&out),
+        (
+            NavState::Avoid,
+            NavState::Stop,
+            "end of the planner's path 0.30 m from the goal (arrival within 0.20 m)".into()
+        )
+    );
 }
