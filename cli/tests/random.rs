@@ -202,3 +202,29 @@ fn stopped_at_an_angle_beside_a_box_the_forklift_turns_in_place_and_gets_through
     });
     assert!(turned, "{states:?}");
 }
+
+/// A generated case kept by name (`cli/tests/scenarios/short_of_goal.yml`, seed 1 case 846):
+/// an avoidance ends near the goal with the forklift 0.35 m off the centre line, which ends
+/// beside the goal. The forklift says it stands short of the goal, backs out for a run-up and
+/// arrives on the planner's path, touching nothing (it stood in Move until the time limit).
+#[test]
+fn short_of_the_goal_the_forklift_backs_out_for_a_run_up_and_arrives() {
+    let file = root().join("cli/tests/scenarios/short_of_goal.yml");
+    let (code, out, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
+    assert_eq!(code, 0, "{err}\n{out}");
+    let v = &lines_without_wall_time(&out)[0];
+    assert_eq!(v["success"], true, "{v}");
+    assert_eq!(v["collisions"], 0);
+    assert_eq!(v["corridor_violations"], 0);
+    let states = v["states"].as_array().expect("states");
+    let cause = |w: &serde_json::Value, prefix: &str| {
+        w["cause"].as_str().is_some_and(|c| c.starts_with(prefix))
+    };
+    let run_up = states.windows(2).any(|w| {
+        w[0]["state"] == "stop"
+            && cause(&w[0], "end of the centre line")
+            && w[1]["state"] == "recover"
+            && cause(&w[1], "short of the goal; backing out for a run-up")
+    });
+    assert!(run_up, "{states:?}");
+}
