@@ -176,20 +176,26 @@ fn the_generated_family_reaches_every_goal_through_gaps_down_to_the_minimum() {
     assert!(closed >= 5, "{closed}");
 }
 
-/// A generated case kept by name (`cli/tests/scenarios/turn_before_gap.yml`, seed 1 case 9):
-/// stopped at an angle beside a box, where the tracker's QP has no solution and backing out is
-/// blocked, the forklift reaches its goal by turning in place towards the planner's path first
-/// (without the turn it waited there until the time limit), touching nothing.
-#[test]
-fn stopped_at_an_angle_beside_a_box_the_forklift_turns_in_place_and_gets_through() {
-    let file = root().join("cli/tests/scenarios/turn_before_gap.yml");
+/// Runs the kept case `cli/tests/scenarios/NAME.yml`, asserts it reached its goal touching
+/// nothing, and returns its FSM states.
+fn kept_case_succeeds(name: &str) -> Vec<serde_json::Value> {
+    let file = root().join(format!("cli/tests/scenarios/{name}.yml"));
     let (code, out, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
     assert_eq!(code, 0, "{err}\n{out}");
     let v = &lines_without_wall_time(&out)[0];
     assert_eq!(v["success"], true, "{v}");
     assert_eq!(v["collisions"], 0);
     assert_eq!(v["corridor_violations"], 0);
-    let states = v["states"].as_array().expect("states");
+    v["states"].as_array().expect("states").clone()
+}
+
+/// A generated case kept by name (`cli/tests/scenarios/turn_before_gap.yml`, seed 1 case 9):
+/// stopped at an angle beside a box, where the tracker's QP has no solution and backing out is
+/// blocked, the forklift reaches its goal by turning in place towards the planner's path first
+/// (without the turn it waited there until the time limit), touching nothing.
+#[test]
+fn stopped_at_an_angle_beside_a_box_the_forklift_turns_in_place_and_gets_through() {
+    let states = kept_case_succeeds("turn_before_gap");
     let turned = states.windows(2).any(|w| {
         w[0]["state"] == "rotate"
             && w[0]["cause"]
@@ -209,14 +215,7 @@ fn stopped_at_an_angle_beside_a_box_the_forklift_turns_in_place_and_gets_through
 /// arrives on the planner's path, touching nothing (it stood in Move until the time limit).
 #[test]
 fn short_of_the_goal_the_forklift_backs_out_for_a_run_up_and_arrives() {
-    let file = root().join("cli/tests/scenarios/short_of_goal.yml");
-    let (code, out, err) = forkflow(&["sim", &file.to_string_lossy(), "--json"]);
-    assert_eq!(code, 0, "{err}\n{out}");
-    let v = &lines_without_wall_time(&out)[0];
-    assert_eq!(v["success"], true, "{v}");
-    assert_eq!(v["collisions"], 0);
-    assert_eq!(v["corridor_violations"], 0);
-    let states = v["states"].as_array().expect("states");
+    let states = kept_case_succeeds("short_of_goal");
     let cause = |w: &serde_json::Value, prefix: &str| {
         w["cause"].as_str().is_some_and(|c| c.starts_with(prefix))
     };

@@ -18,6 +18,31 @@ fn input<'a>(path: &'a ReferencePath, pose: Pose, corridor: Corridor<'a>) -> Clm
     }
 }
 
+/// A path that bends left at 3 m and straightens at 6 m.
+fn curved() -> ReferencePath {
+    ReferencePath::new(&[(0.0, 0.0), (3.0, 0.0), (6.0, 1.0), (12.0, 1.0)]).unwrap()
+}
+
+/// Free space between walls at `y = lo` and `y = hi` with a bollard (x in [4, 4.4), below
+/// `bollard_top`), probed in 1 cm steps.
+fn walls_and_bollard(
+    lo: f64,
+    hi: f64,
+    bollard_top: f64,
+) -> impl Fn((f64, f64), (f64, f64), f64) -> f64 {
+    move |from, dir, max_m| {
+        let mut d = 0.0;
+        while d < max_m {
+            let (x, y) = (from.0 + d * dir.0, from.1 + d * dir.1);
+            if !(lo..hi).contains(&y) || ((4.0..4.4).contains(&x) && y < bollard_top) {
+                return d;
+            }
+            d += 0.01;
+        }
+        max_m
+    }
+}
+
 const CORRIDOR: Corridor<'static> = Corridor::Constant {
     left_m: 1.5,
     right_m: 1.5,
@@ -197,18 +222,8 @@ fn infeasible_horizon_is_a_safety_stop_from_the_solver() {
 
 #[test]
 fn condensed_and_sparse_formulations_agree() {
-    let path = ReferencePath::new(&[(0.0, 0.0), (3.0, 0.0), (6.0, 1.0), (12.0, 1.0)]).unwrap();
-    let gap = |from: (f64, f64), dir: (f64, f64), max_m: f64| -> f64 {
-        let mut d = 0.0;
-        while d < max_m {
-            let (x, y) = (from.0 + d * dir.0, from.1 + d * dir.1);
-            if !(-1.5..2.5).contains(&y) || ((4.0..4.4).contains(&x) && y < -0.2) {
-                return d;
-            }
-            d += 0.01;
-        }
-        max_m
-    };
+    let path = curved();
+    let gap = walls_and_bollard(-1.5, 2.5, -0.2);
     let mk = |formulation, mu| {
         Clmpc::new(ClmpcParams {
             formulation,
@@ -289,18 +304,8 @@ fn osqp_peer_agrees_with_clarabel() {
 fn the_banded_method_agrees_with_clarabel_and_hands_it_what_it_cannot_solve() {
     // Curved path, free-space corridor with a bollard, both formulations and directions, from
     // inside the corridor to poses whose horizon is infeasible.
-    let path = ReferencePath::new(&[(0.0, 0.0), (3.0, 0.0), (6.0, 1.0), (12.0, 1.0)]).unwrap();
-    let gap = |from: (f64, f64), dir: (f64, f64), max_m: f64| -> f64 {
-        let mut d = 0.0;
-        while d < max_m {
-            let (x, y) = (from.0 + d * dir.0, from.1 + d * dir.1);
-            if !(-1.2..2.0).contains(&y) || ((4.0..4.4).contains(&x) && y < -0.1) {
-                return d;
-            }
-            d += 0.01;
-        }
-        max_m
-    };
+    let path = curved();
+    let gap = walls_and_bollard(-1.2, 2.0, -0.1);
     let narrow = Corridor::Constant {
         left_m: 0.45,
         right_m: 0.45,
