@@ -395,5 +395,8 @@ fn the_banded_method_agrees_with_clarabel_and_hands_it_what_it_cannot_solve() {
         missed, 0,
         "QPs Clarabel solved that the banded method handed over"
     );
-    eprintln!("at most {most_iterations} iterations, {before_handing_over} before handing over");
+    eprintln!(
+        "{solved} solved, {infeasible} infeasible; at most {most_iterations} iterations, \
+         {before_handing_over} before handing over"
+    );
 }
