@@ -86,7 +86,7 @@ nodes:
     inputs:
       progress: mission/progress
 
-  # Section 3: the constrained linear MPC (eq. 3–5), solved with Clarabel.
+  # Section 3: the constrained linear MPC (eq. 3–5), solved on its banded KKT system (Clarabel behind).
   - id: clmpc
     operator: clmpc
     inputs:

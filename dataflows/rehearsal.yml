@@ -132,7 +132,7 @@ nodes:
       mission: mission/mission
       state: fsm/state
 
-  # Section 3: the constrained linear MPC (eq. 3–5), solved with Clarabel.
+  # Section 3: the constrained linear MPC (eq. 3–5), solved on its banded KKT system (Clarabel behind).
   - id: clmpc
     operator: clmpc
     process: stack
