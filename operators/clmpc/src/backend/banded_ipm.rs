@@ -541,13 +541,16 @@ impl Structure {
         }
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let (q_inf, b_inf) = (norm(qp.q), norm(qp.b));
-        let mut pz = vec![0.0; nv];
-        let mut rd = vec![0.0; nv];
-        let mut rp = vec![0.0; ne + ni];
-        let mut ds = vec![0.0; ni];
-        let mut dl = vec![0.0; ni];
-        let mut tvec = vec![0.0; ni];
-        let mut y = vec![0.0; ne + ni];
+        t.iterate.resize(nv, ne, ni);
+        let Iterate {
+            mut pz,
+            mut rd,
+            mut rp,
+            mut ds,
+            mut dl,
+            mut tvec,
+            mut y,
+        } = std::mem::take(&mut t.iterate);
         let mut outcome = Outcome::IterationLimit;
         let mut res_history = [f64::INFINITY; 3];
         let mut iterations = 0;
@@ -683,6 +686,15 @@ impl Structure {
         t.w = w;
         t.gz = gz;
         t.vals = vals_buf;
+        t.iterate = Iterate {
+            pz,
+            rd,
+            rp,
+            ds,
+            dl,
+            tvec,
+            y,
+        };
         (outcome, iterations)
     }
 
@@ -710,9 +722,40 @@ enum Outcome {
     NotFinite,
 }
 
+/// The vectors of one run of the method: `P z`, the dual and primal residuals, the steps of
+/// `s` and `λ`, the scaled complementarity term, the multipliers `(ν, λ)`.
+#[derive(Debug, Default)]
+struct Iterate {
+    pz: Vec<f64>,
+    rd: Vec<f64>,
+    rp: Vec<f64>,
+    ds: Vec<f64>,
+    dl: Vec<f64>,
+    tvec: Vec<f64>,
+    y: Vec<f64>,
+}
+
+impl Iterate {
+    fn resize(&mut self, nv: usize, ne: usize, ni: usize) {
+        for (v, n) in [
+            (&mut self.pz, nv),
+            (&mut self.rd, nv),
+            (&mut self.rp, ne + ni),
+            (&mut self.ds, ni),
+            (&mut self.dl, ni),
+            (&mut self.tvec, ni),
+            (&mut self.y, ne + ni),
+        ] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+    }
+}
+
 /// Reusable vectors of one backend.
 #[derive(Debug, Default)]
 struct Work {
+    iterate: Iterate,
     /// Whether each solve takes one refinement step against the unregularised matrix.
     refine: bool,
     vals: Vec<f64>,
