@@ -46,7 +46,8 @@ const TOL: f64 = 1e-8;
 /// The interior-point method on the banded KKT system, with Clarabel as its fallback.
 pub struct BandedIpm {
     structure: Option<Structure>,
-    work: Work,
+    factors: Factors,
+    iterate: Iterate,
     clarabel: ClarabelBackend,
     /// What changed since Clarabel last saw the QP (`None`: it is up to date).
     unseen: Option<Changed>,
@@ -71,7 +72,8 @@ impl Default for BandedIpm {
     fn default() -> Self {
         Self {
             structure: None,
-            work: Work::default(),
+            factors: Factors::default(),
+            iterate: Iterate::default(),
             clarabel: ClarabelBackend::new(Strategy::UpdateInPlace),
             unseen: Some(Changed::All),
             tol: TOL,
@@ -95,7 +97,7 @@ impl BandedIpm {
     /// The same with one step of iterative refinement after each solve of the factorised
     /// system against the unregularised matrix (`true`), or without it (`false`, the default).
     pub fn with_refinement(mut self, refine: bool) -> Self {
-        self.work.refine = refine;
+        self.factors.refine = refine;
         self
     }
 
@@ -142,12 +144,12 @@ impl QpBackend for BandedIpm {
         let Some(st) = self.structure.as_ref() else {
             return self.hand_over(qp);
         };
-        let (outcome, iterations) = st.solve(qp, &mut self.work, self.tol);
+        let (outcome, iterations) = st.solve(qp, &mut self.factors, &mut self.iterate, self.tol);
         self.iterations = iterations;
         if outcome == Outcome::Solved {
             self.solved += 1;
             self.x.clear();
-            self.x.extend_from_slice(&self.work.z);
+            self.x.extend_from_slice(&self.iterate.z);
             QpStatus::Solved
         } else {
             self.hand_over(qp)
@@ -425,7 +427,8 @@ impl Structure {
         }
     }
 
-    /// `out = [P + GᵀWG, Eᵀ; E, 0] x` (no regularisation), `x` and `out` in unknown order.
+    /// `out = [P + GᵀWG, Eᵀ; E, 0] x` (no regularisation), `x` and `out` in unknown order;
+    /// `rows` is scratch.
     fn kkt_times(
         &self,
         qp: QpView<'_>,
@@ -433,26 +436,24 @@ impl Structure {
         w: &[f64],
         x: &[f64],
         out: &mut [f64],
-        tmp: &mut Work,
+        rows: &mut Vec<f64>,
     ) {
         let (nv, ne) = (self.nv, self.ne);
         let (xz, xe) = x.split_at(nv);
         let (oz, oe) = out.split_at_mut(nv);
         self.p_times(qp, xz, oz);
-        tmp.rows.resize(ne + self.ni, 0.0);
-        self.a_times(vals, xz, &mut tmp.rows);
-        oe.copy_from_slice(&tmp.rows[..ne]);
-        for (i, &wi) in w.iter().enumerate() {
-            tmp.rows[ne + i] *= wi;
+        rows.resize(ne + self.ni, 0.0);
+        self.a_times(vals, xz, rows);
+        oe.copy_from_slice(&rows[..ne]);
+        for (r, &wi) in rows[ne..].iter_mut().zip(w) {
+            *r *= wi;
         }
-        tmp.rows[..ne].copy_from_slice(xe);
-        let rows = std::mem::take(&mut tmp.rows);
-        self.at_times_add(vals, &rows, oz);
-        tmp.rows = rows;
+        rows[..ne].copy_from_slice(xe);
+        self.at_times_add(vals, rows, oz);
     }
 
     /// Solves the factorised system for `rhs` (unknown order) into `x`, with one refinement step
-    /// against the unregularised matrix.
+    /// against the unregularised matrix when `f.refine`.
     fn solve_kkt(
         &self,
         qp: QpView<'_>,
@@ -460,97 +461,83 @@ impl Structure {
         w: &[f64],
         rhs: &[f64],
         x: &mut Vec<f64>,
-        t: &mut Work,
+        f: &mut Factors,
     ) {
         let n = self.n();
-        t.perm.resize(n, 0.0);
+        f.perm.resize(n, 0.0);
         for (u, &p) in self.pos.iter().enumerate() {
-            t.perm[p] = rhs[u];
+            f.perm[p] = rhs[u];
         }
-        ldl_solve(&t.band, &t.d, self.band, &mut t.perm);
+        ldl_solve(&f.band, &f.d, self.band, &mut f.perm);
         x.resize(n, 0.0);
         for (u, &p) in self.pos.iter().enumerate() {
-            x[u] = t.perm[p];
+            x[u] = f.perm[p];
         }
-        if !t.refine {
+        if !f.refine {
             return;
         }
-        let mut res = std::mem::take(&mut t.res);
-        res.resize(n, 0.0);
-        self.kkt_times(qp, vals, w, x, &mut res, t);
+        f.res.resize(n, 0.0);
+        self.kkt_times(qp, vals, w, x, &mut f.res, &mut f.rows);
         for (u, &p) in self.pos.iter().enumerate() {
-            t.perm[p] = rhs[u] - res[u];
+            f.perm[p] = rhs[u] - f.res[u];
         }
-        ldl_solve(&t.band, &t.d, self.band, &mut t.perm);
+        ldl_solve(&f.band, &f.d, self.band, &mut f.perm);
         for (u, &p) in self.pos.iter().enumerate() {
-            x[u] += t.perm[p];
+            x[u] += f.perm[p];
         }
-        t.res = res;
     }
 
-    /// Runs the method: how it ended (the solution in `work.z` when solved), and its iterations.
-    fn solve(&self, qp: QpView<'_>, t: &mut Work, tol: f64) -> (Outcome, u32) {
+    /// Runs the method: how it ended (the solution in `it.z` when solved), and its iterations.
+    fn solve(&self, qp: QpView<'_>, f: &mut Factors, it: &mut Iterate, tol: f64) -> (Outcome, u32) {
         let (nv, ne, ni) = (self.nv, self.ne, self.ni);
-        let n = nv + ne;
-        let (f, h) = qp.b.split_at(ne);
-        t.z.resize(nv, 0.0);
-        t.nu.resize(ne, 0.0);
-        t.s.resize(ni, 0.0);
-        t.lam.resize(ni, 0.0);
-        t.w.clear();
-        t.w.resize(ni, 1.0);
-        let mut rhs = std::mem::take(&mut t.rhs);
-        let mut dx = std::mem::take(&mut t.dx);
-        let mut w = std::mem::take(&mut t.w);
-        let mut vals_buf = std::mem::take(&mut t.vals);
-        self.row_values(qp, &mut vals_buf);
-        let vals: &[f64] = &vals_buf;
-        rhs.resize(n, 0.0);
+        it.resize(nv, ne, ni);
+        self.row_values(qp, &mut it.vals);
+        let Iterate {
+            vals,
+            z,
+            nu,
+            s,
+            lam,
+            w,
+            rhs,
+            dx,
+            gz,
+            pz,
+            rd,
+            rp,
+            ds,
+            dl,
+            tvec,
+            y,
+        } = it;
+        let vals: &[f64] = vals;
+        let (fe, h) = qp.b.split_at(ne);
         // Start: the minimiser of ½zᵀPz + qᵀz + ½‖Gz − h‖² on E z = f, then s and λ from the
         // inequality residual, each shifted inside its cone (CVXOPT's rule).
-        let ok = self.factor(qp, vals, &w, t);
-        if !ok {
-            t.rhs = rhs;
-            t.dx = dx;
-            t.w = w;
-            t.vals = vals_buf;
+        w.fill(1.0);
+        if !self.factor(qp, vals, w, f) {
             return (Outcome::Pivot, 0);
         }
         rhs[..nv].iter_mut().zip(qp.q).for_each(|(r, q)| *r = -q);
-        let mut hv = std::mem::take(&mut t.rows);
-        hv.clear();
-        hv.resize(ne + ni, 0.0);
-        hv[ne..].copy_from_slice(h);
-        self.at_times_add(vals, &hv, &mut rhs[..nv]);
-        t.rows = hv;
-        rhs[nv..].copy_from_slice(f);
-        self.solve_kkt(qp, vals, &w, &rhs, &mut dx, t);
-        t.z.copy_from_slice(&dx[..nv]);
-        t.nu.copy_from_slice(&dx[nv..]);
-        let mut gz = std::mem::take(&mut t.gz);
-        gz.resize(ne + ni, 0.0);
-        self.a_times(vals, &t.z, &mut gz);
+        y[..ne].fill(0.0);
+        y[ne..].copy_from_slice(h);
+        self.at_times_add(vals, y, &mut rhs[..nv]);
+        rhs[nv..].copy_from_slice(fe);
+        self.solve_kkt(qp, vals, w, rhs, dx, f);
+        z.copy_from_slice(&dx[..nv]);
+        nu.copy_from_slice(&dx[nv..]);
+        self.a_times(vals, z, gz);
         let slack = |i: usize| h[i] - gz[ne + i];
         let min_s = (0..ni).map(slack).fold(f64::INFINITY, f64::min);
         let max_s = (0..ni).map(slack).fold(f64::NEG_INFINITY, f64::max);
         let shift_s = if min_s > 0.0 { 0.0 } else { 1.0 - min_s };
         let shift_l = if -max_s > 0.0 { 0.0 } else { 1.0 + max_s };
         for i in 0..ni {
-            t.s[i] = slack(i) + shift_s;
-            t.lam[i] = -slack(i) + shift_l;
+            s[i] = slack(i) + shift_s;
+            lam[i] = -slack(i) + shift_l;
         }
         let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let (q_inf, b_inf) = (norm(qp.q), norm(qp.b));
-        t.iterate.resize(nv, ne, ni);
-        let Iterate {
-            mut pz,
-            mut rd,
-            mut rp,
-            mut ds,
-            mut dl,
-            mut tvec,
-            mut y,
-        } = std::mem::take(&mut t.iterate);
         let mut outcome = Outcome::IterationLimit;
         let mut res_history = [f64::INFINITY; 3];
         let mut iterations = 0;
@@ -558,24 +545,24 @@ impl Structure {
             // Residuals r_d = Pz + q + Eᵀν + Gᵀλ and r_p = (Ez − f, Gz + s − h), and Clarabel's
             // tests on them: gap absolute or relative, each residual relative to the data's and
             // the iterate's sizes.
-            self.p_times(qp, &t.z, &mut pz);
-            y[..ne].copy_from_slice(&t.nu);
-            y[ne..].copy_from_slice(&t.lam);
+            self.p_times(qp, z, pz);
+            y[..ne].copy_from_slice(nu);
+            y[ne..].copy_from_slice(lam);
             rd.fill(0.0);
-            self.at_times_add(vals, &y, &mut rd);
-            for ((r, p), q) in rd.iter_mut().zip(&pz).zip(qp.q) {
+            self.at_times_add(vals, y, rd);
+            for ((r, p), q) in rd.iter_mut().zip(pz.iter()).zip(qp.q) {
                 *r += p + q;
             }
-            self.a_times(vals, &t.z, &mut gz);
+            self.a_times(vals, z, gz);
             for r in 0..ne {
-                rp[r] = gz[r] - f[r];
+                rp[r] = gz[r] - fe[r];
             }
             for i in 0..ni {
-                rp[ne + i] = gz[ne + i] + t.s[i] - h[i];
+                rp[ne + i] = gz[ne + i] + s[i] - h[i];
             }
-            let zpz: f64 = pz.iter().zip(&t.z).map(|(a, b)| a * b).sum();
-            let qz: f64 = qp.q.iter().zip(&t.z).map(|(a, b)| a * b).sum();
-            let by: f64 = qp.b.iter().zip(&y).map(|(a, b)| a * b).sum();
+            let zpz: f64 = pz.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+            let qz: f64 = qp.q.iter().zip(z.iter()).map(|(a, b)| a * b).sum();
+            let by: f64 = qp.b.iter().zip(y.iter()).map(|(a, b)| a * b).sum();
             let pcost = 0.5 * zpz + qz;
             let dcost = -0.5 * zpz - by;
             if !(pcost.is_finite() && dcost.is_finite()) {
@@ -584,9 +571,9 @@ impl Structure {
             }
             let gap = (pcost - dcost).abs();
             let gap_rel = gap / pcost.abs().min(dcost.abs()).max(1.0);
-            let (z_inf, s_inf, y_inf) = (norm(&t.z), norm(&t.s), norm(&y));
-            let res_p = norm(&rp) / (b_inf + z_inf + s_inf).max(1.0);
-            let res_d = norm(&rd) / (q_inf + z_inf + y_inf).max(1.0);
+            let (z_inf, s_inf, y_inf) = (norm(z), norm(s), norm(y));
+            let res_p = norm(rp) / (b_inf + z_inf + s_inf).max(1.0);
+            let res_d = norm(rd) / (q_inf + z_inf + y_inf).max(1.0);
             if (gap < tol || gap_rel < tol) && res_p < tol && res_d < tol {
                 outcome = Outcome::Solved;
                 break;
@@ -602,11 +589,11 @@ impl Structure {
                 break;
             }
             iterations += 1;
-            let mu = t.s.iter().zip(&t.lam).map(|(s, l)| s * l).sum::<f64>() / ni.max(1) as f64;
-            for ((wi, l), s) in w.iter_mut().zip(&t.lam).zip(&t.s) {
-                *wi = l / s;
+            let mu = s.iter().zip(lam.iter()).map(|(si, l)| si * l).sum::<f64>() / ni.max(1) as f64;
+            for ((wi, l), si) in w.iter_mut().zip(lam.iter()).zip(s.iter()) {
+                *wi = l / si;
             }
-            if !self.factor(qp, vals, &w, t) {
+            if !self.factor(qp, vals, w, f) {
                 outcome = Outcome::Pivot;
                 break;
             }
@@ -616,7 +603,7 @@ impl Structure {
             for corrector in [false, true] {
                 let sigma_mu = if corrector && ni > 0 {
                     let m: f64 = (0..ni)
-                        .map(|k| (t.s[k] + alpha * ds[k]) * (t.lam[k] + alpha * dl[k]))
+                        .map(|k| (s[k] + alpha * ds[k]) * (lam[k] + alpha * dl[k]))
                         .sum();
                     let mu_aff = m / ni as f64;
                     (mu_aff / mu).powi(3) * mu
@@ -624,28 +611,28 @@ impl Structure {
                     0.0
                 };
                 for i in 0..ni {
-                    let mut rc = -t.s[i] * t.lam[i];
+                    let mut rc = -s[i] * lam[i];
                     if corrector {
                         rc += sigma_mu - ds[i] * dl[i];
                     }
                     // t = (r_c + λ∘r_i)/s
-                    tvec[i] = (rc + t.lam[i] * rp[ne + i]) / t.s[i];
+                    tvec[i] = (rc + lam[i] * rp[ne + i]) / s[i];
                 }
                 // rhs = [−r_d − Gᵀt; −r_e]
-                for (r, d) in rhs[..nv].iter_mut().zip(&rd) {
+                for (r, d) in rhs[..nv].iter_mut().zip(rd.iter()) {
                     *r = -d;
                 }
                 y[..ne].fill(0.0);
                 for i in 0..ni {
                     y[ne + i] = -tvec[i];
                 }
-                self.at_times_add(vals, &y, &mut rhs[..nv]);
+                self.at_times_add(vals, y, &mut rhs[..nv]);
                 for r in 0..ne {
                     rhs[nv + r] = -rp[r];
                 }
-                self.solve_kkt(qp, vals, &w, &rhs, &mut dx, t);
+                self.solve_kkt(qp, vals, w, rhs, dx, f);
                 // Δs = −r_i − GΔz, Δλ = W∘GΔz + t.
-                self.a_times(vals, &dx[..nv], &mut gz);
+                self.a_times(vals, &dx[..nv], gz);
                 for i in 0..ni {
                     let gdz = gz[ne + i];
                     ds[i] = -rp[ne + i] - gdz;
@@ -654,10 +641,10 @@ impl Structure {
                 let mut amax: f64 = f64::INFINITY;
                 for i in 0..ni {
                     if ds[i] < 0.0 {
-                        amax = amax.min(-t.s[i] / ds[i]);
+                        amax = amax.min(-s[i] / ds[i]);
                     }
                     if dl[i] < 0.0 {
-                        amax = amax.min(-t.lam[i] / dl[i]);
+                        amax = amax.min(-lam[i] / dl[i]);
                     }
                 }
                 alpha = if corrector {
@@ -670,38 +657,24 @@ impl Structure {
                 outcome = Outcome::Stalled;
                 break;
             }
-            for (z, d) in t.z.iter_mut().zip(&dx[..nv]) {
-                *z += alpha * d;
+            for (zi, d) in z.iter_mut().zip(&dx[..nv]) {
+                *zi += alpha * d;
             }
-            for (v, d) in t.nu.iter_mut().zip(&dx[nv..]) {
+            for (v, d) in nu.iter_mut().zip(&dx[nv..]) {
                 *v += alpha * d;
             }
             for i in 0..ni {
-                t.s[i] += alpha * ds[i];
-                t.lam[i] += alpha * dl[i];
+                s[i] += alpha * ds[i];
+                lam[i] += alpha * dl[i];
             }
         }
-        t.rhs = rhs;
-        t.dx = dx;
-        t.w = w;
-        t.gz = gz;
-        t.vals = vals_buf;
-        t.iterate = Iterate {
-            pz,
-            rd,
-            rp,
-            ds,
-            dl,
-            tvec,
-            y,
-        };
         (outcome, iterations)
     }
 
     /// Assembles and factorises the band for scaling `w`; `false` if a pivot vanished.
-    fn factor(&self, qp: QpView<'_>, vals: &[f64], w: &[f64], t: &mut Work) -> bool {
-        self.assemble(qp, vals, w, &mut t.band);
-        ldl_factor(&mut t.band, &mut t.d, self.band, &mut t.col)
+    fn factor(&self, qp: QpView<'_>, vals: &[f64], w: &[f64], f: &mut Factors) -> bool {
+        self.assemble(qp, vals, w, &mut f.band);
+        ldl_factor(&mut f.band, &mut f.d, self.band, &mut f.col)
     }
 }
 
@@ -722,10 +695,21 @@ enum Outcome {
     NotFinite,
 }
 
-/// The vectors of one run of the method: `P z`, the dual and primal residuals, the steps of
-/// `s` and `λ`, the scaled complementarity term, the multipliers `(ν, λ)`.
+/// The vectors of one run of the method: `A`'s values by row, the iterate `(z, ν, s, λ)`, the
+/// scaling `W`, the Newton system's right-hand side and solution, `A z` (or `A Δz`), `P z`,
+/// the dual and primal residuals, the steps of `s` and `λ`, the scaled complementarity term
+/// and the multipliers `(ν, λ)` stacked.
 #[derive(Debug, Default)]
 struct Iterate {
+    vals: Vec<f64>,
+    z: Vec<f64>,
+    nu: Vec<f64>,
+    s: Vec<f64>,
+    lam: Vec<f64>,
+    w: Vec<f64>,
+    rhs: Vec<f64>,
+    dx: Vec<f64>,
+    gz: Vec<f64>,
     pz: Vec<f64>,
     rd: Vec<f64>,
     rp: Vec<f64>,
@@ -736,43 +720,44 @@ struct Iterate {
 }
 
 impl Iterate {
+    /// Every vector at its size for `nv` variables, `ne` equalities and `ni` inequalities, zero
+    /// (`vals` is [`Structure::row_values`]'s to fill).
     fn resize(&mut self, nv: usize, ne: usize, ni: usize) {
-        for (v, n) in [
+        let (n, m) = (nv + ne, ne + ni);
+        for (v, len) in [
+            (&mut self.z, nv),
+            (&mut self.nu, ne),
+            (&mut self.s, ni),
+            (&mut self.lam, ni),
+            (&mut self.w, ni),
+            (&mut self.rhs, n),
+            (&mut self.dx, n),
+            (&mut self.gz, m),
             (&mut self.pz, nv),
             (&mut self.rd, nv),
-            (&mut self.rp, ne + ni),
+            (&mut self.rp, m),
             (&mut self.ds, ni),
             (&mut self.dl, ni),
             (&mut self.tvec, ni),
-            (&mut self.y, ne + ni),
+            (&mut self.y, m),
         ] {
             v.clear();
-            v.resize(n, 0.0);
+            v.resize(len, 0.0);
         }
     }
 }
 
-/// Reusable vectors of one backend.
+/// The factorised matrix and what solving with it needs.
 #[derive(Debug, Default)]
-struct Work {
-    iterate: Iterate,
+struct Factors {
     /// Whether each solve takes one refinement step against the unregularised matrix.
     refine: bool,
-    vals: Vec<f64>,
-    z: Vec<f64>,
-    nu: Vec<f64>,
-    s: Vec<f64>,
-    lam: Vec<f64>,
-    w: Vec<f64>,
     band: Vec<f64>,
     d: Vec<f64>,
     col: Vec<f64>,
     perm: Vec<f64>,
     res: Vec<f64>,
-    rhs: Vec<f64>,
-    dx: Vec<f64>,
     rows: Vec<f64>,
-    gz: Vec<f64>,
 }
 
 /// Reverse Cuthill–McKee: a breadth-first order from a node of least degree, neighbours by
