@@ -39,7 +39,20 @@ impl CellWalk {
         let (w, h) = (f64::from(width), f64::from(height));
         // Liang–Barsky clipping to [0, w] × [0, h].
         let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        for (p, q) in [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)] {
+        // A segment from a point inside the grid (not on its edge, and not so close to it that a
+        // ratio below underflows) to a point a cell or more inside it clips to [0, 1], which the
+        // ratios below would find (each `q > 0`; the entering ones `< 0`, the leaving ones
+        // `> 1`), so they are skipped: most probes of the free space are such segments.
+        let inside = a.0 >= f64::MIN_POSITIVE
+            && a.0 < w
+            && a.1 >= f64::MIN_POSITIVE
+            && a.1 < h
+            && b.0 >= 1.0
+            && b.0 <= w - 1.0
+            && b.1 >= 1.0
+            && b.1 <= h - 1.0;
+        let clip = [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)];
+        for (p, q) in clip.into_iter().filter(|_| !inside) {
             if p == 0.0 {
                 if q < 0.0 {
                     return None;
@@ -293,20 +306,54 @@ fn walk_until(
     );
     let cells = len_m / res;
     let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
-    let Some(mut walk) = CellWalk::new(a, b, grid.width, grid.height) else {
+    let Some(walk) = CellWalk::new(a, b, grid.width, grid.height) else {
         return 0.0;
     };
-    for (ix, iy, t) in walk.by_ref() {
+    // `CellWalk`'s iteration written out, the same values in the same order: a running cell
+    // index instead of the coordinates, and the step chosen by selecting values rather than by
+    // a branch (a slanted ray's steps alternate unpredictably).
+    let CellWalk {
+        ix,
+        iy,
+        end_ix,
+        end_iy,
+        mut t_max_x,
+        mut t_max_y,
+        t_delta_x,
+        t_delta_y,
+        t_enter,
+        t_exit,
+        ..
+    } = walk;
+    let width = grid.width as usize;
+    let (step_x, step_y) = (
+        (end_ix - ix).signum(),
+        (end_iy - iy).signum() * width as i64,
+    );
+    let (mut left_x, mut left_y) = ((end_ix - ix).abs(), (end_iy - iy).abs());
+    // Inside the grid: `CellWalk` keeps to it.
+    let mut i = iy as usize * width + ix as usize;
+    let mut t = t_enter;
+    loop {
         let entry_m = t * len_m;
         if entry_m >= stop_m {
             return stop_m;
         }
-        match grid.cost(ix, iy) {
-            Some(c) if !blocks(c) => {}
+        match grid.cells.get(i) {
+            Some(&c) if !blocks(c) => {}
             _ => return entry_m,
         }
+        if left_x + left_y == 0 {
+            return t_exit * len_m;
+        }
+        let x = left_y == 0 || (left_x != 0 && t_max_x < t_max_y);
+        t = if x { t_max_x } else { t_max_y }.min(t_exit);
+        t_max_x = if x { t_max_x + t_delta_x } else { t_max_x };
+        t_max_y = if x { t_max_y } else { t_max_y + t_delta_y };
+        left_x -= i64::from(x);
+        left_y -= i64::from(!x);
+        i = i.wrapping_add_signed(if x { step_x } else { step_y } as isize);
     }
-    walk.t_exit() * len_m
 }
 
 #[cfg(test)]
@@ -576,5 +623,85 @@ mod tests {
                 .abs()
                 < 1e-9
         );
+    }
+
+    /// The walk of [`free_distance_within`] as [`CellWalk`] iterates it: the reference the
+    /// written-out loop must match bit for bit.
+    fn reference_within(g: &CostGrid, from: Point2, dir: Point2, max_m: f64, stop_m: f64) -> f64 {
+        let res = g.resolution_m;
+        let norm = dir.x.hypot(dir.y);
+        if !(norm > 0.0 && norm.is_finite() && max_m > 0.0) || g.cell_of(from).is_none() {
+            return 0.0;
+        }
+        let (w, h) = (f64::from(g.width), f64::from(g.height));
+        let len_m = max_m.min((w * w + h * h).sqrt() * res + res);
+        let a = ((from.x - g.origin.x) / res, (from.y - g.origin.y) / res);
+        let cells = len_m / res;
+        let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
+        let Some(mut walk) = CellWalk::new(a, b, g.width, g.height) else {
+            return 0.0;
+        };
+        for (ix, iy, t) in walk.by_ref() {
+            let entry_m = t * len_m;
+            if entry_m >= stop_m {
+                return stop_m;
+            }
+            match g.cost(ix, iy) {
+                Some(c) if c != cost::LETHAL => {}
+                _ => return entry_m,
+            }
+        }
+        walk.t_exit() * len_m
+    }
+
+    /// Random grids, rays from anywhere (on cell edges and corners too, in and out of the grid,
+    /// along the axes and the diagonals, leaving the grid), random stops, and a malformed grid:
+    /// the same bits as the walk by `CellWalk`.
+    #[test]
+    fn free_distance_is_the_cell_walks() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(20);
+        for case in 0..4000 {
+            let (w, h) = (rng.random_range(1..40), rng.random_range(1..40));
+            let mut g = grid(w, h, 0.1, Point2::new(-1.0, -0.5));
+            let p = rng.random_range(0.0..0.3);
+            for c in g.cells.iter_mut() {
+                if rng.random_bool(p) {
+                    *c = cost::LETHAL;
+                }
+            }
+            if case % 10 == 0 {
+                let keep = rng.random_range(0..(w * h) as usize);
+                g.cells.resize(keep, cost::FREE).unwrap();
+            }
+            for _ in 0..20 {
+                let mut coord = |n: u32, o: f64| {
+                    let v = rng.random_range(-2.0..f64::from(n) + 2.0);
+                    let v = if rng.random_bool(0.3) { v.round() } else { v };
+                    o + v * 0.1
+                };
+                let from = Point2::new(coord(w, -1.0), coord(h, -0.5));
+                let dir = match rng.random_range(0..4) {
+                    0 => Point2::new(rng.random_range(-1.0..1.0), 0.0),
+                    1 => {
+                        let s = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                        Point2::new(s, if rng.random_bool(0.5) { s } else { -s })
+                    }
+                    _ => Point2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)),
+                };
+                let max_m = rng.random_range(0.0..5.0);
+                let stop_m = if rng.random_bool(0.3) {
+                    f64::INFINITY
+                } else {
+                    rng.random_range(0.0..3.0)
+                };
+                let got = free_distance_within(&g, from, dir, max_m, stop_m);
+                let want = reference_within(&g, from, dir, max_m, stop_m);
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "case {case}: {from:?} along {dir:?}, max {max_m}, stop {stop_m}: {got} vs {want}"
+                );
+            }
+        }
     }
 }

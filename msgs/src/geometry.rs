@@ -34,6 +34,24 @@ impl Point2 {
     }
 }
 
+/// Whether `dx.hypot(dy) >= d`, the same answer for every input, without the cost of `hypot`
+/// where the squared length is clearly on one side (it is off by a few units in the last place
+/// at most, far inside the relative margin of 10⁻⁹ taken here); `hypot` decides the rest.
+#[inline]
+pub fn hypot_at_least(dx: f64, dy: f64, d: f64) -> bool {
+    const MARGIN: f64 = 1e-9;
+    if d > 0.0 && d.is_finite() {
+        let (q, d2) = (dx * dx + dy * dy, d * d);
+        if q < d2 * (1.0 - MARGIN) {
+            return false;
+        }
+        if q > d2 * (1.0 + MARGIN) {
+            return true;
+        }
+    }
+    dx.hypot(dy) >= d
+}
+
 /// A pose in the plane: position, m, and heading, rad (counter-clockwise from x).
 #[repr(C)]
 #[derive(
@@ -145,5 +163,55 @@ mod tests {
         let q = Pose2::new(1.0, 0.0, PI).compose(Pose2::new(1.0, 1.0, FRAC_PI_2));
         assert!((q.x - 0.0).abs() < 1e-12 && (q.y + 1.0).abs() < 1e-12);
         assert!((q.yaw + FRAC_PI_2).abs() < 1e-12);
+    }
+
+    /// The fast answer is `hypot`'s: on lengths just either side of `d` (a few units in the last
+    /// place off, where only `hypot` can tell), far from it, and on zeros, negatives,
+    /// infinities, NaNs and subnormals.
+    #[test]
+    fn hypot_at_least_is_hypots_answer() {
+        let check = |dx: f64, dy: f64, d: f64| {
+            assert_eq!(
+                hypot_at_least(dx, dy, d),
+                dx.hypot(dy) >= d,
+                "({dx:e}, {dy:e}) against {d:e}"
+            );
+        };
+        let specials = [
+            0.0,
+            -0.0,
+            1e-310,
+            -3e-200,
+            0.02,
+            -1.5,
+            1e200,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for &dx in &specials {
+            for &dy in &specials {
+                for &d in &specials {
+                    check(dx, dy, d);
+                }
+            }
+        }
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..200_000 {
+            let (a, d) = (uniform() * std::f64::consts::TAU, 0.001 + uniform() * 3.0);
+            // A length of d, then nudged by −4..=4 units in the last place.
+            let (mut dx, dy) = (d * a.cos(), d * a.sin());
+            let nudge = (uniform() * 9.0) as i64 - 4;
+            dx = f64::from_bits((dx.to_bits() as i64 + nudge) as u64);
+            check(dx, dy, d);
+            check(dx * (1.0 + uniform()), dy, d);
+            check(dx * uniform(), dy * uniform(), d);
+        }
     }
 }

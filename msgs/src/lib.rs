@@ -25,7 +25,7 @@ pub mod report;
 mod wire;
 
 pub use fixed::{CapacityError, FixedVec, Text};
-pub use geometry::{Point2, Pose2, Twist2, wrap_angle};
+pub use geometry::{Point2, Pose2, Twist2, hypot_at_least, wrap_angle};
 pub use port::{In, Out, Port};
 
 use serde::{Deserialize, Serialize};

@@ -102,12 +102,19 @@ impl FootprintCheck {
     /// of. A disc on an unknown cell passes (the control point's own rule decides whether unknown
     /// space may be driven into); a disc off the grid does not.
     pub fn fits(&self, grid: &CostGrid, x: f64, y: f64, yaw: f64) -> bool {
-        self.fits_below(grid, x, y, yaw, &[self.max_cost; DISCS])
+        self.fits_below(grid, x, y, Heading::new(yaw), &[self.max_cost; DISCS])
     }
 
     /// Whether every disc's centre costs at most its entry of `limits`.
-    fn fits_below(&self, grid: &CostGrid, x: f64, y: f64, yaw: f64, limits: &[u8; DISCS]) -> bool {
-        let (s, c) = yaw.sin_cos();
+    fn fits_below(
+        &self,
+        grid: &CostGrid,
+        x: f64,
+        y: f64,
+        heading: Heading,
+        limits: &[u8; DISCS],
+    ) -> bool {
+        let (s, c) = (heading.sin, heading.cos);
         self.offsets_m.iter().zip(limits).all(|(&a, &limit)| {
             match grid.cost_at(Point2::new(x + a * c, y + a * s)) {
                 Some(v) => v <= limit || v == cost::UNKNOWN,
@@ -272,13 +279,29 @@ pub struct PoseRequest {
     pub turn_in_place: bool,
 }
 
+/// A heading, rad, with its sine and cosine: each pose's computed once, for its moves and its
+/// footprint test.
+#[derive(Debug, Clone, Copy, Default)]
+struct Heading {
+    yaw: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Heading {
+    fn new(yaw: f64) -> Self {
+        let (sin, cos) = yaw.sin_cos();
+        Self { yaw, sin, cos }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct Node {
     closed: bool,
     g: f64,
     x: f64,
     y: f64,
-    yaw: f64,
+    heading: Heading,
     curvature: f64,
     travelled: f64,
     parent: u32,
@@ -316,16 +339,16 @@ fn order(f: f64) -> u64 {
     (f.max(0.0) * 1e6) as u64
 }
 
-/// The pose after driving `len` along an arc of `curvature` from `(x, y, yaw)`.
-fn arc(x: f64, y: f64, yaw: f64, curvature: f64, len: f64) -> (f64, f64, f64) {
+/// The pose after driving `len` along an arc of `curvature` from `(x, y)` heading `h`.
+fn arc(x: f64, y: f64, h: Heading, curvature: f64, len: f64) -> (f64, f64, Heading) {
     if curvature.abs() < 1e-9 {
-        return (x + len * yaw.cos(), y + len * yaw.sin(), yaw);
+        return (x + len * h.cos, y + len * h.sin, h);
     }
-    let yaw2 = yaw + curvature * len;
+    let h2 = Heading::new(h.yaw + curvature * len);
     (
-        x + (yaw2.sin() - yaw.sin()) / curvature,
-        y - (yaw2.cos() - yaw.cos()) / curvature,
-        yaw2,
+        x + (h2.sin - h.sin) / curvature,
+        y - (h2.cos - h.cos) / curvature,
+        h2,
     )
 }
 
@@ -372,7 +395,7 @@ impl PoseSearch {
             g: 0.0,
             x: start.x,
             y: start.y,
-            yaw: start.yaw,
+            heading: Heading::new(start.yaw),
             curvature: 0.0,
             travelled: 0.0,
             parent: 0,
@@ -400,7 +423,7 @@ impl PoseSearch {
             }
             self.nodes[k as usize].closed = true;
             if (n.x - goal.x).hypot(n.y - goal.y) <= request.goal_tolerance_m
-                && wrap_angle(n.yaw - dir_yaw).abs() <= END_HEADING_RAD
+                && wrap_angle(n.heading.yaw - dir_yaw).abs() <= END_HEADING_RAD
             {
                 reached = Some(k);
                 break;
@@ -410,23 +433,24 @@ impl PoseSearch {
             }
             expansions += 1;
             for &c in &CURVATURES {
-                let (x, y, yaw) = arc(n.x, n.y, n.yaw, c, STEP_M);
-                let (mx, my, myaw) = arc(n.x, n.y, n.yaw, c, 0.5 * STEP_M);
+                let (x, y, heading) = arc(n.x, n.y, n.heading, c, STEP_M);
+                if behind(x, y) || !cell_ok(x, y) {
+                    continue;
+                }
+                let (mx, my, mid) = arc(n.x, n.y, n.heading, c, 0.5 * STEP_M);
                 let travelled = n.travelled + STEP_M;
                 let limit = if travelled <= NEAR_START_M {
                     &near
                 } else {
                     &far
                 };
-                if behind(x, y)
-                    || !cell_ok(x, y)
-                    || !cell_ok(mx, my)
-                    || !check.fits_below(grid, mx, my, myaw, limit)
-                    || !check.fits_below(grid, x, y, yaw, limit)
+                if !cell_ok(mx, my)
+                    || !check.fits_below(grid, mx, my, mid, limit)
+                    || !check.fits_below(grid, x, y, heading, limit)
                 {
                     continue;
                 }
-                let Some(m) = key(grid, x, y, yaw, kw, kh) else {
+                let Some(m) = key(grid, x, y, heading.yaw, kw, kh) else {
                     continue;
                 };
                 let cell = grid.cost_at(Point2::new(x, y)).unwrap_or(cost::FREE);
@@ -444,7 +468,7 @@ impl PoseSearch {
                     g,
                     x,
                     y,
-                    yaw,
+                    heading,
                     curvature: c,
                     travelled,
                     parent: k,
@@ -483,19 +507,19 @@ impl PoseSearch {
         out.turn_first = None;
         // Each move again in five points along its arc, from its parent's pose; a turn in place
         // adds no point, only the heading the next move leaves on.
-        let mut from = (start.x, start.y, start.yaw);
+        let mut from = (start.x, start.y, Heading::new(start.yaw));
         for &k in self.chain.iter().rev() {
             let n = self.nodes[k as usize];
             if n.turned {
-                out.turn_first = Some(wrap_angle(n.yaw));
-                from = (n.x, n.y, n.yaw);
+                out.turn_first = Some(wrap_angle(n.heading.yaw));
+                from = (n.x, n.y, n.heading);
                 continue;
             }
             for j in 1..=5 {
                 let (x, y, _) = arc(from.0, from.1, from.2, n.curvature, STEP_M * j as f64 / 5.0);
                 out.path.push(Point2::new(x, y));
             }
-            from = (n.x, n.y, n.yaw);
+            from = (n.x, n.y, n.heading);
         }
         let last = self.nodes[end as usize];
         out.status = PlanStatus::Found;
@@ -524,7 +548,8 @@ impl PoseSearch {
             for step in 1..=TURN_STEPS {
                 let swept = (1..=checks).all(|j| {
                     let a = (step as f64 - 1.0 + j as f64 / checks as f64) * bin;
-                    check.fits_below(grid, start.x, start.y, start.yaw + sign * a, limits)
+                    let h = Heading::new(start.yaw + sign * a);
+                    check.fits_below(grid, start.x, start.y, h, limits)
                 });
                 if !swept {
                     break;
@@ -545,7 +570,7 @@ impl PoseSearch {
                     g,
                     x: start.x,
                     y: start.y,
-                    yaw,
+                    heading: Heading::new(yaw),
                     curvature: 0.0,
                     travelled: 0.0,
                     parent: 0,

@@ -79,8 +79,9 @@ impl Field {
                 q.y + vk * mid.sin() * dt,
                 q.yaw + wk * dt,
             );
-            let moved = (q.x - last.x).hypot(q.y - last.y);
-            if (moved >= STEP_M || (q.yaw - last.yaw).abs() >= STEP_RAD || k + 1 == steps)
+            if (msgs::hypot_at_least(q.x - last.x, q.y - last.y, STEP_M)
+                || (q.yaw - last.yaw).abs() >= STEP_RAD
+                || k + 1 == steps)
                 && poses.len() < MAX_SAMPLES
             {
                 poses.push(q);
