@@ -72,8 +72,10 @@ impl DistanceTransform {
         if w == 0 || h == 0 {
             return;
         }
-        // Pass 1, along columns: distance in cells to the nearest site of the column (`FAR` while
-        // none is known), down then up, a whole row at a time. Branch-free, so that it vectorises.
+        // Pass 1, along columns: distance in cells to the nearest site of the column (`FAR` or
+        // more while none is known: FAR + the cells since the top), down then up, a whole row at
+        // a time. Branch-free, so that it vectorises; every value stays below 2³¹ (a column is
+        // shorter than 2³⁰ cells), so the comparisons can be the signed ones every x86-64 has.
         const FAR: u32 = 1 << 30;
         let keep = |s: bool| u32::from(s).wrapping_sub(1); // 0 on a site, all ones elsewhere
         for (o, &s) in out[..w].iter_mut().zip(&sites[..w]) {
@@ -86,20 +88,31 @@ impl DistanceTransform {
                 .zip(above.iter())
                 .zip(&sites[y * w..(y + 1) * w])
             {
-                *o = (a + 1).min(FAR) & keep(s);
+                *o = (a + 1) & keep(s);
             }
         }
         for y in (0..h - 1).rev() {
             let (row, below) = out[y * w..].split_at_mut(w);
             for (o, &b) in row.iter_mut().zip(&below[..w]) {
-                *o = (*o).min(b + 1);
+                *o = (*o as i32).min(b as i32 + 1) as u32;
             }
         }
         // Pass 2, along rows: the lower envelope of parabolas over the squared column distances.
-        for row in out.chunks_exact_mut(w) {
+        // A row of sites only is all zeros already.
+        for (row, s) in out.chunks_exact_mut(w).zip(sites.chunks_exact(w)) {
+            if s.iter().map(|&s| usize::from(s)).sum::<usize>() == w {
+                continue;
+            }
             for (f, &g) in self.f.iter_mut().zip(row.iter()) {
-                let g2 = (u64::from(g) * u64::from(g)).min(u64::from(NO_SITE - 1)) as u32;
-                *f = if g >= FAR { NO_SITE } else { g2 };
+                // g² exactly up to 65 535, saturated beyond (as the row pass saturates).
+                let gi = g as i32;
+                *f = if gi >= FAR as i32 {
+                    NO_SITE
+                } else if gi > 65_535 {
+                    NO_SITE - 1
+                } else {
+                    g.wrapping_mul(g)
+                };
             }
             self.row_pass(row);
         }

@@ -29,49 +29,9 @@ impl CellWalk {
     /// The walk from `a` to `b` (cell units, `t = 0` at `a`, `t = 1` at `b`), or `None` if the
     /// segment misses the grid or is not finite.
     pub fn new(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<Self> {
+        let (t0, t1) = clip(a, b, width, height)?;
         let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        if !(a.0.is_finite() && a.1.is_finite() && dx.is_finite() && dy.is_finite())
-            || width == 0
-            || height == 0
-        {
-            return None;
-        }
         let (w, h) = (f64::from(width), f64::from(height));
-        // Liang–Barsky clipping to [0, w] × [0, h].
-        let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        // A segment from a point inside the grid (not on its edge, and not so close to it that a
-        // ratio below underflows) to a point a cell or more inside it clips to [0, 1], which the
-        // ratios below would find (each `q > 0`; the entering ones `< 0`, the leaving ones
-        // `> 1`), so they are skipped: most probes of the free space are such segments.
-        let inside = a.0 >= f64::MIN_POSITIVE
-            && a.0 < w
-            && a.1 >= f64::MIN_POSITIVE
-            && a.1 < h
-            && b.0 >= 1.0
-            && b.0 <= w - 1.0
-            && b.1 >= 1.0
-            && b.1 <= h - 1.0;
-        let clip = [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)];
-        for (p, q) in clip.into_iter().filter(|_| !inside) {
-            if p == 0.0 {
-                if q < 0.0 {
-                    return None;
-                }
-            } else {
-                let r = q / p;
-                if p < 0.0 {
-                    if r > t1 {
-                        return None;
-                    }
-                    t0 = t0.max(r);
-                } else {
-                    if r < t0 {
-                        return None;
-                    }
-                    t1 = t1.min(r);
-                }
-            }
-        }
         // The cell of a point on the clipped segment; truncation is floor here since negative
         // coordinates (rounding at the edge) clamp to 0 either way.
         let cell = |t: f64| {
@@ -111,6 +71,56 @@ impl CellWalk {
     pub fn t_exit(&self) -> f64 {
         self.t_exit
     }
+}
+
+/// Liang–Barsky clipping of the segment from `a` to `b` (cell units) to the grid
+/// `[0, width] × [0, height]`: the parameters `(t0, t1)` where it enters and leaves, or `None` if
+/// it misses, is not finite, or the grid is empty.
+fn clip(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<(f64, f64)> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    if !(a.0.is_finite() && a.1.is_finite() && dx.is_finite() && dy.is_finite())
+        || width == 0
+        || height == 0
+    {
+        return None;
+    }
+    let (w, h) = (f64::from(width), f64::from(height));
+    // Liang–Barsky clipping to [0, w] × [0, h].
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    // A segment from a point inside the grid (not on its edge, and not so close to it that a
+    // ratio below underflows) to a point a cell or more inside it clips to [0, 1], which the
+    // ratios below would find (each `q > 0`; the entering ones `< 0`, the leaving ones
+    // `> 1`), so they are skipped: most probes of the free space are such segments.
+    let inside = a.0 >= f64::MIN_POSITIVE
+        && a.0 < w
+        && a.1 >= f64::MIN_POSITIVE
+        && a.1 < h
+        && b.0 >= 1.0
+        && b.0 <= w - 1.0
+        && b.1 >= 1.0
+        && b.1 <= h - 1.0;
+    let clip = [(-dx, a.0), (dx, w - a.0), (-dy, a.1), (dy, h - a.1)];
+    for (p, q) in clip.into_iter().filter(|_| !inside) {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                if r > t1 {
+                    return None;
+                }
+                t0 = t0.max(r);
+            } else {
+                if r < t0 {
+                    return None;
+                }
+                t1 = t1.min(r);
+            }
+        }
+    }
+    Some((t0, t1))
 }
 
 impl Iterator for CellWalk {
@@ -155,13 +165,10 @@ impl Iterator for CellWalk {
 ///
 /// The same traversal as [`CellWalk`] (Amanatides–Woo: step along the axis whose next cell
 /// boundary the segment reaches first), without the entry parameters, in exact integer arithmetic
-/// on the end points floored to 2⁻²⁰ cell: this is the obstacle layer's inner loop. Comparing the
-/// two boundary distances is a cross-multiplication kept as one running error term, and the step
-/// is chosen with masks rather than a branch (a beam's steps alternate between x and y
-/// unpredictably, and a mispredicted branch per cell costs more than the rest of the step).
-/// Where the segment passes within 2⁻²⁰ cell of a cell corner the side cell may differ from
-/// [`CellWalk`]'s; the walk is 4-connected and starts and ends in the end points' cells either
-/// way.
+/// on the end points floored to 2⁻²⁰ cell: this is the obstacle layer's inner loop
+/// ([`IndexWalk`], one step at a time). Where the segment passes within 2⁻²⁰ cell of a cell
+/// corner the side cell may differ from [`CellWalk`]'s; the walk is 4-connected, visits no cell
+/// twice, and starts and ends in the end points' cells either way.
 #[inline]
 pub fn for_each_cell_index(
     a: (f64, f64),
@@ -170,69 +177,130 @@ pub fn for_each_cell_index(
     height: u32,
     mut f: impl FnMut(usize),
 ) -> Option<(usize, usize)> {
-    /// One cell in fixed point.
-    const ONE: i64 = 1 << 20;
-    let walk = CellWalk::new(a, b, width, height)?;
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    // The clipped segment in fixed point, kept strictly inside the grid. Truncating the
-    // (non-negative, clamped) scaled value is flooring it, and scaling by a power of two is exact:
-    // an end point's fixed-point cell is its `floor` cell, as everywhere else.
-    let fix = |v: f64, n: u32| {
-        let top = i64::from(n) * ONE - 1;
-        ((v * ONE as f64).clamp(0.0, top as f64) as i64).min(top)
-    };
-    // The clipped end points (the given ones, bit for bit, when they are inside).
-    let at = |t: f64| match t {
-        0.0 => a,
-        1.0 => b,
-        t => (a.0 + t * dx, a.1 + t * dy),
-    };
-    let (pa, pb) = (at(walk.t_enter), at(walk.t_exit));
-    let (ax, ay) = (fix(pa.0, width), fix(pa.1, height));
-    let (bx, by) = (fix(pb.0, width), fix(pb.1, height));
-    let (ix, iy) = (ax >> 20, ay >> 20);
-    let steps = (ix - (bx >> 20)).unsigned_abs() + (iy - (by >> 20)).unsigned_abs();
-    let (adx, ady) = ((bx - ax).abs(), (by - ay).abs());
-    let w = i64::from(width);
-    let step_x = (bx - ax).signum();
-    let step_y = (by - ay).signum() * w;
-    // Distance (fixed point) from the start to the next x and y cell boundaries along the
-    // direction of travel; an axis without motion never comes first.
-    let next = |p: i64, i: i64, d: i64| match d.signum() {
-        1 => (i + 1) * ONE - p,
-        -1 => p - i * ONE,
-        _ => ONE,
-    };
-    let (nx, ny) = (next(ax, ix, bx - ax), next(ay, iy, by - ay));
-    // The x boundary comes first iff nx / adx < ny / ady, i.e. err = nx·ady − ny·adx < 0. A step
-    // in x moves the x boundary one cell on (err += ONE·ady), a step in y the y one
-    // (err −= ONE·adx).
-    let mut err = nx * ady - ny * adx;
-    let (inc_x, dec_y) = (ONE * ady, ONE * adx);
-    let first = iy * w + ix;
-    let mut i = first;
-    // Steps left along each axis. A segment that ends exactly on a cell corner ties its last x
-    // and y boundaries at t = 1; the tie must not take the walk past the end cell's column or
-    // row (out of the grid, when that corner is on its edge), so an axis with no step left is
-    // never chosen.
-    let (mut left_x, mut left_y) = ((ix - (bx >> 20)).abs(), (iy - (by >> 20)).abs());
-    f(i as usize);
-    for _ in 0..steps {
+    let mut walk = IndexWalk::new(a, b, width, height)?;
+    f(walk.first());
+    for _ in 0..walk.steps() {
+        f(walk.step());
+    }
+    Some((walk.first(), walk.last()))
+}
+
+/// The walk of [`for_each_cell_index`] as a value: its first cell, then one cell per
+/// [`IndexWalk::step`], [`IndexWalk::steps`] times, ending in [`IndexWalk::last`].
+///
+/// Each step is a short chain of dependent integer operations (the comparison of the two
+/// boundary distances is a cross-multiplication kept as one running error term, and the step is
+/// chosen with masks rather than a branch: a beam's steps alternate between x and y
+/// unpredictably, and a mispredicted branch per cell costs more than the rest of the step).
+/// One walk waits on that chain at every cell; several walks advanced in turn overlap theirs,
+/// which is how the obstacle layer clears its beams.
+#[derive(Debug, Clone, Copy)]
+pub struct IndexWalk {
+    i: i64,
+    err: i64,
+    left_x: i64,
+    left_y: i64,
+    step_x: i64,
+    step_y: i64,
+    inc_x: i64,
+    dec_y: i64,
+    first: i64,
+    last: i64,
+    steps: u64,
+}
+
+impl IndexWalk {
+    /// The walk from `a` to `b` (cell units) inside a `width × height` grid, or `None` if the
+    /// segment misses the grid or is not finite.
+    pub fn new(a: (f64, f64), b: (f64, f64), width: u32, height: u32) -> Option<Self> {
+        /// One cell in fixed point.
+        const ONE: i64 = 1 << 20;
+        let (t_enter, t_exit) = clip(a, b, width, height)?;
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        // The clipped segment in fixed point, kept strictly inside the grid. Truncating the
+        // (non-negative, clamped) scaled value is flooring it, and scaling by a power of two is
+        // exact: an end point's fixed-point cell is its `floor` cell, as everywhere else.
+        let fix = |v: f64, n: u32| {
+            let top = i64::from(n) * ONE - 1;
+            ((v * ONE as f64).clamp(0.0, top as f64) as i64).min(top)
+        };
+        // The clipped end points (the given ones, bit for bit, when they are inside).
+        let at = |t: f64| match t {
+            0.0 => a,
+            1.0 => b,
+            t => (a.0 + t * dx, a.1 + t * dy),
+        };
+        let (pa, pb) = (at(t_enter), at(t_exit));
+        let (ax, ay) = (fix(pa.0, width), fix(pa.1, height));
+        let (bx, by) = (fix(pb.0, width), fix(pb.1, height));
+        let (ix, iy) = (ax >> 20, ay >> 20);
+        let (jx, jy) = (bx >> 20, by >> 20);
+        let (adx, ady) = ((bx - ax).abs(), (by - ay).abs());
+        let w = i64::from(width);
+        // Distance (fixed point) from the start to the next x and y cell boundaries along the
+        // direction of travel; an axis without motion never comes first.
+        let next = |p: i64, i: i64, d: i64| match d.signum() {
+            1 => (i + 1) * ONE - p,
+            -1 => p - i * ONE,
+            _ => ONE,
+        };
+        let (nx, ny) = (next(ax, ix, bx - ax), next(ay, iy, by - ay));
+        // The x boundary comes first iff nx / adx < ny / ady, i.e. err = nx·ady − ny·adx < 0. A
+        // step in x moves the x boundary one cell on (err += ONE·ady), a step in y the y one
+        // (err −= ONE·adx).
+        let first = iy * w + ix;
+        Some(Self {
+            i: first,
+            err: nx * ady - ny * adx,
+            // Steps left along each axis. A segment that ends exactly on a cell corner ties its
+            // last x and y boundaries at t = 1; the tie must not take the walk past the end
+            // cell's column or row (out of the grid, when that corner is on its edge), so an axis
+            // with no step left is never chosen.
+            left_x: (ix - jx).abs(),
+            left_y: (iy - jy).abs(),
+            step_x: (bx - ax).signum(),
+            step_y: (by - ay).signum() * w,
+            inc_x: ONE * ady,
+            dec_y: ONE * adx,
+            first,
+            last: jy * w + jx,
+            steps: (ix - jx).unsigned_abs() + (iy - jy).unsigned_abs(),
+        })
+    }
+
+    /// The first cell's index.
+    pub fn first(&self) -> usize {
+        self.first as usize
+    }
+
+    /// The last cell's index (where the walk ends after all its steps).
+    pub fn last(&self) -> usize {
+        self.last as usize
+    }
+
+    /// How many steps follow the first cell.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Moves to the next cell and gives its index. Called more than [`IndexWalk::steps`] times,
+    /// it goes on along the same line (the indices are then meaningless).
+    #[inline(always)]
+    pub fn step(&mut self) -> usize {
         // −1 when stepping x, 0 when stepping y.
-        let x_mask = if left_y == 0 {
+        let x_mask = if self.left_y == 0 {
             -1
-        } else if left_x == 0 {
+        } else if self.left_x == 0 {
             0
         } else {
-            err >> 63
+            self.err >> 63
         };
-        left_x += x_mask;
-        left_y -= 1 + x_mask;
-        i += step_y + (x_mask & (step_x - step_y));
-        err += -dec_y + (x_mask & (inc_x + dec_y));
-        f(i as usize);
+        self.left_x += x_mask;
+        self.left_y -= 1 + x_mask;
+        self.i += self.step_y + (x_mask & (self.step_x - self.step_y));
+        self.err += -self.dec_y + (x_mask & (self.inc_x + self.dec_y));
+        self.i as usize
     }
-    Some((first as usize, i as usize))
 }
 
 /// Free distance along a ray, m: how far from `from` in direction `dir` the ray goes before it

@@ -11,13 +11,16 @@ use msgs::{Point2, cost};
 
 use crate::grid::{Bounds, Window};
 use crate::{CostmapParams, UpdateInput};
-use forklift::raytrace::for_each_cell_index;
+use forklift::raytrace::IndexWalk;
 
 /// Obstacle cells: [`cost::FREE`] (seen free), [`cost::LETHAL`] (hit), [`cost::UNKNOWN`] (never
 /// seen, or rolled in).
 #[derive(Debug, Clone)]
 pub(crate) struct ObstacleLayer {
     cells: Vec<u8>,
+    /// One scan's beams to clear, each with the cell it must leave as it is (its hit's, or
+    /// `usize::MAX`): kept between scans so that a scan allocates nothing.
+    beams: Vec<(IndexWalk, usize)>,
 }
 
 /// What one scan did to the layer.
@@ -32,6 +35,7 @@ impl ObstacleLayer {
     pub fn new(cells: usize) -> Self {
         Self {
             cells: vec![cost::UNKNOWN; cells],
+            beams: Vec::new(),
         }
     }
 
@@ -64,6 +68,7 @@ impl ObstacleLayer {
         let s = w.in_cells(sensor);
         let clear_cells = clear_range_m / w.resolution_m;
         let finite = |p: &Point2| p.x.is_finite() && p.y.is_finite();
+        self.beams.clear();
         for (p, is_hit) in hits
             .iter()
             .map(|p| (p, true))
@@ -79,8 +84,15 @@ impl ObstacleLayer {
             } else {
                 None
             };
-            self.clear(w, s, e, clear_cells, skip, dirty);
+            if let Some(walk) = beam(w, s, e, clear_cells) {
+                let width = w.width as usize;
+                for i in [walk.first(), walk.last()] {
+                    dirty.add((i % width) as u32, (i / width) as u32);
+                }
+                self.beams.push((walk, skip.unwrap_or(usize::MAX)));
+            }
         }
+        clear(&mut self.cells, &mut self.beams);
         let mark2 = mark_range_m * mark_range_m;
         for p in hits.iter().filter(|p| finite(p)) {
             let (dx, dy) = (p.x - sensor.x, p.y - sensor.y);
@@ -100,42 +112,190 @@ impl ObstacleLayer {
         }
         counts
     }
+}
 
-    /// Frees the cells from `s` towards `e` (cell units), at most `max_cells` long, except `skip`,
-    /// and grows `dirty` by the beam's bounding box (every cell it may have freed).
-    fn clear(
-        &mut self,
-        w: &Window,
-        s: (f64, f64),
-        e: (f64, f64),
-        max_cells: f64,
-        skip: Option<usize>,
-        dirty: &mut Bounds,
-    ) {
-        let (dx, dy) = (e.0 - s.0, e.1 - s.1);
-        let len = (dx * dx + dy * dy).sqrt();
-        let e = if len > max_cells {
-            let k = max_cells / len;
-            (s.0 + k * dx, s.1 + k * dy)
-        } else {
-            e
-        };
-        // The inner loop only stores: the skipped cell is put back afterwards, and the dirty
-        // bounds take the whole beam (the mask comparison downstream finds what really changed).
-        let saved = skip.and_then(|i| self.cells.get(i).copied().map(|c| (i, c)));
-        let cells = &mut self.cells;
-        let ends = for_each_cell_index(s, e, w.width, w.height, |i| {
-            if let Some(c) = cells.get_mut(i) {
-                *c = cost::FREE;
-            }
-        });
-        if let Some((first, last)) = ends {
-            let width = w.width as usize;
-            dirty.add((first % width) as u32, (first / width) as u32);
-            dirty.add((last % width) as u32, (last / width) as u32);
+/// The walk of a beam from `s` towards `e` (cell units), at most `max_cells` long, inside the
+/// window; `None` if it misses the window.
+fn beam(w: &Window, s: (f64, f64), e: (f64, f64), max_cells: f64) -> Option<IndexWalk> {
+    let (dx, dy) = (e.0 - s.0, e.1 - s.1);
+    let len = (dx * dx + dy * dy).sqrt();
+    let e = if len > max_cells {
+        let k = max_cells / len;
+        (s.0 + k * dx, s.1 + k * dy)
+    } else {
+        e
+    };
+    IndexWalk::new(s, e, w.width, w.height)
+}
+
+/// Frees every cell of every beam but the one each must leave as it is. A walk visits no cell
+/// twice, so what a beam leaves is the same whatever order the beams run in: the union of their
+/// cells, less each one's own skipped cell, is freed. The beams are walked two at a time, their
+/// steps interleaved, so that the two chains of dependent operations overlap.
+fn clear(cells: &mut [u8], beams: &mut [(IndexWalk, usize)]) {
+    let mut free = |i: usize, skip: usize| {
+        if i != skip
+            && let Some(c) = cells.get_mut(i)
+        {
+            *c = cost::FREE;
         }
-        if let Some((i, c)) = saved {
-            self.cells[i] = c;
+    };
+    let mut pairs = beams.chunks_exact_mut(2);
+    for pair in &mut pairs {
+        let [(a, sa), (b, sb)] = pair else {
+            continue;
+        };
+        let (sa, sb) = (*sa, *sb);
+        free(a.first(), sa);
+        free(b.first(), sb);
+        let both = a.steps().min(b.steps());
+        for _ in 0..both {
+            free(a.step(), sa);
+            free(b.step(), sb);
+        }
+        for _ in both..a.steps() {
+            free(a.step(), sa);
+        }
+        for _ in both..b.steps() {
+            free(b.step(), sb);
+        }
+    }
+    for (walk, skip) in pairs.into_remainder() {
+        free(walk.first(), *skip);
+        for _ in 0..walk.steps() {
+            free(walk.step(), *skip);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use forklift::raytrace::for_each_cell_index;
+    use msgs::Header;
+    use rand::{RngExt, SeedableRng};
+
+    /// Clearing beam by beam, each saving its hit's cell before its walk and putting it back
+    /// after: what the interleaved walks must leave, cell for cell.
+    fn reference(
+        cells: &mut [u8],
+        w: &Window,
+        input: &UpdateInput<'_>,
+        params: &CostmapParams,
+    ) -> Bounds {
+        let mut dirty = Bounds::EMPTY;
+        let s = w.in_cells(input.sensor);
+        let max_cells = params.clear_range_m / w.resolution_m;
+        let beams = input.hits.iter().map(|p| (p, true));
+        for (p, is_hit) in beams.chain(input.free.iter().map(|p| (p, false))) {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                continue;
+            }
+            let e = w.in_cells(*p);
+            let (dx, dy) = (e.0 - s.0, e.1 - s.1);
+            let len = (dx * dx + dy * dy).sqrt();
+            let e = if len > max_cells {
+                (s.0 + max_cells / len * dx, s.1 + max_cells / len * dy)
+            } else {
+                e
+            };
+            let skip = is_hit
+                .then(|| w.cell_of(*p).map(|(x, y)| w.index(x, y)))
+                .flatten();
+            let saved = skip.map(|i| (i, cells[i]));
+            let ends = for_each_cell_index(s, e, w.width, w.height, |i| cells[i] = cost::FREE);
+            if let Some((first, last)) = ends {
+                let width = w.width as usize;
+                dirty.add((first % width) as u32, (first / width) as u32);
+                dirty.add((last % width) as u32, (last / width) as u32);
+            }
+            if let Some((i, c)) = saved {
+                cells[i] = c;
+            }
+        }
+        dirty
+    }
+
+    /// Random windows and scans (hits sharing cells, beams through other beams' hits, beams
+    /// shortened by the clearing range, points outside the window and not finite), on a layer
+    /// already holding hits and unknown cells: the same cells, marks and dirty bounds as beam by
+    /// beam.
+    #[test]
+    fn interleaved_beams_clear_what_one_beam_at_a_time_does() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for case in 0..300 {
+            let n = rng.random_range(4..40);
+            let w = Window {
+                origin_cell: (rng.random_range(-50..50), rng.random_range(-50..50)),
+                width: n,
+                height: rng.random_range(4..40),
+                resolution_m: 0.1,
+            };
+            let params = CostmapParams {
+                clear_range_m: rng.random_range(0.5..3.0),
+                mark_range_m: rng.random_range(0.5..3.0),
+                ..CostmapParams::DEFAULT
+            };
+            let o = w.origin();
+            let (sx, sy) = (f64::from(w.width) * 0.1, f64::from(w.height) * 0.1);
+            let point = |rng: &mut rand_pcg::Pcg64, margin: f64| {
+                Point2::new(
+                    o.x + rng.random_range(-margin..sx + margin),
+                    o.y + rng.random_range(-margin..sy + margin),
+                )
+            };
+            let sensor = point(&mut rng, 0.0);
+            let count = rng.random_range(0..80);
+            let mut hits: Vec<Point2> = (0..count).map(|_| point(&mut rng, 1.0)).collect();
+            // Two hits in one cell, and a hit on another beam's way.
+            if hits.len() > 2 {
+                hits[1] = Point2::new(hits[0].x + 0.01, hits[0].y - 0.01);
+                let (a, b) = (sensor, hits[2]);
+                hits.push(Point2::new(0.5 * (a.x + b.x), 0.5 * (a.y + b.y)));
+            }
+            if case % 7 == 0 {
+                hits.push(Point2::new(f64::NAN, 0.0));
+            }
+            let count = rng.random_range(0..30);
+            let free: Vec<Point2> = (0..count).map(|_| point(&mut rng, 2.0)).collect();
+            let mut layer = ObstacleLayer::new(w.len());
+            for c in layer.cells.iter_mut() {
+                *c = [cost::UNKNOWN, cost::LETHAL, cost::FREE][rng.random_range(0..3)];
+            }
+            let mut want = layer.cells.clone();
+            let input = UpdateInput {
+                header: Header::default(),
+                robot: msgs::Pose2::new(sensor.x, sensor.y, 0.0),
+                sensor,
+                hits: &hits,
+                free: &free,
+                corridor: None,
+                loaded: false,
+            };
+            let mut want_dirty = reference(&mut want, &w, &input, &params);
+            let mut dirty = Bounds::EMPTY;
+            layer.update(&w, &input, &params, &mut dirty);
+            // The reference clears only; marking is the same code for both.
+            let mark2 = params.mark_range_m * params.mark_range_m;
+            for p in hits.iter().filter(|p| p.x.is_finite()) {
+                let (dx, dy) = (p.x - sensor.x, p.y - sensor.y);
+                if dx * dx + dy * dy <= mark2
+                    && let Some((ix, iy)) = w.cell_of(*p)
+                {
+                    if want[w.index(ix, iy)] != cost::LETHAL {
+                        want_dirty.add(ix, iy);
+                    }
+                    want[w.index(ix, iy)] = cost::LETHAL;
+                }
+            }
+            assert_eq!(layer.cells, want, "case {case}");
+            if !want_dirty.is_empty() {
+                assert_eq!(
+                    (dirty.x0, dirty.y0, dirty.x1, dirty.y1),
+                    (want_dirty.x0, want_dirty.y0, want_dirty.x1, want_dirty.y1),
+                    "case {case}"
+                );
+            }
         }
     }
 }
