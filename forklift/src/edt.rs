@@ -100,7 +100,8 @@ impl DistanceTransform {
         // Pass 2, along rows: the lower envelope of parabolas over the squared column distances.
         // A row of sites only is all zeros already.
         for (row, s) in out.chunks_exact_mut(w).zip(sites.chunks_exact(w)) {
-            if s.iter().map(|&s| usize::from(s)).sum::<usize>() == w {
+            let row_sites = s.iter().map(|&s| usize::from(s)).sum::<usize>();
+            if row_sites == w {
                 continue;
             }
             for (f, &g) in self.f.iter_mut().zip(row.iter()) {
@@ -114,7 +115,12 @@ impl DistanceTransform {
                     g.wrapping_mul(g)
                 };
             }
-            self.row_pass(row);
+            if row_sites == 0 {
+                // No site in the row: one gap, the whole row.
+                transform_1d(&self.f, row, &mut self.v, &mut self.z_num, &mut self.z_den);
+            } else {
+                self.row_pass(row);
+            }
         }
     }
 

@@ -70,15 +70,15 @@ impl Field {
         let (mut q, mut last) = (Pose2::new(0.0, 0.0, 0.0), Pose2::new(0.0, 0.0, 0.0));
         let steps = ((t_end / INTEGRATION_S).ceil() as usize).max(1);
         let dt = t_end / steps as f64;
+        // Once the yaw rate has braked to zero the heading stops changing: its sine and cosine
+        // are the last step's.
+        let mut trig = SinCos::default();
         for k in 0..steps {
             let t = (k as f64 + 0.5) * dt;
             let (vk, wk) = (at(t, v, p.brake_mps2), at(t, omega, p.yaw_brake_rps2));
             let mid = q.yaw + wk * dt / 2.0;
-            q = Pose2::new(
-                q.x + vk * mid.cos() * dt,
-                q.y + vk * mid.sin() * dt,
-                q.yaw + wk * dt,
-            );
+            let (sin, cos) = trig.of(mid);
+            q = Pose2::new(q.x + vk * cos * dt, q.y + vk * sin * dt, q.yaw + wk * dt);
             if (msgs::hypot_at_least(q.x - last.x, q.y - last.y, STEP_M)
                 || (q.yaw - last.yaw).abs() >= STEP_RAD
                 || k + 1 == steps)
@@ -101,7 +101,7 @@ impl Field {
         let half_width_m = footprint.half_width_m() + side;
         // Each sampled box's heading once, and the box around them all: most returns of a scan
         // are outside it and cost one comparison.
-        let trig: Vec<(f64, f64)> = poses.iter().map(|q| q.yaw.sin_cos()).collect();
+        let trig: Vec<(f64, f64)> = poses.iter().map(|q| trig.of(q.yaw)).collect();
         let mut bounds = [
             f64::INFINITY,
             f64::NEG_INFINITY,
@@ -166,6 +166,35 @@ impl Field {
         let w = self.half_width_m;
         let (sin, cos) = q.yaw.sin_cos();
         [w, -w].map(|y| Point2::new(q.x + cos * x - sin * y, q.y + sin * x + cos * y))
+    }
+}
+
+/// The sine and cosine of the last angle asked, kept for the next ask of the same angle.
+#[derive(Debug, Clone, Copy)]
+struct SinCos {
+    angle: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Default for SinCos {
+    fn default() -> Self {
+        Self {
+            angle: f64::NAN,
+            sin: f64::NAN,
+            cos: f64::NAN,
+        }
+    }
+}
+
+impl SinCos {
+    /// `angle.sin_cos()`.
+    fn of(&mut self, angle: f64) -> (f64, f64) {
+        if angle.to_bits() != self.angle.to_bits() {
+            (self.sin, self.cos) = angle.sin_cos();
+            self.angle = angle;
+        }
+        (self.sin, self.cos)
     }
 }
 
