@@ -206,6 +206,8 @@ pub struct IndexWalk {
     dec_y: i64,
     first: i64,
     last: i64,
+    first_xy: (i64, i64),
+    last_xy: (i64, i64),
     steps: u64,
 }
 
@@ -264,6 +266,8 @@ impl IndexWalk {
             dec_y: ONE * adx,
             first,
             last: jy * w + jx,
+            first_xy: (ix, iy),
+            last_xy: (jx, jy),
             steps: (ix - jx).unsigned_abs() + (iy - jy).unsigned_abs(),
         })
     }
@@ -276,6 +280,16 @@ impl IndexWalk {
     /// The last cell's index (where the walk ends after all its steps).
     pub fn last(&self) -> usize {
         self.last as usize
+    }
+
+    /// The first cell's column and row.
+    pub fn first_cell(&self) -> (u32, u32) {
+        (self.first_xy.0 as u32, self.first_xy.1 as u32)
+    }
+
+    /// The last cell's column and row.
+    pub fn last_cell(&self) -> (u32, u32) {
+        (self.last_xy.0 as u32, self.last_xy.1 as u32)
     }
 
     /// How many steps follow the first cell.

@@ -51,7 +51,12 @@ impl Window {
     /// The cell holding `p`, if inside.
     #[inline]
     pub fn cell_of(&self, p: Point2) -> Option<(u32, u32)> {
-        let (fx, fy) = self.in_cells(p);
+        self.cell_at(self.in_cells(p))
+    }
+
+    /// The cell holding the point `(fx, fy)` in cell units ([`Window::in_cells`]), if inside.
+    #[inline]
+    pub fn cell_at(&self, (fx, fy): (f64, f64)) -> Option<(u32, u32)> {
         if !(fx >= 0.0 && fy >= 0.0 && fx < f64::from(self.width) && fy < f64::from(self.height)) {
             return None;
         }

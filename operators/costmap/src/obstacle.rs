@@ -19,8 +19,10 @@ use forklift::raytrace::IndexWalk;
 pub(crate) struct ObstacleLayer {
     cells: Vec<u8>,
     /// One scan's beams to clear, each with the cell it must leave as it is (its hit's, or
-    /// `usize::MAX`): kept between scans so that a scan allocates nothing.
+    /// `usize::MAX`), and the cells to mark (each finite hit's within the marking range and the
+    /// window): kept between scans so that a scan allocates nothing.
     beams: Vec<(IndexWalk, usize)>,
+    marks: Vec<(u32, u32)>,
 }
 
 /// What one scan did to the layer.
@@ -36,6 +38,7 @@ impl ObstacleLayer {
         Self {
             cells: vec![cost::UNKNOWN; cells],
             beams: Vec::new(),
+            marks: Vec::new(),
         }
     }
 
@@ -68,7 +71,9 @@ impl ObstacleLayer {
         let s = w.in_cells(sensor);
         let clear_cells = clear_range_m / w.resolution_m;
         let finite = |p: &Point2| p.x.is_finite() && p.y.is_finite();
+        let mark2 = mark_range_m * mark_range_m;
         self.beams.clear();
+        self.marks.clear();
         for (p, is_hit) in hits
             .iter()
             .map(|p| (p, true))
@@ -79,30 +84,25 @@ impl ObstacleLayer {
                 continue;
             }
             let e = w.in_cells(*p);
-            let skip = if is_hit {
-                w.cell_of(*p).map(|(x, y)| w.index(x, y))
-            } else {
-                None
-            };
-            if let Some(walk) = beam(w, s, e, clear_cells) {
-                let width = w.width as usize;
-                for i in [walk.first(), walk.last()] {
-                    dirty.add((i % width) as u32, (i / width) as u32);
+            // A hit's own cell: left as it is by its beam, marked if within range.
+            let cell = if is_hit { w.cell_at(e) } else { None };
+            if is_hit {
+                let (dx, dy) = (p.x - sensor.x, p.y - sensor.y);
+                match cell.filter(|_| dx * dx + dy * dy <= mark2) {
+                    Some(c) => self.marks.push(c),
+                    None => counts.not_marked += 1,
                 }
-                self.beams.push((walk, skip.unwrap_or(usize::MAX)));
+            }
+            if let Some(walk) = beam(w, s, e, clear_cells) {
+                let ((x0, y0), (x1, y1)) = (walk.first_cell(), walk.last_cell());
+                dirty.add(x0, y0);
+                dirty.add(x1, y1);
+                let skip = cell.map_or(usize::MAX, |(x, y)| w.index(x, y));
+                self.beams.push((walk, skip));
             }
         }
         clear(&mut self.cells, &mut self.beams);
-        let mark2 = mark_range_m * mark_range_m;
-        for p in hits.iter().filter(|p| finite(p)) {
-            let (dx, dy) = (p.x - sensor.x, p.y - sensor.y);
-            let cell = (dx * dx + dy * dy <= mark2)
-                .then(|| w.cell_of(*p))
-                .flatten();
-            let Some((ix, iy)) = cell else {
-                counts.not_marked += 1;
-                continue;
-            };
+        for &(ix, iy) in &self.marks {
             let c = &mut self.cells[w.index(ix, iy)];
             if *c != cost::LETHAL {
                 *c = cost::LETHAL;
