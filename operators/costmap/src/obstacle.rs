@@ -132,38 +132,52 @@ fn beam(w: &Window, s: (f64, f64), e: (f64, f64), max_cells: f64) -> Option<Inde
 /// twice, so what a beam leaves is the same whatever order the beams run in: the union of their
 /// cells, less each one's own skipped cell, is freed. The beams are walked two at a time, their
 /// steps interleaved, so that the two chains of dependent operations overlap.
+///
+/// A beam's skipped cell, its hit's, can only be the last of its walk: the walk ends in the cell
+/// of its end point, which is the hit's unless the beam was shortened to the clearing range, and
+/// then the hit lies beyond the end point along the beam, so its cell is either the end point's
+/// or one the walk never reaches (it moves towards the end cell in x and in y and stops there).
+/// So each walk writes its cells but, where the skipped cell is its last, that one.
 fn clear(cells: &mut [u8], beams: &mut [(IndexWalk, usize)]) {
-    let mut free = |i: usize, skip: usize| {
-        if i != skip
-            && let Some(c) = cells.get_mut(i)
-        {
+    let mut free = |i: usize| {
+        if let Some(c) = cells.get_mut(i) {
             *c = cost::FREE;
         }
     };
+    // How many of its cells a walk writes: the first, then that many less one of its steps.
+    let writes = |walk: &IndexWalk, skip: usize| walk.steps() + u64::from(walk.last() != skip);
     let mut pairs = beams.chunks_exact_mut(2);
     for pair in &mut pairs {
         let [(a, sa), (b, sb)] = pair else {
             continue;
         };
-        let (sa, sb) = (*sa, *sb);
-        free(a.first(), sa);
-        free(b.first(), sb);
-        let both = a.steps().min(b.steps());
+        let (na, nb) = (writes(a, *sa), writes(b, *sb));
+        if na > 0 {
+            free(a.first());
+        }
+        if nb > 0 {
+            free(b.first());
+        }
+        let (ra, rb) = (na.saturating_sub(1), nb.saturating_sub(1));
+        let both = ra.min(rb);
         for _ in 0..both {
-            free(a.step(), sa);
-            free(b.step(), sb);
+            free(a.step());
+            free(b.step());
         }
-        for _ in both..a.steps() {
-            free(a.step(), sa);
+        for _ in both..ra {
+            free(a.step());
         }
-        for _ in both..b.steps() {
-            free(b.step(), sb);
+        for _ in both..rb {
+            free(b.step());
         }
     }
     for (walk, skip) in pairs.into_remainder() {
-        free(walk.first(), *skip);
-        for _ in 0..walk.steps() {
-            free(walk.step(), *skip);
+        let n = writes(walk, *skip);
+        if n > 0 {
+            free(walk.first());
+        }
+        for _ in 1..n {
+            free(walk.step());
         }
     }
 }
@@ -223,7 +237,7 @@ mod tests {
     #[test]
     fn interleaved_beams_clear_what_one_beam_at_a_time_does() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
-        for case in 0..300 {
+        for case in 0..1500 {
             let n = rng.random_range(4..40);
             let w = Window {
                 origin_cell: (rng.random_range(-50..50), rng.random_range(-50..50)),
@@ -238,20 +252,32 @@ mod tests {
             };
             let o = w.origin();
             let (sx, sy) = (f64::from(w.width) * 0.1, f64::from(w.height) * 0.1);
+            // Some points on cell edges and corners (where a walk's end cell and a point's cell
+            // are decided by a floor each).
             let point = |rng: &mut rand_pcg::Pcg64, margin: f64| {
-                Point2::new(
-                    o.x + rng.random_range(-margin..sx + margin),
-                    o.y + rng.random_range(-margin..sy + margin),
-                )
+                let mut v = |size: f64| {
+                    let v = rng.random_range(-margin..size + margin);
+                    if rng.random_bool(0.3) {
+                        (v / 0.1).round() * 0.1
+                    } else {
+                        v
+                    }
+                };
+                let (x, y) = (v(sx), v(sy));
+                Point2::new(o.x + x, o.y + y)
             };
             let sensor = point(&mut rng, 0.0);
             let count = rng.random_range(0..80);
             let mut hits: Vec<Point2> = (0..count).map(|_| point(&mut rng, 1.0)).collect();
-            // Two hits in one cell, and a hit on another beam's way.
+            // Two hits in one cell, a hit on another beam's way, and one just beyond the
+            // clearing range (its beam shortened to end in or next to its cell).
             if hits.len() > 2 {
                 hits[1] = Point2::new(hits[0].x + 0.01, hits[0].y - 0.01);
                 let (a, b) = (sensor, hits[2]);
                 hits.push(Point2::new(0.5 * (a.x + b.x), 0.5 * (a.y + b.y)));
+                let (dx, dy) = (b.x - a.x, b.y - a.y);
+                let k = (params.clear_range_m + rng.random_range(0.0..0.1)) / dx.hypot(dy);
+                hits.push(Point2::new(a.x + k * dx, a.y + k * dy));
             }
             if case % 7 == 0 {
                 hits.push(Point2::new(f64::NAN, 0.0));
