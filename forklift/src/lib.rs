@@ -49,4 +49,4 @@ pub const REACTION_S: f64 = 0.20;
 /// starts only from standing.
 pub const STANDING_MPS: f64 = 0.05;
 pub use footprint::{CORNER_ENLARGE, Footprint};
-pub use raytrace::{free_distance, free_distance_until, free_distance_within};
+pub use raytrace::{Probes, free_distance, free_distance_until, free_distance_within};

@@ -1,6 +1,8 @@
 //! Exact grid traversal (Amanatides–Woo) over a [`CostGrid`], and the free-distance query the
 //! planner and the tracker ask of the grid they are given.
 
+use std::cell::Cell;
+
 use msgs::{CostGrid, Point2, cost};
 
 /// The cells a segment crosses, in order, with the segment parameter at which it enters each:
@@ -343,7 +345,55 @@ pub fn free_distance_within(
     max_m: f64,
     stop_m: f64,
 ) -> f64 {
-    walk_until(grid, from, dir, max_m, stop_m, |c| c == cost::LETHAL)
+    let norm = dir.x.hypot(dir.y);
+    walk_until(grid, from, dir, norm, max_m, stop_m, |c| c == cost::LETHAL)
+}
+
+/// [`free_distance_within`] on one grid, bit for bit, remembering the length of the last two
+/// directions asked: the probes beside a body ([`crate::side_clearance`]) are bundles of
+/// parallel rays, one direction per side, and `hypot` is a good part of a short probe's cost.
+#[derive(Debug)]
+pub struct Probes<'g> {
+    grid: &'g CostGrid,
+    /// `(dir.x bits, dir.y bits, hypot)`, the latest first; a NaN direction to begin with, whose
+    /// length is NaN too.
+    norms: Cell<[(u64, u64, f64); 2]>,
+}
+
+impl<'g> Probes<'g> {
+    /// Probes of `grid`.
+    pub fn new(grid: &'g CostGrid) -> Self {
+        let nan = f64::NAN;
+        let none = (nan.to_bits(), nan.to_bits(), nan.hypot(nan));
+        Self {
+            grid,
+            norms: Cell::new([none; 2]),
+        }
+    }
+
+    /// The grid probed.
+    pub fn grid(&self) -> &'g CostGrid {
+        self.grid
+    }
+
+    /// [`free_distance_within`] on the grid.
+    pub fn within(&self, from: Point2, dir: Point2, max_m: f64, stop_m: f64) -> f64 {
+        let (x, y) = (dir.x.to_bits(), dir.y.to_bits());
+        let mut norms = self.norms.get();
+        let norm = match norms {
+            [(a, b, n), _] if (a, b) == (x, y) => n,
+            [_, (a, b, n)] if (a, b) == (x, y) => n,
+            _ => {
+                let n = dir.x.hypot(dir.y);
+                norms = [(x, y, n), norms[0]];
+                self.norms.set(norms);
+                n
+            }
+        };
+        walk_until(self.grid, from, dir, norm, max_m, stop_m, |c| {
+            c == cost::LETHAL
+        })
+    }
 }
 
 /// Like [`free_distance`], but the ray stops at the first cell whose cost `blocks` (for example
@@ -356,25 +406,30 @@ pub fn free_distance_until(
     max_m: f64,
     blocks: impl FnMut(u8) -> bool,
 ) -> f64 {
-    walk_until(grid, from, dir, max_m, f64::INFINITY, blocks)
+    let norm = dir.x.hypot(dir.y);
+    walk_until(grid, from, dir, norm, max_m, f64::INFINITY, blocks)
 }
 
 /// The walk of [`free_distance_until`], ending early (with `stop_m`) at the first cell entered
-/// `stop_m` or more along the ray.
+/// `stop_m` or more along the ray; `norm` is `dir.x.hypot(dir.y)`.
 fn walk_until(
     grid: &CostGrid,
     from: Point2,
     dir: Point2,
+    norm: f64,
     max_m: f64,
     stop_m: f64,
     mut blocks: impl FnMut(u8) -> bool,
 ) -> f64 {
     let res = grid.resolution_m;
-    let norm = dir.x.hypot(dir.y);
     if !(norm > 0.0 && norm.is_finite() && res > 0.0 && res.is_finite() && max_m > 0.0) {
         return 0.0;
     }
-    if grid.cell_of(from).is_none() {
+    let a = (
+        (from.x - grid.origin.x) / res,
+        (from.y - grid.origin.y) / res,
+    );
+    if grid.cell_at(a).is_none() {
         return 0.0;
     }
     // No ray inside the grid is longer than its diagonal (a bound: `sqrt` of the exact integer
@@ -382,10 +437,6 @@ fn walk_until(
     let (w, h) = (f64::from(grid.width), f64::from(grid.height));
     let diagonal_m = (w * w + h * h).sqrt() * res;
     let len_m = max_m.min(diagonal_m + res);
-    let a = (
-        (from.x - grid.origin.x) / res,
-        (from.y - grid.origin.y) / res,
-    );
     let cells = len_m / res;
     let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
     let Some(walk) = CellWalk::new(a, b, grid.width, grid.height) else {
@@ -755,6 +806,7 @@ mod tests {
                 let keep = rng.random_range(0..(w * h) as usize);
                 g.cells.resize(keep, cost::FREE).unwrap();
             }
+            let probes = Probes::new(&g);
             for _ in 0..20 {
                 let mut coord = |n: u32, o: f64| {
                     let v = rng.random_range(-2.0..f64::from(n) + 2.0);
@@ -778,6 +830,18 @@ mod tests {
                 };
                 let got = free_distance_within(&g, from, dir, max_m, stop_m);
                 let want = reference_within(&g, from, dir, max_m, stop_m);
+                // Through the remembered lengths too: a few directions in turn, NaN among them.
+                let dirs = [
+                    dir,
+                    Point2::new(-dir.y, dir.x),
+                    dir,
+                    Point2::new(f64::NAN, 1.0),
+                ];
+                for (k, d) in dirs.into_iter().enumerate() {
+                    let want = reference_within(&g, from, d, max_m, stop_m);
+                    let got = probes.within(from, d, max_m, stop_m);
+                    assert_eq!(got.to_bits(), want.to_bits(), "case {case}, probe {k}");
+                }
                 assert_eq!(
                     got.to_bits(),
                     want.to_bits(),

@@ -205,8 +205,15 @@ unsafe impl bytemuck::Zeroable for CostGrid {}
 impl CostGrid {
     /// The cell holding world point `p`, if it is inside the grid.
     pub fn cell_of(&self, p: Point2) -> Option<(u32, u32)> {
-        let fx = (p.x - self.origin.x) / self.resolution_m;
-        let fy = (p.y - self.origin.y) / self.resolution_m;
+        self.cell_at((
+            (p.x - self.origin.x) / self.resolution_m,
+            (p.y - self.origin.y) / self.resolution_m,
+        ))
+    }
+
+    /// The cell holding the point `(fx, fy)` in cell units (`(p − origin) / resolution`, as
+    /// [`CostGrid::cell_of`] computes it), if inside.
+    pub fn cell_at(&self, (fx, fy): (f64, f64)) -> Option<(u32, u32)> {
         if fx < 0.0 || fy < 0.0 || !fx.is_finite() || !fy.is_finite() {
             return None;
         }

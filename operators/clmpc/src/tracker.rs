@@ -196,12 +196,19 @@ pub struct Tracker {
 
 /// Free space along a ray through a cost grid: exact traversal to the first lethal cell (an
 /// obstacle or a virtual wall), [`forklift::free_distance`]; leaving the grid ends the walk.
-pub struct GridFreeSpace<'a>(pub &'a CostGrid);
+pub struct GridFreeSpace<'a>(forklift::Probes<'a>);
+
+impl<'a> GridFreeSpace<'a> {
+    /// The free space of `grid`.
+    pub fn new(grid: &'a CostGrid) -> Self {
+        Self(forklift::Probes::new(grid))
+    }
+}
 
 impl FreeSpace for GridFreeSpace<'_> {
     fn free_distance(&self, from: (f64, f64), dir: (f64, f64), max_m: f64) -> f64 {
         forklift::free_distance(
-            self.0,
+            self.0.grid(),
             Point2::new(from.0, from.1),
             Point2::new(dir.0, dir.1),
             max_m,
@@ -215,8 +222,7 @@ impl FreeSpace for GridFreeSpace<'_> {
         max_m: f64,
         stop_m: f64,
     ) -> f64 {
-        forklift::free_distance_within(
-            self.0,
+        self.0.within(
             Point2::new(from.0, from.1),
             Point2::new(dir.0, dir.1),
             max_m,
@@ -392,7 +398,7 @@ impl Tracker {
                     let Some(grid) = now.grid else {
                         return TrackCommand::zero(DriveStatus::Stopped);
                     };
-                    let free: &dyn FreeSpace = &GridFreeSpace(grid);
+                    let free: &dyn FreeSpace = &GridFreeSpace::new(grid);
                     // The borrow of `grid` lives in `free` for this call only.
                     let out = solve(
                         &mut self.clmpc,

@@ -171,10 +171,9 @@ impl FootprintCheck {
     /// on the path.
     pub fn body_fits(&self, grid: &CostGrid, at: Point2, tangent: Point2) -> bool {
         let need = self.half_width_m + BODY_SLACK_M;
+        let probes = forklift::Probes::new(grid);
         forklift::side_clearance(
-            |from, dir, max_m, stop_m| {
-                forklift::free_distance_within(grid, from, dir, max_m, stop_m)
-            },
+            |from, dir, max_m, stop_m| probes.within(from, dir, max_m, stop_m),
             at,
             tangent,
             self.lead_m,
