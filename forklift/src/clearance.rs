@@ -87,6 +87,31 @@ pub fn side_clearance(
     spacing_m: f64,
     max_m: f64,
 ) -> SideClearance {
+    side_clearance_paired(
+        |from, [l, r], max_m, [stop_l, stop_r]| {
+            [free(from, l, max_m, stop_l), free(from, r, max_m, stop_r)]
+        },
+        at,
+        tangent,
+        lead_m,
+        trail_m,
+        spacing_m,
+        max_m,
+    )
+}
+
+/// [`side_clearance`] asking both sides of a point at once: `free(from, [left, right], max_m,
+/// [stop_left, stop_right])` answers the two probes from `from` (so that their walks can overlap,
+/// [`crate::Probes::within_pair`]).
+pub fn side_clearance_paired(
+    free: impl Fn(Point2, [Point2; 2], f64, [f64; 2]) -> [f64; 2],
+    at: Point2,
+    tangent: Point2,
+    lead_m: f64,
+    trail_m: f64,
+    spacing_m: f64,
+    max_m: f64,
+) -> SideClearance {
     let normal = Point2::new(-tangent.y, tangent.x);
     let away = Point2::new(tangent.y, -tangent.x);
     let clean = |d: f64| {
@@ -99,10 +124,8 @@ pub fn side_clearance(
     // Each side keeps the smallest answer so far, and asks the next probe only below it.
     let probe = |along: f64, (l, r): (f64, f64)| {
         let from = Point2::new(at.x + along * tangent.x, at.y + along * tangent.y);
-        (
-            l.min(clean(free(from, normal, max_m, l))),
-            r.min(clean(free(from, away, max_m, r))),
-        )
+        let [dl, dr] = free(from, [normal, away], max_m, [l, r]);
+        (l.min(clean(dl)), r.min(clean(dr)))
     };
     let steps = |len: f64| {
         if spacing_m > 0.0 && len > 0.0 {

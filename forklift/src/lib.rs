@@ -34,7 +34,7 @@ mod footprint;
 pub mod forks;
 pub mod raytrace;
 
-pub use clearance::{SideClearance, side_clearance};
+pub use clearance::{SideClearance, side_clearance, side_clearance_paired};
 
 /// The deceleration the truck is sure to brake at, m/s² (the drive's own when told zero; the
 /// simulated truck's `max_accel`). A safety field that assumes harder braking is shorter than the

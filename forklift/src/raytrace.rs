@@ -378,21 +378,38 @@ impl<'g> Probes<'g> {
 
     /// [`free_distance_within`] on the grid.
     pub fn within(&self, from: Point2, dir: Point2, max_m: f64, stop_m: f64) -> f64 {
+        let norm = self.norm(dir);
+        walk_until(self.grid, from, dir, norm, max_m, stop_m, |c| {
+            c == cost::LETHAL
+        })
+    }
+
+    /// [`Probes::within`] along two directions from one point (the two sides of a body), the
+    /// two walks advanced in turn: the same answers, in less time than one after the other.
+    pub fn within_pair(
+        &self,
+        from: Point2,
+        dirs: [Point2; 2],
+        max_m: f64,
+        stops: [f64; 2],
+    ) -> [f64; 2] {
+        let dirs = dirs.map(|d| (d, self.norm(d)));
+        walk_pair(self.grid, from, dirs, max_m, stops)
+    }
+
+    /// `dir.x.hypot(dir.y)`, remembered.
+    fn norm(&self, dir: Point2) -> f64 {
         let (x, y) = (dir.x.to_bits(), dir.y.to_bits());
-        let mut norms = self.norms.get();
-        let norm = match norms {
+        let norms = self.norms.get();
+        match norms {
             [(a, b, n), _] if (a, b) == (x, y) => n,
             [_, (a, b, n)] if (a, b) == (x, y) => n,
             _ => {
                 let n = dir.x.hypot(dir.y);
-                norms = [(x, y, n), norms[0]];
-                self.norms.set(norms);
+                self.norms.set([(x, y, n), norms[0]]);
                 n
             }
-        };
-        walk_until(self.grid, from, dir, norm, max_m, stop_m, |c| {
-            c == cost::LETHAL
-        })
+        }
     }
 }
 
@@ -421,71 +438,156 @@ fn walk_until(
     stop_m: f64,
     mut blocks: impl FnMut(u8) -> bool,
 ) -> f64 {
-    let res = grid.resolution_m;
-    if !(norm > 0.0 && norm.is_finite() && res > 0.0 && res.is_finite() && max_m > 0.0) {
-        return 0.0;
+    match RayWalk::start(grid, from, dir, norm, max_m, stop_m) {
+        Err(done) => done,
+        Ok(mut walk) => loop {
+            if let Some(done) = walk.visit(&grid.cells, &mut blocks) {
+                return done;
+            }
+        },
     }
-    let a = (
-        (from.x - grid.origin.x) / res,
-        (from.y - grid.origin.y) / res,
-    );
-    if grid.cell_at(a).is_none() {
-        return 0.0;
-    }
-    // No ray inside the grid is longer than its diagonal (a bound: `sqrt` of the exact integer
-    // sum, not the slower `hypot`, which guards against overflow that u32 sides cannot reach).
-    let (w, h) = (f64::from(grid.width), f64::from(grid.height));
-    let diagonal_m = (w * w + h * h).sqrt() * res;
-    let len_m = max_m.min(diagonal_m + res);
-    let cells = len_m / res;
-    let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
-    let Some(walk) = CellWalk::new(a, b, grid.width, grid.height) else {
-        return 0.0;
+}
+
+/// Two walks of [`walk_until`] (through lethal cells) from one point, advanced in turn so that
+/// their steps — each a chain of dependent comparisons and additions — overlap.
+fn walk_pair(
+    grid: &CostGrid,
+    from: Point2,
+    dirs: [(Point2, f64); 2],
+    max_m: f64,
+    stops: [f64; 2],
+) -> [f64; 2] {
+    let mut lethal = |c: u8| c == cost::LETHAL;
+    let cells = &grid.cells[..];
+    let start = |k: usize| RayWalk::start(grid, from, dirs[k].0, dirs[k].1, max_m, stops[k]);
+    let finish = |mut walk: RayWalk| loop {
+        if let Some(done) = walk.visit(cells, &mut |c| c == cost::LETHAL) {
+            return done;
+        }
     };
-    // `CellWalk`'s iteration written out, the same values in the same order: a running cell
-    // index instead of the coordinates, and the step chosen by selecting values rather than by
-    // a branch (a slanted ray's steps alternate unpredictably).
-    let CellWalk {
-        ix,
-        iy,
-        end_ix,
-        end_iy,
-        mut t_max_x,
-        mut t_max_y,
-        t_delta_x,
-        t_delta_y,
-        t_enter,
-        t_exit,
-        ..
-    } = walk;
-    let width = grid.width as usize;
-    let (step_x, step_y) = (
-        (end_ix - ix).signum(),
-        (end_iy - iy).signum() * width as i64,
-    );
-    let (mut left_x, mut left_y) = ((end_ix - ix).abs(), (end_iy - iy).abs());
-    // Inside the grid: `CellWalk` keeps to it.
-    let mut i = iy as usize * width + ix as usize;
-    let mut t = t_enter;
-    loop {
-        let entry_m = t * len_m;
-        if entry_m >= stop_m {
-            return stop_m;
+    match (start(0), start(1)) {
+        (Err(a), Err(b)) => [a, b],
+        (Err(a), Ok(b)) => [a, finish(b)],
+        (Ok(a), Err(b)) => [finish(a), b],
+        (Ok(mut a), Ok(mut b)) => loop {
+            match (a.visit(cells, &mut lethal), b.visit(cells, &mut lethal)) {
+                (None, None) => {}
+                (Some(x), None) => return [x, finish(b)],
+                (None, Some(y)) => return [finish(a), y],
+                (Some(x), Some(y)) => return [x, y],
+            }
+        },
+    }
+}
+
+/// [`walk_until`]'s walk as a value: `CellWalk`'s iteration written out, the same values in the
+/// same order, with a running cell index instead of the coordinates and the step chosen by
+/// selecting values rather than by a branch (a slanted ray's steps alternate unpredictably).
+#[derive(Debug, Clone, Copy)]
+struct RayWalk {
+    t: f64,
+    t_max_x: f64,
+    t_max_y: f64,
+    t_delta_x: f64,
+    t_delta_y: f64,
+    t_exit: f64,
+    len_m: f64,
+    stop_m: f64,
+    left_x: i64,
+    left_y: i64,
+    step_x: i64,
+    step_y: i64,
+    i: usize,
+}
+
+impl RayWalk {
+    /// The walk of a probe, or its answer when there is nothing to walk.
+    fn start(
+        grid: &CostGrid,
+        from: Point2,
+        dir: Point2,
+        norm: f64,
+        max_m: f64,
+        stop_m: f64,
+    ) -> Result<Self, f64> {
+        let res = grid.resolution_m;
+        if !(norm > 0.0 && norm.is_finite() && res > 0.0 && res.is_finite() && max_m > 0.0) {
+            return Err(0.0);
         }
-        match grid.cells.get(i) {
+        let a = (
+            (from.x - grid.origin.x) / res,
+            (from.y - grid.origin.y) / res,
+        );
+        if grid.cell_at(a).is_none() {
+            return Err(0.0);
+        }
+        // No ray inside the grid is longer than its diagonal (a bound: `sqrt` of the exact
+        // integer sum, not the slower `hypot`, which guards against overflow that u32 sides
+        // cannot reach).
+        let (w, h) = (f64::from(grid.width), f64::from(grid.height));
+        let diagonal_m = (w * w + h * h).sqrt() * res;
+        let len_m = max_m.min(diagonal_m + res);
+        let cells = len_m / res;
+        let b = (a.0 + dir.x / norm * cells, a.1 + dir.y / norm * cells);
+        let walk = CellWalk::new(a, b, grid.width, grid.height).ok_or(0.0)?;
+        let width = grid.width as usize;
+        let CellWalk {
+            ix,
+            iy,
+            end_ix,
+            end_iy,
+            ..
+        } = walk;
+        Ok(Self {
+            t: walk.t_enter,
+            t_max_x: walk.t_max_x,
+            t_max_y: walk.t_max_y,
+            t_delta_x: walk.t_delta_x,
+            t_delta_y: walk.t_delta_y,
+            t_exit: walk.t_exit,
+            len_m,
+            stop_m,
+            left_x: (end_ix - ix).abs(),
+            left_y: (end_iy - iy).abs(),
+            step_x: (end_ix - ix).signum(),
+            step_y: (end_iy - iy).signum() * width as i64,
+            // Inside the grid: `CellWalk` keeps to it.
+            i: iy as usize * width + ix as usize,
+        })
+    }
+
+    /// Enters the current cell: the answer if the walk ends there, else `None` and the walk
+    /// moves on to the next cell.
+    #[inline(always)]
+    fn visit(&mut self, cells: &[u8], blocks: &mut impl FnMut(u8) -> bool) -> Option<f64> {
+        let entry_m = self.t * self.len_m;
+        if entry_m >= self.stop_m {
+            return Some(self.stop_m);
+        }
+        match cells.get(self.i) {
             Some(&c) if !blocks(c) => {}
-            _ => return entry_m,
+            _ => return Some(entry_m),
         }
-        if left_x + left_y == 0 {
-            return t_exit * len_m;
+        if self.left_x + self.left_y == 0 {
+            return Some(self.t_exit * self.len_m);
         }
-        let x = left_y == 0 || (left_x != 0 && t_max_x < t_max_y);
-        t = if x { t_max_x } else { t_max_y }.min(t_exit);
-        t_max_x = if x { t_max_x + t_delta_x } else { t_max_x };
-        t_max_y = if x { t_max_y } else { t_max_y + t_delta_y };
-        left_x -= i64::from(x);
-        left_y -= i64::from(!x);
-        i = i.wrapping_add_signed(if x { step_x } else { step_y } as isize);
+        let x = self.left_y == 0 || (self.left_x != 0 && self.t_max_x < self.t_max_y);
+        self.t = if x { self.t_max_x } else { self.t_max_y }.min(self.t_exit);
+        self.t_max_x = if x {
+            self.t_max_x + self.t_delta_x
+        } else {
+            self.t_max_x
+        };
+        self.t_max_y = if x {
+            self.t_max_y
+        } else {
+            self.t_max_y + self.t_delta_y
+        };
+        self.left_x -= i64::from(x);
+        self.left_y -= i64::from(!x);
+        let step = if x { self.step_x } else { self.step_y };
+        self.i = self.i.wrapping_add_signed(step as isize);
+        None
     }
 }
 
@@ -830,6 +932,15 @@ mod tests {
                 };
                 let got = free_distance_within(&g, from, dir, max_m, stop_m);
                 let want = reference_within(&g, from, dir, max_m, stop_m);
+                let other = Point2::new(dir.y, -dir.x);
+                let stop2 = rng.random_range(0.0..3.0);
+                let want2 = reference_within(&g, from, other, max_m, stop2);
+                let pair = probes.within_pair(from, [dir, other], max_m, [stop_m, stop2]);
+                assert_eq!(
+                    pair.map(f64::to_bits),
+                    [want.to_bits(), want2.to_bits()],
+                    "case {case}: the pair"
+                );
                 // Through the remembered lengths too: a few directions in turn, NaN among them.
                 let dirs = [
                     dir,

@@ -27,6 +27,21 @@ pub trait FreeSpace {
         let _ = stop_m;
         self.free_distance(from, dir, max_m)
     }
+
+    /// [`FreeSpace::free_distance_within`] along two directions from one point (the two sides
+    /// of a state): by default one after the other.
+    fn free_distance_pair(
+        &self,
+        from: (f64, f64),
+        dirs: [(f64, f64); 2],
+        max_m: f64,
+        stops: [f64; 2],
+    ) -> [f64; 2] {
+        [
+            self.free_distance_within(from, dirs[0], max_m, stops[0]),
+            self.free_distance_within(from, dirs[1], max_m, stops[1]),
+        ]
+    }
 }
 
 impl<F> FreeSpace for F
@@ -107,13 +122,13 @@ pub(crate) fn tolerances(
         }
         Corridor::FreeSpace(space) => {
             let end = path.length_m();
-            let free = |from: Point2, dir: Point2, max_m: f64, stop_m: f64| {
-                space.free_distance_within((from.x, from.y), (dir.x, dir.y), max_m, stop_m)
+            let free = |from: Point2, [l, r]: [Point2; 2], max_m: f64, stops: [f64; 2]| {
+                space.free_distance_pair((from.x, from.y), [(l.x, l.y), (r.x, r.y)], max_m, stops)
             };
             for (k, tol) in out.iter_mut().enumerate() {
                 let s = (s0 + ((k + 1) as f64) * ds).min(end);
                 let ((px, py), (tx, ty)) = path.frame_at(s);
-                *tol = forklift::side_clearance(
+                *tol = forklift::side_clearance_paired(
                     free,
                     Point2::new(px, py),
                     Point2::new(tx, ty),

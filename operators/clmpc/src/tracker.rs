@@ -229,6 +229,18 @@ impl FreeSpace for GridFreeSpace<'_> {
             stop_m,
         )
     }
+
+    fn free_distance_pair(
+        &self,
+        from: (f64, f64),
+        dirs: [(f64, f64); 2],
+        max_m: f64,
+        stops: [f64; 2],
+    ) -> [f64; 2] {
+        let [a, b] = dirs.map(|(x, y)| Point2::new(x, y));
+        self.0
+            .within_pair(Point2::new(from.0, from.1), [a, b], max_m, stops)
+    }
 }
 
 /// One cycle: the controller, and its margin-free twin when the margin alone is what fails.

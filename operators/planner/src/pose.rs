@@ -172,8 +172,8 @@ impl FootprintCheck {
     pub fn body_fits(&self, grid: &CostGrid, at: Point2, tangent: Point2) -> bool {
         let need = self.half_width_m + BODY_SLACK_M;
         let probes = forklift::Probes::new(grid);
-        forklift::side_clearance(
-            |from, dir, max_m, stop_m| probes.within(from, dir, max_m, stop_m),
+        forklift::side_clearance_paired(
+            |from, dirs, max_m, stops| probes.within_pair(from, dirs, max_m, stops),
             at,
             tangent,
             self.lead_m,
