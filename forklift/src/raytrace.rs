@@ -329,7 +329,7 @@ impl IndexWalk {
 /// a lethal cell, gives 0. [`UNKNOWN`](cost::UNKNOWN) cells do not stop the ray; use
 /// [`free_distance_until`] for another rule.
 pub fn free_distance(grid: &CostGrid, from: Point2, dir: Point2, max_m: f64) -> f64 {
-    free_distance_until(grid, from, dir, max_m, |c| c == cost::LETHAL)
+    free_distance_until(grid, from, dir, max_m, lethal)
 }
 
 /// [`free_distance`] for a caller that only needs to know distances under `stop_m`: the same
@@ -346,7 +346,7 @@ pub fn free_distance_within(
     stop_m: f64,
 ) -> f64 {
     let norm = dir.x.hypot(dir.y);
-    walk_until(grid, from, dir, norm, max_m, stop_m, |c| c == cost::LETHAL)
+    walk_until(grid, from, dir, norm, max_m, stop_m, lethal)
 }
 
 /// [`free_distance_within`] on one grid, bit for bit, remembering the length of the last two
@@ -379,9 +379,7 @@ impl<'g> Probes<'g> {
     /// [`free_distance_within`] on the grid.
     pub fn within(&self, from: Point2, dir: Point2, max_m: f64, stop_m: f64) -> f64 {
         let norm = self.norm(dir);
-        walk_until(self.grid, from, dir, norm, max_m, stop_m, |c| {
-            c == cost::LETHAL
-        })
+        walk_until(self.grid, from, dir, norm, max_m, stop_m, lethal)
     }
 
     /// [`Probes::within`] along two directions from one point (the two sides of a body), the
@@ -448,6 +446,11 @@ fn walk_until(
     }
 }
 
+/// What stops the free-distance probes.
+fn lethal(c: u8) -> bool {
+    c == cost::LETHAL
+}
+
 /// Two walks of [`walk_until`] (through lethal cells) from one point, advanced in turn so that
 /// their steps — each a chain of dependent comparisons and additions — overlap.
 fn walk_pair(
@@ -457,11 +460,10 @@ fn walk_pair(
     max_m: f64,
     stops: [f64; 2],
 ) -> [f64; 2] {
-    let mut lethal = |c: u8| c == cost::LETHAL;
     let cells = &grid.cells[..];
     let start = |k: usize| RayWalk::start(grid, from, dirs[k].0, dirs[k].1, max_m, stops[k]);
     let finish = |mut walk: RayWalk| loop {
-        if let Some(done) = walk.visit(cells, &mut |c| c == cost::LETHAL) {
+        if let Some(done) = walk.visit(cells, &mut lethal) {
             return done;
         }
     };
