@@ -100,6 +100,26 @@ impl Inflation {
         self.radius_m + scale.ln() / self.factor
     }
 
+    /// What a cost says of its cell, by eq. (1) read backwards: its centre is more than this
+    /// far, m, from every lethal cell centre (for a grid whose costs are eq. (1) of those
+    /// distances, as the costmap's are). `None` where the cost tells no distance: [`UNKNOWN`],
+    /// [`INSCRIBED`], [`LETHAL`], or an invalid law. A cost of `c` beyond `r` is
+    /// `⌊e^(−factor·(d − r))·(cost_max − 1)⌋ = c`, so `d > r + ln((cost_max − 1)/(c + 1))/factor`;
+    /// the cap at 252 and small `cost_max` leave only `d > r`. A micrometre is kept off for the
+    /// rounding of `exp` and `ln`.
+    pub fn distance_above(&self, c: u8) -> Option<f64> {
+        if self.validate().is_err() || c >= INSCRIBED {
+            return None;
+        }
+        let scale = f64::from(self.cost_max - 1);
+        let beyond = if c >= INSCRIBED - 1 {
+            0.0
+        } else {
+            ((scale / (f64::from(c) + 1.0)).ln() / self.factor).max(0.0)
+        };
+        Some((self.radius_m + beyond - 1e-6).max(0.0))
+    }
+
     /// The highest cost a control point may stand on to keep `margin_m` beyond `r` from every
     /// obstacle: eq. (1) at `r + margin_m`. A cell costing more is closer than that.
     pub fn threshold_beyond_radius(&self, margin_m: f64) -> u8 {
@@ -157,6 +177,52 @@ mod tests {
         // Factor 2 halves the decay length: d − r = 0.5 m gives 254·e^−1 = 93.
         let f2 = Inflation { factor: 2.0, ..R40 };
         assert_eq!(f2.cost_at(0.90), 93);
+    }
+
+    /// Read backwards, a cost bounds its cell's distance from below, tightly: every distance
+    /// that eq. (1) gives that cost is above the bound, and just past it (beyond the cap) the
+    /// cost is no higher. By hand: cost 93 (d − r from 0.99 m to 1.01 m) is more than
+    /// 0.40 + ln(254/94) = 1.394 m away.
+    #[test]
+    fn distance_above_bounds_a_cost_from_below() {
+        let b93 = R40.distance_above(93).unwrap();
+        assert!(
+            (b93 - (0.40 + (254.0f64 / 94.0).ln())).abs() < 2e-6,
+            "{b93}"
+        );
+        assert!(b93 < 1.40 && R40.cost_at(b93 + 2e-6) == 93);
+        assert_eq!(R40.distance_above(INSCRIBED), None);
+        assert_eq!(R40.distance_above(LETHAL), None);
+        assert_eq!(R40.distance_above(UNKNOWN), None);
+        assert_eq!(Inflation { factor: 0.0, ..R40 }.distance_above(10), None);
+        for law in [
+            R40,
+            Inflation {
+                factor: 2.5,
+                ..Inflation::paper(0.49)
+            },
+            Inflation {
+                cost_max: 101,
+                ..R40
+            },
+            Inflation { cost_max: 2, ..R40 },
+        ] {
+            for k in 0..200_000 {
+                let d = k as f64 * 5e-5;
+                let c = law.cost_at(d);
+                let Some(bound) = law.distance_above(c) else {
+                    assert!(c >= INSCRIBED, "{law:?} at {d}: cost {c}");
+                    continue;
+                };
+                assert!(bound < d, "{law:?}: cost {c} at {d}, bound {bound}");
+                if c < INSCRIBED - 1 && bound > law.radius_m {
+                    assert!(
+                        law.cost_at(bound + 2e-6) <= c,
+                        "{law:?}: cost {c}, bound {bound}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

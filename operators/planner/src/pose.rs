@@ -171,6 +171,9 @@ impl FootprintCheck {
     /// on the path.
     pub fn body_fits(&self, grid: &CostGrid, at: Point2, tangent: Point2) -> bool {
         let need = self.half_width_m + BODY_SLACK_M;
+        if self.clear_by_costs(grid, at, tangent, need + grid.resolution_m) {
+            return true;
+        }
         let probes = forklift::Probes::new(grid);
         forklift::side_clearance_paired(
             |from, dirs, max_m, stops| probes.within_pair(from, dirs, max_m, stops),
@@ -182,6 +185,56 @@ impl FootprintCheck {
             need + grid.resolution_m,
         )
         .holds(need)
+    }
+
+    /// Whether the costs alone show what [`FootprintCheck::body_fits`]'s probes would find: no
+    /// lethal cell within `reach_m` of the body's axis, which then fits. The probes cross the
+    /// rectangle of the axis (from `trail_m` behind to `lead_m` ahead) widened by `reach_m` each
+    /// side; [`DISCS`] discs along the axis cover it, and a lethal cell on a probe would have its
+    /// centre within a disc's radius plus a cell's diagonal of the centre of the cell under that
+    /// disc's centre — which that cell's cost rules out when eq. (1) read backwards
+    /// ([`Inflation::distance_above`]) puts every lethal centre farther. The rectangle must lie a
+    /// cell inside the grid (a probe leaving the grid stops at its edge). For a grid whose costs
+    /// are eq. (1) of the distance to its lethal cells under the law it carries (the costmap's);
+    /// an unknown cell, or a law that is not valid, tells nothing, and the probes decide.
+    fn clear_by_costs(&self, grid: &CostGrid, at: Point2, tangent: Point2, reach_m: f64) -> bool {
+        let res = grid.resolution_m;
+        let law = grid.inflation;
+        let cells = grid.width as usize * grid.height as usize;
+        if law.validate().is_err() || !(res > 0.0 && res.is_finite()) || grid.cells.len() < cells {
+            return false;
+        }
+        let normal = Point2::new(-tangent.y, tangent.x);
+        let point = |along: f64, across: f64| {
+            Point2::new(
+                at.x + along * tangent.x + across * normal.x,
+                at.y + along * tangent.y + across * normal.y,
+            )
+        };
+        let (w, h) = (f64::from(grid.width) * res, f64::from(grid.height) * res);
+        let inside = |p: Point2| {
+            let (x, y) = (p.x - grid.origin.x, p.y - grid.origin.y);
+            x >= res && y >= res && x <= w - res && y <= h - res
+        };
+        let corners = [
+            (self.lead_m, reach_m),
+            (self.lead_m, -reach_m),
+            (-self.trail_m, reach_m),
+            (-self.trail_m, -reach_m),
+        ];
+        if !corners.iter().all(|&(a, b)| inside(point(a, b))) {
+            return false;
+        }
+        let slice = (self.lead_m + self.trail_m) / DISCS as f64;
+        let radius = (0.5 * slice).hypot(reach_m);
+        // A nanometre more for the walks' rounding at the rectangle's edge.
+        let need = radius + res * std::f64::consts::SQRT_2 + 1e-9;
+        (0..DISCS).all(|k| {
+            let centre = point(-self.trail_m + slice * (k as f64 + 0.5), 0.0);
+            grid.cost_at(centre)
+                .and_then(|c| law.distance_above(c))
+                .is_some_and(|d| d >= need)
+        })
     }
 
     /// The first index of `path` at which the forklift, its axis along the path's local

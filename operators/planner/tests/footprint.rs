@@ -318,3 +318,71 @@ fn the_local_planner_asks_for_the_turn_only_of_a_standing_forklift() {
     assert!(!moving.turn_first);
     assert_eq!(moving.turn_yaw_rad, 0.0);
 }
+
+/// The body test's shortcut (a clear rectangle read off the costs) answers what its probes do:
+/// random boxes in the 10 m window, random poses and headings, both load laws, against the
+/// probes alone (`forklift::side_clearance` through the free-space walk). Many poses fit and
+/// many do not, so both answers are checked.
+#[test]
+fn the_body_tests_shortcut_answers_what_its_probes_do() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
+    let (mut fits, mut misfits) = (0, 0);
+    for round in 0..12 {
+        let law = if round % 2 == 0 {
+            Inflation::paper(0.40)
+        } else {
+            Inflation::paper(0.45)
+        };
+        let footprint = if round % 2 == 0 {
+            Footprint::UNLOADED
+        } else {
+            Footprint::LOADED
+        };
+        let check = FootprintCheck::new(&footprint, &law);
+        let boxes: Vec<(f64, f64, f64, f64)> = (0..rng.random_range(1..6))
+            .map(|_| {
+                let (x, y) = (rng.random_range(0.0..10.0), rng.random_range(-1.7..1.7));
+                (
+                    x,
+                    y,
+                    x + rng.random_range(0.05..1.0),
+                    y + rng.random_range(0.05..1.0),
+                )
+            })
+            .collect();
+        let g = window(&law, |p| {
+            p.y.abs() > 1.5
+                || boxes
+                    .iter()
+                    .any(|b| p.x >= b.0 && p.x <= b.2 && p.y >= b.1 && p.y <= b.3)
+        });
+        let need = check.half_width_m + planner::pose::BODY_SLACK_M;
+        for _ in 0..300 {
+            let at = Point2::new(rng.random_range(-0.5..10.5), rng.random_range(-1.9..1.9));
+            let a: f64 = rng.random_range(-0.6..0.6);
+            let t = Point2::new(a.cos(), a.sin());
+            let probed = forklift::side_clearance(
+                |f, d, m, stop| forklift::free_distance_within(&g, f, d, m, stop),
+                at,
+                t,
+                check.lead_m,
+                check.trail_m,
+                g.resolution_m,
+                need + g.resolution_m,
+            )
+            .holds(need);
+            assert_eq!(
+                check.body_fits(&g, at, t),
+                probed,
+                "round {round}: {at:?} along {t:?}"
+            );
+            if probed {
+                fits += 1;
+            } else {
+                misfits += 1;
+            }
+        }
+    }
+    assert!(fits > 300 && misfits > 300, "{fits} fit, {misfits} do not");
+}
