@@ -206,8 +206,7 @@ pub struct IndexWalk {
     step_y: i64,
     inc_x: i64,
     dec_y: i64,
-    first: i64,
-    last: i64,
+    width: i64,
     first_xy: (i64, i64),
     last_xy: (i64, i64),
     steps: u64,
@@ -252,9 +251,8 @@ impl IndexWalk {
         // The x boundary comes first iff nx / adx < ny / ady, i.e. err = nx·ady − ny·adx < 0. A
         // step in x moves the x boundary one cell on (err += ONE·ady), a step in y the y one
         // (err −= ONE·adx).
-        let first = iy * w + ix;
         Some(Self {
-            i: first,
+            i: iy * w + ix,
             err: nx * ady - ny * adx,
             // Steps left along each axis. A segment that ends exactly on a cell corner ties its
             // last x and y boundaries at t = 1; the tie must not take the walk past the end
@@ -266,8 +264,7 @@ impl IndexWalk {
             step_y: (by - ay).signum() * w,
             inc_x: ONE * ady,
             dec_y: ONE * adx,
-            first,
-            last: jy * w + jx,
+            width: w,
             first_xy: (ix, iy),
             last_xy: (jx, jy),
             steps: (ix - jx).unsigned_abs() + (iy - jy).unsigned_abs(),
@@ -276,12 +273,12 @@ impl IndexWalk {
 
     /// The first cell's index.
     pub fn first(&self) -> usize {
-        self.first as usize
+        (self.first_xy.1 * self.width + self.first_xy.0) as usize
     }
 
     /// The last cell's index (where the walk ends after all its steps).
     pub fn last(&self) -> usize {
-        self.last as usize
+        (self.last_xy.1 * self.width + self.last_xy.0) as usize
     }
 
     /// The first cell's column and row.
@@ -438,11 +435,7 @@ fn walk_until(
 ) -> f64 {
     match RayWalk::start(grid, from, dir, norm, max_m, stop_m) {
         Err(done) => done,
-        Ok(mut walk) => loop {
-            if let Some(done) = walk.visit(&grid.cells, &mut blocks) {
-                return done;
-            }
-        },
+        Ok(walk) => walk.run(&grid.cells, &mut blocks),
     }
 }
 
@@ -462,11 +455,7 @@ fn walk_pair(
 ) -> [f64; 2] {
     let cells = &grid.cells[..];
     let start = |k: usize| RayWalk::start(grid, from, dirs[k].0, dirs[k].1, max_m, stops[k]);
-    let finish = |mut walk: RayWalk| loop {
-        if let Some(done) = walk.visit(cells, &mut lethal) {
-            return done;
-        }
-    };
+    let finish = |walk: RayWalk| walk.run(cells, &mut lethal);
     match (start(0), start(1)) {
         (Err(a), Err(b)) => [a, b],
         (Err(a), Ok(b)) => [a, finish(b)],
@@ -556,6 +545,15 @@ impl RayWalk {
             // Inside the grid: `CellWalk` keeps to it.
             i: iy as usize * width + ix as usize,
         })
+    }
+
+    /// Walks to the end: the answer.
+    fn run(mut self, cells: &[u8], blocks: &mut impl FnMut(u8) -> bool) -> f64 {
+        loop {
+            if let Some(done) = self.visit(cells, blocks) {
+                return done;
+            }
+        }
     }
 
     /// Enters the current cell: the answer if the walk ends there, else `None` and the walk

@@ -18,10 +18,11 @@ use forklift::raytrace::IndexWalk;
 #[derive(Debug, Clone)]
 pub(crate) struct ObstacleLayer {
     cells: Vec<u8>,
-    /// One scan's beams to clear, each with the cell it must leave as it is (its hit's, or
-    /// `usize::MAX`), and the cells to mark (each finite hit's within the marking range and the
-    /// window): kept between scans so that a scan allocates nothing.
-    beams: Vec<(IndexWalk, usize)>,
+    /// One scan's beams to clear, each with how many of its cells it frees (all, or all but its
+    /// last where that is its hit's cell, [`clear`]), and the cells to mark (each finite hit's
+    /// within the marking range and the window): kept between scans so that a scan allocates
+    /// nothing.
+    beams: Vec<(IndexWalk, u64)>,
     marks: Vec<(u32, u32)>,
 }
 
@@ -97,8 +98,9 @@ impl ObstacleLayer {
                 let ((x0, y0), (x1, y1)) = (walk.first_cell(), walk.last_cell());
                 dirty.add(x0, y0);
                 dirty.add(x1, y1);
-                let skip = cell.map_or(usize::MAX, |(x, y)| w.index(x, y));
-                self.beams.push((walk, skip));
+                let keeps_last = cell.is_some_and(|(x, y)| w.index(x, y) == walk.last());
+                self.beams
+                    .push((walk, walk.steps() + u64::from(!keeps_last)));
             }
         }
         clear(&mut self.cells, &mut self.beams);
@@ -137,21 +139,21 @@ fn beam(w: &Window, s: (f64, f64), e: (f64, f64), max_cells: f64) -> Option<Inde
 /// of its end point, which is the hit's unless the beam was shortened to the clearing range, and
 /// then the hit lies beyond the end point along the beam, so its cell is either the end point's
 /// or one the walk never reaches (it moves towards the end cell in x and in y and stops there).
-/// So each walk writes its cells but, where the skipped cell is its last, that one.
-fn clear(cells: &mut [u8], beams: &mut [(IndexWalk, usize)]) {
+/// So each walk writes its cells but, where the skipped cell is its last, that one: `beams`
+/// holds each walk with how many of its cells it writes (its first, then that many less one of
+/// its steps).
+fn clear(cells: &mut [u8], beams: &mut [(IndexWalk, u64)]) {
     let mut free = |i: usize| {
         if let Some(c) = cells.get_mut(i) {
             *c = cost::FREE;
         }
     };
-    // How many of its cells a walk writes: the first, then that many less one of its steps.
-    let writes = |walk: &IndexWalk, skip: usize| walk.steps() + u64::from(walk.last() != skip);
     let mut pairs = beams.chunks_exact_mut(2);
     for pair in &mut pairs {
-        let [(a, sa), (b, sb)] = pair else {
+        let [(a, na), (b, nb)] = pair else {
             continue;
         };
-        let (na, nb) = (writes(a, *sa), writes(b, *sb));
+        let (na, nb) = (*na, *nb);
         if na > 0 {
             free(a.first());
         }
@@ -171,8 +173,8 @@ fn clear(cells: &mut [u8], beams: &mut [(IndexWalk, usize)]) {
             free(b.step());
         }
     }
-    for (walk, skip) in pairs.into_remainder() {
-        let n = writes(walk, *skip);
+    for (walk, n) in pairs.into_remainder() {
+        let n = *n;
         if n > 0 {
             free(walk.first());
         }
